@@ -1,0 +1,3 @@
+from snoop.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,32 @@
+"""Errors that the command line turns into one-line messages and exit codes."""
+
+
+class SnoopError(Exception):
+    """Base class; ``exit_code`` is what the command line returns."""
+
+    exit_code = 1
+
+
+class InputError(SnoopError):
+    """Bad input: names the file, the line (1-based, or None) and what is wrong. Exit 2."""
+
+    exit_code = 2
+
+    def __init__(self, path, line, message):
+        self.path, self.line, self.message = str(path), line, message
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class AdjustmentError(SnoopError):
+    """The adjustment cannot be made (datum defect, divergence, no redundancy). Exit 3."""
+
+    exit_code = 3
+
+
+class DatumDefect(AdjustmentError):
+    """The normal equations are singular: ``parameters`` names what is not determined."""
+
+    def __init__(self, message, parameters=()):
+        self.parameters = list(parameters)
+        super().__init__(message)

@@ -1,0 +1,246 @@
+"""Reading and writing planar-block cases (PAT-M 4 style): ``models.csv`` and ``control.csv``.
+
+models.csv:  ``model,point,x,y[,code][,sx,sy]``  model coordinates in metres; ``code`` is
+             PAT-M's (TP tie point, HO control point, SP single point, then the number of
+             models); optional sigmas in metres (default: the case's sigma0, weight 1).
+control.csv: ``point,X,Y[,sx,sy][,group]``  given ground coordinates; ``group`` is PAT-M's
+             weight group: 1 normal weight, 2 weight 0 (check point, carried along).
+Other columns are kept and written back unchanged by :func:`write_planar_case`.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from snoop.errors import InputError
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A point measured in one model: model coordinates x, y (metres)."""
+
+    model: str
+    point: str
+    x: float
+    y: float
+    code: str = ""
+    sx: float | None = None
+    sy: float | None = None
+    line: int | None = None
+    extra: tuple = ()          # other columns of the input row, (name, value) pairs
+    original_point: str | None = None   # set when the measurement was detached
+
+
+@dataclass(frozen=True)
+class ControlPoint:
+    """Given ground coordinates X, Y (metres) with PAT-M weight group (1 normal, 2 weight 0)."""
+
+    point: str
+    X: float
+    Y: float
+    sx: float | None = None
+    sy: float | None = None
+    group: int = 1
+    line: int | None = None
+    extra: tuple = ()
+
+
+@dataclass
+class PlanarCase:
+    name: str
+    directory: Path
+    sigma0: float
+    measurements: list
+    control: list
+    description: str = ""
+    models_file: str = "models.csv"
+    control_file: str = "control.csv"
+    toml_text: str = ""
+    model_columns: list = field(default_factory=list)
+    control_columns: list = field(default_factory=list)
+    model_type: str = "planar-block"
+
+    def copy(self, **changes) -> "PlanarCase":
+        new = replace(self, **changes)
+        new.measurements = list(changes.get("measurements", self.measurements))
+        new.control = list(changes.get("control", self.control))
+        return new
+
+    @property
+    def model_ids(self) -> list:
+        seen = {}
+        for m in self.measurements:
+            seen.setdefault(m.model, None)
+        return list(seen)
+
+
+def _number(path, line, field_name, text, required=True):
+    text = (text or "").strip()
+    if text == "":
+        if required:
+            raise InputError(path, line, f"field '{field_name}' is empty")
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number") from None
+    if not math.isfinite(value):
+        raise InputError(path, line, f"field '{field_name}': '{text}' is not a finite number")
+    return value
+
+
+def _sigma(path, line, name, text):
+    value = _number(path, line, name, text, required=False)
+    if value is not None and value <= 0:
+        raise InputError(path, line, f"field '{name}': sigma must be positive, got {text.strip()}")
+    return value
+
+
+def _rows(path: Path, required: list, optional: list):
+    if not path.exists():
+        raise InputError(path, None, "file not found")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(path, None, f"not UTF-8 text ({exc.reason})") from None
+    lines = text.splitlines()
+    # skip leading comment/blank lines
+    start = 0
+    while start < len(lines) and (not lines[start].strip() or lines[start].lstrip().startswith("#")):
+        start += 1
+    if start == len(lines):
+        raise InputError(path, None, "file is empty (no header line)")
+    reader = csv.reader(lines[start:])
+    header = [h.strip() for h in next(reader)]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise InputError(path, start + 1, f"missing column(s) {', '.join(missing)} "
+                                          f"(header has {', '.join(header)})")
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise InputError(path, start + 1, f"duplicate column(s) {', '.join(dup)}")
+    rows = []
+    for offset, row in enumerate(reader):
+        line = start + 2 + offset
+        if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
+            continue
+        if len(row) != len(header):
+            raise InputError(path, line, f"{len(row)} fields, the header has {len(header)}")
+        rows.append((line, dict(zip(header, (c.strip() for c in row)))))
+    known = set(required) | set(optional)
+    return header, rows, [h for h in header if h not in known]
+
+
+def read_models(path: Path) -> tuple[list, list]:
+    header, rows, extra_cols = _rows(path, ["model", "point", "x", "y"], ["code", "sx", "sy"])
+    out, seen = [], {}
+    for line, r in rows:
+        if not r["model"]:
+            raise InputError(path, line, "field 'model' is empty")
+        if not r["point"]:
+            raise InputError(path, line, "field 'point' is empty")
+        key = (r["model"], r["point"])
+        if key in seen:
+            raise InputError(path, line, f"point {r['point']} measured twice in model {r['model']} "
+                                         f"(first on line {seen[key]})")
+        seen[key] = line
+        out.append(Measurement(
+            model=r["model"], point=r["point"],
+            x=_number(path, line, "x", r["x"]), y=_number(path, line, "y", r["y"]),
+            code=r.get("code", ""),
+            sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
+            line=line, extra=tuple((c, r[c]) for c in extra_cols)))
+    if not out:
+        raise InputError(path, None, "no measurements")
+    return out, header
+
+
+def read_control(path: Path) -> tuple[list, list]:
+    header, rows, extra_cols = _rows(path, ["point", "X", "Y"], ["sx", "sy", "group"])
+    out, seen = [], {}
+    for line, r in rows:
+        if not r["point"]:
+            raise InputError(path, line, "field 'point' is empty")
+        if r["point"] in seen:
+            raise InputError(path, line, f"control point {r['point']} given twice (first on line {seen[r['point']]})")
+        seen[r["point"]] = line
+        group = 1
+        if r.get("group", ""):
+            g = _number(path, line, "group", r["group"])
+            if g not in (1.0, 2.0):
+                raise InputError(path, line, f"field 'group': weight group must be 1 (normal) or 2 (weight 0), "
+                                             f"got {r['group']}")
+            group = int(g)
+        out.append(ControlPoint(
+            point=r["point"], X=_number(path, line, "X", r["X"]), Y=_number(path, line, "Y", r["Y"]),
+            sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
+            group=group, line=line, extra=tuple((c, r[c]) for c in extra_cols)))
+    return out, header
+
+
+def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: str) -> PlanarCase:
+    files = spec.get("files", {})
+    for key in ("models", "control"):
+        if key not in files:
+            raise InputError(toml_path, None, f"[files] needs '{key}'")
+    stoch = spec.get("stochastic", {})
+    sigma0 = stoch.get("sigma0", 1.0)
+    if not isinstance(sigma0, (int, float)) or not (sigma0 > 0) or not math.isfinite(sigma0):
+        raise InputError(toml_path, None, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
+    measurements, mcols = read_models(directory / files["models"])
+    control, ccols = read_control(directory / files["control"])
+    return PlanarCase(
+        name=spec["case"].get("name", directory.name), directory=directory, sigma0=float(sigma0),
+        measurements=measurements, control=control, description=spec["case"].get("description", ""),
+        models_file=files["models"], control_file=files["control"], toml_text=toml_text,
+        model_columns=mcols, control_columns=ccols)
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.6f}".rstrip("0").rstrip(".") if abs(value) < 1e12 else repr(value)
+
+
+def write_planar_case(case: PlanarCase, directory: Path) -> Path:
+    """Write ``case`` as a new case directory (models.csv, control.csv, case.toml).
+
+    Control points get a ``group`` column; detached measurements carry their new number
+    and keep the old one in ``original_point``."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    if directory.resolve() == Path(case.directory).resolve():
+        raise InputError(directory, None, "refusing to overwrite the input case: choose another directory")
+    mcols = list(case.model_columns) or ["model", "point", "x", "y", "code"]
+    if any(m.original_point for m in case.measurements) and "original_point" not in mcols:
+        mcols.append("original_point")
+    with open(directory / "models.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(mcols)
+        for m in case.measurements:
+            values = {"model": m.model, "point": m.point, "x": _fmt(m.x), "y": _fmt(m.y), "code": m.code,
+                      "sx": "" if m.sx is None else _fmt(m.sx), "sy": "" if m.sy is None else _fmt(m.sy),
+                      "original_point": m.original_point or ""}
+            values.update(dict(m.extra))
+            w.writerow([values.get(c, "") for c in mcols])
+    ccols = list(case.control_columns) or ["point", "X", "Y"]
+    if "group" not in ccols:
+        ccols.append("group")
+    with open(directory / "control.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(ccols)
+        for c in case.control:
+            values = {"point": c.point, "X": _fmt(c.X), "Y": _fmt(c.Y), "group": str(c.group),
+                      "sx": "" if c.sx is None else _fmt(c.sx), "sy": "" if c.sy is None else _fmt(c.sy)}
+            values.update(dict(c.extra))
+            w.writerow([values.get(col, "") for col in ccols])
+    name = f"{case.name}-cleaned"
+    (directory / "case.toml").write_text(
+        "[case]\n"
+        f"name = {json.dumps(name)}\n"
+        "model = \"planar-block\"\n"
+        f"description = {json.dumps(case.description + ' (cleaned by snoop screen)')}\n\n"
+        "[files]\nmodels = \"models.csv\"\ncontrol = \"control.csv\"\n\n"
+        f"[stochastic]\nsigma0 = {case.sigma0!r}\n")
+    return directory

@@ -1,0 +1,236 @@
+"""The planar independent-model block (PAT-M 4, seed 002).
+
+One planar similarity per model, with 4 unknowns (a, b, c, d):
+    X = a x - b y + c,   Y = b x + a y + d
+(linear in the unknowns), two unknowns (X, Y) per tie or control point.
+Observations, all in the ground system as PAT-M has them:
+
+* the transformed model coordinates of every measured point; residuals
+  vx = X_point - (a x - b y + c), vy = Y_point - (b x + a y + d), i.e. PAT-M's
+  "adjusted = transformed + v" (kind ``model-point``, group = model id);
+* the given coordinates of control points, v = adjusted - given (kind ``control``,
+  group ``control``). Weight group 2 means weight 0: a check point, carried along, its
+  v the discrepancy to the transformed model coordinates.
+
+Single points (measured in one model only and not normal-weight control) get no
+unknown: they are transformed and listed only. A control point measured in no model is
+left out with a warning. Model coordinates are reduced to each model's centroid and
+ground coordinates to the block's centroid before the adjustment, for conditioning;
+everything reported is in the input's coordinates.
+"""
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from snoop.errors import DatumDefect
+from snoop.io.planar import PlanarCase
+from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
+
+
+class PlanarBlockModel(FunctionalModel):
+    linear = True
+
+    def __init__(self, case: PlanarCase):
+        self.case = case
+        self.warnings: list[str] = []
+        ms = case.measurements
+        self.model_ids = case.model_ids
+        model_index = {m: k for k, m in enumerate(self.model_ids)}
+        models_of = defaultdict(list)
+        for k, m in enumerate(ms):
+            models_of[m.point].append(k)
+        control = {}
+        for c in case.control:
+            if c.point not in models_of:
+                self.warnings.append(f"control point {c.point} is measured in no model: left out")
+                continue
+            control[c.point] = c
+        self.control = control
+        self.unknown_points = [p for p in models_of
+                               if len(models_of[p]) >= 2 or (p in control and control[p].group == 1)]
+        point_index = {p: k for k, p in enumerate(self.unknown_points)}
+        self.point_index = point_index
+        n_models = len(self.model_ids)
+        # centroids
+        xy = np.array([[m.x, m.y] for m in ms])
+        midx = np.array([model_index[m.model] for m in ms])
+        self.measurement_model = midx
+        cnt = np.bincount(midx, minlength=n_models)
+        self.model_centroid = np.column_stack([np.bincount(midx, xy[:, 0], n_models) / cnt,
+                                               np.bincount(midx, xy[:, 1], n_models) / cnt])
+        self.ground_offset = xy.mean(axis=0)
+        red = xy - self.model_centroid[midx]          # reduced model coordinates
+        self.reduced_xy = red
+        u_models = 4 * n_models
+        u = u_models + 2 * len(self.unknown_points)
+        self.u_models = u_models
+
+        rows, cols, vals, const = [], [], [], []
+        kind, group, point, comp, observed, sigma, active, unit = [], [], [], [], [], [], [], []
+        self.observation_of_measurement = np.full((len(ms), 2), -1, np.int64)
+        self.single_points = []
+        unit_id = 0
+
+        def add(r_cols, r_vals, c0, k, g, p, cp, l, s, act, un):
+            i = len(observed)
+            rows.extend([i] * len(r_cols))
+            cols.extend(r_cols)
+            vals.extend(r_vals)
+            const.append(c0)
+            kind.append(k); group.append(g); point.append(p); comp.append(cp)
+            observed.append(l); sigma.append(s); active.append(act); unit.append(un)
+            return i
+
+        s0 = case.sigma0
+        for k, m in enumerate(ms):
+            if m.point not in point_index:
+                self.single_points.append(k)
+                continue
+            j = u_models + 2 * point_index[m.point]
+            mo = 4 * midx[k]
+            xr, yr = red[k]
+            # vx = X - (a x - b y + c);  vy = Y - (b x + a y + d)
+            ix = add([j, mo, mo + 1, mo + 2], [1.0, -xr, yr, -1.0], 0.0, "model-point", m.model, m.point, "x",
+                     0.0, m.sx or s0, True, unit_id)
+            iy = add([j + 1, mo, mo + 1, mo + 3], [1.0, -yr, -xr, -1.0], 0.0, "model-point", m.model, m.point, "y",
+                     0.0, m.sy or s0, True, unit_id)
+            self.observation_of_measurement[k] = (ix, iy)
+            unit_id += 1
+        x0, y0 = self.ground_offset
+        self.observation_of_control = {}
+        for c in control.values():
+            act = c.group == 1
+            if c.point in point_index:
+                j = u_models + 2 * point_index[c.point]
+                ix = add([j], [1.0], x0, "control", "control", c.point, "x", c.X, c.sx or s0, act, unit_id)
+                iy = add([j + 1], [1.0], y0, "control", "control", c.point, "y", c.Y, c.sy or s0, act, unit_id)
+            else:   # weight-0 control measured once: discrepancy to its transformed coordinates
+                k = models_of[c.point][0]
+                mo = 4 * midx[k]
+                xr, yr = red[k]
+                ix = add([mo, mo + 1, mo + 2], [xr, -yr, 1.0], x0, "control", "control", c.point, "x",
+                         c.X, c.sx or s0, False, unit_id)
+                iy = add([mo, mo + 1, mo + 3], [yr, xr, 1.0], y0, "control", "control", c.point, "y",
+                         c.Y, c.sy or s0, False, unit_id)
+            self.observation_of_control[c.point] = (ix, iy)
+            unit_id += 1
+        n = len(observed)
+        self.jacobian = sp.csr_matrix((vals, (rows, cols)), shape=(n, u))
+        self.constant = np.array(const)
+        self.observations = ObservationTable(
+            kind=np.array(kind, dtype=object), group=np.array(group, dtype=object),
+            point=np.array(point, dtype=object), component=np.array(comp, dtype=object),
+            observed=np.array(observed), sigma=np.array(sigma), active=np.array(active, bool),
+            test_unit=np.array(unit, np.int64))
+        # The reduced ground coordinates of a point: X - X0; model shifts c, d are relative
+        # to (model centroid - X0) through the reduced model coordinates.
+        block = [f"model {m}" for m in self.model_ids for _ in range(4)] + \
+                [f"point {p}" for p in self.unknown_points for _ in range(2)]
+        name = ["a", "b", "c", "d"] * n_models + ["X", "Y"] * len(self.unknown_points)
+        initial = np.zeros(u)
+        initial[0:u_models:4] = 1.0
+        self.parameters = ParameterTable(
+            block=np.array(block, dtype=object), name=np.array(name, dtype=object), initial=initial,
+            point_blocks=[np.array([u_models + 2 * k, u_models + 2 * k + 1]) for k in range(len(self.unknown_points))])
+        self.models_of_point = {p: [ms[k].model for k in ks] for p, ks in models_of.items()}
+        self._check_datum()
+
+    # -- functional model ----------------------------------------------------------
+    def evaluate(self, x):
+        return self.jacobian @ x + self.constant, self.jacobian
+
+    # -- datum ---------------------------------------------------------------------
+    def _check_datum(self):
+        """Name models and parts that cannot be determined, before any factorisation."""
+        ms = self.case.measurements
+        per_model = Counter()
+        for k, m in enumerate(ms):
+            if m.point in self.point_index:
+                per_model[m.model] += 1
+        weak = [m for m in self.model_ids if per_model[m] < 2]
+        if weak:
+            raise DatumDefect(
+                f"model(s) {', '.join(weak)}: not determined (a similarity needs at least 2 points "
+                f"that are tie or control points; found {', '.join(str(per_model[m]) for m in weak)})",
+                [f"model {m}" for m in weak])
+        labels = self.model_parts()
+        part_of_model = dict(zip(self.model_ids, labels))
+        control_of_part = defaultdict(list)
+        for p, c in self.control.items():
+            if c.group == 1:
+                control_of_part[part_of_model[self.models_of_point[p][0]]].append(p)
+        for part in range(labels.max() + 1):
+            models = [m for m, lab in zip(self.model_ids, labels) if lab == part]
+            ctrl = control_of_part[part]
+            if len(ctrl) < 2:
+                shown = ", ".join(models[:12]) + (" ..." if len(models) > 12 else "")
+                raise DatumDefect(
+                    f"part with model(s) {shown}: not determined (datum defect: a planar block needs at least "
+                    f"2 control points of normal weight, the part has {len(ctrl)}"
+                    + (f": {', '.join(ctrl)}" if ctrl else "") + ")",
+                    [f"model {m}" for m in models])
+
+    def model_parts(self) -> np.ndarray:
+        """Connected part of each model (models linked through common unknown points)."""
+        a = self.jacobian[:, :self.u_models]
+        obs_model = np.asarray(abs(a).argmax(axis=1)).ravel() // 4
+        pts = self.jacobian[:, self.u_models:]
+        has_point = np.diff(pts.tocsr().indptr) > 0
+        pcol = np.asarray(abs(pts).argmax(axis=1)).ravel() // 2
+        sel = has_point & (self.observations.kind == "model-point")
+        nm, npnt = len(self.model_ids), len(self.unknown_points)
+        g = sp.csr_matrix((np.ones(sel.sum()), (obs_model[sel], nm + pcol[sel])), shape=(nm + npnt, nm + npnt))
+        _, lab = csgraph.connected_components(g, directed=False)
+        first = {}
+        out = np.array([first.setdefault(l, len(first)) for l in lab[:nm]])
+        return out
+
+    # -- results in the input's terms ---------------------------------------------
+    def transformed(self, x) -> np.ndarray:
+        """Transformed (ground) coordinates of every measurement, single points included."""
+        mo = 4 * self.measurement_model
+        a, b, c, d = x[mo], x[mo + 1], x[mo + 2], x[mo + 3]
+        xr, yr = self.reduced_xy[:, 0], self.reduced_xy[:, 1]
+        return np.column_stack([a * xr - b * yr + c + self.ground_offset[0],
+                                b * xr + a * yr + d + self.ground_offset[1]])
+
+    def point_coordinates(self, x) -> dict:
+        """Adjusted ground coordinates of the unknown points."""
+        out = {}
+        for p, k in self.point_index.items():
+            j = self.u_models + 2 * k
+            out[p] = (x[j] + self.ground_offset[0], x[j + 1] + self.ground_offset[1])
+        return out
+
+    def transformation(self, x, model) -> dict:
+        """Scale, rotation (gon) and shifts of a model's similarity in input units."""
+        k = self.model_ids.index(model)
+        a, b, c, d = x[4 * k:4 * k + 4]
+        cx, cy = self.model_centroid[k]
+        # X = a (x - cx) - b (y - cy) + c + X0  =>  shift at the model origin
+        c0 = c + self.ground_offset[0] - a * cx + b * cy
+        d0 = d + self.ground_offset[1] - b * cx - a * cy
+        return {"scale": float(np.hypot(a, b)), "rotation_gon": float(np.arctan2(b, a) * 200 / np.pi),
+                "a": float(a), "b": float(b), "c": float(c0), "d": float(d0)}
+
+    # -- JSON ----------------------------------------------------------------------
+    def points_json(self, result) -> dict:
+        """Adjusted coordinates and their a posteriori sigmas (metres)."""
+        sig = result.parameter_sigmas()
+        out = {}
+        for p, (X, Y) in self.point_coordinates(result.x).items():
+            j = self.u_models + 2 * self.point_index[p]
+            out[p] = {"X": X, "Y": Y, "sX": sig[j], "sY": sig[j + 1]}
+        return out
+
+    def extra_json(self, result) -> dict:
+        parts = self.model_parts()
+        return {"models": {m: {**self.transformation(result.x, m), "part": int(parts[k]) + 1}
+                           for k, m in enumerate(self.model_ids)},
+                "single_points": [{"model": self.case.measurements[k].model,
+                                   "point": self.case.measurements[k].point}
+                                  for k in self.single_points]}

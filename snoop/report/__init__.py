@@ -1,0 +1,1 @@
+"""*Report*: terminal summaries, PAT-M style listings, histories, comparisons, HTML."""

@@ -1,0 +1,63 @@
+"""Compact rich summaries for the terminal."""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from snoop.statistics import BMethod, global_test, normal_critical, observation_statistics
+
+
+def _fmt(x, digits=3):
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "-"
+    return f"{x:.{digits}f}"
+
+
+def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alpha_global: float = 0.05):
+    """Rich renderables: the overview and the worst observations by |w|."""
+    gt = global_test(result.vtpv, result.sigma0_prior, result.redundancy, alpha_global)
+    head = Table(show_header=False, box=None, pad_edge=False)
+    head.add_row("observations n", str(result.n))
+    head.add_row("unknowns u", str(result.u))
+    head.add_row("redundancy f", str(result.redundancy))
+    head.add_row("sigma0 a priori", f"{result.sigma0_prior:.6g}")
+    head.add_row("sigma0 a posteriori", f"{result.sigma0:.6g}")
+    head.add_row("vtPv", f"{result.vtpv:.6g}")
+    head.add_row("global test", f"T = {gt['statistic']:.4g} vs chi2({result.redundancy}, {1 - alpha_global:.2f}) = "
+                                f"{gt['critical']:.4g}: {'passed' if gt['passed'] else 'REJECTED'}")
+    if len(result.parts) > 1:
+        head.add_row("parts", f"{len(result.parts)} unconnected parts, adjusted separately: " + "; ".join(
+            f"part {p.index + 1}: n {p.n}, u {p.u}, f {p.redundancy}, sigma0 {_fmt(p.sigma0)}"
+            for p in result.parts))
+    if not model_converged(result):
+        head.add_row("convergence", f"NOT converged after {result.iterations} iterations")
+    st = observation_statistics(result, bmethod)
+    obs = result.observations
+    crit = normal_critical(bmethod.alpha0)
+    table = Table(title=f"worst {worst} observations by |w| (critical {crit:.2f} at alpha0 {bmethod.alpha0:g})")
+    for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):
+        table.add_column(col, justify="left" if col == "observation" else "right")
+    order = np.argsort(-np.nan_to_num(np.abs(st.w), nan=-1))[:worst]
+    for i in order:
+        flag = "!" if abs(st.w[i]) > crit else ""
+        if st.redundancy_numbers[i] < 0.1:
+            flag += " r<0.1"
+        table.add_row(obs.label(i) + ("" if obs.active[i] else " (weight 0)"), _fmt(result.v[i]),
+                      _fmt(st.redundancy_numbers[i], 2), _fmt(st.w[i], 2), _fmt(st.tau[i], 2),
+                      _fmt(st.nabla[i]), _fmt(st.mdb[i]), flag)
+    return head, table
+
+
+def model_converged(result):
+    return result.converged
+
+
+def adjustment_summary(result, bmethod: BMethod = BMethod(), worst: int = 10) -> str:
+    buf = io.StringIO()
+    console = Console(file=buf, width=120, force_terminal=False)
+    for item in adjustment_tables(result, bmethod, worst):
+        console.print(item)
+    return buf.getvalue()

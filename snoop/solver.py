@@ -1,0 +1,421 @@
+"""The *solver*: sparse reduced normal equations, rank check and selected inversion.
+
+N = A'PA is split into point parameters (``point_blocks``: each block couples only with
+itself) and the rest (orientations). The point blocks are inverted block by block and
+eliminated (seed 001, eq. 12a and 15: the reduced normal equations are the Schur
+complement S = N_rr - N_re N_ee^-1 N_er). S is ordered by a breadth-first level
+structure of its graph; consecutive levels only touch their neighbours, so S is
+block-tridiagonal and is factorised level by level with dense LAPACK blocks. The same
+sweep gives the *selected inverse*: the blocks of S^-1 on the block-tridiagonal pattern
+(which contains the pattern of S), from which a_i Qxx a_i' follows for every
+observation without forming Qxx or Qvv (Takahashi's idea in its block-tridiagonal form,
+also known as the recursive Green's function algorithm).
+
+Cost: the sum over levels of (level width)^3; for strip blocks the width is that of
+a front across the block, so a block of 50 strips x 200 models costs a few 10^9 flops.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from snoop.errors import DatumDefect
+
+PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matrix
+MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
+
+
+def level_structure(pattern: sp.spmatrix) -> tuple[np.ndarray, np.ndarray]:
+    """Breadth-first levels of a symmetric sparsity graph, component by component.
+
+    Returns (component label per node, level per node); levels are numbered globally,
+    so that nodes of different components never share or touch a level, and every edge
+    joins nodes whose levels differ by at most one.
+    """
+    graph = sp.csr_matrix(pattern, dtype=bool)
+    n_comp, labels = csgraph.connected_components(graph, directed=False)
+    levels = np.empty(graph.shape[0], dtype=np.int64)
+    offset = 0
+    for c in range(n_comp):
+        nodes = np.flatnonzero(labels == c)
+        if len(nodes) == 1:
+            levels[nodes] = offset
+            offset += 1
+            continue
+        sub = graph[nodes][:, nodes]
+        start = 0
+        dist = None
+        for _ in range(4):  # pseudo-peripheral start node (George & Liu)
+            dist = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=start)
+            far = int(np.argmax(dist))
+            if dist[far] <= dist[start] or far == start:
+                break
+            ecc_old = dist.max()
+            dist_far = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=far)
+            if dist_far.max() <= ecc_old:
+                break
+            start, dist = far, dist_far
+        dist = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=start)
+        d = dist.astype(np.int64)
+        levels[nodes] = d + offset
+        offset += int(d.max()) + 1
+    return labels, levels
+
+
+def _merge_levels(levels: np.ndarray, min_size: int) -> np.ndarray:
+    """Merge consecutive levels into blocks of at least ``min_size`` nodes."""
+    counts = np.bincount(levels)
+    block_of_level = np.empty(len(counts), dtype=np.int64)
+    block, size = 0, 0
+    for lev, c in enumerate(counts):
+        block_of_level[lev] = block
+        size += c
+        if size >= min_size:
+            block, size = block + 1, 0
+    return block_of_level[levels]
+
+
+class BlockTridiagonalFactor:
+    """LDL'-type block factorisation of an SPD matrix that is block-tridiagonal in a
+    level ordering, with a rank check, solves and the selected inverse."""
+
+    def __init__(self, matrix: sp.spmatrix, labels=None, min_level_size: int = MIN_LEVEL_SIZE,
+                 structure: sp.spmatrix | None = None):
+        matrix = sp.csr_matrix(matrix)
+        n = matrix.shape[0]
+        self.n = n
+        self.labels = labels
+        diag = matrix.diagonal()
+        bad = np.flatnonzero(~(diag > 0))
+        if len(bad):
+            raise DatumDefect(self._name("not determined (no observation acts on it)", bad), self._names(bad))
+        self.scale = 1.0 / np.sqrt(diag)
+        scaled = sp.diags(self.scale) @ matrix @ sp.diags(self.scale)
+        pattern = scaled if structure is None else (abs(scaled) + abs(structure)).tocsr()
+        self.component, lev = level_structure(pattern)
+        blocks = _merge_levels(lev, min_level_size)
+        order = np.argsort(blocks, kind="stable")
+        self.block_of = blocks
+        self.n_blocks = int(blocks.max()) + 1 if n else 0
+        bounds = np.searchsorted(blocks[order], np.arange(self.n_blocks + 1))
+        self.index = [order[bounds[k]:bounds[k + 1]] for k in range(self.n_blocks)]
+        self.pos = np.empty(n, dtype=np.int64)
+        for idx in self.index:
+            self.pos[idx] = np.arange(len(idx))
+        scaled = scaled.tocsr()
+        self._diag = [scaled[idx][:, idx].toarray() for idx in self.index]
+        self._upper = [scaled[self.index[k]][:, self.index[k + 1]].toarray()
+                       for k in range(self.n_blocks - 1)]
+        self._factor()
+
+    # -- naming -----------------------------------------------------------------
+    def _names(self, idx):
+        if self.labels is None:
+            return [f"unknown {i}" for i in idx]
+        return [self.labels[i] for i in idx]
+
+    def _name(self, what, idx):
+        names = self._names(idx)
+        shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+        return f"{shown}: {what}"
+
+    # -- factorisation ----------------------------------------------------------
+    def _factor(self):
+        self._chol = []     # Cholesky factors of the pivot blocks Sigma_k
+        self._w = []        # W_k = Sigma_k^-1 B_k
+        prev_w, prev_b = None, None
+        for k in range(self.n_blocks):
+            sigma = self._diag[k].copy()
+            if k > 0:
+                sigma -= prev_b.T @ prev_w
+            try:
+                c = la.cho_factor(sigma, lower=True, check_finite=False)
+                pivots = np.diag(c[0]) ** 2
+                ok = pivots.min() > PIVOT_TOLERANCE
+            except la.LinAlgError:
+                ok = False
+            if not ok:
+                self._raise_defect(k, sigma)
+            self._chol.append(c)
+            if k < self.n_blocks - 1:
+                b = self._upper[k]
+                w = la.cho_solve(c, b, check_finite=False)
+                self._w.append(w)
+                prev_w, prev_b = w, b
+
+    def _raise_defect(self, k, sigma):
+        vals, vecs = la.eigh(sigma)
+        null = vecs[:, vals < max(PIVOT_TOLERANCE, 1e-8 * vals.max())]
+        if null.shape[1] == 0:
+            null = vecs[:, :1]
+        weight = np.sqrt((null ** 2).sum(axis=1))
+        involved = self.index[k][weight > 0.05 * weight.max()]
+        comp = self.component[self.index[k][0]]
+        members = np.flatnonzero(self.component == comp)
+        raise DatumDefect(
+            self._name(f"not determined (datum defect of rank {null.shape[1]}; "
+                       f"the part has {len(members)} unknowns)", involved),
+            self._names(involved))
+
+    # -- solves -----------------------------------------------------------------
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """x = M^-1 rhs for a vector or a matrix of right-hand sides (rows = unknowns)."""
+        rhs = np.asarray(rhs, float)
+        vec = rhs.ndim == 1
+        b = (rhs.reshape(self.n, -1) * self.scale[:, None])
+        y = [b[idx] for idx in self.index]
+        for k in range(1, self.n_blocks):
+            y[k] = y[k] - self._w[k - 1].T @ y[k - 1]
+        x = [None] * self.n_blocks
+        for k in range(self.n_blocks - 1, -1, -1):
+            t = y[k] if k == self.n_blocks - 1 else y[k] - self._upper[k] @ x[k + 1]
+            x[k] = la.cho_solve(self._chol[k], t, check_finite=False)
+        out = np.empty_like(b)
+        for idx, xk in zip(self.index, x):
+            out[idx] = xk
+        out *= self.scale[:, None]
+        return out[:, 0] if vec else out
+
+    # -- selected inverse -------------------------------------------------------
+    def selected_inverse(self):
+        """Blocks of M^-1 (scaled): diagonal blocks G_kk and upper blocks G_k,k+1."""
+        if hasattr(self, "_g_diag"):
+            return self._g_diag, self._g_up
+        kb = self.n_blocks
+        g_diag = [None] * kb
+        g_up = [None] * max(kb - 1, 0)
+        for k in range(kb - 1, -1, -1):
+            inv = la.cho_solve(self._chol[k], np.eye(len(self.index[k])), check_finite=False)
+            if k == kb - 1:
+                g_diag[k] = inv
+            else:
+                w = self._w[k]
+                g_next = g_diag[k + 1]
+                wg = w @ g_next
+                g_up[k] = -wg
+                g_diag[k] = inv + wg @ w.T
+        self._g_diag, self._g_up = g_diag, g_up
+        return g_diag, g_up
+
+    def inverse_entries(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Entries (rows[t], cols[t]) of M^-1; each pair must lie on the block-tridiagonal
+        pattern (levels at most one apart), which holds for every pair coupled in M."""
+        g_diag, g_up = self.selected_inverse()
+        rows = np.asarray(rows, np.int64)
+        cols = np.asarray(cols, np.int64)
+        out = np.empty(len(rows))
+        bi, bj = self.block_of[rows], self.block_of[cols]
+        if np.any(np.abs(bi - bj) > 1):
+            raise ValueError("inverse_entries: a pair lies outside the selected pattern")
+        lo = np.minimum(bi, bj)
+        order = np.argsort(lo, kind="stable")
+        bounds = np.searchsorted(lo[order], np.arange(self.n_blocks + 1))
+        pi, pj = self.pos[rows], self.pos[cols]
+        for k in range(self.n_blocks):
+            sel = order[bounds[k]:bounds[k + 1]]
+            if len(sel) == 0:
+                continue
+            same = bi[sel] == bj[sel]
+            s = sel[same]
+            out[s] = g_diag[k][pi[s], pj[s]]
+            s = sel[~same & (bi[sel] < bj[sel])]
+            if len(s):
+                out[s] = g_up[k][pi[s], pj[s]]
+            s = sel[~same & (bi[sel] > bj[sel])]
+            if len(s):
+                out[s] = g_up[k][pj[s], pi[s]]
+        return out * self.scale[rows] * self.scale[cols]
+
+
+def block_diagonal_inverse(matrix: sp.csr_matrix, blocks: list, labels=None) -> sp.csr_matrix:
+    """Inverse of a block-diagonal SPD matrix given by index blocks, as a sparse matrix.
+
+    Blocks of equal size are inverted together (batched LAPACK). A block that is not
+    positive definite means that point is not determined: DatumDefect names it.
+    """
+    n = matrix.shape[0]
+    rows, cols, vals = [], [], []
+    by_size: dict[int, list] = {}
+    for blk in blocks:
+        by_size.setdefault(len(blk), []).append(blk)
+    matrix = sp.csr_matrix(matrix)
+    for size, group in by_size.items():
+        idx = np.array(group, dtype=np.int64)           # (m, size)
+        r = np.repeat(idx, size, axis=1).reshape(-1)
+        c = np.tile(idx, (1, size)).reshape(-1)
+        dense = np.asarray(matrix[r, c]).reshape(len(group), size, size)
+        scale = np.sqrt(np.abs(np.einsum("kii->ki", dense)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scaled = dense / scale[:, :, None] / scale[:, None, :]
+        scaled = np.nan_to_num(scaled)
+        eig = np.linalg.eigvalsh(scaled)
+        bad = np.flatnonzero(~(eig.min(axis=1) > PIVOT_TOLERANCE))
+        if len(bad):
+            names = [labels[group[b][0]] if labels is not None else f"unknown {group[b][0]}" for b in bad]
+            shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+            raise DatumDefect(f"{shown}: point not determined (too few observations)", names)
+        inv = np.linalg.inv(scaled) / scale[:, :, None] / scale[:, None, :]
+        rows.append(r)
+        cols.append(c)
+        vals.append(inv.reshape(-1))
+    if not rows:
+        return sp.csr_matrix((n, n))
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+class ReducedNormalEquations:
+    """Normal equations N = A'PA with point blocks eliminated; solves and Qxx pieces.
+
+    ``jacobian`` A (n x u), ``weights`` p (n,), ``point_blocks`` lists index arrays of
+    point parameters. ``structure_rows`` marks the rows whose sparsity (not weight)
+    must be covered by the selected inverse: all rows, so that inactive observations
+    (weight 0) can be tested too.
+    """
+
+    def __init__(self, jacobian: sp.csr_matrix, weights: np.ndarray, point_blocks: list,
+                 labels=None):
+        a = sp.csr_matrix(jacobian)
+        n, u = a.shape
+        self.u = u
+        self.labels = labels
+        is_point = np.zeros(u, bool)
+        if point_blocks:
+            pidx = np.concatenate([np.asarray(b, np.int64) for b in point_blocks])
+            is_point[pidx] = True
+        self.e = np.flatnonzero(is_point)         # eliminated (point) unknowns
+        self.r = np.flatnonzero(~is_point)        # reduced (orientation) unknowns
+        pos = np.empty(u, np.int64)
+        pos[self.e] = np.arange(len(self.e))
+        pos[self.r] = np.arange(len(self.r))
+        self.a_e = a[:, self.e].tocsr()
+        self.a_r = a[:, self.r].tocsr()
+        pw = sp.diags(weights)
+        n_ee = (self.a_e.T @ pw @ self.a_e).tocsr()
+        n_er = (self.a_e.T @ pw @ self.a_r).tocsr()
+        n_rr = (self.a_r.T @ pw @ self.a_r).tocsr()
+        lab_e = None if labels is None else [labels[j] for j in self.e]
+        lab_r = None if labels is None else [labels[j] for j in self.r]
+        blocks_local = [pos[np.asarray(b, np.int64)] for b in point_blocks]
+        self._check_point_blocks(n_ee, blocks_local)
+        self.n_ee_inv = block_diagonal_inverse(n_ee, blocks_local, lab_e)
+        self.n_er = n_er
+        self.m = (self.n_ee_inv @ n_er).tocsr()               # N_ee^-1 N_er
+        schur = (n_rr - n_er.T @ self.m).tocsr()
+        self.schur = schur
+        # T = A_r - A_e N_ee^-1 N_er: the rows' reduced "effective" Jacobian.
+        self.t = (self.a_r - self.a_e @ self.m).tocsr()
+        self.t.eliminate_zeros()
+        structure = abs(self.t).T @ abs(self.t) if len(self.r) else None
+        self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure) if len(self.r) else None
+        self._e_rows = (self.a_e @ self.n_ee_inv).tocsr()      # A_e N_ee^-1
+
+    @staticmethod
+    def _check_point_blocks(n_ee, blocks):
+        inside = np.full(n_ee.shape[0], -1, np.int64)
+        for k, b in enumerate(blocks):
+            inside[b] = k
+        coo = n_ee.tocoo()
+        if np.any(inside[coo.row] != inside[coo.col]):
+            raise ValueError("point blocks couple with each other: they cannot be eliminated blockwise")
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """x = N^-1 rhs (vector or matrix with u rows)."""
+        rhs = np.asarray(rhs, float)
+        vec = rhs.ndim == 1
+        rhs = rhs.reshape(self.u, -1)
+        b_e, b_r = rhs[self.e], rhs[self.r]
+        x = np.empty_like(rhs)
+        if len(self.r):
+            x_r = self.factor.solve(b_r - self.m.T @ b_e)
+            x[self.r] = x_r
+            x[self.e] = self.n_ee_inv @ (b_e - self.n_er @ x_r)
+        else:
+            x[self.e] = self.n_ee_inv @ b_e
+        return x[:, 0] if vec else x
+
+    def _qrr_entries(self, rows, cols):
+        return self.factor.inverse_entries(rows, cols)
+
+    def hat_diagonal(self) -> np.ndarray:
+        """h_i = a_i Qxx a_i' for every row of A (active or not)."""
+        h = np.asarray(self._e_rows.multiply(self.a_e).sum(axis=1)).ravel()
+        if len(self.r):
+            h += self._quadratic_rows(self.t, self.t)
+        return h
+
+    def hat_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """h_ij = a_i Qxx a_j' for row pairs that share their unknowns' neighbourhood
+        (the coordinates of one point in one model or image, or of one control point)."""
+        i = np.asarray(i, np.int64)
+        j = np.asarray(j, np.int64)
+        h = np.asarray(self._e_rows[i].multiply(self.a_e[j]).sum(axis=1)).ravel()
+        if len(self.r):
+            h += self._quadratic_rows(self.t[i], self.t[j])
+        return h
+
+    def _quadratic_rows(self, t1: sp.csr_matrix, t2: sp.csr_matrix) -> np.ndarray:
+        """sum_jk t1[i,j] Qrr[j,k] t2[i,k] row by row, from the selected inverse."""
+        t1 = sp.csr_matrix(t1)
+        t2 = sp.csr_matrix(t2)
+        out = np.zeros(t1.shape[0])
+        # Expand every row into its (j, k) pairs: rows are short (a few dozen entries).
+        nnz1 = np.diff(t1.indptr)
+        nnz2 = np.diff(t2.indptr)
+        counts = nnz1 * nnz2
+        if counts.sum() == 0:
+            return out
+        row_of = np.repeat(np.arange(t1.shape[0]), counts)
+        # offsets of each pair inside its row
+        start1 = np.repeat(t1.indptr[:-1], counts)
+        start2 = np.repeat(t2.indptr[:-1], counts)
+        local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        n2 = np.repeat(nnz2, counts)
+        a = start1 + local // n2
+        b = start2 + local % n2
+        q = self._qrr_entries(t1.indices[a], t2.indices[b])
+        np.add.at(out, row_of, t1.data[a] * q * t2.data[b])
+        return out
+
+    def qxx_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Entries Qxx[i, j] for unknown pairs in one neighbourhood (the coordinates of a
+        point, the parameters of a station, a point and a station that observes it)."""
+        i = np.asarray(i, np.int64)
+        j = np.asarray(j, np.int64)
+        is_e = np.zeros(self.u, bool)
+        is_e[self.e] = True
+        local = np.empty(self.u, np.int64)
+        local[self.e] = np.arange(len(self.e))
+        local[self.r] = np.arange(len(self.r))
+        out = np.zeros(len(i))
+        both_e = is_e[i] & is_e[j]
+        if both_e.any():
+            out[both_e] = np.asarray(self.n_ee_inv[local[i[both_e]], local[j[both_e]]]).ravel()
+        if len(self.r):
+            out += self._quadratic_rows(self._reduced_rows(i, is_e, local),
+                                        self._reduced_rows(j, is_e, local))
+        return out
+
+    def _reduced_rows(self, idx, is_e, local):
+        """Rows expressing each unknown in the reduced space: -M for a point unknown,
+        a unit row for an orientation unknown."""
+        nr = len(self.r)
+        unit = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), local[idx] % max(nr, 1))),
+                             shape=(len(idx), nr))
+        pick = sp.diags(is_e[idx].astype(float))
+        sel = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), np.where(is_e[idx], local[idx], 0))),
+                            shape=(len(idx), len(self.e)))
+        return (sp.diags((~is_e[idx]).astype(float)) @ unit - pick @ sel @ self.m).tocsr()
+
+    def qxx_diagonal(self) -> np.ndarray:
+        """diag(Qxx) of all unknowns, from the selected inverse (no dense inverse)."""
+        d = np.empty(self.u)
+        if len(self.r):
+            rr = np.arange(len(self.r))
+            d[self.r] = self._qrr_entries(rr, rr)
+            # Q_ee = N_ee^-1 + M Q_rr M'
+            d[self.e] = self.n_ee_inv.diagonal() + self._quadratic_rows(self.m, self.m)
+        else:
+            d[self.e] = self.n_ee_inv.diagonal()
+        return d

@@ -1,0 +1,237 @@
+"""*Statistics*: the hypothesis tests of data snooping and Baarda's reliability measures.
+
+Formulas as in ``docs/statistics.md`` (copied from the project's shared notes):
+residuals v = computed - observed, cofactors qvv from :mod:`snoop.adjust`.
+
+* global test  T = vtPv / sigma0^2 ~ chi2(f)
+* Baarda's w   w_i = v_i / (sigma0 sqrt(qvv_ii))          ~ N(0, 1)   (a priori sigma0)
+* Pope's tau   tau_i = v_i / (sigma0_hat sqrt(qvv_ii))     ~ tau(f)    (a posteriori)
+* studentised  t_i = tau_i sqrt((f-1)/(f-tau_i^2))         ~ t(f-1)    (leave one out)
+* groups of b coordinates (a point): T = v' Qvv_CC^-1 v / (b sigma0^2) ~ F(b, inf)
+* B-method: delta0 = N(1-alpha0/2) + N(beta0), lambda0 = delta0^2; a b-dimensional test
+  keeps lambda0 and the power and gets its own alpha_b
+* MDB  nabla0_i = delta0 sigma_i / sqrt(r_i); estimated error nabla_i = -v_i / r_i
+
+For inactive observations (weight 0, eliminated) v is the discrepancy against the
+adjustment without them and qvv its cofactor: the same statistics then are the
+leave-one-out tests, and nabla = -v.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+
+# -- distributions ---------------------------------------------------------------
+def normal_critical(alpha: float) -> float:
+    """Two-sided critical value of N(0, 1): 3.29 for alpha = 0.001."""
+    return float(stats.norm.ppf(1.0 - alpha / 2.0))
+
+
+def tau_critical(alpha: float, f: int) -> float:
+    """Two-sided critical value of Pope's tau distribution with f degrees of freedom:
+    tau = sqrt(f) t / sqrt(f - 1 + t^2), t ~ Student t(f - 1)."""
+    if f <= 1:
+        return float(np.sqrt(max(f, 0)))
+    t = stats.t.ppf(1.0 - alpha / 2.0, f - 1)
+    return float(np.sqrt(f) * t / np.sqrt(f - 1 + t * t))
+
+
+def tau_to_t(tau, f):
+    """Externally studentised residual from tau: t = tau sqrt((f-1)/(f-tau^2))."""
+    tau = np.asarray(tau, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return tau * np.sqrt((f - 1) / np.maximum(f - tau * tau, 1e-300))
+
+
+def t_to_tau(t, f):
+    """tau from a Student t with f - 1 degrees of freedom (the inverse of tau_to_t)."""
+    t = np.asarray(t, float)
+    return np.sqrt(f) * t / np.sqrt(f - 1 + t * t)
+
+
+def sidak(alpha_familywise: float, m: int) -> float:
+    """Per-test level that keeps the family-wise level over m tests (Pope's choice)."""
+    return float(1.0 - (1.0 - alpha_familywise) ** (1.0 / max(m, 1)))
+
+
+# -- B-method --------------------------------------------------------------------
+@dataclass(frozen=True)
+class BMethod:
+    """Baarda's B-method: one alpha0 and power beta0 for all tests of any dimension."""
+
+    alpha0: float = 0.001
+    beta0: float = 0.80
+
+    @property
+    def delta0(self) -> float:
+        """Non-centrality (lower bound) of the one-dimensional test: 4.13 for 0.1 %, 80 %."""
+        return float(stats.norm.ppf(1 - self.alpha0 / 2) + stats.norm.ppf(self.beta0))
+
+    @property
+    def lambda0(self) -> float:
+        return self.delta0 ** 2
+
+    def alpha(self, b: int) -> float:
+        """Level of a b-dimensional chi2 test with the same lambda0 and power."""
+        if b == 1:
+            return self.alpha0
+        crit = stats.ncx2.ppf(1.0 - self.beta0, b, self.lambda0)
+        return float(stats.chi2.sf(crit, b))
+
+    def f_critical(self, b: int, alpha: float | None = None) -> float:
+        """Critical value of T ~ F(b, inf) = chi2(b)/b at alpha (default: alpha(b))."""
+        a = self.alpha(b) if alpha is None else alpha
+        return float(stats.chi2.isf(a, b) / b)
+
+
+def alpha_for_dimension(alpha1: float, b: int, beta0: float) -> float:
+    """B-method level of a b-dimensional test whose one-dimensional level is alpha1."""
+    return BMethod(alpha1, beta0).alpha(b)
+
+
+# -- single observations ---------------------------------------------------------
+def global_test(vtpv: float, sigma0_prior: float, f: int, alpha: float = 0.05) -> dict:
+    """T = vtPv / sigma0^2 against the upper chi2(f) quantile."""
+    stat = vtpv / sigma0_prior ** 2
+    crit = float(stats.chi2.isf(alpha, f)) if f > 0 else float("nan")
+    return {"statistic": float(stat), "critical": crit, "alpha": alpha, "redundancy": int(f),
+            "passed": bool(f > 0 and stat <= crit),
+            "variance_factor": float(stat / f) if f > 0 else float("nan")}
+
+
+@dataclass
+class ObservationStatistics:
+    """Per-observation statistics (arrays over all observations)."""
+
+    v: np.ndarray
+    redundancy_numbers: np.ndarray
+    w: np.ndarray
+    tau: np.ndarray
+    t: np.ndarray
+    nabla: np.ndarray
+    mdb: np.ndarray
+    external_reliability: np.ndarray   # normalised: delta0 sqrt((1 - r) / r)
+    sigma: np.ndarray                  # a priori sigma of each observation
+
+
+def observation_statistics(result, bmethod: BMethod = BMethod()) -> ObservationStatistics:
+    """w, tau, t, nabla, MDB and external reliability of every observation.
+
+    tau and t use the a posteriori sigma0 and redundancy of the observation's part."""
+    obs = result.observations
+    active = obs.active
+    v, q, r = result.v, result.qvv, result.redundancy_numbers
+    s0 = result.sigma0_prior
+    s0_hat = result.sigma0_of_observation()
+    f = result.redundancy_of_observation().astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sq = np.sqrt(q)
+        w = np.where(sq > 1e-12 * obs.sigma / s0, v / (s0 * sq), np.nan)
+        raw = v / (s0_hat * sq)
+        # active: raw is tau; inactive: raw is an externally studentised t with f dof
+        tau = np.where(active, raw, t_to_tau(raw, f + 1))
+        t = np.where(active, tau_to_t(raw, f), raw)
+        tau = np.where(np.isfinite(tau), tau, np.nan)
+        nabla = np.where(active, np.where(r > 1e-12, -v / r, np.nan), -v)
+        mdb = np.where(r > 1e-12, bmethod.delta0 * obs.sigma / np.sqrt(r), np.inf)
+        ext = np.where(r > 1e-12, bmethod.delta0 * np.sqrt(np.maximum(1 - r, 0) / r), np.inf)
+    return ObservationStatistics(v, r, w, tau, t, nabla, mdb, ext, obs.sigma.copy())
+
+
+def external_reliability_effect(result, i: int, bias: float) -> np.ndarray:
+    """Effect of a bias in observation i on the unknowns: Qxx a_i' p_i bias."""
+    a = result.jacobian[i].toarray().ravel()
+    return result.normal_equations.solve(a * result.nominal_weights[i] * bias)
+
+
+def correlation_column(result, j: int) -> np.ndarray:
+    """rho_ij of the test statistic of observation j with those of all observations:
+    Qvv_ij / sqrt(Qvv_ii Qvv_jj) (P diagonal cancels)."""
+    col = result.qvv_column(j)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = col / np.sqrt(result.qvv * result.qvv[j])
+    return np.nan_to_num(rho)
+
+
+# -- groups (test units) -----------------------------------------------------------
+@dataclass
+class UnitTests:
+    """Tests of groups of observations (a point's coordinates), one row per unit."""
+
+    members: list                 # list of observation index arrays
+    dimension: np.ndarray         # b
+    statistic: np.ndarray         # T ~ F(b, inf) with the a priori sigma0
+    statistic_external: np.ndarray  # T with sigma0_hat of the adjustment without the unit
+    nabla: list                   # estimated error vectors (units of the observations)
+    checkable: np.ndarray         # False: all members below the minimum redundancy
+
+
+def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
+    """Group tests of ``units`` (lists of observation indices in one neighbourhood).
+
+    Members with r below ``min_redundancy`` are left out of their unit's test (they are
+    not checkable); a unit with no member left gets statistic nan and checkable False.
+    Active units: T = v' Qvv^-1 v / (b sigma0^2); inactive units (all members weight 0):
+    the discrepancies with their cofactor P^-1 + A Qxx A'.
+    """
+    r = result.redundancy_numbers
+    s0 = result.sigma0_prior
+    members = []
+    for u in units:
+        u = np.asarray(u, np.int64)
+        members.append(u[r[u] >= min_redundancy] if min_redundancy > 0 else u)
+    m = len(members)
+    dim = np.array([len(u) for u in members], np.int64)
+    stat = np.full(m, np.nan)
+    stat_ext = np.full(m, np.nan)
+    nabla = [np.full(len(u), np.nan) for u in members]
+    s0_hat = result.sigma0_of_observation()
+    f_obs = result.redundancy_of_observation()
+    for b in np.unique(dim):
+        if b == 0:
+            continue
+        which = np.flatnonzero(dim == b)
+        idx = np.array([members[k] for k in which])              # (mb, b)
+        ii = np.repeat(idx, b, axis=1).reshape(-1)
+        jj = np.tile(idx, (1, b)).reshape(-1)
+        q = result.qvv_pairs(ii, jj).reshape(len(which), b, b)
+        v = result.v[idx]                                          # (mb, b)
+        ok = np.linalg.cond(q) < 1e12
+        qs = np.where(ok[:, None, None], q, np.eye(b))
+        sol = np.linalg.solve(qs, v[:, :, None])[:, :, 0]          # Q^-1 v
+        quad = np.einsum("ki,ki->k", v, sol)
+        t_a = quad / (b * s0 ** 2)
+        act = result.active[idx[:, 0]]
+        p = result.nominal_weights[idx]
+        nab = np.where(act[:, None], -sol / p, -v)
+        first = idx[:, 0]
+        f = f_obs[first].astype(float)
+        s_hat2 = s0_hat[first] ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            vtpv_part = s_hat2 * f
+            ext_active = (quad / b) / ((vtpv_part - quad) / (f - b))
+            ext_inactive = (quad / b) / s_hat2
+        t_ext = np.where(act, ext_active, ext_inactive)
+        for row, k in enumerate(which):
+            if ok[row]:
+                stat[k] = t_a[row]
+                stat_ext[k] = t_ext[row]
+                nabla[k] = nab[row]
+    checkable = dim > 0
+    return UnitTests(members, dim, stat, stat_ext, nabla, checkable)
+
+
+def unit_p_value_critical(b: int, alpha: float, f: int | None = None) -> float:
+    """Critical value of a b-dimensional unit test: F(b, inf) (f None) or F(b, f - b)."""
+    if f is None:
+        return float(stats.chi2.isf(alpha, b) / b)
+    return float(stats.f.isf(alpha, b, max(f - b, 1)))
+
+
+def solve_alpha_for_critical(crit: float, b: int) -> float:
+    """Level alpha at which chi2(b)/b has critical value ``crit`` (for reporting)."""
+    return float(stats.chi2.sf(crit * b, b))
+
