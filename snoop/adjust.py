@@ -128,9 +128,10 @@ class AdjustmentResult:
         return adjustment_summary(self)
 
 
-def _parts(jacobian: sp.csr_matrix, u: int):
-    """Connected parts of the block: unknowns linked through common observations."""
-    a = sp.csr_matrix(jacobian, dtype=bool).astype(np.int8)
+def _parts(jacobian: sp.csr_matrix, u: int, active: np.ndarray):
+    """Connected parts of the block: unknowns linked through common active observations;
+    an inactive observation belongs to the part of its first unknown."""
+    a = sp.csr_matrix(jacobian, dtype=bool)[np.flatnonzero(active)].astype(np.int8)
     graph = (a.T @ a).tocsr()
     n_parts, label = csgraph.connected_components(graph, directed=False)
     obs_part = np.full(jacobian.shape[0], n_parts, np.int64)   # n_parts: "no unknown"
@@ -199,7 +200,7 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, max_iterations: int | No
     qvv = np.where(obs.active, 1.0 / nominal - h, 1.0 / nominal + h)
     r = np.where(obs.active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
     r = np.clip(r, 0.0, 1.0)
-    n_parts, par_part, obs_part = _parts(jac, u)
+    n_parts, par_part, obs_part = _parts(jac, u, obs.active)
     parts = []
     for k in range(n_parts):
         oi = np.flatnonzero(obs_part == k)

@@ -1,10 +1,617 @@
-"""*Strategy*: the elimination loop (placeholder until the screening loop lands)."""
+"""*Strategy*: the automatic Fehlersuche (blunder search) by data snooping.
+
+Entry point :func:`screen`: adjust, test every test unit, decide what to eliminate,
+re-adjust, repeat until nothing is significant; then re-test every eliminated item
+against the clean solution and put back what is no longer significant. Every run is
+kept (:class:`RunRecord`).
+
+Strategies
+  iterative  each run eliminates the one most significant unit (largest ratio of its
+             statistic to its critical value), then everything is re-tested.
+  schneider  several eliminations per run, as Schneider did by hand in his run 1:
+             every significant unit that is not strongly correlated (|rho| >=
+             ``correlation_limit``, default 0.3) with a larger significant one.
+  danish     robust reweighting (Danish method) first, then a confirming iterative
+             pass; the final weight factors are reported.
+
+Test units (``unit``)
+  point      the coordinates of one point in one model (or image), or of one control
+             point, tested together (F test of dimension b = 2 or 3) and eliminated as a
+             whole, as Schneider did.
+  component  every coordinate on its own (w or tau test).
+
+Levels. A block has hundreds of tests per run. The per-test level is
+``alpha = min(alpha0, 1 - (1 - familywise)^(1/m))`` with m the number of units tested
+in the run (Sidak, as Pope did); default familywise = 0.05, so a clean block loses a
+good point in about one run in twenty at most. Group tests of dimension b get the
+B-method level alpha_b that has the same non-centrality lambda0 and power as the
+one-dimensional test at alpha. MDBs always come from the B-method with alpha0 and the
+power (``--alpha0``, ``--power``), so they stay comparable between blocks.
+
+Safeguards. Components with redundancy number below ``min_redundancy`` (0.1) are never
+tested or eliminated: they are reported as not checkable with their MDB. An elimination
+that would leave part of the block undetermined is refused (and reported). Units whose
+tests cannot be told apart (|rho| >= 0.95) are named in ``ambiguous_with``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import stats as sstats
+
+from snoop.adjust import adjust
+from snoop.errors import DatumDefect, SnoopError
+from snoop.models import build_model
+from snoop.statistics import (BMethod, correlation_column, global_test, observation_statistics,
+                              sidak, tau_critical, unit_tests)
+
+KIND_PRIORITY = {"control": 0, "model-point": 1, "image-point": 2}
 
 
+@dataclass
+class ScreenSettings:
+    strategy: str = "iterative"           # iterative | schneider | danish
+    test: str = "w"                       # w (a priori sigma0, Baarda) | tau (a posteriori, Pope)
+    alpha0: float = 0.001
+    power: float = 0.80
+    familywise: float | None = 0.05       # None: no family-wise correction
+    unit: str = "point"                   # point | component
+    min_redundancy: float = 0.10
+    max_eliminations: int | None = None
+    correlation_limit: float = 0.3        # schneider strategy
+    ambiguity_limit: float = 0.95
+    reinstate: bool = True                # put back what the clean solution no longer rejects
+    alpha_global: float = 0.05
+    danish_c: float = 3.0                 # Danish method: weight 1 up to c, then exp decay
+    danish_eliminate_below: float = 0.1   # weight factor below which Danish suspects are eliminated
+    max_runs: int = 200
+
+    def bmethod(self) -> BMethod:
+        return BMethod(self.alpha0, self.power)
+
+
+@dataclass
+class UnitResult:
+    """The test of one unit in one run."""
+
+    unit: int
+    members: list                 # observation indices tested (checkable members)
+    all_members: list
+    kind: str
+    group: str
+    point: str
+    component: str                # "x", "y", "xy", ...
+    statistic: float              # |w|-like: sqrt(T) of the group test, |w| or |tau| for b = 1
+    critical: float
+    ratio: float                  # statistic / critical
+    significant: bool
+    checkable: bool
+    w: float                      # of the dominant component (largest |w|)
+    tau: float
+    redundancy_number: float
+    nabla: float
+    mdb: float
+    dominant: str                 # component with the largest |w|
+    order: int                    # position in the model's observation order
+    active: bool = True
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "group": self.group, "point": self.point, "component": self.component}
+
+    def label(self) -> str:
+        if self.kind == "control":
+            return f"control {self.point} {self.component}"
+        where = "model" if self.kind == "model-point" else "image" if self.kind == "image-point" else self.kind
+        return f"{where} {self.group} point {self.point} {self.component}"
+
+
+@dataclass
+class RunRecord:
+    run: int
+    n: int
+    u: int
+    redundancy: int
+    sigma0: float
+    vtpv: float
+    global_test: dict
+    alpha: float                  # per-test level of the one-dimensional test
+    tested: int
+    significant: int
+    largest: UnitResult | None
+    eliminated: list = field(default_factory=list)
+    refused: list = field(default_factory=list)        # (unit label, reason)
+    not_checkable: list = field(default_factory=list)  # units below the minimum redundancy
+    waiting: list = field(default_factory=list)        # schneider: significant, left for the next run
+    parts: list = field(default_factory=list)
+
+
+@dataclass
+class ScreeningResult:
+    case_name: str
+    model_type: str
+    settings: ScreenSettings
+    runs: list
+    eliminations: list            # ELIMINATION dicts in order (reinstated ones included, flagged)
+    retests: list                 # re-tests of eliminated items against the clean solution
+    final_case: object
+    final_model: object
+    final_result: object
+    initial_case: object
+    danish_weights: list | None = None
+    warnings: list = field(default_factory=list)
+
+    @property
+    def kept_out(self) -> list:
+        return [e for e in self.eliminations if not e.get("reinstated")]
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.kept_out else 0
+
+    def summary(self) -> str:
+        from snoop.report.history import screening_summary
+        return screening_summary(self)
+
+
+# -- testing -------------------------------------------------------------------
+def _units(model, unit: str) -> list:
+    obs = model.observations
+    if unit == "component":
+        return [np.array([i]) for i in range(len(obs))]
+    order = np.argsort(obs.test_unit, kind="stable")
+    bounds = np.flatnonzero(np.diff(obs.test_unit[order])) + 1
+    return np.split(order, bounds)
+
+
+def test_all(model, result, settings: ScreenSettings, include_inactive: bool = False) -> tuple[list, float]:
+    """Test every unit of the adjustment; returns (UnitResults, per-test alpha)."""
+    obs = model.observations
+    units = _units(model, settings.unit)
+    active_units = [u for u in units if obs.active[u].all()]
+    inactive_units = [u for u in units if not obs.active[u].any()] if include_inactive else []
+    tested_units = active_units + inactive_units
+    ut = unit_tests(result, tested_units, settings.min_redundancy)
+    st = observation_statistics(result, settings.bmethod())
+    m = int(sum(1 for k in range(len(active_units)) if ut.dimension[k] > 0))
+    alpha = settings.alpha0
+    if settings.familywise:
+        alpha = min(alpha, sidak(settings.familywise, m))
+    f_obs = result.redundancy_of_observation()
+    out = []
+    for k, members in enumerate(tested_units):
+        tested = ut.members[k]
+        b = int(ut.dimension[k])
+        is_active = k < len(active_units)
+        all_m = list(map(int, members))
+        dom_pool = tested if b > 0 else members
+        dom = int(dom_pool[np.nanargmax(np.nan_to_num(np.abs(st.w[dom_pool]), nan=-1.0))]) if len(dom_pool) else all_m[0]
+        comp = "".join(obs.component[i] for i in members)
+        stat, crit = math.nan, math.nan
+        if b > 0 and np.isfinite(ut.statistic[k]):
+            f = int(f_obs[tested[0]])
+            ab = BMethod(alpha, settings.power).alpha(b)
+            if settings.test == "w":
+                stat = math.sqrt(max(ut.statistic[k], 0.0))
+                crit = math.sqrt(sstats.chi2.isf(ab, b) / b)
+            elif b == 1 and is_active:
+                stat = abs(float(st.tau[tested[0]]))
+                crit = tau_critical(alpha, f)
+            else:
+                stat = math.sqrt(max(ut.statistic_external[k], 0.0))
+                dof = max(f - b, 1) if is_active else max(f, 1)
+                crit = math.sqrt(sstats.f.isf(ab, b, dof))
+        ratio = stat / crit if np.isfinite(stat) and crit > 0 else math.nan
+        out.append(UnitResult(
+            unit=k, members=list(map(int, tested)), all_members=all_m, kind=obs.kind[members[0]],
+            group=str(obs.group[members[0]]), point=str(obs.point[members[0]]), component=comp,
+            statistic=stat, critical=crit, ratio=ratio, significant=bool(np.isfinite(ratio) and ratio > 1.0),
+            checkable=b > 0, w=float(st.w[dom]), tau=float(st.tau[dom]),
+            redundancy_number=float(st.redundancy_numbers[dom]), nabla=float(st.nabla[dom]),
+            mdb=float(st.mdb[dom]), dominant=str(obs.component[dom]), order=int(min(members)),
+            active=is_active))
+    return out, alpha
+
+
+def _rank_key(u: UnitResult):
+    # largest ratio first; statistics that agree to 1e-9 (perfectly correlated tests)
+    # are ordered control first, then model points, then the file's order
+    return (-round(u.ratio, 9), KIND_PRIORITY.get(u.kind, 9), u.order)
+
+
+def _unit_correlations(result, unit: UnitResult, others: list) -> np.ndarray:
+    """max |rho| between the tests of ``unit``'s members and each of ``others``' members."""
+    cols = [correlation_column(result, i) for i in unit.members or unit.all_members]
+    rho = np.max(np.abs(np.vstack(cols)), axis=0)
+    return np.array([rho[o.all_members].max() if o.all_members else 0.0 for o in others])
+
+
+def _elimination(case, unit: UnitResult, run: int, ambiguous: list, reason: str = "") -> dict:
+    action = case.action_for(unit.kind, unit.group, unit.point, unit.component)
+    return {"kind": unit.kind, "group": unit.group if unit.kind != "control" else "control",
+            "point": unit.point, "component": unit.component, "statistic": unit.statistic,
+            "critical": unit.critical, "ratio": unit.ratio, "w": unit.w, "tau": unit.tau,
+            "redundancy_number": unit.redundancy_number, "nabla": unit.nabla, "mdb": unit.mdb,
+            "dominant_component": unit.dominant, "action": action, "run": run,
+            "ambiguous_with": ambiguous, "reinstated": False, "reason": reason}
+
+
+def _try(case, sigma0_case=None):
+    """Build and adjust a case; DatumDefect propagates."""
+    model = build_model(case)
+    return model, adjust(model, case.sigma0)
+
+
+def _run_record(run, result, units, alpha, settings) -> RunRecord:
+    gt = global_test(result.vtpv, result.sigma0_prior, result.redundancy, settings.alpha_global)
+    active = [u for u in units if u.active]
+    sig = [u for u in active if u.significant]
+    checkable = [u for u in active if u.checkable]
+    largest = max(checkable, key=lambda u: (u.ratio, -u.order)) if checkable else None
+    return RunRecord(run=run, n=result.n, u=result.u, redundancy=result.redundancy,
+                     sigma0=result.sigma0, vtpv=result.vtpv, global_test=gt, alpha=alpha,
+                     tested=len(checkable), significant=len(sig), largest=largest,
+                     not_checkable=[u for u in active if not u.checkable],
+                     parts=[{"part": p.index + 1, "observations": p.n, "unknowns": p.u,
+                             "redundancy": p.redundancy, "sigma0": p.sigma0} for p in result.parts])
+
+
+def _ambiguous(result, chosen: UnitResult, units: list, limit: float) -> list:
+    others = [u for u in units if u is not chosen and u.active]
+    if not others:
+        return []
+    rho = _unit_correlations(result, chosen, others)
+    return [{**o.describe(), "rho": float(r)} for o, r in zip(others, rho) if r >= limit]
+
+
+# -- the loop ------------------------------------------------------------------
+def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
+    """Screen ``case`` for gross errors; returns the whole history and the clean result."""
+    settings = settings or ScreenSettings()
+    if settings.strategy not in ("iterative", "schneider", "danish"):
+        raise ValueError(f"unknown strategy {settings.strategy!r}")
+    initial_case = case
+    model, result = _try(case)
+    warnings = list(getattr(model, "warnings", []))
+    runs, eliminations = [], []
+    danish_weights = None
+    if settings.strategy == "danish":
+        case, model, result, danish_weights, pre = _danish(case, model, result, settings)
+        eliminations.extend(pre)
+    run = 0
+    while run < settings.max_runs:
+        run += 1
+        units, alpha = test_all(model, result, settings)
+        rec = _run_record(run, result, units, alpha, settings)
+        runs.append(rec)
+        if rec.run == 1 and danish_weights is not None and eliminations:
+            rec.eliminated = []   # the Danish eliminations are listed on their own
+        limit_left = None if settings.max_eliminations is None else settings.max_eliminations - len(eliminations)
+        if limit_left is not None and limit_left <= 0:
+            break
+        candidates = sorted([u for u in units if u.active and u.significant], key=_rank_key)
+        if not candidates:
+            break
+        if settings.strategy == "schneider":
+            chosen, waiting = _select_uncorrelated(result, candidates, settings.correlation_limit)
+            rec.waiting = [c.label() for c in waiting]
+        else:
+            chosen = candidates
+        made = []
+        new_case = case
+        for cand in chosen:
+            if limit_left is not None and len(made) >= limit_left:
+                break
+            amb = _ambiguous(result, cand, units, settings.ambiguity_limit)
+            elim = _elimination(new_case, cand, run, amb)
+            trial = new_case.apply(elim)
+            try:
+                t_model, t_result = _try(trial)
+            except DatumDefect as exc:
+                rec.refused.append((cand.label(), f"would leave the block undetermined: {exc}"))
+                continue
+            made.append(elim)
+            new_case, model, result = trial, t_model, t_result
+            if settings.strategy != "schneider":
+                break
+        if not made:
+            break
+        rec.eliminated = made
+        eliminations.extend(made)
+        case = new_case
+    retests = []
+    if eliminations:
+        case, model, result, retests, more_runs = _retest_and_reinstate(case, model, result, eliminations,
+                                                                        settings, run)
+        runs.extend(more_runs)
+    return ScreeningResult(case_name=initial_case.name, model_type=initial_case.model_type,
+                           settings=settings, runs=runs, eliminations=eliminations, retests=retests,
+                           final_case=case, final_model=model, final_result=result,
+                           initial_case=initial_case, danish_weights=danish_weights, warnings=warnings)
+
+
+def _select_uncorrelated(result, candidates: list, limit: float) -> tuple[list, list]:
+    """Schneider's rule: a significant unit is eliminated in this run unless it is
+    correlated (|rho| >= limit) with a larger significant one; those wait."""
+    top = candidates[:40]
+    chosen, waiting = [], []
+    for k, cand in enumerate(top):
+        larger = top[:k]
+        if larger:
+            rho = _unit_correlations(result, cand, larger)
+            if np.any(rho >= limit):
+                waiting.append(cand)
+                continue
+        chosen.append(cand)
+    return chosen, waiting + candidates[40:]
+
+
+def _find_unit(units: list, elim: dict) -> UnitResult | None:
+    point = elim.get("new_point") or elim["point"]
+    for u in units:
+        if u.kind == elim["kind"] and u.point == point and (u.kind == "control" or u.group == elim["group"]) \
+                and set(elim["component"]) <= set(u.component):
+            return u
+    return None
+
+
+def _retest_and_reinstate(case, model, result, eliminations, settings, run):
+    """Re-test every eliminated item against the clean solution (leave-one-out: its
+    discrepancy with the cofactor P^-1 + A Qxx A'); put back, one at a time and least
+    significant first, what is no longer significant, unless settings.reinstate is off."""
+    retests = []
+    extra_runs = []
+
+    def retest_all(model, result):
+        units, alpha = test_all(model, result, settings, include_inactive=True)
+        out = []
+        for e in eliminations:
+            if e.get("reinstated"):
+                continue
+            u = _find_unit([x for x in units if not x.active], e)
+            out.append((e, u))
+        return out, alpha
+
+    found, alpha = retest_all(model, result)
+    for e, u in found:
+        retests.append(_retest_record(e, u, alpha))
+    if not settings.reinstate:
+        return case, model, result, retests, extra_runs
+    while True:
+        candidates = [(e, u) for e, u in found if u is not None and np.isfinite(u.ratio) and u.ratio <= 1.0]
+        if not candidates:
+            break
+        e, u = min(candidates, key=lambda eu: eu[1].ratio)
+        trial = case.revert(e)
+        try:
+            t_model, t_result = _try(trial)
+        except DatumDefect:
+            break
+        units, t_alpha = test_all(t_model, t_result, settings)
+        if any(x.active and x.significant for x in units):
+            break           # putting it back makes something significant: keep it out
+        e["reinstated"] = True
+        e["reinstated_after_run"] = run
+        case, model, result = trial, t_model, t_result
+        run += 1
+        rec = _run_record(run, result, units, t_alpha, settings)
+        rec.eliminated = []
+        rec.reinstated = [f"{e['kind']} {e['group']} {e['point']} {e['component']}"]
+        extra_runs.append(rec)
+        found, alpha = retest_all(model, result)
+    for rt in retests:
+        rt["reinstated"] = bool(rt["elimination"].get("reinstated"))
+    return case, model, result, retests, extra_runs
+
+
+def _retest_record(e: dict, u: UnitResult | None, alpha: float) -> dict:
+    if u is None:
+        return {"elimination": e, "kind": e["kind"], "group": e["group"], "point": e["point"],
+                "component": e["component"], "statistic": None, "critical": None, "significant": None,
+                "nabla": None, "note": "not testable in the clean solution", "reinstated": False}
+    return {"elimination": e, "kind": e["kind"], "group": e["group"], "point": e["point"],
+            "listed_as": u.point, "component": e["component"], "statistic": u.statistic,
+            "critical": u.critical, "significant": bool(u.significant), "w": u.w,
+            "nabla": u.nabla, "dominant_component": u.dominant,
+            "redundancy_number": u.redundancy_number, "alpha": alpha, "reinstated": False}
+
+
+# -- Danish method -------------------------------------------------------------
+def _danish(case, model, result, settings: ScreenSettings):
+    """Robust reweighting (Krarup/Kubik, Danish method).
+
+    Each unit's weight factor is 1 while its statistic s (|w|-like, computed with the
+    original sigmas: s = |nabla| sqrt(r0) / sigma for one component, the group test for
+    a point) stays within c, and exp(1 - (s/c)^2) beyond; iterated to convergence
+    (at most 30 adjustments). Units whose factor ends below ``danish_eliminate_below``
+    are then eliminated (largest s first, refusing datum-breaking ones), and the
+    iterative loop confirms. Returns the reweighted history as dicts."""
+    obs = model.observations
+    sigma_orig = obs.sigma.copy()
+    units = _units(model, settings.unit)
+    active_units = [u for u in units if obs.active[u].all()]
+    factor = np.ones(len(active_units))
+    r0 = result.redundancy_numbers.copy()
+    c = settings.danish_c
+    res = result
+    for _ in range(30):
+        st = observation_statistics(res, settings.bmethod())
+        s = np.zeros(len(active_units))
+        for k, mem in enumerate(active_units):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                comp = np.abs(st.nabla[mem]) * np.sqrt(r0[mem]) / sigma_orig[mem] * (res.sigma0_prior / res.sigma0_prior)
+            comp = comp[r0[mem] >= settings.min_redundancy]
+            s[k] = np.sqrt(np.mean(comp ** 2)) if len(comp) else 0.0
+        new = np.where(s <= c, 1.0, np.exp(1.0 - (s / c) ** 2))
+        new = np.maximum(new, 1e-8)
+        change = np.max(np.abs(new - factor))
+        factor = new
+        for k, mem in enumerate(active_units):
+            obs.sigma[mem] = sigma_orig[mem] / np.sqrt(factor[k])
+        res = adjust(model, case.sigma0)
+        if change < 1e-3:
+            break
+    weights = []
+    suspects = []
+    for k, mem in enumerate(active_units):
+        i = int(mem[0])
+        rec = {"kind": obs.kind[i], "group": str(obs.group[i]), "point": str(obs.point[i]),
+               "component": "".join(obs.component[j] for j in mem), "weight_factor": float(factor[k]),
+               "statistic": float(s[k])}
+        weights.append(rec)
+        if factor[k] < settings.danish_eliminate_below:
+            suspects.append((s[k], rec))
+    obs.sigma[:] = sigma_orig
+    suspects.sort(key=lambda t: -t[0])
+    eliminations = []
+    model, result = _try(case)
+    for s_k, rec in suspects:
+        unit = next(u for u in test_all(model, result, settings)[0]
+                    if u.active and u.kind == rec["kind"] and u.point == rec["point"]
+                    and (u.kind == "control" or u.group == rec["group"]))
+        elim = _elimination(case, unit, 0, [], reason=f"Danish weight factor {rec['weight_factor']:.3g}")
+        trial = case.apply(elim)
+        try:
+            t_model, t_result = _try(trial)
+        except DatumDefect:
+            continue
+        eliminations.append(elim)
+        case, model, result = trial, t_model, t_result
+    return case, model, result, weights, eliminations
+
+
+# -- JSON ------------------------------------------------------------------------
+def screening_document(sr: ScreeningResult) -> dict:
+    from snoop.result import SCHEMA, clean, final_record
+    settings = asdict(sr.settings)
+    runs = []
+    for rec in sr.runs:
+        runs.append({
+            "run": rec.run, "observations": rec.n, "unknowns": rec.u, "redundancy": rec.redundancy,
+            "sigma0": rec.sigma0, "vtpv": rec.vtpv,
+            "global_test": {k: rec.global_test[k] for k in ("statistic", "critical", "passed", "alpha")},
+            "alpha": rec.alpha, "tested": rec.tested, "significant": rec.significant,
+            "largest": None if rec.largest is None else {**rec.largest.describe(), "statistic": rec.largest.statistic,
+                                                           "critical": rec.largest.critical,
+                                                           "ratio": rec.largest.ratio},
+            "eliminated": [_public(e) for e in rec.eliminated],
+            "refused": [{"unit": a, "reason": b} for a, b in rec.refused],
+            "not_checkable": [{**u.describe(), "redundancy_number": u.redundancy_number, "mdb": u.mdb}
+                              for u in rec.not_checkable],
+            "waiting": rec.waiting, "reinstated": getattr(rec, "reinstated", []), "parts": rec.parts})
+    status = _status(sr)
+    final = final_record(sr.final_model, sr.final_result, sr.settings.bmethod(), status=status)
+    final["global_test"] = global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
+                                       sr.final_result.redundancy, sr.settings.alpha_global)
+    doc = {"schema": SCHEMA, "case": sr.case_name, "model": sr.model_type, "settings": settings,
+           "warnings": sr.warnings, "runs": runs,
+           "eliminations": [_public(e) for e in sr.kept_out],
+           "reinstated": [_public(e) for e in sr.eliminations if e.get("reinstated")],
+           "retests": [{k: v for k, v in rt.items() if k != "elimination"} for rt in sr.retests],
+           "final": final, "exit_code": sr.exit_code}
+    if sr.danish_weights is not None:
+        doc["danish_weights"] = sr.danish_weights
+    return clean(doc)
+
+
+def _public(e: dict) -> dict:
+    return {k: v for k, v in e.items() if k not in ("code",)}
+
+
+def _status(sr: ScreeningResult) -> list:
+    obs = sr.final_model.observations
+    keys = set()
+    for e in sr.kept_out:
+        point = e.get("new_point") or e["point"]
+        for comp in e["component"]:
+            keys.add((e["kind"], "control" if e["kind"] == "control" else e["group"], point, comp))
+    return ["eliminated" if (obs.kind[i], str(obs.group[i]), str(obs.point[i]), obs.component[i]) in keys
+            else "active" for i in range(len(obs))]
+
+
+# -- command line ----------------------------------------------------------------
 def add_screen_arguments(p):
-    p.add_argument("paths", nargs="*")
-    p.add_argument("--json", metavar="FILE")
+    from snoop.io.case import DEFAULT_CASE
+    d = ScreenSettings()
+    p.add_argument("paths", nargs="*", metavar="PATH",
+                   help=f"cases to screen (default: the bundled {DEFAULT_CASE})")
+    p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1; "
+                                                  "several cases: snoop.batch/1 with one result each)")
+    p.add_argument("--strategy", choices=["iterative", "schneider", "danish"], default=d.strategy,
+                   help="iterative: one elimination per run (default); schneider: several uncorrelated "
+                        "ones per run; danish: robust reweighting, then an iterative pass")
+    p.add_argument("--test", choices=["w", "tau"], default=d.test,
+                   help="w: Baarda, a priori sigma0 (default); tau: Pope, a posteriori sigma0")
+    p.add_argument("--familywise", type=float, default=d.familywise, metavar="ALPHA",
+                   help="family-wise level over all tests of a run, Sidak (default 0.05; 0 switches it off)")
+    p.add_argument("--unit", choices=["point", "component"], default=d.unit,
+                   help="test and eliminate whole points (default) or single coordinates")
+    p.add_argument("--min-redundancy", type=float, default=d.min_redundancy, metavar="R",
+                   help="never eliminate observations with redundancy number below R (default 0.1)")
+    p.add_argument("--max-eliminations", type=int, default=None, metavar="N")
+    p.add_argument("--correlation-limit", type=float, default=d.correlation_limit, metavar="RHO",
+                   help="schneider strategy: |rho| from which a smaller significant test waits (default 0.3)")
+    p.add_argument("--keep-out", action="store_true",
+                   help="do not put back eliminated observations that the clean solution accepts")
+    p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here (one sub-directory per case)")
+    p.add_argument("--report", metavar="DIR", help="write HTML and Markdown reports here")
+    p.add_argument("--manual", metavar="FILE", help="manual Fehlersuche log to compare with (for --report)")
+    p.add_argument("--quiet", action="store_true", help="only the summary table")
 
 
-def cmd_screen(args, console):
-    raise NotImplementedError
+def settings_from_args(args) -> ScreenSettings:
+    return ScreenSettings(strategy=args.strategy, test=args.test, alpha0=args.alpha0, power=args.power,
+                          familywise=args.familywise or None, unit=args.unit,
+                          min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
+                          correlation_limit=args.correlation_limit, reinstate=not args.keep_out,
+                          alpha_global=args.alpha_global)
+
+
+def cmd_screen(args, console) -> int:
+    from snoop.io import read_case
+    from snoop.io.case import DEFAULT_CASE
+    from snoop.report.history import print_screening, print_batch_table
+    from snoop.result import write_json
+
+    settings = settings_from_args(args)
+    if settings.familywise is not None and not 0 < settings.familywise < 1:
+        raise SnoopError("--familywise must be between 0 and 1 (0 switches it off)")
+    paths = args.paths or [str(DEFAULT_CASE)]
+    rows, documents, codes = [], [], []
+    for path in paths:
+        try:
+            case = read_case(path)
+            sr = screen(case, settings)
+        except SnoopError as exc:
+            if len(paths) == 1:
+                raise
+            console.print(f"[red]{path}: {exc}[/red]")
+            rows.append({"path": path, "error": str(exc), "exit_code": exc.exit_code})
+            codes.append(exc.exit_code)
+            continue
+        if not args.quiet:
+            print_screening(sr, console)
+        doc = screening_document(sr)
+        documents.append(doc)
+        codes.append(sr.exit_code)
+        rows.append({"path": path, "result": sr, "exit_code": sr.exit_code})
+        if args.clean_out:
+            out = Path(args.clean_out) if len(paths) == 1 else Path(args.clean_out) / Path(path).name
+            sr.final_case.write(out)
+            console.print(f"cleaned case written to {out}")
+        if args.report:
+            from snoop.report.html import write_report
+            out = write_report(sr, Path(args.report), manual=args.manual)
+            console.print(f"report written to {out}")
+    if len(paths) > 1:
+        print_batch_table(rows, console)
+    if args.json:
+        if len(paths) == 1:
+            write_json(documents[0], args.json)
+        else:
+            write_json({"schema": "snoop.batch/1", "results": documents,
+                        "errors": [r for r in rows if "error" in r]}, args.json)
+    # worst code: 3 > 2 > 1 > 0
+    return max(codes) if codes else 0

@@ -31,7 +31,13 @@ class Measurement:
     sy: float | None = None
     line: int | None = None
     extra: tuple = ()          # other columns of the input row, (name, value) pairs
-    original_point: str | None = None   # set when the measurement was detached
+    original_point: str | None = None   # detached from this tie point (PAT-M renumbering)
+    use: str = "xy"            # components that take part in the adjustment
+
+    @property
+    def observes(self) -> str:
+        """The point this measurement observes: the original one when detached."""
+        return self.original_point or self.point
 
 
 @dataclass(frozen=True)
@@ -46,6 +52,7 @@ class ControlPoint:
     group: int = 1
     line: int | None = None
     extra: tuple = ()
+    use: str = "xy"            # components with normal weight (group 1 only)
 
 
 @dataclass
@@ -68,6 +75,70 @@ class PlanarCase:
         new.measurements = list(changes.get("measurements", self.measurements))
         new.control = list(changes.get("control", self.control))
         return new
+
+    # -- the screening protocol (see snoop.strategy) -------------------------------
+    detach_format = "{k}{point:0>6}"   # PAT-M: 221 -> 1000221, 2000221, ...
+
+    def action_for(self, kind: str, group: str, point: str, component: str = "xy") -> str:
+        """How an elimination is made (seed 002): a control point goes to weight group 2
+        (weight 0), a tie point measurement is detached into a single point, anything
+        else is removed (kept in the listing with its discrepancy). Single components
+        of model points are removed, not detached."""
+        if kind == "control":
+            return "weight-0"
+        if kind == "model-point":
+            n_models = sum(1 for m in self.measurements if m.observes == point)
+            return "detach" if n_models >= 2 and component in ("xy", "yx") else "remove"
+        raise ValueError(f"planar block has no observations of kind {kind!r}")
+
+    def apply(self, elimination: dict) -> "PlanarCase":
+        """A new case with ``elimination`` (kind, group, point, component, action) made."""
+        return self._change(elimination, undo=False)
+
+    def revert(self, elimination: dict) -> "PlanarCase":
+        """A new case with ``elimination`` undone (the observation is put back)."""
+        return self._change(elimination, undo=True)
+
+    def write(self, directory) -> Path:
+        return write_planar_case(self, directory)
+
+    def _change(self, e: dict, undo: bool) -> "PlanarCase":
+        comps = set(e["component"])
+        action = e["action"]
+        if e["kind"] == "control":
+            control = []
+            for c in self.control:
+                if c.point == e["point"]:
+                    use = set(c.use) | comps if undo else set(c.use) - comps
+                    group = 1 if use else 2
+                    c = replace(c, use="".join(sorted(use)) if use else "xy", group=group)
+                control.append(c)
+            return self.copy(control=control)
+        measurements = []
+        taken = {m.point for m in self.measurements}
+        for m in self.measurements:
+            if m.model == str(e["group"]) and (m.point == e["point"] if not undo or action != "detach"
+                                               else m.point == e.get("new_point")):
+                if action == "detach":
+                    if undo:
+                        m = replace(m, point=m.original_point, original_point=None, code=e.get("code", m.code))
+                    else:
+                        e["code"] = m.code
+                        m = replace(m, point=self._new_number(m.point, taken), original_point=m.point, code="SP 1")
+                        e["new_point"] = m.point
+                else:
+                    use = set(m.use) | comps if undo else set(m.use) - comps
+                    m = replace(m, use="".join(sorted(use)))
+            measurements.append(m)
+        return self.copy(measurements=measurements)
+
+    def _new_number(self, point: str, taken: set) -> str:
+        k = 1
+        while True:
+            new = self.detach_format.format(k=k, point=point)
+            if new not in taken:
+                return new
+            k += 1
 
     @property
     def model_ids(self) -> list:
@@ -135,7 +206,7 @@ def _rows(path: Path, required: list, optional: list):
 
 
 def read_models(path: Path) -> tuple[list, list]:
-    header, rows, extra_cols = _rows(path, ["model", "point", "x", "y"], ["code", "sx", "sy"])
+    header, rows, extra_cols = _rows(path, ["model", "point", "x", "y"], ["code", "sx", "sy", "use", "original_point"])
     out, seen = [], {}
     for line, r in rows:
         if not r["model"]:
@@ -152,14 +223,15 @@ def read_models(path: Path) -> tuple[list, list]:
             x=_number(path, line, "x", r["x"]), y=_number(path, line, "y", r["y"]),
             code=r.get("code", ""),
             sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
-            line=line, extra=tuple((c, r[c]) for c in extra_cols)))
+            line=line, extra=tuple((c, r[c]) for c in extra_cols),
+            original_point=r.get("original_point") or None, use=_use(path, line, r)))
     if not out:
         raise InputError(path, None, "no measurements")
     return out, header
 
 
 def read_control(path: Path) -> tuple[list, list]:
-    header, rows, extra_cols = _rows(path, ["point", "X", "Y"], ["sx", "sy", "group"])
+    header, rows, extra_cols = _rows(path, ["point", "X", "Y"], ["sx", "sy", "group", "use"])
     out, seen = [], {}
     for line, r in rows:
         if not r["point"]:
@@ -177,8 +249,20 @@ def read_control(path: Path) -> tuple[list, list]:
         out.append(ControlPoint(
             point=r["point"], X=_number(path, line, "X", r["X"]), Y=_number(path, line, "Y", r["Y"]),
             sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
-            group=group, line=line, extra=tuple((c, r[c]) for c in extra_cols)))
+            group=group, line=line, extra=tuple((c, r[c]) for c in extra_cols), use=_use(path, line, r)))
     return out, header
+
+
+def _use(path, line, row) -> str:
+    """The optional ``use`` column: which components take part (xy, x, y, or - for none)."""
+    text = row.get("use", "").strip().lower()
+    if text == "":
+        return "xy"
+    if text == "-":
+        return ""
+    if text not in ("xy", "x", "y", "yx"):
+        raise InputError(path, line, f"field 'use': '{text}' is not one of xy, x, y, -")
+    return "".join(sorted(text))
 
 
 def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: str) -> PlanarCase:
@@ -215,24 +299,29 @@ def write_planar_case(case: PlanarCase, directory: Path) -> Path:
     mcols = list(case.model_columns) or ["model", "point", "x", "y", "code"]
     if any(m.original_point for m in case.measurements) and "original_point" not in mcols:
         mcols.append("original_point")
+    if any(m.use != "xy" for m in case.measurements) and "use" not in mcols:
+        mcols.append("use")
     with open(directory / "models.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(mcols)
         for m in case.measurements:
             values = {"model": m.model, "point": m.point, "x": _fmt(m.x), "y": _fmt(m.y), "code": m.code,
                       "sx": "" if m.sx is None else _fmt(m.sx), "sy": "" if m.sy is None else _fmt(m.sy),
-                      "original_point": m.original_point or ""}
+                      "original_point": m.original_point or "", "use": m.use or "-"}
             values.update(dict(m.extra))
             w.writerow([values.get(c, "") for c in mcols])
     ccols = list(case.control_columns) or ["point", "X", "Y"]
     if "group" not in ccols:
         ccols.append("group")
+    if any(c.use != "xy" for c in case.control) and "use" not in ccols:
+        ccols.append("use")
     with open(directory / "control.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(ccols)
         for c in case.control:
             values = {"point": c.point, "X": _fmt(c.X), "Y": _fmt(c.Y), "group": str(c.group),
-                      "sx": "" if c.sx is None else _fmt(c.sx), "sy": "" if c.sy is None else _fmt(c.sy)}
+                      "sx": "" if c.sx is None else _fmt(c.sx), "sy": "" if c.sy is None else _fmt(c.sy),
+                      "use": c.use or "-"}
             values.update(dict(c.extra))
             w.writerow([values.get(col, "") for col in ccols])
     name = f"{case.name}-cleaned"

@@ -12,8 +12,12 @@ Observations, all in the ground system as PAT-M has them:
   group ``control``). Weight group 2 means weight 0: a check point, carried along, its
   v the discrepancy to the transformed model coordinates.
 
-Single points (measured in one model only and not normal-weight control) get no
-unknown: they are transformed and listed only. A control point measured in no model is
+Single points (measured in one model only and not a control point) get no unknown:
+they are transformed and listed only. A detached tie measurement (PAT-M renumbering,
+``Measurement.original_point``) and every eliminated component stay in the model as
+inactive observations of the original point, so their discrepancies are evaluated and
+tested leave-one-out; a weight-0 control point keeps its unknowns (then determined by
+its model measurements alone). A control point measured in no model is
 left out with a warning. Model coordinates are reduced to each model's centroid and
 ground coordinates to the block's centroid before the adjustment, for conditioning;
 everything reported is in the input's coordinates.
@@ -42,7 +46,7 @@ class PlanarBlockModel(FunctionalModel):
         model_index = {m: k for k, m in enumerate(self.model_ids)}
         models_of = defaultdict(list)
         for k, m in enumerate(ms):
-            models_of[m.point].append(k)
+            models_of[m.observes].append(k)
         control = {}
         for c in case.control:
             if c.point not in models_of:
@@ -50,8 +54,7 @@ class PlanarBlockModel(FunctionalModel):
                 continue
             control[c.point] = c
         self.control = control
-        self.unknown_points = [p for p in models_of
-                               if len(models_of[p]) >= 2 or (p in control and control[p].group == 1)]
+        self.unknown_points = [p for p in models_of if len(models_of[p]) >= 2 or p in control]
         point_index = {p: k for k, p in enumerate(self.unknown_points)}
         self.point_index = point_index
         n_models = len(self.model_ids)
@@ -87,35 +90,27 @@ class PlanarBlockModel(FunctionalModel):
 
         s0 = case.sigma0
         for k, m in enumerate(ms):
-            if m.point not in point_index:
+            if m.observes not in point_index:
                 self.single_points.append(k)
                 continue
-            j = u_models + 2 * point_index[m.point]
+            j = u_models + 2 * point_index[m.observes]
             mo = 4 * midx[k]
             xr, yr = red[k]
+            use = "" if m.original_point else m.use
             # vx = X - (a x - b y + c);  vy = Y - (b x + a y + d)
             ix = add([j, mo, mo + 1, mo + 2], [1.0, -xr, yr, -1.0], 0.0, "model-point", m.model, m.point, "x",
-                     0.0, m.sx or s0, True, unit_id)
+                     0.0, m.sx or s0, "x" in use, unit_id)
             iy = add([j + 1, mo, mo + 1, mo + 3], [1.0, -yr, -xr, -1.0], 0.0, "model-point", m.model, m.point, "y",
-                     0.0, m.sy or s0, True, unit_id)
+                     0.0, m.sy or s0, "y" in use, unit_id)
             self.observation_of_measurement[k] = (ix, iy)
             unit_id += 1
         x0, y0 = self.ground_offset
         self.observation_of_control = {}
         for c in control.values():
-            act = c.group == 1
-            if c.point in point_index:
-                j = u_models + 2 * point_index[c.point]
-                ix = add([j], [1.0], x0, "control", "control", c.point, "x", c.X, c.sx or s0, act, unit_id)
-                iy = add([j + 1], [1.0], y0, "control", "control", c.point, "y", c.Y, c.sy or s0, act, unit_id)
-            else:   # weight-0 control measured once: discrepancy to its transformed coordinates
-                k = models_of[c.point][0]
-                mo = 4 * midx[k]
-                xr, yr = red[k]
-                ix = add([mo, mo + 1, mo + 2], [xr, -yr, 1.0], x0, "control", "control", c.point, "x",
-                         c.X, c.sx or s0, False, unit_id)
-                iy = add([mo, mo + 1, mo + 3], [yr, xr, 1.0], y0, "control", "control", c.point, "y",
-                         c.Y, c.sy or s0, False, unit_id)
+            use = c.use if c.group == 1 else ""
+            j = u_models + 2 * point_index[c.point]
+            ix = add([j], [1.0], x0, "control", "control", c.point, "x", c.X, c.sx or s0, "x" in use, unit_id)
+            iy = add([j + 1], [1.0], y0, "control", "control", c.point, "y", c.Y, c.sy or s0, "y" in use, unit_id)
             self.observation_of_control[c.point] = (ix, iy)
             unit_id += 1
         n = len(observed)
@@ -147,21 +142,19 @@ class PlanarBlockModel(FunctionalModel):
     def _check_datum(self):
         """Name models and parts that cannot be determined, before any factorisation."""
         ms = self.case.measurements
-        per_model = Counter()
-        for k, m in enumerate(ms):
-            if m.point in self.point_index:
-                per_model[m.model] += 1
-        weak = [m for m in self.model_ids if per_model[m] < 2]
+        obs = self.observations
+        per_model = Counter(obs.group[(obs.kind == "model-point") & obs.active])
+        weak = [m for m in self.model_ids if per_model[m] < 4]
         if weak:
             raise DatumDefect(
-                f"model(s) {', '.join(weak)}: not determined (a similarity needs at least 2 points "
-                f"that are tie or control points; found {', '.join(str(per_model[m]) for m in weak)})",
+                f"model(s) {', '.join(weak)}: not determined (a similarity needs at least 2 tie or control "
+                f"points, 4 coordinates; found {', '.join(str(per_model[m]) for m in weak)} coordinates)",
                 [f"model {m}" for m in weak])
         labels = self.model_parts()
         part_of_model = dict(zip(self.model_ids, labels))
         control_of_part = defaultdict(list)
         for p, c in self.control.items():
-            if c.group == 1:
+            if c.group == 1 and c.use:
                 control_of_part[part_of_model[self.models_of_point[p][0]]].append(p)
         for part in range(labels.max() + 1):
             models = [m for m, lab in zip(self.model_ids, labels) if lab == part]
@@ -181,7 +174,7 @@ class PlanarBlockModel(FunctionalModel):
         pts = self.jacobian[:, self.u_models:]
         has_point = np.diff(pts.tocsr().indptr) > 0
         pcol = np.asarray(abs(pts).argmax(axis=1)).ravel() // 2
-        sel = has_point & (self.observations.kind == "model-point")
+        sel = has_point & (self.observations.kind == "model-point") & self.observations.active
         nm, npnt = len(self.model_ids), len(self.unknown_points)
         g = sp.csr_matrix((np.ones(sel.sum()), (obs_model[sel], nm + pcol[sel])), shape=(nm + npnt, nm + npnt))
         _, lab = csgraph.connected_components(g, directed=False)

@@ -1,0 +1,141 @@
+"""Terminal output of a screening: the elimination history, re-tests, batch table."""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+
+def _f(x, d=3):
+    if x is None:
+        return "-"
+    try:
+        if not np.isfinite(x):
+            return "-"
+    except TypeError:
+        return str(x)
+    return f"{x:.{d}f}"
+
+
+def _item(e) -> str:
+    where = "control" if e["kind"] == "control" else f"{'model' if e['kind'] == 'model-point' else 'image'} {e['group']}"
+    return f"{where} {e['point']} {e['component']}"
+
+
+def history_table(sr) -> Table:
+    t = Table(title=f"elimination history: {sr.case_name} ({sr.settings.strategy}, test {sr.settings.test}, "
+                    f"unit {sr.settings.unit})")
+    for col in ("run", "n", "u", "f", "sigma0", "global test", "largest", "eliminated", "stat/crit", "r",
+                "nabla", "MDB", "action"):
+        t.add_column(col, justify="left" if col in ("largest", "eliminated", "action", "global test") else "right")
+    for rec in sr.runs:
+        gt = rec.global_test
+        gtext = f"{gt['statistic']:.1f} {'<=' if gt['passed'] else '>'} {gt['critical']:.1f}"
+        largest = "-" if rec.largest is None else f"{rec.largest.label()} ({rec.largest.ratio:.2f})"
+        elims = rec.eliminated or [None]
+        for k, e in enumerate(elims):
+            first = k == 0
+            t.add_row(str(rec.run) if first else "", str(rec.n) if first else "", str(rec.u) if first else "",
+                      str(rec.redundancy) if first else "", _f(rec.sigma0, 4) if first else "",
+                      gtext if first else "", largest if first else "",
+                      "-" if e is None else _item(e),
+                      "-" if e is None else f"{e['statistic']:.2f}/{e['critical']:.2f}",
+                      "-" if e is None else _f(e["redundancy_number"], 2),
+                      "-" if e is None else _f(e["nabla"]), "-" if e is None else _f(e["mdb"]),
+                      "-" if e is None else e["action"] + (" (put back)" if e.get("reinstated") else ""))
+        for label, reason in rec.refused:
+            t.add_row("", "", "", "", "", "", "", f"[yellow]refused: {label}[/yellow]", "", "", "", "", reason[:60])
+        for label in getattr(rec, "reinstated", []):
+            t.add_row("", "", "", "", "", "", "", f"[green]put back: {label}[/green]", "", "", "", "", "")
+    return t
+
+
+def retest_table(sr) -> Table:
+    t = Table(title="re-test of the eliminated observations against the clean solution")
+    for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
+        t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right")
+    for rt in sr.retests:
+        e = rt["elimination"]
+        t.add_row(_item(e), str(rt.get("listed_as", "-")), _f(rt["statistic"], 2), _f(rt["critical"], 2),
+                  "-" if rt["significant"] is None else ("yes" if rt["significant"] else "no"),
+                  f"{_f(rt['nabla'])} ({rt.get('dominant_component', '')})", _f(rt.get("redundancy_number"), 2),
+                  "put back" if e.get("reinstated") else "kept out")
+    return t
+
+
+def not_checkable_table(sr, limit: int = 12) -> Table | None:
+    rec = sr.runs[-1]
+    if not rec.not_checkable:
+        return None
+    t = Table(title=f"not checkable (redundancy number below {sr.settings.min_redundancy}): "
+                    f"{len(rec.not_checkable)} units in the final run")
+    for col in ("observation", "r", "MDB"):
+        t.add_column(col, justify="left" if col == "observation" else "right")
+    for u in sorted(rec.not_checkable, key=lambda u: u.redundancy_number)[:limit]:
+        t.add_row(u.label(), _f(u.redundancy_number, 3), _f(u.mdb))
+    return t
+
+
+def verdict(sr) -> str:
+    fin = sr.runs[-1]
+    kept = sr.kept_out
+    gt = fin.global_test
+    if not kept:
+        head = "no gross error found"
+    else:
+        head = f"{len(kept)} gross error(s) found and eliminated: " + ", ".join(_item(e) for e in kept)
+    return (f"{head}; final sigma0 {fin.sigma0:.4g} (a priori {sr.final_result.sigma0_prior:.4g}), "
+            f"global test {'passed' if gt['passed'] else 'REJECTED'} "
+            f"({gt['statistic']:.1f} vs {gt['critical']:.1f}, f = {fin.redundancy})")
+
+
+def print_screening(sr, console) -> None:
+    for w in sr.warnings:
+        console.print(f"[yellow]warning:[/yellow] {w}")
+    if len(sr.final_result.parts) > 1:
+        console.print(f"the block falls into {len(sr.final_result.parts)} unconnected parts, adjusted and "
+                      f"tested separately: " + "; ".join(
+                          f"part {p['part']}: n {p['observations']}, u {p['unknowns']}, f {p['redundancy']}"
+                          for p in sr.runs[-1].parts))
+    console.print(history_table(sr))
+    if sr.retests:
+        console.print(retest_table(sr))
+    for e in sr.kept_out:
+        if e.get("ambiguous_with"):
+            console.print(f"[yellow]ambiguous:[/yellow] {_item(e)} cannot be told apart from " + ", ".join(
+                f"{_item(a)} (|rho| {a['rho']:.3f})" for a in e["ambiguous_with"]))
+    t = not_checkable_table(sr)
+    if t is not None:
+        console.print(t)
+    if sr.danish_weights is not None:
+        low = sorted(sr.danish_weights, key=lambda w: w["weight_factor"])[:10]
+        t = Table(title="Danish method: smallest final weight factors")
+        for col in ("observation", "weight factor", "statistic"):
+            t.add_column(col)
+        for w in low:
+            t.add_row(_item(w), f"{w['weight_factor']:.3g}", f"{w['statistic']:.2f}")
+        console.print(t)
+    console.print(verdict(sr))
+
+
+def print_batch_table(rows, console) -> None:
+    t = Table(title="screening summary")
+    for col in ("case", "runs", "eliminated", "final sigma0", "global test", "exit"):
+        t.add_column(col)
+    for r in rows:
+        if "error" in r:
+            t.add_row(r["path"], "-", f"[red]{r['error']}[/red]", "-", "-", str(r["exit_code"]))
+            continue
+        sr = r["result"]
+        fin = sr.runs[-1]
+        t.add_row(sr.case_name, str(len(sr.runs)), ", ".join(_item(e) for e in sr.kept_out) or "none",
+                  _f(fin.sigma0, 4), "passed" if fin.global_test["passed"] else "rejected", str(r["exit_code"]))
+    console.print(t)
+
+
+def screening_summary(sr) -> str:
+    buf = io.StringIO()
+    print_screening(sr, Console(file=buf, width=140, force_terminal=False))
+    return buf.getvalue()
