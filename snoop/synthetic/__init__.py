@@ -1,0 +1,1 @@
+"""Synthetic blocks with known truth, for tests and benchmarks."""
