@@ -68,6 +68,7 @@ class ScreenSettings:
     danish_c: float = 3.0                 # Danish method: weight 1 up to c, then exp decay
     danish_eliminate_below: float = 0.1   # weight factor below which Danish suspects are eliminated
     max_runs: int = 200
+    keep_runs: bool = False               # keep each run's (model, result) on its RunRecord (reports)
 
     def bmethod(self) -> BMethod:
         return BMethod(self.alpha0, self.power)
@@ -126,6 +127,9 @@ class RunRecord:
     not_checkable: list = field(default_factory=list)  # units below the minimum redundancy
     waiting: list = field(default_factory=list)        # schneider: significant, left for the next run
     parts: list = field(default_factory=list)
+    # with ScreenSettings.keep_runs: the run's functional model and adjustment (not in the JSON)
+    model: object = field(default=None, repr=False, compare=False)
+    result: object = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -285,6 +289,8 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
         run += 1
         units, alpha = test_all(model, result, settings)
         rec = _run_record(run, result, units, alpha, settings)
+        if settings.keep_runs:
+            rec.model, rec.result = model, result
         runs.append(rec)
         if rec.run == 1 and danish_weights is not None and eliminations:
             rec.eliminated = []   # the Danish eliminations are listed on their own
@@ -397,6 +403,8 @@ def _retest_and_reinstate(case, model, result, eliminations, settings, run):
         case, model, result = trial, t_model, t_result
         run += 1
         rec = _run_record(run, result, units, t_alpha, settings)
+        if settings.keep_runs:
+            rec.model, rec.result = model, result
         rec.eliminated = []
         rec.reinstated = [f"{e['kind']} {e['group']} {e['point']} {e['component']}"]
         extra_runs.append(rec)
