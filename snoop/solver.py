@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as la
+from threadpoolctl import threadpool_limits
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
@@ -27,12 +28,34 @@ PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matri
 MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
 
 
+def _bfs_levels(sub: sp.csr_matrix, sources) -> np.ndarray:
+    """Breadth-first distance of every node from the nearest of ``sources``."""
+    n = sub.shape[0]
+    sources = np.atleast_1d(np.asarray(sources, np.int64))
+    if len(sources) == 1:
+        d = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=int(sources[0]))
+        return d.astype(np.int64)
+    # a virtual node joined to all sources
+    extra = sp.csr_matrix((np.ones(len(sources), bool), (np.zeros(len(sources), np.int64), sources)), shape=(1, n))
+    aug = sp.bmat([[sub, extra.T], [extra, None]], format="csr")
+    d = csgraph.shortest_path(aug, unweighted=True, directed=False, indices=n)[:n]
+    return d.astype(np.int64) - 1
+
+
+def _cost(levels: np.ndarray) -> float:
+    counts = np.bincount(levels).astype(float)
+    return float(np.sum(counts ** 3))
+
+
 def level_structure(pattern: sp.spmatrix) -> tuple[np.ndarray, np.ndarray]:
     """Breadth-first levels of a symmetric sparsity graph, component by component.
 
     Returns (component label per node, level per node); levels are numbered globally,
     so that nodes of different components never share or touch a level, and every edge
-    joins nodes whose levels differ by at most one.
+    joins nodes whose levels differ by at most one. The root is a pseudo-peripheral
+    node (George & Liu); the levels seen from the whole last level of that search are
+    used instead when they are cheaper (sum of width^3): for a strip block that turns
+    diagonal fronts into fronts across the strips.
     """
     graph = sp.csr_matrix(pattern, dtype=bool)
     n_comp, labels = csgraph.connected_components(graph, directed=False)
@@ -46,21 +69,19 @@ def level_structure(pattern: sp.spmatrix) -> tuple[np.ndarray, np.ndarray]:
             continue
         sub = graph[nodes][:, nodes]
         start = 0
-        dist = None
-        for _ in range(4):  # pseudo-peripheral start node (George & Liu)
-            dist = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=start)
+        dist = _bfs_levels(sub, start)
+        for _ in range(4):  # pseudo-peripheral start node
             far = int(np.argmax(dist))
-            if dist[far] <= dist[start] or far == start:
+            d_far = _bfs_levels(sub, far)
+            if d_far.max() <= dist.max():
                 break
-            ecc_old = dist.max()
-            dist_far = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=far)
-            if dist_far.max() <= ecc_old:
-                break
-            start, dist = far, dist_far
-        dist = csgraph.shortest_path(sub, unweighted=True, directed=False, indices=start)
-        d = dist.astype(np.int64)
-        levels[nodes] = d + offset
-        offset += int(d.max()) + 1
+            start, dist = far, d_far
+        best = dist
+        rev = _bfs_levels(sub, np.flatnonzero(dist == dist.max()))
+        if _cost(rev) < _cost(best):
+            best = rev
+        levels[nodes] = best + offset
+        offset += int(best.max()) + 1
     return labels, levels
 
 
@@ -108,7 +129,9 @@ class BlockTridiagonalFactor:
         self._diag = [scaled[idx][:, idx].toarray() for idx in self.index]
         self._upper = [scaled[self.index[k]][:, self.index[k + 1]].toarray()
                        for k in range(self.n_blocks - 1)]
-        self._factor()
+        # the blocks are small (a few hundred): BLAS threads cost more than they bring
+        with threadpool_limits(1, user_api="blas"):
+            self._factor()
 
     # -- naming -----------------------------------------------------------------
     def _names(self, idx):
@@ -183,6 +206,10 @@ class BlockTridiagonalFactor:
         """Blocks of M^-1 (scaled): diagonal blocks G_kk and upper blocks G_k,k+1."""
         if hasattr(self, "_g_diag"):
             return self._g_diag, self._g_up
+        with threadpool_limits(1, user_api="blas"):
+            return self._selected_inverse()
+
+    def _selected_inverse(self):
         kb = self.n_blocks
         g_diag = [None] * kb
         g_up = [None] * max(kb - 1, 0)
@@ -310,6 +337,18 @@ class ReducedNormalEquations:
         structure = abs(self.t).T @ abs(self.t) if len(self.r) else None
         self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure) if len(self.r) else None
         self._e_rows = (self.a_e @ self.n_ee_inv).tocsr()      # A_e N_ee^-1
+        # rows grouped by the point block they observe: all rows of one group (and the
+        # rows of M for that block's unknowns) live on one small set of reduced unknowns
+        block_of_e = np.full(len(self.e), -1, np.int64)
+        for k, b in enumerate(blocks_local):
+            block_of_e[b] = k
+        first_e = np.full(n, -1, np.int64)
+        ae = self.a_e.tocsr()
+        has = np.diff(ae.indptr) > 0
+        first_e[has] = block_of_e[ae.indices[ae.indptr[:-1][has]]]
+        self._row_group = np.where(first_e >= 0, first_e, len(blocks_local) + np.arange(n))
+        self._m_group = block_of_e
+        self._groups = _Groups(self, len(blocks_local) + n) if len(self.r) else None
 
     @staticmethod
     def _check_point_blocks(n_ee, blocks):
@@ -342,7 +381,8 @@ class ReducedNormalEquations:
         """h_i = a_i Qxx a_i' for every row of A (active or not)."""
         h = np.asarray(self._e_rows.multiply(self.a_e).sum(axis=1)).ravel()
         if len(self.r):
-            h += self._quadratic_rows(self.t, self.t)
+            rows = np.arange(self.t.shape[0])
+            h += self._groups.quadratic(self.t, rows, self._row_group, self.t, rows)
         return h
 
     def hat_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -352,7 +392,11 @@ class ReducedNormalEquations:
         j = np.asarray(j, np.int64)
         h = np.asarray(self._e_rows[i].multiply(self.a_e[j]).sum(axis=1)).ravel()
         if len(self.r):
-            h += self._quadratic_rows(self.t[i], self.t[j])
+            same = self._row_group[i] == self._row_group[j]
+            if same.any():
+                h[same] += self._groups.quadratic(self.t, i[same], self._row_group[i[same]], self.t, j[same])
+            if (~same).any():
+                h[~same] += self._quadratic_rows(self.t[i[~same]], self.t[j[~same]])
         return h
 
     def _quadratic_rows(self, t1: sp.csr_matrix, t2: sp.csr_matrix) -> np.ndarray:
@@ -415,7 +459,75 @@ class ReducedNormalEquations:
             rr = np.arange(len(self.r))
             d[self.r] = self._qrr_entries(rr, rr)
             # Q_ee = N_ee^-1 + M Q_rr M'
-            d[self.e] = self.n_ee_inv.diagonal() + self._quadratic_rows(self.m, self.m)
+            rows = np.arange(len(self.e))
+            d[self.e] = self.n_ee_inv.diagonal() + self._groups.quadratic(self.m, rows, self._m_group, self.m, rows)
         else:
             d[self.e] = self.n_ee_inv.diagonal()
         return d
+
+
+class _Groups:
+    """Dense blocks of Qrr on the reduced unknowns of each row group.
+
+    Group g's support R_g is the union of the supports of its rows of T and of the rows
+    of M of its point block; Qrr[R_g, R_g] is taken from the selected inverse once, and
+    every quadratic form t_i Qrr t_j' of two rows of one group becomes a small dense
+    product."""
+
+    def __init__(self, rne: "ReducedNormalEquations", n_groups: int):
+        ur = len(rne.r)
+        self.ur = ur
+        t = rne.t.tocoo()
+        m = rne.m.tocoo()
+        mg = rne._m_group[m.row]
+        keep = mg >= 0
+        keys = np.concatenate([rne._row_group[t.row] * ur + t.col, mg[keep] * ur + m.col[keep]])
+        keys = np.unique(keys)
+        self.keys = keys
+        grp = keys // ur
+        self.start = np.searchsorted(grp, np.arange(n_groups + 1))
+        self.size = np.diff(self.start)
+        cols = keys % ur
+        # Q blocks, batched by size
+        self.q_offset = np.zeros(n_groups + 1, np.int64)
+        self.q_offset[1:] = np.cumsum(self.size ** 2)
+        self.q = np.empty(int(self.q_offset[-1]))
+        for s in np.unique(self.size):
+            if s == 0:
+                continue
+            g = np.flatnonzero(self.size == s)
+            idx = self.start[g][:, None] + np.arange(s)[None, :]          # (G, s)
+            c = cols[idx]
+            ii = np.repeat(c, s, axis=1).reshape(-1)
+            jj = np.tile(c, (1, s)).reshape(-1)
+            vals = rne.factor.inverse_entries(ii, jj)
+            pos = (self.q_offset[g][:, None] + np.arange(s * s)[None, :]).reshape(-1)
+            self.q[pos] = vals
+
+    def _dense(self, mat: sp.csr_matrix, rows: np.ndarray, groups: np.ndarray, s: int) -> np.ndarray:
+        """Rows of ``mat`` in the coordinates of their group's support (len(rows) x s)."""
+        sub = mat[rows].tocoo()
+        g = groups[sub.row]
+        pos = np.searchsorted(self.keys, g * self.ur + sub.col) - self.start[g]
+        out = np.zeros((len(rows), s))
+        np.add.at(out, (sub.row, pos), sub.data)
+        return out
+
+    def quadratic(self, mat1, rows1, groups, mat2, rows2) -> np.ndarray:
+        """t1_k Qrr t2_k' for row pairs (rows1[k] of mat1, rows2[k] of mat2) that both
+        belong to group groups[k]."""
+        rows1 = np.asarray(rows1, np.int64)
+        rows2 = np.asarray(rows2, np.int64)
+        groups = np.asarray(groups, np.int64)
+        out = np.zeros(len(rows1))
+        sizes = self.size[groups]
+        for s in np.unique(sizes):
+            if s == 0:
+                continue
+            k = np.flatnonzero(sizes == s)
+            g = groups[k]
+            d1 = self._dense(mat1, rows1[k], g if mat1 is not None else g, s)
+            d2 = d1 if (mat1 is mat2 and np.array_equal(rows1[k], rows2[k])) else self._dense(mat2, rows2[k], g, s)
+            q = self.q[(self.q_offset[g][:, None] + np.arange(s * s)[None, :])].reshape(len(k), s, s)
+            out[k] = np.einsum("ki,kij,kj->k", d1, q, d2)
+        return out

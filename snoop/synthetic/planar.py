@@ -1,0 +1,135 @@
+"""Regular horizontal blocks of independent models (the paper's geometry scaled up).
+
+``make_planar_block(strips, models)`` lays models of ``base`` x ``height`` metres
+(Schneider's block: about 630 m x 1070 m) in ``strips`` strips of ``models`` models.
+Every model has 6 points on its two transition lines (top, middle, bottom): tie points
+between neighbours along the strip, 4-fold points between strips. Control points lie
+around the block's edge, one every ``control_spacing`` models, and in every corner.
+Each model is measured in its own frame: a random planar similarity of the truth plus
+Gaussian noise of ``sigma`` metres (ground scale); control coordinates get noise too.
+``inject_blunders`` adds errors in the model frame, so they show in both ground
+coordinates, as real measuring errors do.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from snoop.io.planar import ControlPoint, Measurement, PlanarCase
+
+
+@dataclass
+class SyntheticPlanar:
+    case: PlanarCase
+    truth: dict                    # point -> (X, Y)
+    similarity: dict               # model -> (a, b, c, d) mapping model -> ground
+    blunders: list                 # (kind, model or "control", point, dx, dy) in ground metres
+
+
+def make_planar_block(strips: int, models: int, seed: int = 0, sigma: float = 0.1,
+                      base: float = 630.0, height: float = 1070.0, control_spacing: int = 2,
+                      origin=(770000.0, 2048000.0), sigma0: float | None = None) -> SyntheticPlanar:
+    rng = np.random.default_rng(seed)
+    truth = {}
+
+    def pid(i, j):  # i: transition line along the strip (0..models), j: level (0..2*strips)
+        return f"{i + 1}{j + 1:04d}" if False else str(10000 * (j + 1) + i + 1)
+
+    for i in range(models + 1):
+        for j in range(2 * strips + 1):
+            X = origin[0] + i * base + rng.normal(0, 20)
+            Y = origin[1] + j * height / 2 + rng.normal(0, 20)
+            truth[pid(i, j)] = (X, Y)
+    measurements, similarity = [], {}
+    for s in range(strips):
+        for k in range(models):
+            mid = f"{s + 1}{k + 1:03d}"
+            angle = rng.uniform(-np.pi, np.pi)
+            scale = rng.uniform(0.9, 1.1)
+            a, b = scale * np.cos(angle), scale * np.sin(angle)
+            c, d = rng.uniform(-1e4, 1e4), rng.uniform(-1e4, 1e4)
+            similarity[mid] = (a, b, c, d)   # ground = [a -b; b a] model + (c, d)
+            det = a * a + b * b
+            for i in (k, k + 1):
+                for j in (2 * s, 2 * s + 1, 2 * s + 2):
+                    p = pid(i, j)
+                    X, Y = truth[p]
+                    X += rng.normal(0, sigma)
+                    Y += rng.normal(0, sigma)
+                    # inverse similarity: model = R^-1 (ground - t) / scale^2 ...
+                    dx, dy = X - c, Y - d
+                    x = (a * dx + b * dy) / det
+                    y = (-b * dx + a * dy) / det
+                    n_models = _fold(i, j, models, strips)
+                    measurements.append(Measurement(model=mid, point=p, x=x, y=y, code=f"TP {n_models}"))
+    control = []
+    for i in range(models + 1):
+        for j in range(2 * strips + 1):
+            edge_x = i in (0, models)
+            edge_y = j in (0, 2 * strips)
+            if not (edge_x or edge_y):
+                continue
+            along = (i % control_spacing == 0 or i == models) if edge_y else (j % (2 * control_spacing) == 0 or j == 2 * strips)
+            if edge_x and edge_y or along:
+                X, Y = truth[pid(i, j)]
+                control.append(ControlPoint(point=pid(i, j), X=X + rng.normal(0, sigma), Y=Y + rng.normal(0, sigma)))
+    ctrl_ids = {c.point for c in control}
+    measurements = [replace(m, code=m.code.replace("TP", "HO")) if m.point in ctrl_ids else m for m in measurements]
+    case = PlanarCase(name=f"synthetic-{strips}x{models}-seed{seed}", directory=Path("."),
+                      sigma0=sigma if sigma0 is None else sigma0, measurements=measurements, control=control,
+                      description=f"synthetic block {strips} strips x {models} models, seed {seed}",
+                      model_columns=["model", "point", "x", "y", "code"], control_columns=["point", "X", "Y"])
+    return SyntheticPlanar(case, truth, similarity, [])
+
+
+def _fold(i, j, models, strips):
+    n_i = 1 if i in (0, models) else 2
+    n_j = 2 if (j % 2 == 0 and 0 < j < 2 * strips) else 1
+    return n_i * n_j
+
+
+def inject_blunders(block: SyntheticPlanar, count: int, size, seed: int = 0,
+                    control_share: float = 0.0) -> SyntheticPlanar:
+    """Add ``count`` gross errors; ``size(kind, index) -> metres`` or a number (ground
+    metres). Model-point errors are made in the model frame (a random direction there),
+    control errors in the given coordinates. Errors go to distinct, non-neighbouring
+    measurements. Returns a new SyntheticPlanar with ``blunders`` listed."""
+    rng = np.random.default_rng(10_000 + seed)
+    ms = list(block.case.measurements)
+    ctrl = list(block.case.control)
+    blunders = []
+    used_points = set()
+    tries = 0
+    while len(blunders) < count and tries < 100 * count:
+        tries += 1
+        kind = "control" if rng.random() < control_share else "model-point"
+        if kind == "control":
+            k = int(rng.integers(len(ctrl)))
+            c = ctrl[k]
+            if c.point in used_points:
+                continue
+            mag = size(kind, k) if callable(size) else float(size)
+            ang = rng.uniform(0, 2 * np.pi)
+            ddx, ddy = mag * np.cos(ang), mag * np.sin(ang)
+            ctrl[k] = replace(c, X=c.X + ddx, Y=c.Y + ddy)
+            used_points.add(c.point)
+            blunders.append(("control", "control", c.point, ddx, ddy))
+        else:
+            k = int(rng.integers(len(ms)))
+            m = ms[k]
+            if m.point in used_points:
+                continue
+            mag = size(kind, k) if callable(size) else float(size)
+            a, b, _, _ = block.similarity[m.model]
+            scale = np.hypot(a, b)
+            ang = rng.uniform(0, 2 * np.pi)
+            # error in the model frame of ground length mag
+            ex, ey = mag * np.cos(ang) / scale, mag * np.sin(ang) / scale
+            ms[k] = replace(m, x=m.x + ex, y=m.y + ey)
+            gx, gy = a * ex - b * ey, b * ex + a * ey
+            used_points.add(m.point)
+            blunders.append(("model-point", m.model, m.point, gx, gy))
+    case = block.case.copy(measurements=ms, control=ctrl, name=block.case.name + f"-blunders{count}")
+    return SyntheticPlanar(case, block.truth, block.similarity, blunders)
