@@ -1,0 +1,950 @@
+"""Reading and writing DGAP projects (seed 000, section 15.1-15.12).
+
+``read_dgap_case(cfg_path)`` reads the project file (``.cfg``/``.prj``) and every file it
+names, and returns a :class:`BundleCase`. Conventions inside snoop:
+
+* lengths in metres: camera constant, principal point and image format of the camera
+  file are given in mm (15.4) and converted; image coordinates and their sigmas are
+  multiplied by the file's scale factor (15.6) and are then metres (frame cameras) or
+  pixels (CCD cameras; converted to metres with the pixel size, see :class:`Camera`);
+* angles in radians (the unit of every EO record is given in the file: rad, deg, gon);
+  quaternion elements are dimensionless;
+* ids are the strings of the files.
+
+Every file's data ends at end of file or at the keyword ``stop-dep``; text after the
+final ``stop-dep`` is ignored, as in DGAP (in the image coordinate file one ``stop-dep``
+or ``-1`` ends each image and a second one ends the file). Text following ``stop-dep``
+on its own line is ignored too. Errors raise :class:`snoop.errors.InputError` naming the
+file, the line and the field. Input files are never modified; :meth:`BundleCase.write`
+writes a (cleaned) copy of the project into another directory.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from snoop.errors import InputError
+
+STOP = "stop-dep"
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0, "gon": math.pi / 200.0}
+LENGTH_UNITS = {"um": 1e-6, "mm": 1e-3, "cm": 1e-2, "m": 1.0}
+EO_TYPES = {
+    # keyword: (number of rotation parameters, parameter names in file order, description)
+    "ext-ori-opk-fix": (3, ("omega", "phi", "kappa"), "omega-phi-kappa, fixed axes"),
+    "ext-ori-opk-rot": (3, ("omega", "phi", "kappa"), "omega-phi-kappa, rotated"),
+    "ext-ori-pok-rot": (3, ("phi", "omega", "kappa"), "phi-omega-kappa, rotated"),
+    "ext-ori-australis": (3, ("alpha", "nu", "kappa"), "azimuth-elevation-roll, Australis"),
+    "ext-ori-quaternion": (4, ("q0", "q1", "q2", "q3"), "Hamilton quaternion"),
+}
+# additional parameter sets (table 15.21): keyword -> parameter names (in file order)
+AP_TYPES = {
+    "inner-or": ("dxp", "dyp", "dc"),
+    "radial-dist": ("K1", "K2", "K3"),
+    "decentering-dist": ("P1", "P2"),
+    "in-plane": tuple(f"a{k}" for k in range(1, 13)),
+    "out-of-plane": ("a13", "a14", "a15"),
+    "p12": tuple(f"b{k}" for k in range(1, 13)),
+    "p44": tuple(f"a{k}" for k in range(1, 45)),
+    "gap": ("dxp", "dyp", "dc", "sx", "a", "K1", "K2", "K3", "P1", "P2"),
+    "australis": ("dxp", "dyp", "dc", "K1", "K2", "K3", "P1", "P2", "b1", "b2"),
+}
+AP_WITH_BASE = ("p12", "p44")
+AP_DERIVS = ("image-coords", "image-coords-plus-aps", "collinear-equation")
+CFG_KEYWORDS = ("params", "ls-params", "camera", "image", "ext-ori", "image-crds", "obj-crds",
+                "ctrl-supp", "ap-set", "pos-cor", "att-cor")
+CS_TYPES = ("in", "co", "ch")
+CS_COMPONENTS = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,)}
+
+
+# -- tokens ---------------------------------------------------------------------------
+class Tokens:
+    """Whitespace-separated fields of a DGAP text file with their line numbers.
+
+    ``stop-dep`` is returned as a token; the rest of its line is dropped. With
+    ``comments`` a line whose first character is ``#`` is skipped (control support).
+    """
+
+    def __init__(self, path: Path, comments: bool = False):
+        self.path = Path(path)
+        if not self.path.exists():
+            raise InputError(self.path, None, "file not found")
+        try:
+            text = self.path.read_text(encoding="utf-8-sig")
+        except UnicodeDecodeError:
+            try:
+                text = self.path.read_text(encoding="latin-1")
+            except OSError as exc:  # pragma: no cover - unreadable file
+                raise InputError(self.path, None, f"cannot read: {exc}") from None
+        self.items: list[tuple[str, int]] = []
+        self.n_lines = 0
+        for lineno, line in enumerate(text.splitlines(), 1):
+            self.n_lines = lineno
+            if comments and line.startswith("#"):
+                continue
+            for tok in line.split():
+                self.items.append((tok, lineno))
+                if tok == STOP:
+                    break
+        self.pos = 0
+
+    # basic access
+    def at_end(self) -> bool:
+        return self.pos >= len(self.items)
+
+    def peek(self):
+        return None if self.at_end() else self.items[self.pos][0]
+
+    def line(self):
+        """Line of the next token (or of the last line at end of file)."""
+        if self.at_end():
+            return self.items[-1][1] if self.items else max(self.n_lines, 1)
+        return self.items[self.pos][1]
+
+    def error(self, message, line=None):
+        return InputError(self.path, line if line is not None else self.line(), message)
+
+    def string(self, what: str, allow_stop=False) -> tuple[str, int]:
+        if self.at_end():
+            raise self.error(f"{what}: missing (unexpected end of file)")
+        tok, line = self.items[self.pos]
+        if tok == STOP and not allow_stop:
+            raise self.error(f"{what}: missing (unexpected '{STOP}')")
+        self.pos += 1
+        return tok, line
+
+    def number(self, what: str) -> float:
+        tok, line = self.string(what)
+        try:
+            value = float(tok)
+        except ValueError:
+            raise InputError(self.path, line, f"{what}: '{tok}' is not a number") from None
+        if not math.isfinite(value):
+            raise InputError(self.path, line, f"{what}: '{tok}' is not a finite number")
+        return value
+
+    def sigma(self, what: str) -> float:
+        line = self.line()
+        value = self.number(what)
+        if value <= 0:
+            raise InputError(self.path, line, f"{what}: a standard deviation must be positive, got {value:g}")
+        return value
+
+    def integer(self, what: str) -> int:
+        tok, line = self.string(what)
+        try:
+            return int(tok)
+        except ValueError:
+            raise InputError(self.path, line, f"{what}: '{tok}' is not an integer") from None
+
+    def flag(self, what: str) -> bool:
+        tok, line = self.string(what)
+        if tok not in ("0", "1"):
+            raise InputError(self.path, line, f"{what}: '{tok}' is not a flag (0 or 1)")
+        return tok == "1"
+
+    def keyword(self, what: str, choices) -> str:
+        tok, line = self.string(what)
+        if tok not in choices:
+            raise InputError(self.path, line, f"{what}: unknown keyword '{tok}' (known: {', '.join(choices)})")
+        return tok
+
+    def end_of_data(self) -> bool:
+        """True at end of file or at ``stop-dep`` (consumed)."""
+        if self.at_end():
+            return True
+        if self.peek() == STOP:
+            self.pos += 1
+            return True
+        return False
+
+
+# -- data ------------------------------------------------------------------------------
+@dataclass
+class PrOptions:
+    """Parameter/options file (15.2); only the single-ray option changes the result."""
+
+    single_ray: bool = False
+    print_check_approx: bool = False
+    print_check_rays: bool = False
+    print_intersection: bool = False
+    print_image_coords: bool = False
+    print_unknowns: tuple = (False, False, False, False, False)   # obj, eo, ap, pos, att
+    debug_upari: bool = False
+    debug_intersection: bool = False
+    ap_grid: tuple = (0, 0)
+    files: tuple = ("none", "none", "none", "none")
+
+
+@dataclass
+class LspOptions:
+    """Least-squares options (15.3). Sigmas and limits in metres / radians."""
+
+    sigma0: float = 1e-6
+    max_iter: int = 10
+    check: tuple = (False, False, True, True)          # obj, pcc, rot, geo(APs)
+    conv: tuple = (0.001, 0.001, 1e-6, 1e-8)
+    smin: float = 1e-30
+    smax: float = 1e30
+    smin_u: float = 1e-31
+    smax_u: float = 1e31
+    unksup_wt: float = 1e-10
+    constr_wt: float = 1e-10
+    ccoef_lim: float = 0.8
+    incr_crd: float = 1.0
+    incr_rot: float = 1e-3
+    t_quantile: float = 1.96
+    atpv_lim: float = 1e-4
+    res_lim: float = 1e-5
+    unit_objc: str = "m"
+    unit_angle: str = "rad"
+    adj_interface: str = "native"
+    ap_derivs: str = "image-coords-plus-aps"
+
+    def state(self, sigma: float) -> str:
+        """DGAP's status of a parameter by its sigma (8.1): fixed, observed or unknown."""
+        if sigma < self.smin:
+            return "fixed"
+        if sigma > self.smax:
+            return "unknown"
+        return "observed"
+
+
+@dataclass
+class Camera:
+    """A camera (15.4). ``c``, ``xp``, ``yp`` in metres. Frame cameras: ``format`` (sx, sy)
+    in metres, image coordinates metric. CCD cameras: ``pixels`` (nc, nr) and
+    ``pixel_size`` (sc, sr) in metres; image coordinates are pixel coordinates (column,
+    row) converted to metric image coordinates by x = (col - (nc-1)/2) sc,
+    y = ((nr-1)/2 - row) sr (origin at the sensor centre, y up; an assumption: seed 000
+    does not print the conversion)."""
+
+    id: str
+    name: str
+    type: str            # "frame" or "ccd"
+    c: float
+    xp: float
+    yp: float
+    format: tuple = (0.0, 0.0)
+    pixels: tuple = (0, 0)
+    pixel_size: tuple = (0.0, 0.0)
+    line: int | None = None
+
+    def to_metric(self, col, row):
+        if self.type != "ccd":
+            return col, row
+        nc, nr = self.pixels
+        sc, sr = self.pixel_size
+        return (col - (nc - 1) / 2.0) * sc, ((nr - 1) / 2.0 - row) * sr
+
+
+@dataclass
+class Image:
+    id: str
+    station: str
+    camera: str
+    type: str = "image-frame"
+    line: int | None = None
+
+
+@dataclass
+class ImagePoint:
+    """One measured image point. ``x``, ``y``, ``sx``, ``sy`` metric (metres) in the image
+    system; ``raw`` the four numbers of the file, ``scale`` the file's scale factor."""
+
+    image: str
+    point: str
+    x: float
+    y: float
+    sx: float
+    sy: float
+    raw: tuple
+    scale: float
+    file: str = ""
+    line: int | None = None
+    removed: bool = False    # eliminated by screening: listed, not an observation
+
+
+@dataclass
+class Station:
+    """Exterior orientation (15.7): projection centre (m), rotation parameters in radians
+    (quaternion: dimensionless), their sigmas, the file's angle unit and flags."""
+
+    id: str
+    eo_type: str
+    unit: str
+    X0: np.ndarray
+    sX0: np.ndarray
+    angles: np.ndarray
+    s_angles: np.ndarray
+    time: float | None = None
+    matrix_given: bool = False
+    file: str = ""
+    line: int | None = None
+    s_angles_file: np.ndarray | None = None   # sigmas as in the file (decide the state, 8.1)
+
+    def __post_init__(self):
+        if self.s_angles_file is None:
+            k = 1.0 if self.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[self.unit]
+            self.s_angles_file = np.asarray(self.s_angles, float) / k
+
+    def file_sigmas(self) -> np.ndarray:
+        """sXo, sYo, sZo, sa1.. as given in the file (metres, file angle unit)."""
+        return np.concatenate([self.sX0, self.s_angles_file])
+
+
+@dataclass
+class ObjectPoint:
+    """Given object coordinates (approximate for new points) and their sigmas, metres."""
+
+    id: str
+    xyz: np.ndarray
+    sxyz: np.ndarray
+    file: str = ""
+    line: int | None = None
+
+
+@dataclass
+class ControlSupport:
+    point: str
+    type: str            # in, co, ch
+    components: str      # xyz, xy, z
+    commented: bool = False
+    line: int | None = None
+
+
+@dataclass
+class APSet:
+    """A set of additional parameters (15.10) for the images of one camera. Values in
+    the units of metric reduced image coordinates in metres (dxp, dyp, dc in m; K1 in
+    m^-2, ...); ``base`` (p12, p44) in metres (the file gives mm)."""
+
+    type: str
+    id: str
+    camera: str
+    values: np.ndarray
+    sigmas: np.ndarray
+    base: float | None = None
+    line: int | None = None
+
+    @property
+    def names(self):
+        return AP_TYPES[self.type]
+
+
+# -- the case ---------------------------------------------------------------------------
+@dataclass
+class BundleCase:
+    """A DGAP project ready for :class:`snoop.models.bundle.BundleBlockModel`."""
+
+    name: str
+    directory: Path
+    cfg_path: Path
+    files: list                      # [(keyword, filename, line)] of the .cfg
+    pr: PrOptions
+    lsp: LspOptions
+    cameras: dict
+    images: dict
+    image_points: list
+    stations: dict
+    points: dict
+    control_support: list
+    ap_sets: list
+    approximations: str = "given"    # "given", or "auto": PAT-B's automatic approximations
+    check_components: dict = field(default_factory=dict)   # from screening: point -> set of 0,1,2
+    correlations: bool = False       # list correlations above ccoef_lim
+    eliminations: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    model_type: str = "bundle"
+
+    @property
+    def sigma0(self) -> float:
+        """A priori sigma of unit weight in metres (.lsp)."""
+        return self.lsp.sigma0
+
+    # -- stochastic status of object points ------------------------------------------
+    def point_sigmas(self) -> dict:
+        """Effective sigmas per point after control support (15.9) and screening, and
+        the components that are check coordinates: {id: (sigma (3,), set of checks)}."""
+        out = {p: (pt.sxyz.copy(), set()) for p, pt in self.points.items()}
+        for cs in self.control_support:
+            if cs.commented or cs.point not in out:
+                continue
+            s, checks = out[cs.point]
+            for k in CS_COMPONENTS[cs.components]:
+                if cs.type == "in":
+                    s[k] = self.lsp.smax_u
+                    checks.discard(k)
+                elif cs.type == "co":
+                    if s[k] > self.lsp.smax:
+                        s[k] = self.lsp.smin_u
+                    checks.discard(k)
+                else:
+                    s[k] = self.lsp.smax_u
+                    checks.add(k)
+        for p, comps in self.check_components.items():
+            if p in out:
+                s, checks = out[p]
+                for k in comps:
+                    s[k] = self.lsp.smax_u
+                    checks.add(k)
+        return out
+
+    # -- screening hooks --------------------------------------------------------------
+    def action_for(self, kind: str, group: str, point: str, component: str = "xy") -> str:
+        """How an elimination is made: an image point is removed from its image (it stays
+        listed as an inactive observation), a control point (or an observed EO or AP
+        parameter) gets weight 0, i.e. becomes a check value whose discrepancy is listed."""
+        if kind == "image-point":
+            return "remove"
+        if kind in ("control", "eo", "ap"):
+            return "weight-0"
+        raise ValueError(f"bundle block: observations of kind {kind!r} cannot be eliminated")
+
+    def apply(self, elimination: dict) -> "BundleCase":
+        """A new case with ``elimination`` (kind, group, point, component, action) made."""
+        return self._change(elimination, undo=False)
+
+    def revert(self, elimination: dict) -> "BundleCase":
+        """A new case with ``elimination`` undone."""
+        return self._change(elimination, undo=True)
+
+    def _change(self, e: dict, undo: bool) -> "BundleCase":
+        new = copy.copy(self)
+        new.eliminations = list(self.eliminations) + ([] if undo else [dict(e)])
+        kind, group, point = e["kind"], str(e["group"]), str(e["point"])
+        if kind == "image-point":
+            found = False
+            pts = []
+            for ip in self.image_points:
+                if ip.image == group and ip.point == point:
+                    ip = copy.copy(ip)
+                    ip.removed = not undo
+                    found = True
+                pts.append(ip)
+            if not found:
+                raise ValueError(f"image {group} has no point {point}")
+            new.image_points = pts
+        elif kind == "control":
+            if point not in self.points:
+                raise ValueError(f"no object point {point}")
+            checks = {p: set(c) for p, c in self.check_components.items()}
+            comps = _components(e.get("component", "xyz"))
+            cur = checks.setdefault(point, set())
+            if undo:
+                cur -= set(comps)
+            else:
+                cur |= set(range(3))      # the whole point becomes a check point
+            if not cur:
+                del checks[point]
+            new.check_components = checks
+        elif kind in ("eo", "ap"):
+            new.stations = dict(self.stations)
+            new.ap_sets = list(self.ap_sets)
+            _free_parameter(new, kind, group, e.get("component"), undo, self)
+        else:
+            raise ValueError(f"bundle block: cannot eliminate {kind!r}")
+        return new
+
+    def write(self, directory) -> Path:
+        """Write the (cleaned) project into ``directory``: removed image points left out,
+        control points eliminated by screening written as check points (control support
+        ``ch``). Returns the path of the new .cfg. Never writes into the input directory."""
+        return write_dgap_case(self, directory)
+
+
+def _components(comp) -> tuple:
+    comp = str(comp or "xyz").lower()
+    out = tuple(sorted({"xyz".index(c) for c in comp if c in "xyz"}))
+    return out or (0, 1, 2)
+
+
+def _free_parameter(new, kind, group, component, undo, old):
+    """weight-0 for an observed EO or AP parameter: it becomes a free unknown (undo: back)."""
+    store = getattr(old, "_original_sigmas", {})
+    new._original_sigmas = dict(store)
+    if kind == "eo":
+        st = copy.deepcopy(old.stations[group])
+        names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
+        k = names.index(component)
+        key = ("eo", group, component)
+        if k < 3:
+            if undo:
+                st.sX0[k] = store.get(key, (st.sX0[k],))[0]
+            else:
+                new._original_sigmas[key] = (st.sX0[k],)
+                st.sX0[k] = old.lsp.smax_u
+        else:
+            kk = k - 3
+            if undo:
+                st.s_angles[kk], st.s_angles_file[kk] = store.get(key, (st.s_angles[kk], st.s_angles_file[kk]))
+            else:
+                new._original_sigmas[key] = (st.s_angles[kk], st.s_angles_file[kk])
+                st.s_angles[kk] = st.s_angles_file[kk] = old.lsp.smax_u
+        new.stations[group] = st
+    else:
+        for i, s in enumerate(old.ap_sets):
+            if s.id == group:
+                s = copy.deepcopy(s)
+                k = list(s.names).index(component)
+                key = ("ap", group, component)
+                if undo:
+                    s.sigmas[k] = store.get(key, s.sigmas[k])
+                else:
+                    new._original_sigmas[key] = s.sigmas[k]
+                    s.sigmas[k] = old.lsp.smax_u
+                new.ap_sets[i] = s
+
+
+# -- readers of the single files -----------------------------------------------------------
+def read_pr(path) -> PrOptions:
+    t = Tokens(path)
+    o = PrOptions()
+    if t.end_of_data():
+        return o
+    o.single_ray = t.flag("rray_opt (single ray option)")
+    o.print_check_approx = t.flag("pr_chk_appr")
+    o.print_check_rays = t.flag("pr_chk_rays")
+    o.print_intersection = t.flag("pr_inter")
+    o.print_image_coords = t.flag("pr_ic")
+    o.print_unknowns = tuple(t.flag(n) for n in ("pr_obj_crds", "pr_ext_ori", "pr_ap_sets", "pr_pos_cor",
+                                                 "pr_att_cor"))
+    o.debug_upari = t.flag("db_upari")
+    o.debug_intersection = t.flag("db_inter")
+    nx = t.integer("pr_aps_nx")
+    ny = t.integer("pr_aps_ny")
+    if nx < 0 or ny < 0:
+        raise t.error("pr_aps_nx/pr_aps_ny: number of grid points must not be negative")
+    o.ap_grid = (nx, ny)
+    names = []
+    for what in ("fname_normal_matrix_struct", "fname_normal_matrix", "fname_right_side_vector",
+                 "fname_solution_vector"):
+        if t.end_of_data():
+            break
+        names.append(t.string(what)[0])
+    o.files = tuple(names + ["none"] * (4 - len(names)))
+    return o
+
+
+def read_lsp(path) -> LspOptions:
+    t = Tokens(path)
+    o = LspOptions()
+    line = t.line()
+    o.sigma0 = t.number("sigma0")
+    if o.sigma0 <= 0:
+        raise InputError(t.path, line, f"sigma0: must be positive, got {o.sigma0:g}")
+    line = t.line()
+    o.max_iter = t.integer("max_iter")
+    if o.max_iter < 1:
+        raise InputError(t.path, line, f"max_iter: must be at least 1, got {o.max_iter}")
+    o.check = tuple(t.flag(n) for n in ("chk_obj", "chk_pcc", "chk_rot", "chk_geo"))
+    conv = []
+    for n in ("conv_obj", "conv_pcc", "conv_rot", "conv_geo"):
+        line = t.line()
+        v = t.number(n)
+        if v <= 0:
+            raise InputError(t.path, line, f"{n}: convergence limit must be positive, got {v:g}")
+        conv.append(v)
+    o.conv = tuple(conv)
+    line = t.line()
+    o.smin, o.smax = t.sigma("smin"), t.sigma("smax")
+    if not o.smin < o.smax:
+        raise InputError(t.path, line, f"smin/smax: want smin < smax, got {o.smin:g} {o.smax:g}")
+    line = t.line()
+    o.smin_u, o.smax_u = t.sigma("smin_u"), t.sigma("smax_u")
+    if not (o.smin_u < o.smin and o.smax_u > o.smax):
+        raise InputError(t.path, line, f"smin_u/smax_u: want smin_u < smin and smax_u > smax, got "
+                                       f"{o.smin_u:g} {o.smax_u:g}")
+    o.unksup_wt, o.constr_wt = t.sigma("unksup_wt"), t.sigma("constr_wt")
+    o.ccoef_lim = t.number("ccoef_lim")
+    o.incr_crd, o.incr_rot = t.number("incr_crd"), t.number("incr_rot")
+    line = t.line()
+    o.t_quantile = t.number("t_quantil")
+    if o.t_quantile <= 0:
+        raise InputError(t.path, line, f"t_quantil: must be positive, got {o.t_quantile:g}")
+    o.atpv_lim = t.number("atpv_lim")
+    o.res_lim = t.number("res_lim")
+    o.unit_objc = t.keyword("unit_objc", tuple(LENGTH_UNITS))
+    o.unit_angle = t.keyword("unit_angle", tuple(ANGLE_UNITS))
+    if not t.end_of_data():
+        o.adj_interface = t.keyword("adj_interface", ("native", "lapack"))
+        if not t.end_of_data():
+            o.ap_derivs = t.keyword("ap_derivs", AP_DERIVS)
+    return o
+
+
+def read_cameras(path, cameras: dict) -> None:
+    t = Tokens(path)
+    while not t.end_of_data():
+        line = t.line()
+        typ = t.keyword("camera type", ("camera-frame", "camera-ccd"))
+        cid, _ = t.string("camera_id")
+        name, _ = t.string("camera_name")
+        if cid in cameras:
+            raise InputError(t.path, line, f"camera_id: camera {cid} defined twice")
+        lc = t.line()
+        c = t.number("focal_len (mm)")
+        if c == 0:
+            raise InputError(t.path, lc, "focal_len: the camera constant must not be 0")
+        xp, yp = t.number("xp (mm)"), t.number("yp (mm)")
+        cam = Camera(cid, name, "frame" if typ == "camera-frame" else "ccd", c * 1e-3, xp * 1e-3, yp * 1e-3,
+                     line=line)
+        if typ == "camera-frame":
+            cam.format = (t.number("sx (image format, mm)") * 1e-3, t.number("sy (image format, mm)") * 1e-3)
+        else:
+            ln = t.line()
+            nc, nr = t.integer("nc (columns)"), t.integer("nr (rows)")
+            if nc <= 0 or nr <= 0:
+                raise InputError(t.path, ln, f"nc/nr: number of pixels must be positive, got {nc} {nr}")
+            ln = t.line()
+            sc, sr = t.number("sc (pixel size, um)"), t.number("sr (pixel size, um)")
+            if sc <= 0 or sr <= 0:
+                raise InputError(t.path, ln, f"sc/sr: pixel size must be positive, got {sc:g} {sr:g}")
+            cam.pixels = (nc, nr)
+            cam.pixel_size = (sc * 1e-6, sr * 1e-6)
+            cam.format = (nc * sc * 1e-6, nr * sr * 1e-6)
+        cameras[cid] = cam
+
+
+def read_images(path, images: dict) -> None:
+    t = Tokens(path)
+    while not t.end_of_data():
+        line = t.line()
+        typ = t.keyword("image_type", ("image-frame",))
+        iid, _ = t.string("image_id")
+        sid, _ = t.string("station_id")
+        cid, _ = t.string("camera_id")
+        if iid in images:
+            raise InputError(t.path, line, f"image_id: image {iid} defined twice")
+        images[iid] = Image(iid, sid, cid, typ, line)
+
+
+def read_image_coords(path, images: dict, cameras: dict, out: list) -> None:
+    t = Tokens(path)
+    seen = {(ip.image, ip.point) for ip in out}
+    while not t.end_of_data():
+        iid, line = t.string("image_id")
+        if iid == "-1":
+            continue
+        if iid not in images:
+            raise InputError(t.path, line, f"image_id: image {iid} is not defined in the image file")
+        cam = cameras.get(images[iid].camera)
+        if cam is None:
+            raise InputError(t.path, line, f"image_id: camera {images[iid].camera} of image {iid} is not defined")
+        ls = t.line()
+        scale = t.number("scale")
+        if scale <= 0:
+            raise InputError(t.path, ls, f"scale: must be positive, got {scale:g}")
+        while True:
+            if t.at_end():
+                break
+            if t.peek() == STOP or t.peek() == "-1":
+                t.pos += 1
+                break
+            pid, lp = t.string("point_id")
+            x, y = t.number("x"), t.number("y")
+            sx, sy = t.sigma("sx"), t.sigma("sy")
+            if (iid, pid) in seen:
+                raise InputError(t.path, lp, f"point_id: point {pid} measured twice in image {iid}")
+            seen.add((iid, pid))
+            xm, ym = cam.to_metric(x * scale, y * scale)
+            if cam.type == "ccd":
+                ssx, ssy = sx * scale * cam.pixel_size[0], sy * scale * cam.pixel_size[1]
+            else:
+                ssx, ssy = sx * scale, sy * scale
+            out.append(ImagePoint(iid, pid, xm, ym, ssx, ssy, (x, y, sx, sy), scale, t.path.name, lp))
+
+
+def _rotation_params(t: Tokens, eo_type: str, unit: str, matrix_flag: bool, what="") -> tuple:
+    """Rotation parameters of one EO record in radians (quaternion: as given, normalised)."""
+    from snoop.models.bundle import angles_from_matrix
+    n = EO_TYPES[eo_type][0]
+    if matrix_flag:
+        line = t.line()
+        r = np.array([t.number(f"r{i + 1}{j + 1}") for i in range(3) for j in range(3)]).reshape(3, 3)
+        if np.abs(r @ r.T - np.eye(3)).max() > 1e-5 or np.linalg.det(r) < 0:
+            raise InputError(t.path, line, "rotation matrix: not a proper orthogonal matrix")
+        return angles_from_matrix(eo_type, r)
+    line = t.line()
+    vals = np.array([t.number(f"a{k + 1} ({EO_TYPES[eo_type][1][k]})") for k in range(n)])
+    if eo_type == "ext-ori-quaternion":
+        norm = np.linalg.norm(vals)
+        if norm == 0:
+            raise InputError(t.path, line, "quaternion: all four elements are 0")
+        return vals / norm
+    return vals * ANGLE_UNITS[unit]
+
+
+def _angle_sigmas(t: Tokens, eo_type: str, unit: str) -> np.ndarray:
+    n = EO_TYPES[eo_type][0]
+    s = np.array([t.sigma(f"sa{k + 1}") for k in range(n)])
+    return s if eo_type == "ext-ori-quaternion" else s * ANGLE_UNITS[unit]
+
+
+def read_ext_ori(path, stations: dict) -> None:
+    t = Tokens(path)
+    if t.end_of_data():
+        return
+    sdev = t.keyword("sdev_type", ("indiv-type", "common-type"))
+    if sdev == "indiv-type":
+        while not t.end_of_data():
+            line = t.line()
+            eo_type = t.keyword("eo_type", tuple(EO_TYPES))
+            sid, _ = t.string("station_id")
+            unit = t.keyword("unit_angle", tuple(ANGLE_UNITS))
+            time_flag = t.flag("time_flag")
+            matrix_flag = t.flag("matrix_flag")
+            if sid in stations:
+                raise InputError(t.path, line, f"station_id: station {sid} given twice")
+            time = t.number("time") if time_flag else None
+            x0 = np.array([t.number("Xo"), t.number("Yo"), t.number("Zo")])
+            sx0 = np.array([t.sigma("sXo"), t.sigma("sYo"), t.sigma("sZo")])
+            ang = _rotation_params(t, eo_type, unit, matrix_flag)
+            sang = _angle_sigmas(t, eo_type, unit)
+            stations[sid] = Station(sid, eo_type, unit, x0, sx0, ang, sang, time, matrix_flag, t.path.name, line)
+    else:
+        eo_type = t.keyword("eo_type", tuple(EO_TYPES))
+        unit = t.keyword("unit_angle", tuple(ANGLE_UNITS))
+        time_flag = t.flag("time_flag")
+        matrix_flag = t.flag("matrix_flag")
+        sx0 = np.array([t.sigma("sXo"), t.sigma("sYo"), t.sigma("sZo")])
+        sang = _angle_sigmas(t, eo_type, unit)
+        while not t.end_of_data():
+            sid, line = t.string("station_id")
+            if sid in stations:
+                raise InputError(t.path, line, f"station_id: station {sid} given twice")
+            time = t.number("time") if time_flag else None
+            x0 = np.array([t.number("Xo"), t.number("Yo"), t.number("Zo")])
+            ang = _rotation_params(t, eo_type, unit, matrix_flag)
+            stations[sid] = Station(sid, eo_type, unit, x0, sx0.copy(), ang, sang.copy(), time, matrix_flag,
+                                    t.path.name, line)
+
+
+def read_obj_crds(path, points: dict) -> None:
+    t = Tokens(path)
+    if t.end_of_data():
+        return
+    typ = t.keyword("sdev type", ("indiv-sdev", "common-sdev"))
+    common = None
+    if typ == "common-sdev":
+        common = np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
+    while not t.end_of_data():
+        pid, line = t.string("point_id")
+        xyz = np.array([t.number("X"), t.number("Y"), t.number("Z")])
+        s = common.copy() if common is not None else np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
+        if pid in points:
+            raise InputError(t.path, line, f"point_id: object point {pid} given twice")
+        points[pid] = ObjectPoint(pid, xyz, s, t.path.name, line)
+
+
+def read_ctrl_supp(path, out: list) -> None:
+    t = Tokens(path, comments=True)
+    while not t.end_of_data():
+        pid, line = t.string("point_id")
+        cs = t.keyword("cs type", CS_TYPES)
+        comp = t.keyword("cs_in (coordinates)", ("xyz", "xy", "z"))
+        out.append(ControlSupport(pid, cs, comp, line=line))
+
+
+def read_ap_sets(path, out: list, cameras: dict) -> None:
+    t = Tokens(path)
+    while not t.end_of_data():
+        line = t.line()
+        typ = t.keyword("ap_set_type", tuple(AP_TYPES))
+        sid, _ = t.string("ap_set_id")
+        cam, lc = t.string("camera_id")
+        if cam not in cameras:
+            raise InputError(t.path, lc, f"camera_id: camera {cam} of AP set {sid} is not defined")
+        if any(s.id == sid for s in out):
+            raise InputError(t.path, line, f"ap_set_id: AP set {sid} defined twice")
+        base = None
+        if typ in AP_WITH_BASE:
+            lb = t.line()
+            base = t.number("b (image base, mm)") * 1e-3
+            if base <= 0:
+                raise InputError(t.path, lb, "b: the image base must be positive")
+        names = AP_TYPES[typ]
+        vals, sig = [], []
+        for n in names:
+            vals.append(t.number(f"{n} (value)"))
+            sig.append(t.sigma(f"{n} (sdev)"))
+        out.append(APSet(typ, sid, cam, np.array(vals), np.array(sig), base, line))
+
+
+# -- the project ---------------------------------------------------------------------------
+def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
+    """Read a DGAP project. ``approximations``: "given" (the EO file's values), "auto"
+    (PAT-B's automatic approximations, seed 001 3.3.1) or None: "auto" when the project
+    has no EO file or stations without EO, else "given"."""
+    cfg = Path(cfg_path)
+    t = Tokens(cfg)
+    files = []
+    while not t.end_of_data():
+        kw, line = t.string("keyword")
+        if kw not in CFG_KEYWORDS:
+            raise InputError(cfg, line, f"keyword: unknown keyword '{kw}' (known: {', '.join(CFG_KEYWORDS)})")
+        name, _ = t.string(f"{kw}: file name")
+        if kw in ("pos-cor", "att-cor"):
+            raise InputError(cfg, line, f"{kw}: {'position' if kw == 'pos-cor' else 'attitude'} corrections "
+                                        f"are not supported yet")
+        if kw in ("params", "ls-params") and any(k == kw for k, _, _ in files):
+            raise InputError(cfg, line, f"{kw}: given twice")
+        if not (cfg.parent / name).exists():
+            raise InputError(cfg, line, f"{kw}: file '{name}' not found")
+        files.append((kw, name, line))
+    by = {}
+    for kw, name, line in files:
+        by.setdefault(kw, []).append(cfg.parent / name)
+    for kw in ("camera", "image", "image-crds"):
+        if kw not in by:
+            raise InputError(cfg, None, f"keyword '{kw}' missing (a project needs {kw} data)")
+    pr = read_pr(by["params"][0]) if "params" in by else PrOptions()
+    lsp = read_lsp(by["ls-params"][0]) if "ls-params" in by else LspOptions()
+    cameras, images, ips, stations, points, cs, aps = {}, {}, [], {}, {}, [], []
+    for p in by["camera"]:
+        read_cameras(p, cameras)
+    for p in by["image"]:
+        read_images(p, images)
+    for im in images.values():
+        if im.camera not in cameras:
+            raise InputError(by["image"][0], im.line, f"camera_id: camera {im.camera} of image {im.id} is not defined")
+    for p in by["image-crds"]:
+        read_image_coords(p, images, cameras, ips)
+    for p in by.get("ext-ori", []):
+        read_ext_ori(p, stations)
+    for p in by.get("obj-crds", []):
+        read_obj_crds(p, points)
+    for p in by.get("ctrl-supp", []):
+        read_ctrl_supp(p, cs)
+    for c in cs:
+        if c.point not in points:
+            raise InputError(by["ctrl-supp"][0], c.line, f"point_id: object point {c.point} is not in the "
+                                                         f"object coordinate file")
+    for p in by.get("ap-set", []):
+        read_ap_sets(p, aps, cameras)
+    if not ips:
+        raise InputError(by["image-crds"][0], None, "no image coordinates")
+    missing = sorted({im.station for im in images.values()} - set(stations))
+    if approximations is None:
+        approximations = "auto" if missing else "given"
+    if approximations not in ("given", "auto"):
+        raise ValueError(f"approximations must be 'given' or 'auto', not {approximations!r}")
+    if missing and approximations == "given":
+        where = by["ext-ori"][0] if "ext-ori" in by else cfg
+        raise InputError(where, None, f"no exterior orientation for station(s) {', '.join(missing[:10])}")
+    name = f"{cfg.parent.name}/{cfg.stem}"
+    return BundleCase(name=name, directory=cfg.parent, cfg_path=cfg, files=files, pr=pr, lsp=lsp,
+                      cameras=cameras, images=images, image_points=ips, stations=stations, points=points,
+                      control_support=cs, ap_sets=aps, approximations=approximations)
+
+
+# -- writing ---------------------------------------------------------------------------------
+def _g(v: float) -> str:
+    return repr(float(v))
+
+
+def write_dgap_case(case: BundleCase, directory) -> Path:
+    """Write ``case`` as a DGAP project into ``directory`` (see :meth:`BundleCase.write`)."""
+    out = Path(directory)
+    if out.exists() and out.resolve() == Path(case.directory).resolve():
+        raise ValueError(f"{out}: will not write into the input directory (input files are never modified)")
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(case.cfg_path).stem
+    names = {}
+    for kw, name, _ in case.files:
+        names.setdefault(kw, Path(name).name)
+    default = {"params": ".pr", "ls-params": ".lsp", "camera": ".ca", "image": ".im", "image-crds": ".ic",
+               "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap"}
+    checks = {p: set(c) for p, c in case.check_components.items()}
+
+    def fname(kw):
+        return names.get(kw) or stem + default[kw]
+
+    text = {}
+    pr = case.pr
+    b = lambda v: "1" if v else "0"  # noqa: E731
+    text["params"] = "\n".join([
+        b(pr.single_ray), " ".join(b(v) for v in (pr.print_check_approx, pr.print_check_rays,
+                                                 pr.print_intersection, pr.print_image_coords)),
+        " ".join(b(v) for v in pr.print_unknowns), f"{b(pr.debug_upari)} {b(pr.debug_intersection)}",
+        f"{pr.ap_grid[0]} {pr.ap_grid[1]}", *pr.files]) + "\n"
+    o = case.lsp
+    text["ls-params"] = "\n".join([
+        _g(o.sigma0), str(o.max_iter), " ".join(b(v) for v in o.check), " ".join(_g(v) for v in o.conv),
+        f"{_g(o.smin)} {_g(o.smax)}", f"{_g(o.smin_u)} {_g(o.smax_u)}", f"{_g(o.unksup_wt)} {_g(o.constr_wt)}",
+        _g(o.ccoef_lim), f"{_g(o.incr_crd)} {_g(o.incr_rot)}", _g(o.t_quantile), _g(o.atpv_lim), _g(o.res_lim),
+        f"{o.unit_objc} {o.unit_angle}", o.adj_interface, o.ap_derivs]) + "\n"
+    lines = []
+    for c in case.cameras.values():
+        lines += [f"camera-{c.type}", f"{c.id} {c.name}", f"{_g(c.c * 1e3)} {_g(c.xp * 1e3)} {_g(c.yp * 1e3)}"]
+        if c.type == "frame":
+            lines.append(f"{_g(c.format[0] * 1e3)} {_g(c.format[1] * 1e3)}")
+        else:
+            lines += [f"{c.pixels[0]} {c.pixels[1]}", f"{_g(c.pixel_size[0] * 1e6)} {_g(c.pixel_size[1] * 1e6)}"]
+    text["camera"] = "\n".join(lines + [STOP]) + "\n"
+    text["image"] = "\n".join([f"{im.type} {im.id} {im.station} {im.camera}" for im in case.images.values()]
+                              + [STOP]) + "\n"
+    lines = []
+    by_image: dict = {}
+    for ip in case.image_points:
+        by_image.setdefault(ip.image, []).append(ip)
+    for iid, pts in by_image.items():
+        kept = [ip for ip in pts if not ip.removed]
+        if not kept:
+            continue
+        lines.append(f"{iid} {_g(kept[0].scale)}")
+        for ip in kept:
+            lines.append(f"  {ip.point} " + " ".join(_g(v) for v in ip.raw))
+        lines += [STOP, ""]
+    text["image-crds"] = "\n".join(lines + [STOP]) + "\n"
+    if case.stations:
+        from snoop.models.bundle import rotation_matrix
+        lines = ["indiv-type", ""]
+        for st in case.stations.values():
+            k = 1.0 if st.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[st.unit]
+            lines.append(f"{st.eo_type} {st.id} {st.unit} {b(st.time is not None)} {b(st.matrix_given)}")
+            lines.append(("" if st.time is None else _g(st.time) + " ") + " ".join(_g(v) for v in st.X0))
+            lines.append(" ".join(_g(v) for v in st.sX0))
+            if st.matrix_given:
+                lines.append(" ".join(_g(v) for v in rotation_matrix(st.eo_type, st.angles).ravel()))
+            else:
+                lines.append(" ".join(_g(v / k) for v in st.angles))
+            lines.append(" ".join(_g(v) for v in st.s_angles_file))
+            lines.append("")
+        text["ext-ori"] = "\n".join(lines + [STOP]) + "\n"
+    lines = ["indiv-sdev"]
+    for p in case.points.values():
+        lines.append(f" {p.id} " + " ".join(_g(v) for v in p.xyz) + " " + " ".join(_g(v) for v in p.sxyz))
+    text["obj-crds"] = "\n".join(lines + [STOP]) + "\n"
+    cs_lines = [f"{c.point} {c.type} {c.components}" for c in case.control_support]
+    for p, comps in checks.items():
+        key = "".join("xyz"[k] for k in sorted(comps))
+        for part in ("xyz", "xy", "z") if key in ("xyz", "xy", "z") else ():
+            if part == key:
+                cs_lines.append(f"{p} ch {key}")
+        if key not in ("xyz", "xy", "z"):
+            cs_lines.append(f"{p} ch xyz")
+    if cs_lines:
+        text["ctrl-supp"] = "# control support written by snoop (check points from screening: ch)\n" + \
+                            "\n".join(cs_lines + [STOP]) + "\n"
+    if case.ap_sets:
+        lines = []
+        for s in case.ap_sets:
+            lines += [s.type, s.id, s.camera]
+            if s.base is not None:
+                lines.append(_g(s.base * 1e3))
+            lines += [f"{_g(v)} {_g(sg)}" for v, sg in zip(s.values, s.sigmas)]
+            lines.append("")
+        text["ap-set"] = "\n".join(lines + [STOP]) + "\n"
+    order = ["params", "ls-params", "camera", "image", "image-crds", "ext-ori", "obj-crds", "ctrl-supp", "ap-set"]
+    cfg_lines = []
+    for kw in order:
+        if kw in text:
+            (out / fname(kw)).write_text(text[kw])
+            cfg_lines.append(f"{kw:<15} {fname(kw)}")
+    cfg = out / Path(case.cfg_path).name
+    cfg.write_text("\n".join(cfg_lines + [STOP]) + "\n")
+    return cfg
