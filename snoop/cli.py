@@ -96,7 +96,8 @@ def cmd_adjust(args, console) -> int:
 
 
 def main(argv=None) -> int:
-    console = Console(highlight=False)
+    # wide enough for the tables when the output goes to a file or a pipe
+    console = Console(highlight=False, width=None if sys.stdout.isatty() else 150)
     try:
         args = build_parser().parse_args(argv)
         if args.verb == "adjust":

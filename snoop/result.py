@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from snoop.report.text import POORLY_CONTROLLED
 from snoop.statistics import BMethod, global_test, observation_statistics
 
 SCHEMA = "snoop.result/1"
@@ -46,9 +47,10 @@ def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status
                "mdb": st.mdb[i], "t": st.t[i], "nabla": st.nabla[i], "sigma": st.sigma[i],
                "external_reliability": st.external_reliability[i],
                "observed": obs.observed[i], "computed": result.computed[i],
-               "status": (status[i] if status is not None else
-                          ("active" if obs.active[i] else "inactive")),
-               "part": int(result.part_of_observation[i]) + 1}
+               "status": status[i] if status is not None else "active",
+               "part": int(result.part_of_observation[i]) + 1,
+               "in_adjustment": bool(obs.active[i]),
+               "poorly_controlled": bool(obs.active[i] and st.redundancy_numbers[i] < POORLY_CONTROLLED)}
         out.append(rec)
     return out
 

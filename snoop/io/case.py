@@ -2,6 +2,7 @@
 or a DGAP project file (``*.cfg``)."""
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -27,7 +28,8 @@ def read_case(path):
     try:
         spec = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)
+        found = re.search(r"\(at line (\d+)", str(exc))
+        line = getattr(exc, "lineno", None) or (int(found.group(1)) if found else None)
         msg = str(exc).split(" (at line")[0]
         raise InputError(toml_path, line, f"TOML: {msg}") from None
     if "case" not in spec or not isinstance(spec["case"], dict):

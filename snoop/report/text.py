@@ -10,6 +10,9 @@ from rich.table import Table
 from snoop.statistics import BMethod, global_test, normal_critical, observation_statistics
 
 
+POORLY_CONTROLLED = 0.1   # redundancy number below which an observation is poorly controlled
+
+
 def _fmt(x, digits=3):
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "-"
@@ -36,6 +39,13 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
         head.add_row("convergence", f"NOT converged after {result.iterations} iterations")
     st = observation_statistics(result, bmethod)
     obs = result.observations
+    weak = np.flatnonzero(obs.active & (st.redundancy_numbers < POORLY_CONTROLLED))
+    if len(weak):
+        order_weak = weak[np.argsort(st.redundancy_numbers[weak])]
+        shown = ", ".join(f"{obs.label(i)} ({st.redundancy_numbers[i]:.3f})" for i in order_weak[:8])
+        more = f" and {len(weak) - 8} more" if len(weak) > 8 else ""
+        head.add_row(f"poorly controlled (r < {POORLY_CONTROLLED})",
+                     f"{len(weak)} observations: {shown}{more}; errors there barely show in the residuals")
     crit = normal_critical(bmethod.alpha0)
     table = Table(title=f"worst {worst} observations by |w| (critical {crit:.2f} at alpha0 {bmethod.alpha0:g})")
     for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):

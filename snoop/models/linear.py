@@ -1,0 +1,34 @@
+"""A generic linear Gauss-Markov model l + v = A x (v = A x - l, computed - observed).
+
+Used for cross-checks against statsmodels and as the template for further linear
+functional models (levelling networks: one height unknown per point, observed height
+differences). ``design`` may be dense or sparse (n x u).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
+
+
+class LinearModel(FunctionalModel):
+    linear = True
+
+    def __init__(self, design, observed, sigma=None, names=None, active=None, test_unit=None):
+        a = sp.csr_matrix(design)
+        n, u = a.shape
+        self.jacobian = a
+        sigma = np.ones(n) if sigma is None else np.broadcast_to(np.asarray(sigma, float), (n,)).copy()
+        self.observations = ObservationTable(
+            kind=np.array(["observation"] * n, dtype=object), group=np.array(["-"] * n, dtype=object),
+            point=np.array([str(i + 1) for i in range(n)], dtype=object),
+            component=np.array(["l"] * n, dtype=object), observed=np.asarray(observed, float),
+            sigma=sigma, active=np.ones(n, bool) if active is None else np.asarray(active, bool),
+            test_unit=np.arange(n) if test_unit is None else np.asarray(test_unit))
+        names = names or [f"x{j + 1}" for j in range(u)]
+        self.parameters = ParameterTable(block=np.array(["unknown"] * u, dtype=object),
+                                         name=np.array(names, dtype=object), initial=np.zeros(u))
+
+    def evaluate(self, x):
+        return self.jacobian @ x, self.jacobian
