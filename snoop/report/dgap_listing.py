@@ -439,7 +439,8 @@ def dgap_listing(model, result) -> str:
     w(f"Number of std. devs.  : " + " ".join(f"{len(arr):8d}" for _ in range(3)))
     if len(arr):
         w(f"Maximum of std. devs. : " + " ".join(f"{v:8.3f}" for v in arr.max(axis=0)))
-        w(f"Average of std. devs. : " + " ".join(f"{v:8.3f}" for v in arr.mean(axis=0)))
+        # seed 000 eq. 13.2: the quadratic mean of the standard deviations
+        w(f"Average of std. devs. : " + " ".join(f"{v:8.3f}" for v in np.sqrt(np.mean(arr ** 2, axis=0))))
     w("")
     w("Exterior orientations")
     w(RULE)

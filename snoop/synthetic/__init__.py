@@ -1,1 +1,1 @@
-"""Synthetic blocks with known truth, for tests and benchmarks."""
+"""Synthetic blocks for tests and benchmarks."""

@@ -1,0 +1,132 @@
+"""Synthetic aerial bundle blocks written as DGAP projects.
+
+:func:`make_aerial_block` simulates a regular block: ``strips`` strips of
+``images_per_strip`` vertical images (wide-angle camera c = 153 mm, 230 mm format,
+60 % forward and 30 % side overlap at image scale 1 : ``scale``), smooth terrain with
+relief, tie points on a grid (about 3 x 3 per stereo model), full control points along
+the edges of the block, image coordinates with white noise (default 5 um), and
+approximate exterior orientations that are metres and tenths of a gon off. Object
+points other than the control points get no approximations (DGAP intersects them).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+GON = np.pi / 200.0
+
+
+def _rot_pok(phi, omega, kappa):
+    """Eq. 10.3 (phi-omega-kappa, rotated axes), radians."""
+    from snoop.models.bundle import rotation_matrix
+    return rotation_matrix("ext-ori-pok-rot", np.array([phi, omega, kappa]))
+
+
+def terrain(X, Y, mean=500.0, relief=50.0):
+    """Terrain height (m): two smooth waves, +- ``relief`` about ``mean``."""
+    return mean + relief * (0.6 * np.sin(X / 1700.0 + 0.3) * np.cos(Y / 1300.0) + 0.4 * np.sin((X + Y) / 900.0))
+
+
+def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directory=None, *,
+                      c: float = 0.153, scale: float = 10000.0, image_format: float = 0.23,
+                      forward: float = 0.60, side: float = 0.30, relief: float = 50.0,
+                      sigma_image: float = 5e-6, eo_error_m: float = 3.0, eo_error_gon: float = 0.3,
+                      attitude_gon: float = 1.0, control_sigma: float | None = None,
+                      write_eo: bool = True, name: str = "block") -> dict:
+    """Simulate a block and (with ``directory``) write it as a DGAP project.
+
+    Returns a dict: ``cfg`` (path or None), ``truth`` {"points": {id: xyz},
+    "stations": {id: (X0, (phi, omega, kappa) rad)}}, ``control`` (ids), and the
+    simulated ``image_points`` [(image, point, x, y)] in metres (noisy).
+    Control: fixed (sigma 1e-31) unless ``control_sigma`` (m) is given.
+    """
+    rng = np.random.default_rng(seed)
+    H = c * scale
+    foot = image_format * scale
+    base = (1 - forward) * foot
+    dist = (1 - side) * foot
+    z_mean = 500.0
+    stations = {}
+    for j in range(strips):
+        for i in range(images_per_strip):
+            sid = f"{j + 1}{i + 1:03d}"
+            X0 = np.array([i * base, j * dist, z_mean + H]) + rng.normal(0, [5.0, 5.0, 3.0])
+            kappa = (0.0 if j % 2 == 0 else 200.0) * GON + rng.normal(0, 0.5) * GON
+            ang = np.array([rng.normal(0, attitude_gon) * GON, rng.normal(0, attitude_gon) * GON, kappa])
+            stations[sid] = (X0, ang)
+    # ground points on a grid over the covered area
+    half = 0.45 * foot
+    xs = np.arange(-0.5 * base, (images_per_strip - 1) * base + 0.5 * base + 1, base / 2)
+    ys = np.arange(-half * 0.6, (strips - 1) * dist + half * 0.6 + 1, dist / 3)
+    points = {}
+    k = 0
+    edge = set()
+    for a, X in enumerate(xs):
+        for b, Y in enumerate(ys):
+            k += 1
+            pid = str(10000 + k)
+            Xj, Yj = X + rng.normal(0, 20), Y + rng.normal(0, 20)
+            points[pid] = np.array([Xj, Yj, terrain(Xj, Yj, z_mean, relief)])
+            on_edge = a in (0, len(xs) - 1) or b in (0, len(ys) - 1)
+            if on_edge and (a + b) % 2 == 0:
+                edge.add(pid)
+    lim = 0.5 * image_format * 0.96
+    obs = []
+    for sid, (X0, ang) in stations.items():
+        R = _rot_pok(*ang)
+        for pid, X in points.items():
+            p = R.T @ (X - X0)
+            if p[2] >= 0:
+                continue
+            x, y = -c * p[0] / p[2], -c * p[1] / p[2]
+            if abs(x) < lim and abs(y) < lim:
+                obs.append((sid, pid, x + rng.normal(0, sigma_image), y + rng.normal(0, sigma_image)))
+    rays = {}
+    for _, pid, _, _ in obs:
+        rays[pid] = rays.get(pid, 0) + 1
+    obs = [o for o in obs if rays[o[1]] >= 2]
+    used = {o[1] for o in obs}
+    points = {p: v for p, v in points.items() if p in used}
+    control = sorted(p for p in edge if p in used)
+    out = {"truth": {"points": points, "stations": stations}, "control": control, "image_points": obs,
+           "cfg": None}
+    if directory is None:
+        return out
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / f"{name}.cfg").write_text("\n".join(
+        [f"params     {name}.pr", f"ls-params  {name}.lsp", f"camera     {name}.ca", f"image      {name}.im",
+         f"image-crds {name}.ic"] + ([f"ext-ori    {name}.eo"] if write_eo else []) +
+        [f"obj-crds   {name}.oc", "stop-dep"]) + "\n")
+    (d / f"{name}.pr").write_text("0\n0 0 0 0\n0 0 0 0 0\n0 0\n0 0\nnone\nnone\nnone\nnone\n")
+    (d / f"{name}.lsp").write_text(
+        f"{sigma_image:g}\n10\n0 0 1 0\n0.001 0.001 1.57e-6 1e-8\n1e-30 1e+30\n1e-31 1e+31\n1e+10 1e+10\n"
+        "0.80\n1e0 1e-3\n1.96\n1e-4\n0.\nm gon\nlapack\nimage-coords-plus-aps\n")
+    (d / f"{name}.ca").write_text(f"camera-frame\n101 RC30\n{c * 1e3:.3f} 0.000 0.000\n"
+                                  f"{image_format * 1e3:.1f} {image_format * 1e3:.1f}\nstop-dep\n")
+    (d / f"{name}.im").write_text("".join(f"image-frame {s} {s} 101\n" for s in stations) + "stop-dep\n")
+    lines = []
+    for sid in stations:
+        mine = [o for o in obs if o[0] == sid]
+        if not mine:
+            continue
+        lines.append(f"{sid} 1e-3")
+        lines += [f"  {pid} {x * 1e3:.4f} {y * 1e3:.4f} {sigma_image * 1e3:g} {sigma_image * 1e3:g}"
+                  for _, pid, x, y in mine]
+        lines.append("stop-dep")
+    (d / f"{name}.ic").write_text("\n".join(lines + ["stop-dep"]) + "\n")
+    if write_eo:
+        lines = ["indiv-type", ""]
+        for sid, (X0, ang) in stations.items():
+            Xa = X0 + rng.normal(0, eo_error_m, 3)
+            aa = ang / GON + rng.normal(0, eo_error_gon, 3)
+            lines += [f"ext-ori-pok-rot {sid} gon 0 0", " ".join(f"{v:.3f}" for v in Xa), "1e+31 1e+31 1e+31",
+                      " ".join(f"{v:.5f}" for v in aa), "1e+31 1e+31 1e+31", ""]
+        (d / f"{name}.eo").write_text("\n".join(lines + ["stop-dep"]) + "\n")
+    s = "1e-31" if control_sigma is None else f"{control_sigma:g}"
+    (d / f"{name}.oc").write_text("indiv-sdev\n" + "".join(
+        f" {p} {points[p][0]:.3f} {points[p][1]:.3f} {points[p][2]:.3f} {s} {s} {s}\n" for p in control)
+        + "stop-dep\n")
+    out["cfg"] = d / f"{name}.cfg"
+    return out
