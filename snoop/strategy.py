@@ -9,8 +9,10 @@ Strategies
   iterative  each run eliminates the one most significant unit (largest ratio of its
              statistic to its critical value), then everything is re-tested.
   schneider  several eliminations per run, as Schneider did by hand in his run 1:
-             every significant unit that is not strongly correlated (|rho| >=
-             ``correlation_limit``, default 0.3) with a larger significant one.
+             every significant unit of the same order as the largest (ratio at least
+             ``run_fraction`` = 30 % of it) that is not strongly correlated (|rho| >=
+             ``correlation_limit``, default 0.3) with a larger significant one and stays
+             significant once the chosen ones' effect is taken out of it.
   danish     robust reweighting (Danish method) first, then a confirming iterative
              pass; the final weight factors are reported.
 
@@ -46,7 +48,7 @@ from snoop.adjust import adjust
 from snoop.errors import DatumDefect, SnoopError
 from snoop.models import build_model
 from snoop.statistics import (BMethod, correlation_column, global_test, observation_statistics,
-                              sidak, tau_critical, unit_tests)
+                              normal_critical, sidak, tau_critical, unit_tests)
 
 KIND_PRIORITY = {"control": 0, "model-point": 1, "image-point": 2}
 
@@ -61,7 +63,8 @@ class ScreenSettings:
     unit: str = "point"                   # point | component
     min_redundancy: float = 0.10
     max_eliminations: int | None = None
-    correlation_limit: float = 0.3        # schneider strategy
+    correlation_limit: float = 0.3        # schneider strategy: |rho| from which a smaller test waits
+    run_fraction: float = 0.3             # schneider strategy: smaller ratios than this share of the largest wait
     ambiguity_limit: float = 0.95
     reinstate: bool = True                # put back what the clean solution no longer rejects
     alpha_global: float = 0.05
@@ -96,6 +99,7 @@ class UnitResult:
     nabla: float
     mdb: float
     dominant: str                 # component with the largest |w|
+    dominant_index: int           # its observation index
     order: int                    # position in the model's observation order
     active: bool = True
 
@@ -214,15 +218,27 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
             statistic=stat, critical=crit, ratio=ratio, significant=bool(np.isfinite(ratio) and ratio > 1.0),
             checkable=b > 0, w=float(st.w[dom]), tau=float(st.tau[dom]),
             redundancy_number=float(st.redundancy_numbers[dom]), nabla=float(st.nabla[dom]),
-            mdb=float(st.mdb[dom]), dominant=str(obs.component[dom]), order=int(min(members)),
+            mdb=float(st.mdb[dom]), dominant=str(obs.component[dom]), dominant_index=dom, order=int(min(members)),
             active=is_active))
     return out, alpha
 
 
-def _rank_key(u: UnitResult):
-    # largest ratio first; statistics that agree to 1e-9 (perfectly correlated tests)
-    # are ordered control first, then model points, then the file's order
-    return (-round(u.ratio, 9), KIND_PRIORITY.get(u.kind, 9), u.order)
+TIE_TOLERANCE = 1e-6   # ratios this close (relative) are the same test seen twice
+
+
+def _ranked(units: list) -> list:
+    """Largest ratio first. Statistics that agree to TIE_TOLERANCE (perfectly
+    correlated tests: a control point measured once, a tie point in two models) are
+    ordered control first, then model points, then image points, then file order."""
+    rest = sorted(units, key=lambda u: -u.ratio)
+    out = []
+    while rest:
+        top = rest[0].ratio
+        tied = [u for u in rest if abs(u.ratio - top) <= TIE_TOLERANCE * abs(top)]
+        pick = min(tied, key=lambda u: (KIND_PRIORITY.get(u.kind, 9), u.order))
+        out.append(pick)
+        rest.remove(pick)
+    return out
 
 
 def _unit_correlations(result, unit: UnitResult, others: list) -> np.ndarray:
@@ -297,11 +313,11 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
         limit_left = None if settings.max_eliminations is None else settings.max_eliminations - len(eliminations)
         if limit_left is not None and limit_left <= 0:
             break
-        candidates = sorted([u for u in units if u.active and u.significant], key=_rank_key)
+        candidates = _ranked([u for u in units if u.active and u.significant])
         if not candidates:
             break
         if settings.strategy == "schneider":
-            chosen, waiting = _select_uncorrelated(result, candidates, settings.correlation_limit)
+            chosen, waiting = _select_uncorrelated(result, candidates, settings, alpha)
             rec.waiting = [c.label() for c in waiting]
         else:
             chosen = candidates
@@ -338,16 +354,41 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
                            initial_case=initial_case, danish_weights=danish_weights, warnings=warnings)
 
 
-def _select_uncorrelated(result, candidates: list, limit: float) -> tuple[list, list]:
-    """Schneider's rule: a significant unit is eliminated in this run unless it is
-    correlated (|rho| >= limit) with a larger significant one; those wait."""
+def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float) -> tuple[list, list]:
+    """Schneider's rule, made objective: a significant unit is eliminated in this run
+    unless (0) its ratio is below ``run_fraction`` of the run's largest (errors of a
+    smaller order hide next to large ones and are decided in a later run: Schneider's
+    206, 0.17 m next to 3142's 4.8 m), (a) its test is correlated (|rho| >= correlation_limit) with that of a larger
+    significant one, or (b) it is no longer significant once the effect of the units
+    already chosen is taken out of it: with w the dominant components' w-values and R
+    their correlations, w_j|S = (w_j - R_jS R_SS^-1 w_S) / sqrt(1 - R_jS R_SS^-1 R_Sj),
+    tested at the run's one-dimensional level. Those wait for the next run."""
     top = candidates[:40]
     chosen, waiting = [], []
+    cols = {}
+    crit1 = normal_critical(alpha)
+
+    def column(i):
+        if i not in cols:
+            cols[i] = correlation_column(result, i)
+        return cols[i]
+
     for k, cand in enumerate(top):
         larger = top[:k]
-        if larger:
-            rho = _unit_correlations(result, cand, larger)
-            if np.any(rho >= limit):
+        if larger and cand.ratio < settings.run_fraction * top[0].ratio:
+            waiting.append(cand)
+            continue
+        if larger and np.any(_unit_correlations(result, cand, larger) >= settings.correlation_limit):
+            waiting.append(cand)
+            continue
+        if chosen:
+            idx = [c.dominant_index for c in chosen]
+            r_ss = np.array([[column(a)[b] for b in idx] for a in idx])
+            r_js = np.array([column(a)[cand.dominant_index] for a in idx])
+            w_s = np.array([c.w for c in chosen])
+            coef = np.linalg.lstsq(r_ss, r_js, rcond=None)[0]
+            w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, 1e-12))
+            if abs(w_cond) <= crit1:
                 waiting.append(cand)
                 continue
         chosen.append(cand)
@@ -472,7 +513,7 @@ def _danish(case, model, result, settings: ScreenSettings):
         if factor[k] < settings.danish_eliminate_below:
             suspects.append((s[k], rec))
     obs.sigma[:] = sigma_orig
-    suspects.sort(key=lambda t: -t[0])
+    suspects.sort(key=lambda t: (-round(t[0], 6), KIND_PRIORITY.get(t[1]["kind"], 9)))
     eliminations = []
     model, result = _try(case)
     for s_k, rec in suspects:
@@ -561,6 +602,8 @@ def add_screen_arguments(p):
     p.add_argument("--max-eliminations", type=int, default=None, metavar="N")
     p.add_argument("--correlation-limit", type=float, default=d.correlation_limit, metavar="RHO",
                    help="schneider strategy: |rho| from which a smaller significant test waits (default 0.3)")
+    p.add_argument("--run-fraction", type=float, default=d.run_fraction, metavar="F",
+                   help="schneider strategy: tests below F x the run's largest ratio wait (default 0.3)")
     p.add_argument("--keep-out", action="store_true",
                    help="do not put back eliminated observations that the clean solution accepts")
     p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here (one sub-directory per case)")
@@ -573,7 +616,8 @@ def settings_from_args(args) -> ScreenSettings:
     return ScreenSettings(strategy=args.strategy, test=args.test, alpha0=args.alpha0, power=args.power,
                           familywise=args.familywise or None, unit=args.unit,
                           min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
-                          correlation_limit=args.correlation_limit, reinstate=not args.keep_out,
+                          correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
+                          reinstate=not args.keep_out,
                           alpha_global=args.alpha_global)
 
 
