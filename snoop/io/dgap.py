@@ -107,12 +107,16 @@ class Tokens:
     def error(self, message, line=None):
         return InputError(self.path, line if line is not None else self.line(), message)
 
+    def _previous_line(self):
+        return self.items[self.pos - 1][1] if self.pos > 0 else self.line()
+
     def string(self, what: str, allow_stop=False) -> tuple[str, int]:
+        """The next field; a missing field is reported on the line of the record it ends."""
         if self.at_end():
-            raise self.error(f"{what}: missing (unexpected end of file)")
+            raise self.error(f"{what}: missing (unexpected end of file)", self._previous_line())
         tok, line = self.items[self.pos]
         if tok == STOP and not allow_stop:
-            raise self.error(f"{what}: missing (unexpected '{STOP}')")
+            raise self.error(f"{what}: missing (unexpected '{STOP}' on line {line})", self._previous_line())
         self.pos += 1
         return tok, line
 
@@ -151,6 +155,13 @@ class Tokens:
         if tok not in choices:
             raise InputError(self.path, line, f"{what}: unknown keyword '{tok}' (known: {', '.join(choices)})")
         return tok
+
+    def one_line(self, start_line: int, fields: str):
+        """A point record must be on one line (catches a missing field early)."""
+        if self._previous_line() != start_line:
+            n = sum(1 for tok, ln in self.items if ln == start_line)
+            raise InputError(self.path, start_line, f"record '{fields}': {n} field(s) on this line, want "
+                                                    f"{len(fields.split())}")
 
     def end_of_data(self) -> bool:
         """True at end of file or at ``stop-dep`` (consumed)."""
@@ -647,6 +658,7 @@ def read_image_coords(path, images: dict, cameras: dict, out: list) -> None:
             pid, lp = t.string("point_id")
             x, y = t.number("x"), t.number("y")
             sx, sy = t.sigma("sx"), t.sigma("sy")
+            t.one_line(lp, "point_id x y sx sy")
             if (iid, pid) in seen:
                 raise InputError(t.path, lp, f"point_id: point {pid} measured twice in image {iid}")
             seen.add((iid, pid))
@@ -735,6 +747,7 @@ def read_obj_crds(path, points: dict) -> None:
         pid, line = t.string("point_id")
         xyz = np.array([t.number("X"), t.number("Y"), t.number("Z")])
         s = common.copy() if common is not None else np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
+        t.one_line(line, "point_id X Y Z" + ("" if common is not None else " sX sY sZ"))
         if pid in points:
             raise InputError(t.path, line, f"point_id: object point {pid} given twice")
         points[pid] = ObjectPoint(pid, xyz, s, t.path.name, line)
