@@ -188,6 +188,22 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
     if settings.familywise:
         alpha = min(alpha, sidak(settings.familywise, m))
     f_obs = result.redundancy_of_observation()
+    cache = {}
+
+    def critical(kind, b, dof):
+        """Critical value on the |w| scale: sqrt of the chi2(b)/b, F(b, dof) quantile at
+        the B-method level of dimension b, or Pope's tau quantile."""
+        key = (kind, b, dof)
+        if key not in cache:
+            ab = BMethod(alpha, settings.power).alpha(b)
+            if kind == "w":
+                cache[key] = math.sqrt(sstats.chi2.isf(ab, b) / b)
+            elif kind == "tau":
+                cache[key] = tau_critical(alpha, dof)
+            else:
+                cache[key] = math.sqrt(sstats.f.isf(ab, b, dof))
+        return cache[key]
+
     out = []
     for k, members in enumerate(tested_units):
         tested = ut.members[k]
@@ -200,17 +216,15 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
         stat, crit = math.nan, math.nan
         if b > 0 and np.isfinite(ut.statistic[k]):
             f = int(f_obs[tested[0]])
-            ab = BMethod(alpha, settings.power).alpha(b)
             if settings.test == "w":
                 stat = math.sqrt(max(ut.statistic[k], 0.0))
-                crit = math.sqrt(sstats.chi2.isf(ab, b) / b)
+                crit = critical("w", b, 0)
             elif b == 1 and is_active:
                 stat = abs(float(st.tau[tested[0]]))
-                crit = tau_critical(alpha, f)
+                crit = critical("tau", 1, f)
             else:
                 stat = math.sqrt(max(ut.statistic_external[k], 0.0))
-                dof = max(f - b, 1) if is_active else max(f, 1)
-                crit = math.sqrt(sstats.f.isf(ab, b, dof))
+                crit = critical("F", b, max(f - b, 1) if is_active else max(f, 1))
         ratio = stat / crit if np.isfinite(stat) and crit > 0 else math.nan
         out.append(UnitResult(
             unit=k, members=list(map(int, tested)), all_members=all_m, kind=obs.kind[members[0]],

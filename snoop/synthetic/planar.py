@@ -133,3 +133,51 @@ def inject_blunders(block: SyntheticPlanar, count: int, size, seed: int = 0,
             blunders.append(("model-point", m.model, m.point, gx, gy))
     case = block.case.copy(measurements=ms, control=ctrl, name=block.case.name + f"-blunders{count}")
     return SyntheticPlanar(case, block.truth, block.similarity, blunders)
+
+
+def mdb_sizes(block: SyntheticPlanar, factor: float, bmethod=None):
+    """A ``size`` function for inject_blunders: ``factor`` x the MDB (the larger of the
+    point's x and y MDBs in the clean block), in ground metres."""
+    from snoop.adjust import adjust
+    from snoop.models.planar import PlanarBlockModel
+    from snoop.statistics import BMethod, observation_statistics
+    model = PlanarBlockModel(block.case)
+    res = adjust(model, block.case.sigma0)
+    st = observation_statistics(res, bmethod or BMethod())
+    ctrl_index = {c.point: k for k, c in enumerate(block.case.control)}
+
+    def size(kind, k):
+        if kind == "control":
+            idx = model.observation_of_control[block.case.control[k].point]
+        else:
+            idx = model.observation_of_measurement[k]
+        mdb = np.max(st.mdb[list(idx)]) if min(idx) >= 0 else np.inf
+        f = factor(kind, k) if callable(factor) else factor
+        return f * mdb if np.isfinite(mdb) else 0.0
+    del ctrl_index
+    return size
+
+
+def score(screening, blunders: list) -> dict:
+    """Recall and false eliminations of a screening against the injected blunders.
+
+    A blunder counts as found when its unit (model measurement or control point) was
+    eliminated, or when the eliminated unit names it in ``ambiguous_with`` (the two
+    tests cannot be told apart: a tie point in two models, a control point measured
+    once). Every other elimination that is kept out is a false elimination."""
+    def key(kind, group, point):
+        return (kind, "control" if kind == "control" else str(group), str(point))
+
+    wanted = {key(k, g, p) for k, g, p, *_ in blunders}
+    found = set()
+    false = []
+    for e in screening.kept_out:
+        keys = {key(e["kind"], e["group"], e["point"])}
+        keys |= {key(a["kind"], a["group"], a["point"]) for a in e.get("ambiguous_with", [])}
+        hit = keys & wanted
+        if hit:
+            found |= hit
+        else:
+            false.append(e)
+    return {"blunders": len(wanted), "found": len(found), "false": len(false),
+            "missed": sorted(wanted - found), "false_items": [(e["kind"], e["group"], e["point"]) for e in false]}
