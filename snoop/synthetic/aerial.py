@@ -112,7 +112,7 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
         if not mine:
             continue
         lines.append(f"{sid} 1e-3")
-        lines += [f"  {pid} {x * 1e3:.4f} {y * 1e3:.4f} {sigma_image * 1e3:g} {sigma_image * 1e3:g}"
+        lines += [f"  {pid} {x * 1e3:.6f} {y * 1e3:.6f} {sigma_image * 1e3:g} {sigma_image * 1e3:g}"
                   for _, pid, x, y in mine]
         lines.append("stop-dep")
     (d / f"{name}.ic").write_text("\n".join(lines + ["stop-dep"]) + "\n")
