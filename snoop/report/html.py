@@ -1,0 +1,357 @@
+"""The report of one screening: a self-contained HTML page and its Markdown twin.
+
+:func:`write_report` writes, in ``out_dir/<case name>/``:
+
+``index.html``   one file, CSS inline, figures embedded as base64 PNG: opens anywhere
+``report.md``    the same content in Markdown; its figures are the PNG files beside it
+``*.png``        the figures
+``listings.txt`` the PAT-M 4 listing and the full modern listing of every run
+``result.json``  the screening result (schema snoop.result/1): the report's numbers
+
+Content: summary (verdict, key figures), figures (block overview of the first and the
+clean run, sigma0 per run, distribution of w), the elimination history and re-tests
+(:mod:`snoop.report.history`), the comparison with a manual Fehlersuche when a log is
+given (:mod:`snoop.report.compare`), and per run the PAT-M listing
+(:mod:`snoop.report.patm`) with the worst observations of the modern listing. Models
+other than the planar block (bundle) get summary, history, w histogram and the modern
+listing; the block overview only when the model offers ``plot_points()``.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rich.text import Text
+
+from snoop.report.compare import Comparison, ManualLog, Tab, compare, comparison_tables, read_manual_log
+
+
+# -- blocks ----------------------------------------------------------------------------
+@dataclass
+class Figure_:
+    name: str             # file name of the PNG
+    png: bytes
+    caption: str
+
+
+@dataclass
+class Section:
+    title: str
+    blocks: list = field(default_factory=list)   # str (paragraph), Tab, Figure_, ("pre", text), ("details", summary, [blocks])
+    anchor: str = ""
+
+
+def tab_from_rich(table) -> Tab:
+    """A rich Table (e.g. from snoop.report.history) as a plain Tab."""
+    def plain(x):
+        if isinstance(x, str):
+            try:
+                return Text.from_markup(x).plain
+            except Exception:
+                return x
+        if isinstance(x, Text):
+            return x.plain
+        return str(x)
+
+    cols = [[plain(c) for c in col.cells] for col in table.columns]
+    rows = [list(r) for r in zip(*cols)] if cols else []
+    return Tab(plain(table.title) if table.title else "", [plain(c.header) for c in table.columns], rows)
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or "case"
+
+
+def _fmt(x, d=4):
+    try:
+        return f"{x:.{d}g}"
+    except (TypeError, ValueError):
+        return str(x)
+
+
+# -- content ---------------------------------------------------------------------------
+def _kept_out_text(sr, e) -> str:
+    from snoop.report.history import _item
+    rt = next((r for r in sr.retests if r["elimination"] is e), None)
+    text = f"{_item(e)} ({e['action']} after run {e['run']}"
+    if rt is not None and rt.get("nabla") is not None:
+        text += f"; estimated error {rt['nabla']:.3f} in {rt.get('dominant_component', '')} (clean re-test)"
+    return text + f"; r {e['redundancy_number']:.2f})"
+
+
+def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[list, str, Comparison | None]:
+    """The report's sections, the listings text, and the comparison (or None)."""
+    from snoop.report import figures
+    from snoop.report.history import history_table, not_checkable_table, retest_table, verdict, _item
+    from snoop.report.patm import is_planar, listing_rows, modern_listing, modern_rows, run_listings
+
+    sections = []
+    fin = sr.runs[-1]
+    planar = is_planar(fin.model)
+    cmp = compare(sr, log) if log is not None else None
+
+    # summary
+    s = Section("Summary", anchor="summary")
+    s.blocks.append(("verdict", verdict(sr), bool(sr.kept_out)))
+    if cmp is not None:
+        s.blocks.append(("verdict", "Comparison with the manual Fehlersuche: " + cmp.verdict,
+                         bool(cmp.manual_only or cmp.auto_only)))
+    key = Tab("key figures", ["", "value"], [
+        ["case", f"{sr.case_name} ({sr.model_type})"],
+        ["description", getattr(sr.initial_case, "description", "") or "-"],
+        ["strategy / test / unit", f"{sr.settings.strategy} / {sr.settings.test} / {sr.settings.unit}"],
+        ["alpha0 / power / family-wise", f"{sr.settings.alpha0:g} / {sr.settings.power:g} / "
+                                         f"{sr.settings.familywise if sr.settings.familywise else 'off'}"],
+        ["adjustment runs", str(len(sr.runs))],
+        ["sigma0 a priori", _fmt(sr.final_result.sigma0_prior)],
+        ["sigma0 first run / final run", f"{_fmt(sr.runs[0].sigma0)} / {_fmt(fin.sigma0)}"],
+        ["observations / unknowns / redundancy (final)", f"{fin.n} / {fin.u} / {fin.redundancy}"],
+        ["global test (final)", f"{fin.global_test['statistic']:.1f} {'<=' if fin.global_test['passed'] else '>'} "
+                                f"{fin.global_test['critical']:.1f}: "
+                                f"{'passed' if fin.global_test['passed'] else 'REJECTED'}"],
+        ["eliminated (kept out)", "; ".join(_kept_out_text(sr, e) for e in sr.kept_out) or "none"],
+        ["not checkable in the final run (r below the minimum)", str(len(fin.not_checkable))],
+    ])
+    s.blocks.append(key)
+    for w in sr.warnings:
+        s.blocks.append(f"warning: {w}")
+    if len(sr.final_result.parts) > 1:
+        s.blocks.append(f"The block falls into {len(sr.final_result.parts)} unconnected parts, adjusted and tested "
+                        f"separately.")
+    sections.append(s)
+
+    # figures
+    f = Section("Figures", anchor="figures")
+    listings = run_listings(sr, order="worst")
+    first = sr.runs[0]
+    for rec, title in ((first, f"run 1: residuals before any elimination, sigma0 {first.sigma0:.3g}"),
+                       (fin, f"run {fin.run} (clean): residuals after the eliminations, sigma0 {fin.sigma0:.3g}")):
+        if rec is first and len(sr.runs) == 1 and rec is fin:
+            title = f"run 1: residuals, sigma0 {rec.sigma0:.3g}"
+        flagged = []
+        if planar:
+            flagged = [(r.model, r.point) for r in listing_rows(rec.model, rec.result)
+                       if r.section == "model" and any(ch.isdigit() for ch in r.flag)]
+        marks = rec.eliminated if rec is not fin else sr.kept_out
+        fig = figures.block_overview(rec.model, rec.result, f"{sr.case_name}, {title}", flagged, marks)
+        if fig is not None:
+            f.blocks.append(Figure_(f"overview-run{rec.run}.png", figures.png_bytes(fig),
+                                    f"Block overview, {title}. Grey: model outlines (convex hull of each model's "
+                                    f"points); blue arrows: residuals to scale (PAT-M: adjusted = transformed + v); "
+                                    f"orange: CHV flags of this run; red circles: "
+                                    f"{'eliminated after this run' if rec is not fin else 'eliminated (kept out)'}."))
+        if rec is fin:
+            break
+    if not f.blocks:
+        f.blocks.append("No block overview: this model type offers no planimetric plot (plot_points).")
+    f.blocks.append(Figure_("sigma0.png", figures.png_bytes(figures.sigma0_plot(sr)),
+                            "sigma0 of every adjustment run, log scale, against the a priori sigma0."))
+    f.blocks.append(Figure_("w.png", figures.png_bytes(figures.w_histogram(sr)),
+                            "Distribution of Baarda's w (active observations with r above the minimum) in the "
+                            "final run, and run 1's, against N(0, 1); dashed: the final run's critical value."))
+    sections.append(f)
+
+    # history
+    h = Section("Elimination history", anchor="history")
+    h.blocks.append(tab_from_rich(history_table(sr)))
+    if sr.retests:
+        h.blocks.append("After the loop every eliminated observation is tested again against the clean "
+                        "solution (leave one out); its estimated error is the discrepancy.")
+        h.blocks.append(tab_from_rich(retest_table(sr)))
+    for e in sr.kept_out:
+        if e.get("ambiguous_with"):
+            h.blocks.append(f"ambiguous: {_item(e)} cannot be told apart from "
+                            + ", ".join(f"{_item(a)} (|rho| {a['rho']:.3f})" for a in e["ambiguous_with"]))
+    nc = not_checkable_table(sr)
+    if nc is not None:
+        h.blocks.append(tab_from_rich(nc))
+    sections.append(h)
+
+    # comparison
+    if cmp is not None:
+        c = Section("Comparison with the manual Fehlersuche", anchor="comparison")
+        c.blocks.append(f"Manual log: {log.title or log.path}" + (f" ({log.source})" if log.source else ""))
+        for note in cmp.notes:
+            c.blocks.append("Note: " + note)
+        c.blocks.extend(comparison_tables(cmp))
+        c.blocks.append(("verdict", cmp.verdict, bool(cmp.manual_only or cmp.auto_only)))
+        sections.append(c)
+
+    # listings
+    li = Section("Listings per run", anchor="listings")
+    li.blocks.append("PAT-M 4 listing of every adjustment run as in seed 002 (CHV: '.' below the check value "
+                     "3 x RMS MP, else 1 + floor(log3(|v| / check value)), at most 9), then the observations "
+                     f"with the largest |w| (all of them in listings.txt).")
+    text_all = []
+    for rec, patm_text, rows, crit in listings:
+        blocks = []
+        if patm_text is not None:
+            blocks.append(("pre", patm_text))
+            text_all.append(patm_text)
+        head = f"run {rec.run}: sigma0 {rec.sigma0:.4g}" + (
+            "; eliminated after it: " + ", ".join(_item(e) for e in rec.eliminated) if rec.eliminated else "")
+        blocks.append(f"Modern listing, worst {min(worst, len(rows))} by |w| (critical {crit:.2f} at the "
+                      f"run's per-test level {rec.alpha:.2g}):")
+        blocks.append(("pre", modern_listing(rows[:worst], crit)))
+        full = modern_rows(rec.result, sr.settings.bmethod(), rec.alpha, sr.settings.min_redundancy,
+                           rec.eliminated, "file")
+        text_all.append(f"{sr.case_name}: modern listing of run {rec.run}\n" + modern_listing(full, crit))
+        li.blocks.append(("details", head, blocks, rec.run == 1))
+    sections.append(li)
+    return sections, "\n\n".join(text_all), cmp
+
+
+# -- rendering ---------------------------------------------------------------------------
+CSS = """
+body{font-family:-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:0;color:#1d2733;background:#f6f7f9}
+main{max-width:1180px;margin:0 auto;padding:18px 28px 60px;background:#fff}
+h1{font-size:1.5em;margin:.4em 0 .2em} h2{font-size:1.2em;border-bottom:2px solid #d8dee6;padding-bottom:3px;margin-top:1.8em}
+nav a{margin-right:1em;color:#1f5fa8;text-decoration:none} .muted{color:#6b7785}
+table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.86em}
+caption{text-align:left;font-weight:600;padding:3px 0;color:#33414f}
+th,td{border:1px solid #d8dee6;padding:3px 7px;vertical-align:top;text-align:left}
+th{background:#eef2f6} tr:nth-child(even) td{background:#fafbfc}
+pre{background:#fbfbf8;border:1px solid #e3e3dc;padding:8px 10px;font-size:12px;line-height:1.3;overflow-x:auto}
+figure{margin:1em 0} figure img{max-width:100%;border:1px solid #e3e6ea} figcaption{font-size:.85em;color:#4a5663}
+.verdict{padding:8px 12px;border-left:5px solid #2e8b57;background:#eef8f1;margin:.6em 0}
+.verdict.warn{border-color:#c0392b;background:#fbeeee}
+details{margin:.5em 0} summary{cursor:pointer;font-weight:600}
+"""
+
+# writes a marker into the DOM once the page and its images have loaded: how many
+# images there are and how many decoded with a non-zero size (checked by the tests)
+CHECK_SCRIPT = """
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; });
+  var m = document.createElement('div');
+  m.id = 'render-check';
+  m.setAttribute('data-images', imgs.length);
+  m.setAttribute('data-ok', ok.length);
+  m.setAttribute('data-widths', ok.map(function (i) { return i.naturalWidth; }).join(','));
+  m.style.display = 'none';
+  document.body.appendChild(m);
+});
+"""
+
+
+def _html_table(tab: Tab) -> str:
+    e = html.escape
+    out = ["<table>"]
+    if tab.title:
+        out.append(f"<caption>{e(tab.title)}</caption>")
+    out.append("<tr>" + "".join(f"<th>{e(h)}</th>" for h in tab.headers) + "</tr>")
+    for row in tab.rows:
+        out.append("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in row) + "</tr>")
+    out.append("</table>")
+    return "\n".join(out)
+
+
+def _html_block(b) -> str:
+    e = html.escape
+    if isinstance(b, str):
+        return f"<p>{e(b)}</p>"
+    if isinstance(b, Tab):
+        return _html_table(b)
+    if isinstance(b, Figure_):
+        data = base64.b64encode(b.png).decode("ascii")
+        return (f'<figure><img alt="{e(b.caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{e(b.caption)}</figcaption></figure>")
+    kind = b[0]
+    if kind == "pre":
+        return f"<pre>{e(b[1])}</pre>"
+    if kind == "verdict":
+        return f'<div class="verdict{" warn" if b[2] else ""}">{e(b[1])}</div>'
+    if kind == "details":
+        inner = "\n".join(_html_block(x) for x in b[2])
+        return f"<details{' open' if len(b) > 3 and b[3] else ''}><summary>{e(b[1])}</summary>\n{inner}\n</details>"
+    raise ValueError(f"unknown block {kind!r}")
+
+
+def render_html(sr, sections) -> str:
+    e = html.escape
+    nav = " ".join(f'<a href="#{s.anchor}">{e(s.title)}</a>' for s in sections)
+    body = []
+    for s in sections:
+        body.append(f'<section id="{s.anchor}"><h2>{e(s.title)}</h2>')
+        body.extend(_html_block(b) for b in s.blocks)
+        body.append("</section>")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+            f"<title>snoop report: {e(sr.case_name)}</title><style>{CSS}</style></head>\n<body><main>\n"
+            f"<h1>snoop report: {e(sr.case_name)}</h1>\n"
+            f"<p class=\"muted\">Automatic Fehlersuche (data snooping) of a {e(sr.model_type)} adjustment. "
+            f"The numbers are those of result.json beside this page.</p>\n<nav>{nav}</nav>\n"
+            + "\n".join(body) + f"\n</main>\n<script>{CHECK_SCRIPT}</script>\n</body></html>\n")
+
+
+def _md_cell(x) -> str:
+    return str(x).replace("|", "\\|").replace("\n", " ")
+
+
+def _md_table(tab: Tab) -> str:
+    out = []
+    if tab.title:
+        out.append(f"**{tab.title}**\n")
+    out.append("| " + " | ".join(_md_cell(h) or " " for h in tab.headers) + " |")
+    out.append("|" + "|".join("---" for _ in tab.headers) + "|")
+    for row in tab.rows:
+        out.append("| " + " | ".join(_md_cell(c) for c in row) + " |")
+    return "\n".join(out)
+
+
+def _md_block(b) -> str:
+    if isinstance(b, str):
+        return b
+    if isinstance(b, Tab):
+        return _md_table(b)
+    if isinstance(b, Figure_):
+        return f"![{b.caption}]({b.name})\n\n*{b.caption}*"
+    kind = b[0]
+    if kind == "pre":
+        return "```\n" + b[1].rstrip("\n") + "\n```"
+    if kind == "verdict":
+        return f"> **{b[1]}**"
+    if kind == "details":
+        return f"### {b[1]}\n\n" + "\n\n".join(_md_block(x) for x in b[2])
+    raise ValueError(f"unknown block {kind!r}")
+
+
+def render_markdown(sr, sections) -> str:
+    out = [f"# snoop report: {sr.case_name}", "",
+           f"Automatic Fehlersuche (data snooping) of a {sr.model_type} adjustment. The numbers are those of "
+           f"`result.json` beside this file; `index.html` is the same report in one self-contained page.", ""]
+    for s in sections:
+        out += [f"## {s.title}", ""]
+        for b in s.blocks:
+            out += [_md_block(b), ""]
+    return "\n".join(out)
+
+
+def write_report(sr, out_dir, manual=None, worst: int = 30) -> Path:
+    """Write the report of ``sr`` into ``out_dir/<case>/``; returns the HTML file.
+
+    ``manual``: a manual log (path or :class:`ManualLog`) to compare with, or None."""
+    from snoop.report.patm import ensure_runs
+    from snoop.result import write_json
+    from snoop.strategy import screening_document
+
+    sr = ensure_runs(sr)
+    log = manual if isinstance(manual, ManualLog) or manual is None else read_manual_log(manual)
+    sections, listings, _ = build_sections(sr, log, worst)
+    d = Path(out_dir) / _slug(sr.case_name)
+    d.mkdir(parents=True, exist_ok=True)
+    for s in sections:
+        for b in s.blocks:
+            if isinstance(b, Figure_):
+                (d / b.name).write_bytes(b.png)
+    (d / "report.md").write_text(render_markdown(sr, sections), encoding="utf-8")
+    (d / "listings.txt").write_text(listings, encoding="utf-8")
+    write_json(screening_document(sr), d / "result.json")
+    page = d / "index.html"
+    page.write_text(render_html(sr, sections), encoding="utf-8")
+    return page
