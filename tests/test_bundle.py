@@ -434,3 +434,34 @@ def test_cli_json(tmp_path):
     assert doc["model"] == "bundle" and fin["redundancy"] == 9
     assert [round(h["sigma0"], 8) for h in fin["iteration_history"]] == [2.291e-05, 5.65e-06, 5.64e-06]
     assert fin["stations"]["1"]["parameters"] == ["phi", "omega", "kappa"]
+
+
+def test_correlations_on_request(example):
+    case, m, r = example
+    cor = m.correlations(r, limit=0.8)
+    assert cor and all(abs(c["r"]) > 0.8 for c in cor)
+    par = m.parameters
+    lab = {par.label(j): j for j in range(len(par))}
+    c = cor[0]
+    i, j = lab[c["a"]], lab[c["b"]]
+    q = r.qxx_pairs(np.array([i]), np.array([j]))[0]
+    d = r.qxx_diagonal()
+    assert c["r"] == pytest.approx(q / np.sqrt(d[i] * d[j]))
+    assert "correlations" not in m.extra_json(r)
+    case2 = copy.copy(case)
+    case2.correlations = True
+    m2, r2 = _solve(case2)
+    assert len(m2.extra_json(r2)["correlations"]) == len(cor)
+
+
+def test_single_ray_option_allows_resection_rays(example):
+    case, m, r = example
+    # remove point 11 from image 2: control point 11 keeps one ray; single ray option is on
+    new = case.apply({"kind": "image-point", "group": "2", "point": "11", "component": "xy", "action": "remove"})
+    m1, r1 = _solve(new)
+    assert "11" in m1.point_ids and r1.n == 34 and r1.redundancy == 7
+    off = copy.copy(new)
+    off.pr = copy.copy(new.pr)
+    off.pr.single_ray = False
+    m2, r2 = _solve(off)
+    assert "11" not in m2.point_ids and r2.n == 32 and r2.redundancy == 5

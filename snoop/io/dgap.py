@@ -934,12 +934,9 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
     text["obj-crds"] = "\n".join(lines + [STOP]) + "\n"
     cs_lines = [f"{c.point} {c.type} {c.components}" for c in case.control_support]
     for p, comps in checks.items():
+        # control support knows xyz, xy and z: a single X or Y check is written as xy
         key = "".join("xyz"[k] for k in sorted(comps))
-        for part in ("xyz", "xy", "z") if key in ("xyz", "xy", "z") else ():
-            if part == key:
-                cs_lines.append(f"{p} ch {key}")
-        if key not in ("xyz", "xy", "z"):
-            cs_lines.append(f"{p} ch xyz")
+        cs_lines.append(f"{p} ch {key if key in ('xyz', 'xy', 'z') else ('xy' if 2 not in comps else 'xyz')}")
     if cs_lines:
         text["ctrl-supp"] = "# control support written by snoop (check points from screening: ch)\n" + \
                             "\n".join(cs_lines + [STOP]) + "\n"
