@@ -22,13 +22,13 @@ Test units (``unit``)
              whole, as Schneider did.
   component  every coordinate on its own (w or tau test).
 
-Levels. A block has hundreds of tests per run. The per-test level is
-``alpha = min(alpha0, 1 - (1 - familywise)^(1/m))`` with m the number of units tested
-in the run (Sidak, as Pope did); default familywise = 0.05, so a clean block loses a
-good point in about one run in twenty at most. Group tests of dimension b get the
-B-method level alpha_b that has the same non-centrality lambda0 and power as the
-one-dimensional test at alpha. MDBs always come from the B-method with alpha0 and the
-power (``--alpha0``, ``--power``), so they stay comparable between blocks.
+Levels. A block has hundreds of tests per run. A test of dimension b gets the B-method
+level alpha_b (the level at which it has the same non-centrality lambda0 and power as
+the one-dimensional test at alpha0), capped by the family-wise Sidak level
+``1 - (1 - familywise)^(1/m)`` with m the number of units tested in the run (as Pope
+did). Default familywise = 0.05: a clean block loses a good point in at most about one
+run in twenty. MDBs always come from the B-method with alpha0 and the power
+(``--alpha0``, ``--power``), so they stay comparable between blocks.
 
 Safeguards. Components with redundancy number below ``min_redundancy`` (0.1) are never
 tested or eliminated: they are reported as not checkable with their MDB. An elimination
@@ -185,8 +185,14 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
     st = observation_statistics(result, settings.bmethod())
     m = int(sum(1 for k in range(len(active_units)) if ut.dimension[k] > 0))
     alpha = settings.alpha0
-    if settings.familywise:
-        alpha = min(alpha, sidak(settings.familywise, m))
+    sidak_level = sidak(settings.familywise, m) if settings.familywise else 1.0
+    alpha = min(alpha, sidak_level)
+
+    def level(b):
+        """Level of a b-dimensional test: the B-method's (same lambda0 and power as the
+        one-dimensional test at alpha0), capped by the family-wise Sidak level."""
+        return min(BMethod(settings.alpha0, settings.power).alpha(b), sidak_level)
+
     f_obs = result.redundancy_of_observation()
     cache = {}
 
@@ -195,7 +201,7 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
         the B-method level of dimension b, or Pope's tau quantile."""
         key = (kind, b, dof)
         if key not in cache:
-            ab = BMethod(alpha, settings.power).alpha(b)
+            ab = level(b)
             if kind == "w":
                 cache[key] = math.sqrt(sstats.chi2.isf(ab, b) / b)
             elif kind == "tau":

@@ -101,6 +101,18 @@ def inject_blunders(block: SyntheticPlanar, count: int, size, seed: int = 0,
     ctrl = list(block.case.control)
     blunders = []
     used_points = set()
+    used_models = set()
+    neighbours = {}
+    models_of = {}
+    for m in ms:
+        models_of.setdefault(m.point, set()).add(m.model)
+    for pts in models_of.values():
+        for a in pts:
+            neighbours.setdefault(a, set()).update(pts)
+
+    def near(models):
+        return any(neighbours.get(m, {m}) & used_models for m in models)
+
     tries = 0
     while len(blunders) < count and tries < 100 * count:
         tries += 1
@@ -108,18 +120,19 @@ def inject_blunders(block: SyntheticPlanar, count: int, size, seed: int = 0,
         if kind == "control":
             k = int(rng.integers(len(ctrl)))
             c = ctrl[k]
-            if c.point in used_points:
+            if c.point in used_points or near(models_of.get(c.point, ())):
                 continue
             mag = size(kind, k) if callable(size) else float(size)
             ang = rng.uniform(0, 2 * np.pi)
             ddx, ddy = mag * np.cos(ang), mag * np.sin(ang)
             ctrl[k] = replace(c, X=c.X + ddx, Y=c.Y + ddy)
             used_points.add(c.point)
+            used_models.update(models_of.get(c.point, ()))
             blunders.append(("control", "control", c.point, ddx, ddy))
         else:
             k = int(rng.integers(len(ms)))
             m = ms[k]
-            if m.point in used_points:
+            if m.point in used_points or near(models_of[m.point]):
                 continue
             mag = size(kind, k) if callable(size) else float(size)
             a, b, _, _ = block.similarity[m.model]
@@ -130,6 +143,7 @@ def inject_blunders(block: SyntheticPlanar, count: int, size, seed: int = 0,
             ms[k] = replace(m, x=m.x + ex, y=m.y + ey)
             gx, gy = a * ex - b * ey, b * ex + a * ey
             used_points.add(m.point)
+            used_models.update(models_of[m.point])
             blunders.append(("model-point", m.model, m.point, gx, gy))
     case = block.case.copy(measurements=ms, control=ctrl, name=block.case.name + f"-blunders{count}")
     return SyntheticPlanar(case, block.truth, block.similarity, blunders)
