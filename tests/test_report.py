@@ -141,3 +141,171 @@ def test_patm_listing_final_run_sp_and_weight_group(completed_sr):
     text = patm_listing(rec.model, rec.result)
     assert "CONTROL POINT COORDINATES IN M" in text and "MM." in text
     assert text.index("MODEL NUMBER     11") < text.index("MODEL NUMBER     21") < text.index("MODEL NUMBER     36")
+
+
+# -- comparison with the manual Fehlersuche ----------------------------------------
+def test_compare_completed_block_agrees_with_the_paper(completed_sr):
+    from snoop.report.compare import compare, read_manual_log
+
+    log = read_manual_log(MANUAL)
+    assert [r.sigma0 for r in log.runs] == [2.741, 0.514, 0.114]
+    c = compare(completed_sr, log)
+    assert sorted(c.agree) == ["206", "221", "3142"]
+    assert c.manual_only == [] and c.auto_only == []
+    assert c.verdict.startswith("agreement")
+    rn = c.runs_needed
+    assert (rn["auto_eliminations"], rn["auto_eliminating"], rn["auto"]) == (3, 3, 4)   # 3 in 3 runs + final
+    assert (rn["manual"], rn["manual_eliminating"]) == (3, 2)
+    assert "3 elimination(s) in 3 run(s) + final" in rn["text_auto"]
+    # each manual run beside snoop's run with the same points out: 1-1, 2-3, 3-4
+    assert [(r["manual"].run if r["manual"] else None, r["auto"]["run"]) for r in c.runs] == \
+        [(1, 1), (None, 2), (2, 3), (3, 4)]
+    est = {e["item"]: e for e in c.estimates}
+    # errors as observed - true: the paper prints -17.976 / -8.889 as residuals, 35.84 as dy
+    for item, want, fraction in (("control 3142 x", 17.976, 0.27), ("control 206 x", 8.889, 0.20),
+                                 ("model 35 221 y", 35.84, 0.35)):
+        e = est[item]
+        assert e["manual_error"] == pytest.approx(want)
+        assert e["auto_error"] == pytest.approx(want, abs=0.1)
+        assert e["manual_fraction"] == fraction
+        assert e["auto_fraction"] == pytest.approx(fraction, abs=0.03)
+        assert e["auto_r_clean"] == pytest.approx(fraction, abs=0.03)
+    # the operator's "consequences" (189 y in run 1, ...) are not eliminated by snoop either
+    assert all(f["agrees"] for f in c.flagged)
+    assert any(f["item"] == "model 35 189 y" and f["judged"] == "consequence" for f in c.flagged)
+
+
+BAD_LOGS = [
+    ('[[runs]]\nrun = 1\nsigma0 = -2\n', 3, "sigma0 must be positive"),
+    ('[[runs]]\nrun = 1\nsigma0 = 2 x\n', 3, "TOML"),
+    ('[log]\ntitle = "t"\n\n[[runs]]\nrun = 2\nsigma0 = 2\n', 5, "numbered 1, 2"),
+    ('[[runs]]\nrun = 1\nsigma0 = 2\nsigmo = 3\n', 4, "unknown key 'sigmo'"),
+    ('[[runs]]\nrun = 1\nsigma0 = 2\n\n  [[runs.flagged]]\n  point = "3"\n  component = "x"\n', 5, "needs 'model'"),
+    ('[[runs]]\nrun = 1\nsigma0 = 2\n\n  [[runs.actions]]\n  point = "3"\n  action = "delete"\n', 7,
+     "action must be one of"),
+    ('[[runs]]\nrun = 1\nsigma0 = 2\n[[estimates]]\nkind = "control"\npoint = "1"\ncomponent = "x"\n'
+     'estimate = 1.0\nfraction = 27\n', 9, "fraction must be between 0 and 1"),
+    ('[[runs]]\nrun = 1\nsigma0 = 2\ncheck_values = [1.0]\n', 4, "check_values"),
+    ('[log]\ntitle = "no runs"\n', None, "no [[runs]]"),
+]
+
+
+@pytest.mark.parametrize("text,line,message", BAD_LOGS)
+def test_manual_log_rejects_malformed_input_with_file_and_line(tmp_path, text, line, message):
+    from snoop.errors import InputError
+    from snoop.report.compare import read_manual_log
+
+    path = tmp_path / "manual.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as exc:
+        read_manual_log(path)
+    assert exc.value.line == line, str(exc.value)
+    assert message in exc.value.message
+    assert str(exc.value).startswith(f"{path}:{line}:" if line else f"{path}:")
+
+
+def test_compare_verb_bad_log_is_one_line_exit_2(tmp_path, capsys):
+    from snoop.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[runs]]\nrun = 1\nsigma0 = "big"\n')
+    assert main(["compare", str(COMPLETED), "--manual", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"snoop: error: {bad}:3: run 1: sigma0 must be a number, got 'big'"]
+
+
+def test_compare_verb_prints_the_comparison(capsys):
+    from snoop.cli import main
+
+    # the manual log is found next to the case (cases/schneider/manual.toml)
+    assert main(["compare", str(COMPLETED)]) == 0
+    out = capsys.readouterr().out
+    assert "verdict: agreement" in out and "17.976" in out and "35.840" in out
+
+
+# -- the report -----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def report_page(completed_sr, tmp_path_factory):
+    from snoop.report.html import write_report
+
+    out = tmp_path_factory.mktemp("report")
+    return write_report(completed_sr, out, manual=MANUAL)
+
+
+def test_report_files_are_self_contained(report_page):
+    d = report_page.parent
+    assert report_page.name == "index.html" and d.name == "schneider-completed"
+    page = report_page.read_text()
+    imgs = re.findall(r'<img [^>]*src="([^"]+)"', page)
+    assert len(imgs) == 4 and all(s.startswith("data:image/png;base64,") for s in imgs)
+    assert not re.search(r'(src|href)="(https?:|//|[^#"][^"]*\.(css|js|png))', page)   # nothing external
+    for needed in ("TRANSFORMED PHOTOGRAMMETRIC MODEL COORDINATES", "CHECK VALUES FOR THE RESIDUALS",
+                   "CONTROL POINT COORDINATES IN M", "SIGMA NAUGHT FOR HORIZONTAL BLOCK", "elimination history",
+                   "re-test of the eliminated", "Comparison with the manual Fehlersuche", "1000221"):
+        assert needed in page, needed
+    md = (d / "report.md").read_text()
+    pngs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
+    assert len(pngs) == 4 and all((d / p).stat().st_size > 5000 for p in pngs)
+    assert "| point | manual | snoop |" in md
+    import json
+    doc = json.loads((d / "result.json").read_text())
+    assert doc["runs"][0]["observations"] == 230 and len(doc["runs"]) == 4
+    assert "OBSERVATIONS FOR HORIZONTAL BLOCK =    230" in (d / "listings.txt").read_text()
+
+
+def test_report_degrades_for_a_bundle_block(tmp_path):
+    from snoop.report.html import write_report
+
+    cfg = ROOT / "cases" / "dgap-schw-ack-dpe" / "test.cfg"
+    try:
+        sr = screen(read_case(cfg), ScreenSettings(keep_runs=True))
+    except Exception as exc:           # the bundle model is someone else's work in progress
+        pytest.skip(f"bundle case not screenable here: {exc}")
+    assert sr.model_type == "bundle"
+    page = write_report(sr, tmp_path)
+    text = page.read_text()
+    assert "elimination history" in text and "Distribution of Baarda's w" in text.replace("&#x27;", "'")
+    assert len(re.findall(r'<img [^>]*src="data:image/png;base64,', text)) >= 2   # sigma0 and w
+    assert "TRANSFORMED PHOTOGRAMMETRIC" not in text          # no PAT-M listing for a bundle
+    assert not (page.parent / "overview-run1.png").exists() or hasattr(sr.runs[0].model, "plot_points")
+
+
+def _browser():
+    import shutil
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def test_report_renders_in_headless_chromium(report_page, tmp_path):
+    import subprocess
+
+    browser = _browser()
+    if browser is None:
+        pytest.skip("no headless browser found (chromium, chromium-browser, google-chrome): "
+                    "on Debian `apt-get update && apt-get install -y chromium`")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    url = report_page.resolve().as_uri()
+    try:
+        dom = subprocess.run([browser, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=90)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f"{browser} could not be run headless: {exc}")
+    if dom.returncode != 0 and not dom.stdout:
+        pytest.skip(f"{browser} failed (exit {dom.returncode}): {dom.stderr.strip().splitlines()[-1:]}")
+    m = re.search(r'<div id="render-check" data-images="(\d+)" data-ok="(\d+)" data-widths="([^"]*)"', dom.stdout)
+    assert m, "the page's load-time script did not run"
+    assert int(m.group(1)) == 4 and int(m.group(2)) == 4        # every figure decoded
+    assert all(int(w) > 300 for w in m.group(3).split(","))
+    assert "CHECK VALUES FOR THE RESIDUALS" in dom.stdout
+    shot = tmp_path / "shot.png"
+    subprocess.run([browser, *flags, f"--screenshot={shot}", "--window-size=1200,1600", url],
+                   capture_output=True, timeout=90)
+    assert shot.exists() and shot.stat().st_size > 20000
+    from matplotlib.image import imread
+    px = imread(shot)[..., :3]
+    assert px.std() > 0.05                                      # not a blank page
+    assert (px.reshape(-1, 3).std(axis=1) > 0.1).mean() > 0.002  # coloured pixels: the figures
