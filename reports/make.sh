@@ -1,0 +1,11 @@
+#!/bin/sh
+# Regenerate the reports of the bundled cases (docs/reporting.md):
+#   reports/schneider-completed/  cases/schneider/completed, compared with cases/schneider/manual.toml
+#   reports/schneider/            cases/schneider (the published models only)
+# Usage, from anywhere:  sh reports/make.sh      (SNOOP=... to use another snoop)
+set -e
+cd "$(dirname "$0")/.."
+if [ -z "$SNOOP" ]; then
+    if [ -x .venv/bin/snoop ]; then SNOOP=.venv/bin/snoop; else SNOOP=snoop; fi
+fi
+$SNOOP report --all --out reports --quiet
