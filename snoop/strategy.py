@@ -181,7 +181,15 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
     active_units = [u for u in units if obs.active[u].all()]
     inactive_units = [u for u in units if not obs.active[u].any()] if include_inactive else []
     tested_units = active_units + inactive_units
-    ut = unit_tests(result, tested_units, settings.min_redundancy)
+    ut = unit_tests(result, active_units, settings.min_redundancy)
+    if inactive_units:
+        # a discrepancy can always be re-tested: its cofactor 1/p + a Qxx a' is positive
+        ui = unit_tests(result, inactive_units, 0.0)
+        ut.members += ui.members
+        ut.dimension = np.concatenate([ut.dimension, ui.dimension])
+        ut.statistic = np.concatenate([ut.statistic, ui.statistic])
+        ut.statistic_external = np.concatenate([ut.statistic_external, ui.statistic_external])
+        ut.nabla += ui.nabla
     st = observation_statistics(result, settings.bmethod())
     m = int(sum(1 for k in range(len(active_units)) if ut.dimension[k] > 0))
     alpha = settings.alpha0
@@ -307,6 +315,21 @@ def _ambiguous(result, chosen: UnitResult, units: list, limit: float) -> list:
 
 
 # -- the loop ------------------------------------------------------------------
+@dataclass
+class _State:
+    """What the loop carries from run to run."""
+
+    case: object
+    model: object
+    result: object
+    runs: list = field(default_factory=list)
+    eliminations: list = field(default_factory=list)
+
+    @property
+    def run(self) -> int:
+        return self.runs[-1].run if self.runs else 0
+
+
 def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
     """Screen ``case`` for gross errors; returns the whole history and the clean result."""
     settings = settings or ScreenSettings()
@@ -315,39 +338,55 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
     initial_case = case
     model, result = _try(case)
     warnings = list(getattr(model, "warnings", []))
-    runs, eliminations = [], []
+    state = _State(case, model, result)
     danish_weights = None
     if settings.strategy == "danish":
-        case, model, result, danish_weights, pre = _danish(case, model, result, settings)
-        eliminations.extend(pre)
-    run = 0
-    while run < settings.max_runs:
-        run += 1
-        units, alpha = test_all(model, result, settings)
-        rec = _run_record(run, result, units, alpha, settings)
+        state.case, state.model, state.result, danish_weights, pre = _danish(case, model, result, settings)
+        state.eliminations.extend(pre)
+    _loop(state, settings, "schneider" if settings.strategy == "schneider" else "iterative",
+          danish_first=danish_weights is not None)
+    retests = []
+    if state.eliminations:
+        retests = _retest_and_reinstate(state, settings)
+    return ScreeningResult(case_name=initial_case.name, model_type=initial_case.model_type,
+                           settings=settings, runs=state.runs, eliminations=state.eliminations,
+                           retests=retests, final_case=state.case, final_model=state.model,
+                           final_result=state.result, initial_case=initial_case,
+                           danish_weights=danish_weights, warnings=warnings)
+
+
+def _loop(state: _State, settings: ScreenSettings, strategy: str, danish_first: bool = False,
+          reinstated: list = ()) -> None:
+    """Adjust-test-eliminate until nothing is significant (the runs go to state.runs)."""
+    first = True
+    while len(state.runs) < settings.max_runs:
+        units, alpha = test_all(state.model, state.result, settings)
+        rec = _run_record(state.run + 1, state.result, units, alpha, settings)
+        if first and reinstated:
+            rec.reinstated = list(reinstated)
+        first = False
         if settings.keep_runs:
-            rec.model, rec.result = model, result
-        runs.append(rec)
-        if rec.run == 1 and danish_weights is not None and eliminations:
-            rec.eliminated = []   # the Danish eliminations are listed on their own
-        limit_left = None if settings.max_eliminations is None else settings.max_eliminations - len(eliminations)
+            rec.model, rec.result = state.model, state.result
+        state.runs.append(rec)
+        kept = sum(1 for e in state.eliminations if not e.get("reinstated"))
+        limit_left = None if settings.max_eliminations is None else settings.max_eliminations - kept
         if limit_left is not None and limit_left <= 0:
             break
         candidates = _ranked([u for u in units if u.active and u.significant])
         if not candidates:
             break
-        if settings.strategy == "schneider":
-            chosen, waiting = _select_uncorrelated(result, candidates, settings, alpha)
+        if strategy == "schneider":
+            chosen, waiting = _select_uncorrelated(state.result, candidates, settings, alpha)
             rec.waiting = [c.label() for c in waiting]
         else:
             chosen = candidates
         made = []
-        new_case = case
+        new_case, model, result = state.case, state.model, state.result
         for cand in chosen:
             if limit_left is not None and len(made) >= limit_left:
                 break
-            amb = _ambiguous(result, cand, units, settings.ambiguity_limit)
-            elim = _elimination(new_case, cand, run, amb)
+            amb = _ambiguous(state.result, cand, units, settings.ambiguity_limit)
+            elim = _elimination(new_case, cand, rec.run, amb)
             trial = new_case.apply(elim)
             try:
                 t_model, t_result = _try(trial)
@@ -356,22 +395,13 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
                 continue
             made.append(elim)
             new_case, model, result = trial, t_model, t_result
-            if settings.strategy != "schneider":
+            if strategy != "schneider":
                 break
         if not made:
             break
         rec.eliminated = made
-        eliminations.extend(made)
-        case = new_case
-    retests = []
-    if eliminations:
-        case, model, result, retests, more_runs = _retest_and_reinstate(case, model, result, eliminations,
-                                                                        settings, run)
-        runs.extend(more_runs)
-    return ScreeningResult(case_name=initial_case.name, model_type=initial_case.model_type,
-                           settings=settings, runs=runs, eliminations=eliminations, retests=retests,
-                           final_case=case, final_model=model, final_result=result,
-                           initial_case=initial_case, danish_weights=danish_weights, warnings=warnings)
+        state.eliminations.extend(made)
+        state.case, state.model, state.result = new_case, model, result
 
 
 def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float) -> tuple[list, list]:
@@ -424,55 +454,58 @@ def _find_unit(units: list, elim: dict) -> UnitResult | None:
     return None
 
 
-def _retest_and_reinstate(case, model, result, eliminations, settings, run):
+def _same_unit(a: dict, b: dict) -> bool:
+    return (a["kind"], a["group"], a["point"]) == (b["kind"], b["group"], b["point"])
+
+
+def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
     """Re-test every eliminated item against the clean solution (leave-one-out: its
-    discrepancy with the cofactor P^-1 + A Qxx A'); put back, one at a time and least
-    significant first, what is no longer significant, unless settings.reinstate is off."""
-    retests = []
-    extra_runs = []
+    discrepancy with the cofactor P^-1 + A Qxx A'), then put back what the clean
+    solution no longer rejects, or cannot test, and screen again one at a time: an item
+    that masked a smaller error elsewhere (too many eliminations in one run) comes back
+    and the error it hid is found. Items eliminated again stay out for good. Returns
+    the re-test records of the first clean solution."""
 
-    def retest_all(model, result):
-        units, alpha = test_all(model, result, settings, include_inactive=True)
-        out = []
-        for e in eliminations:
-            if e.get("reinstated"):
-                continue
-            u = _find_unit([x for x in units if not x.active], e)
-            out.append((e, u))
-        return out, alpha
+    def retest_all():
+        units, alpha = test_all(state.model, state.result, settings, include_inactive=True)
+        inactive = [x for x in units if not x.active]
+        return [(e, _find_unit(inactive, e)) for e in state.eliminations if not e.get("reinstated")], alpha
 
-    found, alpha = retest_all(model, result)
-    for e, u in found:
-        retests.append(_retest_record(e, u, alpha))
+    found, alpha = retest_all()
+    retests = [_retest_record(e, u, alpha) for e, u in found]
     if not settings.reinstate:
-        return case, model, result, retests, extra_runs
-    while True:
-        candidates = [(e, u) for e, u in found if u is not None and np.isfinite(u.ratio) and u.ratio <= 1.0]
-        if not candidates:
+        return retests
+    for _ in range(3):
+        back = [e for e, u in found if not e.get("final") and
+                (u is None or not np.isfinite(u.ratio) or u.ratio <= 1.0)]
+        if not back:
             break
-        e, u = min(candidates, key=lambda eu: eu[1].ratio)
-        trial = case.revert(e)
-        try:
-            t_model, t_result = _try(trial)
-        except DatumDefect:
+        case = state.case
+        put_back = []
+        for e in back:
+            trial = case.revert(e)
+            try:
+                _try(trial)
+            except DatumDefect:
+                continue
+            case = trial
+            put_back.append(e)
+        if not put_back:
             break
-        units, t_alpha = test_all(t_model, t_result, settings)
-        if any(x.active and x.significant for x in units):
-            break           # putting it back makes something significant: keep it out
-        e["reinstated"] = True
-        e["reinstated_after_run"] = run
-        case, model, result = trial, t_model, t_result
-        run += 1
-        rec = _run_record(run, result, units, t_alpha, settings)
-        if settings.keep_runs:
-            rec.model, rec.result = model, result
-        rec.eliminated = []
-        rec.reinstated = [f"{e['kind']} {e['group']} {e['point']} {e['component']}"]
-        extra_runs.append(rec)
-        found, alpha = retest_all(model, result)
+        model, result = _try(case)
+        for e in put_back:
+            e["reinstated"] = True
+            e["reinstated_after_run"] = state.run
+        state.case, state.model, state.result = case, model, result
+        before = len(state.eliminations)
+        _loop(state, settings, "iterative",
+              reinstated=[f"{e['kind']} {e['group']} {e['point']} {e['component']}" for e in put_back])
+        for e in state.eliminations[before:]:
+            e["final"] = True           # eliminated again, or newly found: stays out
+        found, alpha = retest_all()
     for rt in retests:
         rt["reinstated"] = bool(rt["elimination"].get("reinstated"))
-    return case, model, result, retests, extra_runs
+    return retests
 
 
 def _retest_record(e: dict, u: UnitResult | None, alpha: float) -> dict:
@@ -586,7 +619,7 @@ def screening_document(sr: ScreeningResult) -> dict:
 
 
 def _public(e: dict) -> dict:
-    return {k: v for k, v in e.items() if k not in ("code",)}
+    return {k: v for k, v in e.items() if k not in ("code", "final")}
 
 
 def _status(sr: ScreeningResult) -> list:

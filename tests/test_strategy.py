@@ -148,18 +148,36 @@ def test_refused_elimination_is_reported(completed):
 
 
 def test_reinstatement_puts_back_innocent_observations(completed):
-    # eliminate everything significant in run 1: the re-test puts back the innocent ones
+    # eliminate everything significant in run 1: 189, the paper's "consequence of 221",
+    # goes too; the clean solution no longer rejects it, so it is put back
     sr = screen(completed, ScreenSettings(strategy="schneider", correlation_limit=1.01, run_fraction=0.0))
     assert len(sr.runs[0].eliminated) > 3
     assert {p for p, _ in points(sr)} >= {"221", "3142"}
-    back = [e for e in sr.eliminations if e.get("reinstated")]
-    assert back, "nothing was put back"
-    assert 0.08 < sr.final_result.sigma0 < 0.13
+    back = {(e["group"], e["point"]) for e in sr.eliminations if e.get("reinstated")}
+    assert ("35", "189") in back
+    rt189 = next(r for r in sr.retests if r["point"] == "189")
+    assert rt189["significant"] is False and rt189["reinstated"] is True
+    # after putting back, the loop ran again and ended clean
+    assert any(getattr(r, "reinstated", None) for r in sr.runs)
+    assert sr.runs[-1].significant == 0
     # with --keep-out nothing is put back
     sr2 = screen(completed, ScreenSettings(strategy="schneider", correlation_limit=1.01, run_fraction=0.0,
                                            reinstate=False))
     assert not any(e.get("reinstated") for e in sr2.eliminations)
-    assert len(sr2.kept_out) > len(sr.kept_out)
+    assert ("35", "189") in {(e["group"], e["point"]) for e in sr2.kept_out}
+
+
+def test_reinstatement_of_a_false_elimination_on_a_synthetic_block():
+    """Good points eliminated with everything else that is significant in run 1 (the
+    smearing of two large blunders) are put back once the blunders are gone."""
+    block = make_planar_block(4, 8, seed=4)
+    bad = inject_blunders(block, 2, mdb_sizes(block, 8.0), seed=4)
+    loose = ScreenSettings(strategy="schneider", correlation_limit=1.01, run_fraction=0.0)
+    sr = screen(bad.case, loose)
+    sc = score(sr, bad.blunders)
+    assert sc["found"] == 2
+    assert any(e.get("reinstated") for e in sr.eliminations)
+    assert sc["false"] <= 1
 
 
 def test_max_eliminations(completed):
