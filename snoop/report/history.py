@@ -38,7 +38,7 @@ def history_table(sr) -> Table:
         for k, e in enumerate(elims):
             first = k == 0
             t.add_row(str(rec.run) if first else "", str(rec.n) if first else "", str(rec.u) if first else "",
-                      str(rec.redundancy) if first else "", _f(rec.sigma0, 4) if first else "",
+                      str(rec.redundancy) if first else "", f"{rec.sigma0:.4g}" if first else "",
                       gtext if first else "", largest if first else "",
                       "-" if e is None else _item(e),
                       "-" if e is None else f"{e['statistic']:.2f}/{e['critical']:.2f}",
@@ -131,7 +131,7 @@ def print_batch_table(rows, console) -> None:
         sr = r["result"]
         fin = sr.runs[-1]
         t.add_row(sr.case_name, str(len(sr.runs)), ", ".join(_item(e) for e in sr.kept_out) or "none",
-                  _f(fin.sigma0, 4), "passed" if fin.global_test["passed"] else "rejected", str(r["exit_code"]))
+                  f"{fin.sigma0:.4g}", "passed" if fin.global_test["passed"] else "rejected", str(r["exit_code"]))
     console.print(t)
 
 

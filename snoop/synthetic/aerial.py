@@ -3,7 +3,9 @@
 :func:`make_aerial_block` simulates a regular block: ``strips`` strips of
 ``images_per_strip`` vertical images (wide-angle camera c = 153 mm, 230 mm format,
 60 % forward and 30 % side overlap at image scale 1 : ``scale``), smooth terrain with
-relief, tie points on a grid (about 3 x 3 per stereo model), full control points along
+relief, tie points on a grid (``layout="grid"``, the default: about 3 x 3 per stereo model,
+many of them in two images only) or at the von Gruber positions only (``"gruber"``: below
+each image centre, on the strip axes and in the side overlaps), full control points along
 the edges of the block, image coordinates with white noise (default 5 um), and
 approximate exterior orientations that are metres and tenths of a gon off. Object
 points other than the control points get no approximations (DGAP intersects them).
@@ -33,7 +35,7 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
                       forward: float = 0.60, side: float = 0.30, relief: float = 50.0,
                       sigma_image: float = 5e-6, eo_error_m: float = 3.0, eo_error_gon: float = 0.3,
                       attitude_gon: float = 1.0, control_sigma: float | None = None,
-                      write_eo: bool = True, name: str = "block") -> dict:
+                      write_eo: bool = True, name: str = "block", layout: str = "grid") -> dict:
     """Simulate a block and (with ``directory``) write it as a DGAP project.
 
     Returns a dict: ``cfg`` (path or None), ``truth`` {"points": {id: xyz},
@@ -57,8 +59,16 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
             stations[sid] = (X0, ang)
     # ground points on a grid over the covered area
     half = 0.45 * foot
-    xs = np.arange(-0.5 * base, (images_per_strip - 1) * base + 0.5 * base + 1, base / 2)
-    ys = np.arange(-half * 0.6, (strips - 1) * dist + half * 0.6 + 1, dist / 3)
+    if layout == "gruber":
+        # von Gruber positions: below every image centre (3 rays along the strip) on the
+        # strip axes and in the middle of the side overlaps (6 rays)
+        xs = np.arange(0.0, (images_per_strip - 1) * base + 1, base)
+        ys = np.arange(-0.5 * dist, (strips - 1) * dist + 0.5 * dist + 1, dist / 2)
+    elif layout == "grid":
+        xs = np.arange(-0.5 * base, (images_per_strip - 1) * base + 0.5 * base + 1, base / 2)
+        ys = np.arange(-half * 0.6, (strips - 1) * dist + half * 0.6 + 1, dist / 3)
+    else:
+        raise ValueError(f"layout must be 'gruber' or 'grid', not {layout!r}")
     points = {}
     k = 0
     edge = set()
