@@ -42,6 +42,9 @@ def _add_test_options(p):
                    help="power beta0 of the B-method for the MDBs (default 0.80)")
     p.add_argument("--alpha-global", type=_probability, default=0.05,
                    help="level of the global test (default 0.05)")
+    p.add_argument("--approximations", choices=["given", "auto"], default=None,
+                   help="bundle blocks: exterior orientations from the EO file (given) or PAT-B's "
+                        "automatic approximations (auto); default: auto only where the file has none")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,7 +81,7 @@ def cmd_adjust(args, console) -> int:
     from snoop.result import adjust_document, write_json
     from snoop.statistics import BMethod
 
-    case = read_case(args.path)
+    case = read_case(args.path, args.approximations)
     model = build_model(case)
     for w in getattr(model, "warnings", []):
         console.print(f"[yellow]warning:[/yellow] {w}", highlight=False)

@@ -130,6 +130,7 @@ class RunRecord:
     refused: list = field(default_factory=list)        # (unit label, reason)
     not_checkable: list = field(default_factory=list)  # units below the minimum redundancy
     waiting: list = field(default_factory=list)        # schneider: significant, left for the next run
+    reinstated: list = field(default_factory=list)     # put back before this run
     parts: list = field(default_factory=list)
     # with ScreenSettings.keep_runs: the run's functional model and adjustment (not in the JSON)
     model: object = field(default=None, repr=False, compare=False)
@@ -602,7 +603,7 @@ def screening_document(sr: ScreeningResult) -> dict:
             "refused": [{"unit": a, "reason": b} for a, b in rec.refused],
             "not_checkable": [{**u.describe(), "redundancy_number": u.redundancy_number, "mdb": u.mdb}
                               for u in rec.not_checkable],
-            "waiting": rec.waiting, "reinstated": getattr(rec, "reinstated", []), "parts": rec.parts})
+            "waiting": rec.waiting, "reinstated": rec.reinstated, "parts": rec.parts})
     status = _status(sr)
     final = final_record(sr.final_model, sr.final_result, sr.settings.bmethod(), status=status)
     final["global_test"] = global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
@@ -681,13 +682,15 @@ def cmd_screen(args, console) -> int:
     from snoop.result import write_json
 
     settings = settings_from_args(args)
+    if args.report:
+        settings.keep_runs = True      # the report prints every run's listing
     if settings.familywise is not None and not 0 < settings.familywise < 1:
         raise SnoopError("--familywise must be between 0 and 1 (0 switches it off)")
     paths = args.paths or [str(DEFAULT_CASE)]
     rows, documents, codes = [], [], []
     for path in paths:
         try:
-            case = read_case(path)
+            case = read_case(path, getattr(args, "approximations", None))
             sr = screen(case, settings)
         except SnoopError as exc:
             if len(paths) == 1:

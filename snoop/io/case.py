@@ -13,12 +13,15 @@ MODEL_TYPES = ("planar-block", "bundle")
 DEFAULT_CASE = Path("cases/schneider/completed")
 
 
-def read_case(path):
-    """Read the case at ``path`` and return its case object (PlanarCase, BundleCase)."""
+def read_case(path, approximations: str | None = None):
+    """Read the case at ``path`` and return its case object (PlanarCase, BundleCase).
+
+    ``approximations`` (bundle projects only): "given" (the EO file's values), "auto"
+    (PAT-B's automatic approximations) or None (auto where the EO file lacks them)."""
     path = Path(path)
     if path.suffix == ".cfg":
         from snoop.io.dgap import read_dgap_case
-        return read_dgap_case(path)
+        return read_dgap_case(path, approximations)
     toml_path = path / "case.toml" if path.is_dir() else path
     if not toml_path.exists():
         if not path.exists():
@@ -48,7 +51,7 @@ def read_case(path):
     cfg = spec.get("files", {}).get("cfg")
     if not cfg:
         raise InputError(toml_path, None, "[files] needs 'cfg' (the DGAP project file) for model 'bundle'")
-    return read_dgap_case(directory / cfg)
+    return read_dgap_case(directory / cfg, approximations)
 
 
 def _line_of(text: str, key: str):

@@ -24,32 +24,46 @@ def _item(e) -> str:
     return f"{where} {e['point']} {e['component']}"
 
 
+def _short(u) -> str:
+    where = "control" if u.kind == "control" else f"{'model' if u.kind == 'model-point' else 'image'} {u.group}"
+    return f"{where} {u.point} {u.component}"
+
+
 def history_table(sr) -> Table:
+    """One row per adjustment run: size, sigma0, vtPv, global test, largest test."""
     t = Table(title=f"elimination history: {sr.case_name} ({sr.settings.strategy}, test {sr.settings.test}, "
                     f"unit {sr.settings.unit})")
-    for col in ("run", "n", "u", "f", "sigma0", "global test", "largest", "eliminated", "stat/crit", "r",
-                "nabla", "MDB", "action"):
-        t.add_column(col, justify="left" if col in ("largest", "eliminated", "action", "global test") else "right")
+    for col in ("run", "n", "u", "f", "sigma0", "vtPv", "global test", "largest test (ratio)", "eliminated"):
+        t.add_column(col, justify="left" if col in ("largest test (ratio)", "global test") else "right")
     for rec in sr.runs:
         gt = rec.global_test
-        gtext = f"{gt['statistic']:.1f} {'<=' if gt['passed'] else '>'} {gt['critical']:.1f}"
-        largest = "-" if rec.largest is None else f"{rec.largest.label()} ({rec.largest.ratio:.2f})"
-        elims = rec.eliminated or [None]
-        for k, e in enumerate(elims):
-            first = k == 0
-            t.add_row(str(rec.run) if first else "", str(rec.n) if first else "", str(rec.u) if first else "",
-                      str(rec.redundancy) if first else "", f"{rec.sigma0:.4g}" if first else "",
-                      gtext if first else "", largest if first else "",
-                      "-" if e is None else _item(e),
-                      "-" if e is None else f"{e['statistic']:.2f}/{e['critical']:.2f}",
-                      "-" if e is None else _f(e["redundancy_number"], 2),
-                      "-" if e is None else _f(e["nabla"]), "-" if e is None else _f(e["mdb"]),
-                      "-" if e is None else e["action"] + (" (put back)" if e.get("reinstated") else ""))
-        for label, reason in rec.refused:
-            t.add_row("", "", "", "", "", "", "", f"[yellow]refused: {label}[/yellow]", "", "", "", "", reason[:60])
-        for label in getattr(rec, "reinstated", []):
-            t.add_row("", "", "", "", "", "", "", f"[green]put back: {label}[/green]", "", "", "", "", "")
+        gtext = f"{gt['statistic']:.4g} {'<=' if gt['passed'] else '>'} {gt['critical']:.4g}"
+        largest = "-" if rec.largest is None else f"{_short(rec.largest)} ({rec.largest.ratio:.2f})"
+        t.add_row(str(rec.run), str(rec.n), str(rec.u), str(rec.redundancy), f"{rec.sigma0:.4g}",
+                  f"{rec.vtpv:.4g}", gtext, largest, str(len(rec.eliminated)))
     return t
+
+
+def elimination_table(sr) -> Table:
+    """One row per elimination (and refusal, and putting back), run by run."""
+    t = Table(title="eliminations")
+    for col in ("run", "observation", "stat/crit", "w", "tau", "r", "nabla", "MDB", "action"):
+        t.add_column(col, justify="left" if col in ("observation", "action") else "right")
+    for rec in sr.runs:
+        for label in rec.reinstated:
+            t.add_row(str(rec.run), f"[green]{label}[/green]", "", "", "", "", "", "", "put back")
+        for e in rec.eliminated:
+            t.add_row(str(rec.run), _item(e), f"{e['statistic']:.2f}/{e['critical']:.2f}", _f(e["w"], 1),
+                      _f(e["tau"], 2), _f(e["redundancy_number"], 2), _f(e["nabla"]), _f(e["mdb"]),
+                      e["action"] + (" (put back later)" if e.get("reinstated") else ""))
+        for label, reason in rec.refused:
+            t.add_row(str(rec.run), f"[yellow]{label}[/yellow]", "", "", "", "", "", "", "refused: " + reason[:70])
+    return t
+
+
+def _short(u) -> str:
+    where = "control" if u.kind == "control" else f"{'model' if u.kind == 'model-point' else 'image'} {u.group}"
+    return f"{where} {u.point} {u.component}"
 
 
 def retest_table(sr) -> Table:
@@ -100,6 +114,8 @@ def print_screening(sr, console) -> None:
                           f"part {p['part']}: n {p['observations']}, u {p['unknowns']}, f {p['redundancy']}"
                           for p in sr.runs[-1].parts))
     console.print(history_table(sr))
+    if sr.eliminations:
+        console.print(elimination_table(sr))
     if sr.retests:
         console.print(retest_table(sr))
     for e in sr.kept_out:

@@ -86,7 +86,8 @@ def _kept_out_text(sr, e) -> str:
 def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[list, str, Comparison | None]:
     """The report's sections, the listings text, and the comparison (or None)."""
     from snoop.report import figures
-    from snoop.report.history import history_table, not_checkable_table, retest_table, verdict, _item
+    from snoop.report.history import (_item, elimination_table, history_table, not_checkable_table,
+                                      retest_table, verdict)
     from snoop.report.patm import is_planar, listing_rows, modern_listing, modern_rows, run_listings
 
     sections = []
@@ -158,6 +159,8 @@ def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[l
     # history
     h = Section("Elimination history", anchor="history")
     h.blocks.append(tab_from_rich(history_table(sr)))
+    if sr.eliminations:
+        h.blocks.append(tab_from_rich(elimination_table(sr)))
     if sr.retests:
         h.blocks.append("After the loop every eliminated observation is tested again against the clean "
                         "solution (leave one out); its estimated error is the discrepancy.")
