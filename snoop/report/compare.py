@@ -83,6 +83,7 @@ import numpy as np
 from rich.table import Table
 
 from snoop.errors import InputError
+from snoop.report.history import _f, _item as _auto_item
 
 KINDS = ("model-point", "control")
 COMPONENTS = ("x", "y", "z", "xy", "xyz")
@@ -415,22 +416,6 @@ def find_manual_log(case_path) -> Path | None:
 
 
 # -- the comparison ----------------------------------------------------------------
-def _f(x, d=3):
-    if x is None:
-        return "-"
-    try:
-        if not np.isfinite(x):
-            return "-"
-    except TypeError:
-        return str(x)
-    return f"{x:.{d}f}"
-
-
-def _auto_item(e) -> str:
-    where = "control" if e["kind"] == "control" else f"model {e['group']}"
-    return f"{where} {e['point']} {e['component']}"
-
-
 def _find_obs(result, kind, group, point, comp):
     obs = result.observations
     for i in range(len(obs)):
