@@ -160,11 +160,11 @@ def patm_statistics(model, result) -> PatmStatistics:
 
 
 def _code(model, m, single: bool) -> str:
+    if single:
+        return "SP 1"
     if m.code:
         return m.code
     n = len(model.models_of_point.get(m.observes, [m.model]))
-    if single:
-        return "SP 1"
     return f"{'HO' if m.observes in model.control else 'TP'} {n}"
 
 
@@ -179,12 +179,19 @@ def listing_rows(model, result, check_values=None) -> list:
     by_model = {mid: [] for mid in model.model_ids}
     for k, m in enumerate(case.measurements):
         by_model[m.model].append(k)
+    # a tie left with one measurement after its partner was detached is a single point
+    # now, as PAT-M lists it (its residuals are zero, r = 0)
+    attached = {}
+    for k, m in enumerate(case.measurements):
+        if model.observation_of_measurement[k][0] >= 0 and not m.original_point:
+            attached[m.point] = attached.get(m.point, 0) + 1
     rows = []
     for mid in model.model_ids:
         for k in sorted(by_model[mid], key=lambda k: point_sort_key(case.measurements[k].point)):
             m = case.measurements[k]
             ix, iy = model.observation_of_measurement[k]
-            single = ix < 0 or bool(m.original_point)
+            single = ix < 0 or bool(m.original_point) or (attached.get(m.point, 0) == 1
+                                                          and m.point not in model.control)
             X, Y = float(xy[k, 0]), float(xy[k, 1])
             if single:
                 rows.append(ListingRow("model", mid, m.point, X, Y, _code(model, m, True), None, None, "..", k))
