@@ -219,35 +219,48 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
                 cache[key] = math.sqrt(sstats.f.isf(ab, b, dof))
         return cache[key]
 
+    # dominant member (largest |w|) of every unit, vectorised over a padded index matrix
+    n_units = len(tested_units)
+    pools = [ut.members[k] if ut.dimension[k] > 0 else tested_units[k] for k in range(n_units)]
+    width = max((len(p) for p in pools), default=1)
+    pad = np.full((n_units, width), -1, np.int64)
+    for k, p in enumerate(pools):
+        pad[k, :len(p)] = p
+    absw = np.nan_to_num(np.abs(st.w), nan=-1.0)
+    score = np.where(pad >= 0, absw[np.maximum(pad, 0)], -2.0)
+    dom_all = pad[np.arange(n_units), np.argmax(score, axis=1)] if n_units else np.zeros(0, np.int64)
+    w_l, tau_l, r_l = st.w.tolist(), st.tau.tolist(), st.redundancy_numbers.tolist()
+    nab_l, mdb_l = st.nabla.tolist(), st.mdb.tolist()
+    f_l = f_obs.tolist()
+    stat_l, ext_l = ut.statistic.tolist(), ut.statistic_external.tolist()
+    kind, group, point, comp_a = obs.kind, obs.group, obs.point, obs.component
     out = []
     for k, members in enumerate(tested_units):
         tested = ut.members[k]
         b = int(ut.dimension[k])
         is_active = k < len(active_units)
-        all_m = list(map(int, members))
-        dom_pool = tested if b > 0 else members
-        dom = int(dom_pool[np.nanargmax(np.nan_to_num(np.abs(st.w[dom_pool]), nan=-1.0))]) if len(dom_pool) else all_m[0]
-        comp = "".join(obs.component[i] for i in members)
+        all_m = members.tolist()
+        dom = int(dom_all[k])
         stat, crit = math.nan, math.nan
-        if b > 0 and np.isfinite(ut.statistic[k]):
-            f = int(f_obs[tested[0]])
+        if b > 0 and math.isfinite(stat_l[k]):
+            f = int(f_l[tested[0]])
             if settings.test == "w":
-                stat = math.sqrt(max(ut.statistic[k], 0.0))
+                stat = math.sqrt(max(stat_l[k], 0.0))
                 crit = critical("w", b, 0)
             elif b == 1 and is_active:
-                stat = abs(float(st.tau[tested[0]]))
+                stat = abs(tau_l[tested[0]])
                 crit = critical("tau", 1, f)
             else:
-                stat = math.sqrt(max(ut.statistic_external[k], 0.0))
+                stat = math.sqrt(max(ext_l[k], 0.0))
                 crit = critical("F", b, max(f - b, 1) if is_active else max(f, 1))
-        ratio = stat / crit if np.isfinite(stat) and crit > 0 else math.nan
+        ratio = stat / crit if math.isfinite(stat) and crit > 0 else math.nan
+        first = all_m[0]
         out.append(UnitResult(
-            unit=k, members=list(map(int, tested)), all_members=all_m, kind=obs.kind[members[0]],
-            group=str(obs.group[members[0]]), point=str(obs.point[members[0]]), component=comp,
-            statistic=stat, critical=crit, ratio=ratio, significant=bool(np.isfinite(ratio) and ratio > 1.0),
-            checkable=b > 0, w=float(st.w[dom]), tau=float(st.tau[dom]),
-            redundancy_number=float(st.redundancy_numbers[dom]), nabla=float(st.nabla[dom]),
-            mdb=float(st.mdb[dom]), dominant=str(obs.component[dom]), dominant_index=dom, order=int(min(members)),
+            unit=k, members=tested.tolist(), all_members=all_m, kind=kind[first],
+            group=str(group[first]), point=str(point[first]), component="".join(comp_a[i] for i in all_m),
+            statistic=stat, critical=crit, ratio=ratio, significant=bool(math.isfinite(ratio) and ratio > 1.0),
+            checkable=b > 0, w=w_l[dom], tau=tau_l[dom], redundancy_number=r_l[dom], nabla=nab_l[dom],
+            mdb=mdb_l[dom], dominant=str(comp_a[dom]), dominant_index=dom, order=min(all_m),
             active=is_active))
     return out, alpha
 

@@ -89,6 +89,7 @@ class PlanarBlockModel(FunctionalModel):
             return i
 
         s0 = case.sigma0
+        obs_model, obs_point = [], []      # model and unknown point of each model observation
         for k, m in enumerate(ms):
             if m.observes not in point_index:
                 self.single_points.append(k)
@@ -103,6 +104,8 @@ class PlanarBlockModel(FunctionalModel):
             iy = add([j + 1, mo, mo + 1, mo + 3], [1.0, -yr, -xr, -1.0], 0.0, "model-point", m.model, m.point, "y",
                      0.0, m.sy or s0, "y" in use, unit_id)
             self.observation_of_measurement[k] = (ix, iy)
+            obs_model.extend([midx[k], midx[k]])
+            obs_point.extend([point_index[m.observes]] * 2)
             unit_id += 1
         x0, y0 = self.ground_offset
         self.observation_of_control = {}
@@ -114,6 +117,8 @@ class PlanarBlockModel(FunctionalModel):
             self.observation_of_control[c.point] = (ix, iy)
             unit_id += 1
         n = len(observed)
+        self._obs_model = np.array(obs_model, np.int64)
+        self._obs_point = np.array(obs_point, np.int64)
         self.jacobian = sp.csr_matrix((vals, (rows, cols)), shape=(n, u))
         self.constant = np.array(const)
         self.observations = ObservationTable(
@@ -169,14 +174,11 @@ class PlanarBlockModel(FunctionalModel):
 
     def model_parts(self) -> np.ndarray:
         """Connected part of each model (models linked through common unknown points)."""
-        a = self.jacobian[:, :self.u_models]
-        obs_model = np.asarray(abs(a).argmax(axis=1)).ravel() // 4
-        pts = self.jacobian[:, self.u_models:]
-        has_point = np.diff(pts.tocsr().indptr) > 0
-        pcol = np.asarray(abs(pts).argmax(axis=1)).ravel() // 2
-        sel = has_point & (self.observations.kind == "model-point") & self.observations.active
+        # model observations come first in the observation order
+        m_act = self.observations.active[:len(self._obs_model)]
         nm, npnt = len(self.model_ids), len(self.unknown_points)
-        g = sp.csr_matrix((np.ones(sel.sum()), (obs_model[sel], nm + pcol[sel])), shape=(nm + npnt, nm + npnt))
+        g = sp.csr_matrix((np.ones(int(m_act.sum())), (self._obs_model[m_act], nm + self._obs_point[m_act])),
+                          shape=(nm + npnt, nm + npnt))
         _, lab = csgraph.connected_components(g, directed=False)
         first = {}
         out = np.array([first.setdefault(l, len(first)) for l in lab[:nm]])
