@@ -1,12 +1,13 @@
 """Command line: ``snoop adjust``, ``snoop screen``, ``snoop compare``, ``snoop report``.
 
 Exit codes: 0 done (screen: nothing found), 1 gross errors found and eliminated
-(screen), 2 bad input, 3 adjustment failed. Errors are one line on stderr, never a
-traceback.
+(screen), 2 bad input, 3 adjustment failed, 4 internal error (a bug). Errors are one
+line on stderr, never a traceback (SNOOP_DEBUG=1 shows it for internal errors).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from rich.console import Console
 from snoop.errors import InputError, SnoopError
 from snoop.io.case import DEFAULT_CASE
 
-EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT = 0, 1, 2, 3
+EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT, EXIT_INTERNAL = 0, 1, 2, 3, 4
 
 
 class _Parser(argparse.ArgumentParser):
@@ -121,6 +122,12 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"snoop: error: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
         return EXIT_INPUT
+    except Exception as exc:   # a bug: one line, the traceback only on request
+        if os.environ.get("SNOOP_DEBUG"):
+            raise
+        print(f"snoop: internal error: {type(exc).__name__}: {exc} (a bug; SNOOP_DEBUG=1 shows the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

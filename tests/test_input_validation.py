@@ -96,3 +96,25 @@ def test_input_files_are_not_modified(tmp_path, capsys):
     before = {p.name: p.read_bytes() for p in case.iterdir()}
     main(["screen", str(case), "--clean-out", str(tmp_path / "clean"), "--json", str(tmp_path / "r.json")])
     assert {p.name: p.read_bytes() for p in case.iterdir()} == before
+
+
+def test_internal_error_is_one_line_exit_4(monkeypatch, capsys, tmp_path):
+    import snoop.cli as cli
+
+    def boom(args, console):
+        raise RuntimeError("something unexpected")
+    monkeypatch.setattr(cli, "cmd_adjust", boom)
+    monkeypatch.delenv("SNOOP_DEBUG", raising=False)
+    assert cli.main(["adjust", str(make_case(tmp_path))]) == 4
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "internal error" in err and "SNOOP_DEBUG" in err
+
+
+@pytest.mark.parametrize("toml, text", [
+    (TOML.replace('models = "models.csv"', "models = 0"), "models must be a file name"),
+    (TOML.replace('name = "tiny"', "name = 3"), "name must be a string"),
+    (TOML.replace("sigma0 = 0.1", "sigma0 = true"), "sigma0 must be a positive number"),
+])
+def test_case_toml_types(tmp_path, capsys, toml, text):
+    code, err = run_error(capsys, make_case(tmp_path, toml=toml))
+    assert code == 2 and text in err and len(err.splitlines()) == 1

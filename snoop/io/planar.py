@@ -267,12 +267,20 @@ def _use(path, line, row) -> str:
 
 def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: str) -> PlanarCase:
     files = spec.get("files", {})
+    if not isinstance(files, dict):
+        raise InputError(toml_path, None, "'files' must be a table [files]")
     for key in ("models", "control"):
         if key not in files:
             raise InputError(toml_path, None, f"[files] needs '{key}'")
+        if not isinstance(files[key], str) or not files[key].strip():
+            raise InputError(toml_path, None, f"[files] {key} must be a file name (a string), got {files[key]!r}")
     stoch = spec.get("stochastic", {})
+    if not isinstance(stoch, dict):
+        raise InputError(toml_path, None, "'stochastic' must be a table [stochastic]")
+    if not isinstance(spec["case"].get("name", ""), str):
+        raise InputError(toml_path, None, f"[case] name must be a string, got {spec['case']['name']!r}")
     sigma0 = stoch.get("sigma0", 1.0)
-    if not isinstance(sigma0, (int, float)) or not (sigma0 > 0) or not math.isfinite(sigma0):
+    if isinstance(sigma0, bool) or not isinstance(sigma0, (int, float)) or not (sigma0 > 0) or not math.isfinite(sigma0):
         raise InputError(toml_path, None, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
     measurements, mcols = read_models(directory / files["models"])
     control, ccols = read_control(directory / files["control"])
