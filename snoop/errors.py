@@ -30,3 +30,9 @@ class DatumDefect(AdjustmentError):
     def __init__(self, message, parameters=()):
         self.parameters = list(parameters)
         super().__init__(message)
+
+
+class UsageError(SnoopError):
+    """A bad command-line value. Exit 2."""
+
+    exit_code = 2

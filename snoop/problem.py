@@ -96,6 +96,7 @@ class FunctionalModel:
     parameters: ParameterTable
     linear: bool = True
     max_iterations: int = 10
+    display_scale: tuple = (1.0, "")       # factor and unit for v, nabla, MDB in terminal tables
     convergence_tolerance: np.ndarray | None = None
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:

@@ -45,7 +45,7 @@ import numpy as np
 from scipy import stats as sstats
 
 from snoop.adjust import adjust
-from snoop.errors import DatumDefect, SnoopError
+from snoop.errors import DatumDefect, SnoopError, UsageError
 from snoop.models import build_model
 from snoop.statistics import (BMethod, correlation_column, global_test, observation_statistics,
                               normal_critical, sidak, tau_critical, unit_tests)
@@ -671,6 +671,9 @@ def add_screen_arguments(p):
                    help="schneider strategy: |rho| from which a smaller significant test waits (default 0.3)")
     p.add_argument("--run-fraction", type=float, default=d.run_fraction, metavar="F",
                    help="schneider strategy: tests below F x the run's largest ratio wait (default 0.3)")
+    p.add_argument("--detach-format", default=None, metavar="FMT",
+                   help="new number of a detached tie measurement, a Python format with {k} (1, 2, ...) "
+                        "and {point}; default PAT-M's '{k}{point:0>6}': 221 -> 1000221")
     p.add_argument("--keep-out", action="store_true",
                    help="do not put back eliminated observations that the clean solution accepts")
     p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here (one sub-directory per case)")
@@ -688,6 +691,15 @@ def settings_from_args(args) -> ScreenSettings:
                           alpha_global=args.alpha_global)
 
 
+def _check_detach_format(fmt: str) -> None:
+    try:
+        a, b = fmt.format(k=1, point="221"), fmt.format(k=2, point="221")
+    except (KeyError, IndexError, ValueError) as exc:
+        raise UsageError(f"--detach-format {fmt!r}: not a format with {{k}} and {{point}} ({exc})") from None
+    if a == b or a == "221":
+        raise UsageError(f"--detach-format {fmt!r} must use {{k}} so that new numbers differ")
+
+
 def cmd_screen(args, console) -> int:
     from snoop.io import read_case
     from snoop.io.case import DEFAULT_CASE
@@ -698,12 +710,15 @@ def cmd_screen(args, console) -> int:
     if args.report:
         settings.keep_runs = True      # the report prints every run's listing
     if settings.familywise is not None and not 0 < settings.familywise < 1:
-        raise SnoopError("--familywise must be between 0 and 1 (0 switches it off)")
+        raise UsageError("--familywise must be between 0 and 1 (0 switches it off)")
     paths = args.paths or [str(DEFAULT_CASE)]
     rows, documents, codes = [], [], []
     for path in paths:
         try:
             case = read_case(path, getattr(args, "approximations", None))
+            if getattr(args, "detach_format", None):
+                _check_detach_format(args.detach_format)
+                case.detach_format = args.detach_format
             sr = screen(case, settings)
         except SnoopError as exc:
             if len(paths) == 1:

@@ -256,3 +256,26 @@ def test_synthetic_clean_blocks_lose_few_good_points():
         block = make_planar_block(4, 8, seed=100 + seed)
         false += len(screen(block.case).kept_out)
     assert false / 20 <= 0.25
+
+
+def test_detach_format_option(completed, tmp_path, capsys):
+    out = tmp_path / "clean"
+    assert main(["screen", str(completed.directory), "--quiet", "--detach-format", "{point}-{k}",
+                 "--clean-out", str(out)]) == 1
+    det = [m for m in read_case(out).measurements if m.original_point == "221"]
+    assert [m.point for m in det] == ["221-1"]
+    assert main(["screen", str(completed.directory), "--quiet", "--detach-format", "{pt}"]) == 2
+    assert "detach-format" in capsys.readouterr().err
+
+
+def test_divergence_is_reported_with_exit_3(monkeypatch, tmp_path):
+    """PAT-B's rule: stop when the RMS of the residuals grows between iterations."""
+    from snoop.errors import AdjustmentError
+    from snoop.io import read_case as rc
+    cfg = CASES / "dgap-schw-ack-dpe" / "test.cfg"
+    case = rc(cfg)
+    model = build_model(case)
+    model.update = lambda x, dx: x - 3.0 * dx          # a step in the wrong direction
+    with pytest.raises(AdjustmentError) as err:
+        adjust(model, case.sigma0)
+    assert "diverges" in str(err.value) and err.value.exit_code == 3

@@ -196,6 +196,8 @@ class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
 
     linear = False
+    # terminal tables show residuals, estimated errors and MDBs in micrometres
+    display_scale = (1e6, "um")
 
     def __init__(self, case):
         self.case = case

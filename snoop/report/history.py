@@ -44,17 +44,23 @@ def history_table(sr) -> Table:
     return t
 
 
+def _scale(sr):
+    return getattr(sr.final_model, "display_scale", (1.0, ""))
+
+
 def elimination_table(sr) -> Table:
     """One row per elimination (and refusal, and putting back), run by run."""
+    k, unit = _scale(sr)
     t = Table(title="eliminations")
     for col in ("run", "observation", "stat/crit", "w", "tau", "r", "nabla", "MDB", "action"):
-        t.add_column(col, justify="left" if col in ("observation", "action") else "right")
+        label = f"{col} [{unit}]" if unit and col in ("nabla", "MDB") else col
+        t.add_column(label, justify="left" if col in ("observation", "action") else "right")
     for rec in sr.runs:
         for label in rec.reinstated:
             t.add_row(str(rec.run), f"[green]{label}[/green]", "", "", "", "", "", "", "put back")
         for e in rec.eliminated:
             t.add_row(str(rec.run), _item(e), f"{e['statistic']:.2f}/{e['critical']:.2f}", _f(e["w"], 1),
-                      _f(e["tau"], 2), _f(e["redundancy_number"], 2), _f(e["nabla"]), _f(e["mdb"]),
+                      _f(e["tau"], 2), _f(e["redundancy_number"], 2), _f(k * e["nabla"]), _f(k * e["mdb"]),
                       e["action"] + (" (put back later)" if e.get("reinstated") else ""))
         for label, reason in rec.refused:
             t.add_row(str(rec.run), f"[yellow]{label}[/yellow]", "", "", "", "", "", "", "refused: " + reason[:70])
@@ -67,14 +73,17 @@ def _short(u) -> str:
 
 
 def retest_table(sr) -> Table:
-    t = Table(title="re-test of the eliminated observations against the clean solution")
+    k, unit = _scale(sr)
+    t = Table(title="re-test of the eliminated observations against the clean solution"
+                    + (f" (errors in {unit})" if unit else ""))
     for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
         t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right")
     for rt in sr.retests:
         e = rt["elimination"]
         t.add_row(_item(e), str(rt.get("listed_as", "-")), _f(rt["statistic"], 2), _f(rt["critical"], 2),
                   "-" if rt["significant"] is None else ("yes" if rt["significant"] else "no"),
-                  f"{_f(rt['nabla'])} ({rt.get('dominant_component', '')})", _f(rt.get("redundancy_number"), 2),
+                  f"{_f(None if rt['nabla'] is None else k * rt['nabla'])} ({rt.get('dominant_component', '')})",
+                  _f(rt.get("redundancy_number"), 2),
                   "put back" if e.get("reinstated") else "kept out")
     return t
 
@@ -87,8 +96,9 @@ def not_checkable_table(sr, limit: int = 12) -> Table | None:
                     f"{len(rec.not_checkable)} units in the final run")
     for col in ("observation", "r", "MDB"):
         t.add_column(col, justify="left" if col == "observation" else "right")
+    k, _ = _scale(sr)
     for u in sorted(rec.not_checkable, key=lambda u: u.redundancy_number)[:limit]:
-        t.add_row(u.label(), _f(u.redundancy_number, 3), _f(u.mdb))
+        t.add_row(u.label(), _f(u.redundancy_number, 3), _f(k * u.mdb))
     return t
 
 

@@ -47,17 +47,19 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
         head.add_row(f"poorly controlled (r < {POORLY_CONTROLLED})",
                      f"{len(weak)} observations: {shown}{more}; errors there barely show in the residuals")
     crit = normal_critical(bmethod.alpha0)
+    k, unit = getattr(result.model, "display_scale", (1.0, ""))
     table = Table(title=f"worst {worst} observations by |w| (critical {crit:.2f} at alpha0 {bmethod.alpha0:g})")
     for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):
-        table.add_column(col, justify="left" if col == "observation" else "right")
+        label = f"{col} [{unit}]" if unit and col in ("v", "nabla", "MDB") else col
+        table.add_column(label, justify="left" if col == "observation" else "right")
     order = np.argsort(-np.nan_to_num(np.abs(st.w), nan=-1))[:worst]
     for i in order:
         flag = "!" if abs(st.w[i]) > crit else ""
         if st.redundancy_numbers[i] < 0.1:
             flag += " r<0.1"
-        table.add_row(obs.label(i) + ("" if obs.active[i] else " (weight 0)"), _fmt(result.v[i]),
+        table.add_row(obs.label(i) + ("" if obs.active[i] else " (weight 0)"), _fmt(k * result.v[i]),
                       _fmt(st.redundancy_numbers[i], 2), _fmt(st.w[i], 2), _fmt(st.tau[i], 2),
-                      _fmt(st.nabla[i]), _fmt(st.mdb[i]), flag)
+                      _fmt(k * st.nabla[i]), _fmt(k * st.mdb[i]), flag)
     return head, table
 
 
