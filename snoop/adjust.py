@@ -102,8 +102,26 @@ class AdjustmentResult:
         col[j] += 1.0 / self.nominal_weights[j]
         return col
 
+    def qvv_block(self, idx) -> np.ndarray:
+        """The dense Qvv block of a group of observations in one neighbourhood (a point's
+        x and y in one model or image, a control point's coordinates)."""
+        idx = np.asarray(idx, np.int64)
+        b = len(idx)
+        return self.qvv_pairs(np.repeat(idx, b), np.tile(idx, b)).reshape(b, b)
+
+    def qvv_term(self, i: int, j: int) -> float:
+        """Qvv[i, j] of any two observations (exact, one solve)."""
+        return float(self.qvv_column(j)[i])
+
     def qxx_pairs(self, i, j) -> np.ndarray:
         return self.normal_equations.qxx_pairs(i, j)
+
+    def qxx_block(self, idx) -> np.ndarray:
+        """The dense Qxx block of a few unknowns in one neighbourhood (a point's
+        coordinates, a station's six parameters)."""
+        idx = np.asarray(idx, np.int64)
+        b = len(idx)
+        return self.qxx_pairs(np.repeat(idx, b), np.tile(idx, b)).reshape(b, b)
 
     def qxx_diagonal(self) -> np.ndarray:
         return self.normal_equations.qxx_diagonal()

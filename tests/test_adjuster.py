@@ -53,6 +53,13 @@ def test_qvv_p_idempotent_and_matches_dense(cases_dir):
     j = i + 1
     np.testing.assert_allclose(res.qvv_pairs(i, j), qvv[i, j], atol=1e-12)
     np.testing.assert_allclose(res.qvv_column(5), qvv[:, 5], atol=1e-12)
+    # a point's block, any term, a station's Qxx block
+    np.testing.assert_allclose(res.qvv_block([0, 1]), qvv[np.ix_([0, 1], [0, 1])], atol=1e-12)
+    assert abs(res.qvv_term(3, 40) - qvv[3, 40]) < 1e-12
+    model = res.model
+    np.testing.assert_allclose(res.qxx_block([0, 1, 2, 3]), q[:4, :4], rtol=1e-9, atol=1e-14)
+    pb = model.parameters.point_blocks[0]
+    np.testing.assert_allclose(res.qxx_block(pb), q[np.ix_(pb, pb)], rtol=1e-9, atol=1e-14)
     # Qxx diagonal without a dense inverse
     np.testing.assert_allclose(res.qxx_diagonal(), np.diag(q), rtol=1e-9, atol=1e-14)
     # estimate equals the dense least-squares solution
