@@ -229,3 +229,9 @@ class PlanarBlockModel(FunctionalModel):
                 "single_points": [{"model": self.case.measurements[k].model,
                                    "point": self.case.measurements[k].point}
                                   for k in self.single_points]}
+
+    # -- listing -------------------------------------------------------------------
+    def listing(self, result) -> str:
+        """PAT-M 4 listing of this adjustment (seed 002, Abb. 3-10)."""
+        from snoop.report.patm import patm_listing
+        return patm_listing(self, result)
