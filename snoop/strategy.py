@@ -679,7 +679,7 @@ def add_screen_arguments(p):
     p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here (one sub-directory per case)")
     p.add_argument("--report", metavar="DIR", help="write HTML and Markdown reports here")
     p.add_argument("--manual", metavar="FILE", help="manual Fehlersuche log to compare with (for --report)")
-    p.add_argument("--quiet", action="store_true", help="only the summary table")
+    p.add_argument("--quiet", action="store_true", help="only the verdict (one case) or the summary table")
 
 
 def settings_from_args(args) -> ScreenSettings:
@@ -703,7 +703,7 @@ def _check_detach_format(fmt: str) -> None:
 def cmd_screen(args, console) -> int:
     from snoop.io import read_case
     from snoop.io.case import DEFAULT_CASE
-    from snoop.report.history import print_screening, print_batch_table
+    from snoop.report.history import print_batch_table, print_screening, verdict
     from snoop.result import write_json
 
     settings = settings_from_args(args)
@@ -729,6 +729,8 @@ def cmd_screen(args, console) -> int:
             continue
         if not args.quiet:
             print_screening(sr, console)
+        elif len(paths) == 1:
+            console.print(verdict(sr))
         doc = screening_document(sr)
         documents.append(doc)
         codes.append(sr.exit_code)
