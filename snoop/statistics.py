@@ -81,15 +81,6 @@ class BMethod:
         crit = stats.ncx2.ppf(1.0 - self.beta0, b, self.lambda0)
         return float(stats.chi2.sf(crit, b))
 
-    def f_critical(self, b: int, alpha: float | None = None) -> float:
-        """Critical value of T ~ F(b, inf) = chi2(b)/b at alpha (default: alpha(b))."""
-        a = self.alpha(b) if alpha is None else alpha
-        return float(stats.chi2.isf(a, b) / b)
-
-
-def alpha_for_dimension(alpha1: float, b: int, beta0: float) -> float:
-    """B-method level of a b-dimensional test whose one-dimensional level is alpha1."""
-    return BMethod(alpha1, beta0).alpha(b)
 
 
 # -- single observations ---------------------------------------------------------
@@ -222,16 +213,3 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
                 nabla[k] = nab[row]
     checkable = dim > 0
     return UnitTests(members, dim, stat, stat_ext, nabla, checkable)
-
-
-def unit_p_value_critical(b: int, alpha: float, f: int | None = None) -> float:
-    """Critical value of a b-dimensional unit test: F(b, inf) (f None) or F(b, f - b)."""
-    if f is None:
-        return float(stats.chi2.isf(alpha, b) / b)
-    return float(stats.f.isf(alpha, b, max(f - b, 1)))
-
-
-def solve_alpha_for_critical(crit: float, b: int) -> float:
-    """Level alpha at which chi2(b)/b has critical value ``crit`` (for reporting)."""
-    return float(stats.chi2.sf(crit * b, b))
-

@@ -35,7 +35,7 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
         head.add_row("parts", f"{len(result.parts)} unconnected parts, adjusted separately: " + "; ".join(
             f"part {p.index + 1}: n {p.n}, u {p.u}, f {p.redundancy}, sigma0 {_fmt(p.sigma0)}"
             for p in result.parts))
-    if not model_converged(result):
+    if not result.converged:
         head.add_row("convergence", f"NOT converged after {result.iterations} iterations")
     st = observation_statistics(result, bmethod)
     obs = result.observations
@@ -61,10 +61,6 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
                       _fmt(st.redundancy_numbers[i], 2), _fmt(st.w[i], 2), _fmt(st.tau[i], 2),
                       _fmt(k * st.nabla[i]), _fmt(k * st.mdb[i]), flag)
     return head, table
-
-
-def model_converged(result):
-    return result.converged
 
 
 def adjustment_summary(result, bmethod: BMethod = BMethod(), worst: int = 10) -> str:
