@@ -355,10 +355,18 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
     state = _State(case, model, result)
     danish_weights = None
     if settings.strategy == "danish":
+        # run 1 is the ordinary first adjustment; the reweighting decides its eliminations
+        units, alpha = test_all(model, result, settings)
+        first = _run_record(1, result, units, alpha, settings)
+        if settings.keep_runs:
+            first.model, first.result = model, result
         state.case, state.model, state.result, danish_weights, pre = _danish(case, model, result, settings)
+        for e in pre:
+            e["run"] = 1
+        first.eliminated = pre
+        state.runs.append(first)
         state.eliminations.extend(pre)
-    _loop(state, settings, "schneider" if settings.strategy == "schneider" else "iterative",
-          danish_first=danish_weights is not None)
+    _loop(state, settings, "schneider" if settings.strategy == "schneider" else "iterative")
     retests = []
     if state.eliminations:
         retests = _retest_and_reinstate(state, settings)
@@ -369,8 +377,7 @@ def screen(case, settings: ScreenSettings | None = None) -> ScreeningResult:
                            danish_weights=danish_weights, warnings=warnings)
 
 
-def _loop(state: _State, settings: ScreenSettings, strategy: str, danish_first: bool = False,
-          reinstated: list = ()) -> None:
+def _loop(state: _State, settings: ScreenSettings, strategy: str, reinstated: list = ()) -> None:
     """Adjust-test-eliminate until nothing is significant (the runs go to state.runs)."""
     first = True
     while len(state.runs) < settings.max_runs:
@@ -557,7 +564,7 @@ def _danish(case, model, result, settings: ScreenSettings):
         s = np.zeros(len(active_units))
         for k, mem in enumerate(active_units):
             with np.errstate(invalid="ignore", divide="ignore"):
-                comp = np.abs(st.nabla[mem]) * np.sqrt(r0[mem]) / sigma_orig[mem] * (res.sigma0_prior / res.sigma0_prior)
+                comp = np.abs(st.nabla[mem]) * np.sqrt(r0[mem]) / sigma_orig[mem]
             comp = comp[r0[mem] >= settings.min_redundancy]
             s[k] = np.sqrt(np.mean(comp ** 2)) if len(comp) else 0.0
         new = np.where(s <= c, 1.0, np.exp(1.0 - (s / c) ** 2))
@@ -584,10 +591,15 @@ def _danish(case, model, result, settings: ScreenSettings):
     eliminations = []
     model, result = _try(case)
     for s_k, rec in suspects:
-        unit = next(u for u in test_all(model, result, settings)[0]
-                    if u.active and u.kind == rec["kind"] and u.point == rec["point"]
-                    and (u.kind == "control" or u.group == rec["group"]))
-        elim = _elimination(case, unit, 0, [], reason=f"Danish weight factor {rec['weight_factor']:.3g}")
+        # the weights propose, the test decides: a suspect that the eliminations made so
+        # far explain (its twin of a perfectly correlated pair, a smeared neighbour) stays
+        units, _ = test_all(model, result, settings)
+        unit = next((u for u in units if u.active and u.kind == rec["kind"] and u.point == rec["point"]
+                     and (u.kind == "control" or u.group == rec["group"])), None)
+        if unit is None or not unit.significant:
+            continue
+        amb = _ambiguous(result, unit, units, settings.ambiguity_limit)
+        elim = _elimination(case, unit, 0, amb, reason=f"Danish weight factor {rec['weight_factor']:.3g}")
         trial = case.apply(elim)
         try:
             t_model, t_result = _try(trial)
