@@ -88,6 +88,7 @@ def test_every_strategy_and_unit_finds_the_three(completed, kw):
         w = {(d["kind"], d["group"], d["point"]): d["weight_factor"] for d in sr.danish_weights}
         assert w[("model-point", "35", "221")] < 0.1 and w[("control", "control", "3142")] < 0.1
         assert np.median(list(w.values())) == 1.0
+        assert len(sr.runs[0].eliminated) == 3 and not any(e.get("reinstated") for e in sr.eliminations)
 
 
 def test_without_familywise_level_a_good_point_can_go(completed):
@@ -225,6 +226,13 @@ def test_default_case_without_path(monkeypatch, completed, tmp_path):
     monkeypatch.chdir(completed.directory.parent.parent.parent)
     assert main(["screen", "--quiet", "--json", str(tmp_path / "r.json")]) == 1
     assert json.loads((tmp_path / "r.json").read_text())["case"] == "schneider-completed"
+
+
+@pytest.mark.parametrize("strategy", ["schneider", "danish"])
+def test_other_strategies_on_synthetic_blocks(strategy):
+    t = _synthetic_scores(range(10), strategy=strategy)
+    assert t["found"] / t["blunders"] >= 0.9, t
+    assert t["false"] / 10 <= 0.5, t
 
 
 def _synthetic_scores(seeds, strategy="iterative", lo=3.0, hi=6.0):
