@@ -72,60 +72,70 @@ class PlanarBlockModel(FunctionalModel):
         u = u_models + 2 * len(self.unknown_points)
         self.u_models = u_models
 
-        rows, cols, vals, const = [], [], [], []
-        kind, group, point, comp, observed, sigma, active, unit = [], [], [], [], [], [], [], []
-        self.observation_of_measurement = np.full((len(ms), 2), -1, np.int64)
-        self.single_points = []
-        unit_id = 0
-
-        def add(r_cols, r_vals, c0, k, g, p, cp, l, s, act, un):
-            i = len(observed)
-            rows.extend([i] * len(r_cols))
-            cols.extend(r_cols)
-            vals.extend(r_vals)
-            const.append(c0)
-            kind.append(k); group.append(g); point.append(p); comp.append(cp)
-            observed.append(l); sigma.append(s); active.append(act); unit.append(un)
-            return i
-
         s0 = case.sigma0
-        obs_model, obs_point = [], []      # model and unknown point of each model observation
-        for k, m in enumerate(ms):
-            if m.observes not in point_index:
-                self.single_points.append(k)
-                continue
-            j = u_models + 2 * point_index[m.observes]
-            mo = 4 * midx[k]
-            xr, yr = red[k]
-            use = "" if m.original_point else m.use
-            # vx = X - (a x - b y + c);  vy = Y - (b x + a y + d)
-            ix = add([j, mo, mo + 1, mo + 2], [1.0, -xr, yr, -1.0], 0.0, "model-point", m.model, m.point, "x",
-                     0.0, m.sx or s0, "x" in use, unit_id)
-            iy = add([j + 1, mo, mo + 1, mo + 3], [1.0, -yr, -xr, -1.0], 0.0, "model-point", m.model, m.point, "y",
-                     0.0, m.sy or s0, "y" in use, unit_id)
-            self.observation_of_measurement[k] = (ix, iy)
-            obs_model.extend([midx[k], midx[k]])
-            obs_point.extend([point_index[m.observes]] * 2)
-            unit_id += 1
+        # -- model observations, vectorised: two rows (x, y) per measurement with unknowns
+        pidx = np.array([point_index.get(m.observes, -1) for m in ms], np.int64)
+        has = pidx >= 0
+        meas = np.flatnonzero(has)
+        self.single_points = np.flatnonzero(~has).tolist()
+        nm_obs = 2 * len(meas)
+        j = u_models + 2 * pidx[meas]
+        mo = 4 * midx[meas]
+        xr, yr = red[meas, 0], red[meas, 1]
+        one = np.ones(len(meas))
+        # vx = X - (a x - b y + c);  vy = Y - (b x + a y + d)
+        rx = np.repeat(2 * np.arange(len(meas)), 4)
+        ry = rx + 1
+        cx = np.column_stack([j, mo, mo + 1, mo + 2]).ravel()
+        cy = np.column_stack([j + 1, mo, mo + 1, mo + 3]).ravel()
+        vx = np.column_stack([one, -xr, yr, -one]).ravel()
+        vy = np.column_stack([one, -yr, -xr, -one]).ravel()
+        use = ["" if ms[k].original_point else ms[k].use for k in meas]
+        act_m = np.empty(nm_obs, bool)
+        act_m[0::2] = ["x" in u_ for u_ in use]
+        act_m[1::2] = ["y" in u_ for u_ in use]
+        sig_m = np.empty(nm_obs)
+        sig_m[0::2] = [ms[k].sx or s0 for k in meas]
+        sig_m[1::2] = [ms[k].sy or s0 for k in meas]
+        self.observation_of_measurement = np.full((len(ms), 2), -1, np.int64)
+        self.observation_of_measurement[meas, 0] = 2 * np.arange(len(meas))
+        self.observation_of_measurement[meas, 1] = 2 * np.arange(len(meas)) + 1
+        self._obs_model = np.repeat(midx[meas], 2)
+        self._obs_point = np.repeat(pidx[meas], 2)
+        # -- control observations
         x0, y0 = self.ground_offset
-        self.observation_of_control = {}
-        for c in control.values():
-            use = c.use if c.group == 1 else ""
-            j = u_models + 2 * point_index[c.point]
-            ix = add([j], [1.0], x0, "control", "control", c.point, "x", c.X, c.sx or s0, "x" in use, unit_id)
-            iy = add([j + 1], [1.0], y0, "control", "control", c.point, "y", c.Y, c.sy or s0, "y" in use, unit_id)
-            self.observation_of_control[c.point] = (ix, iy)
-            unit_id += 1
-        n = len(observed)
-        self._obs_model = np.array(obs_model, np.int64)
-        self._obs_point = np.array(obs_point, np.int64)
+        ctrl = list(control.values())
+        nc = len(ctrl)
+        cj = u_models + 2 * np.array([point_index[c.point] for c in ctrl], np.int64)
+        c_rows = nm_obs + np.arange(2 * nc)
+        c_cols = np.empty(2 * nc, np.int64)
+        c_cols[0::2], c_cols[1::2] = cj, cj + 1
+        c_use = [c.use if c.group == 1 else "" for c in ctrl]
+        act_c = np.empty(2 * nc, bool)
+        act_c[0::2] = ["x" in u_ for u_ in c_use]
+        act_c[1::2] = ["y" in u_ for u_ in c_use]
+        sig_c = np.empty(2 * nc)
+        sig_c[0::2] = [c.sx or s0 for c in ctrl]
+        sig_c[1::2] = [c.sy or s0 for c in ctrl]
+        l_c = np.empty(2 * nc)
+        l_c[0::2] = [c.X for c in ctrl]
+        l_c[1::2] = [c.Y for c in ctrl]
+        self.observation_of_control = {c.point: (nm_obs + 2 * t, nm_obs + 2 * t + 1) for t, c in enumerate(ctrl)}
+        n = nm_obs + 2 * nc
+        rows = np.concatenate([rx, ry, c_rows])
+        cols = np.concatenate([cx, cy, c_cols])
+        vals = np.concatenate([vx, vy, np.ones(2 * nc)])
         self.jacobian = sp.csr_matrix((vals, (rows, cols)), shape=(n, u))
-        self.constant = np.array(const)
+        self.constant = np.concatenate([np.zeros(nm_obs), np.tile([x0, y0], nc)])
+        xy_comp = np.tile(np.array(["x", "y"], dtype=object), len(meas) + nc)
         self.observations = ObservationTable(
-            kind=np.array(kind, dtype=object), group=np.array(group, dtype=object),
-            point=np.array(point, dtype=object), component=np.array(comp, dtype=object),
-            observed=np.array(observed), sigma=np.array(sigma), active=np.array(active, bool),
-            test_unit=np.array(unit, np.int64))
+            kind=np.array(["model-point"] * nm_obs + ["control"] * (2 * nc), dtype=object),
+            group=np.array([ms[k].model for k in meas for _ in (0, 1)] + ["control"] * (2 * nc), dtype=object),
+            point=np.array([ms[k].point for k in meas for _ in (0, 1)] + [c.point for c in ctrl for _ in (0, 1)],
+                           dtype=object),
+            component=xy_comp, observed=np.concatenate([np.zeros(nm_obs), l_c]),
+            sigma=np.concatenate([sig_m, sig_c]), active=np.concatenate([act_m, act_c]),
+            test_unit=np.repeat(np.arange(len(meas) + nc), 2))
         # The reduced ground coordinates of a point: X - X0; model shifts c, d are relative
         # to (model centroid - X0) through the reduced model coordinates.
         block = [f"model {m}" for m in self.model_ids for _ in range(4)] + \
