@@ -507,27 +507,37 @@ class _Groups:
     def _dense(self, mat: sp.csr_matrix, rows: np.ndarray, groups: np.ndarray, s: int) -> np.ndarray:
         """Rows of ``mat`` in the coordinates of their group's support (len(rows) x s)."""
         sub = mat[rows].tocoo()
+        sub.sum_duplicates()
         g = groups[sub.row]
         pos = np.searchsorted(self.keys, g * self.ur + sub.col) - self.start[g]
         out = np.zeros((len(rows), s))
-        np.add.at(out, (sub.row, pos), sub.data)
+        out[sub.row, pos] = sub.data
         return out
 
     def quadratic(self, mat1, rows1, groups, mat2, rows2) -> np.ndarray:
         """t1_k Qrr t2_k' for row pairs (rows1[k] of mat1, rows2[k] of mat2) that both
-        belong to group groups[k]."""
+        belong to group groups[k]. Rows are sorted by group so that each group's Qrr
+        block is gathered once; groups with the same support size and row count are
+        evaluated together as batched matrix products."""
         rows1 = np.asarray(rows1, np.int64)
         rows2 = np.asarray(rows2, np.int64)
         groups = np.asarray(groups, np.int64)
         out = np.zeros(len(rows1))
         sizes = self.size[groups]
+        same = mat1 is mat2 and np.array_equal(rows1, rows2)
         for s in np.unique(sizes):
             if s == 0:
                 continue
             k = np.flatnonzero(sizes == s)
+            k = k[np.argsort(groups[k], kind="stable")]
             g = groups[k]
-            d1 = self._dense(mat1, rows1[k], g if mat1 is not None else g, s)
-            d2 = d1 if (mat1 is mat2 and np.array_equal(rows1[k], rows2[k])) else self._dense(mat2, rows2[k], g, s)
-            q = self.q[(self.q_offset[g][:, None] + np.arange(s * s)[None, :])].reshape(len(k), s, s)
-            out[k] = np.einsum("ki,kij,kj->k", d1, q, d2)
+            d1 = self._dense(mat1, rows1[k], g, s)
+            d2 = d1 if same else self._dense(mat2, rows2[k], g, s)
+            uniq, first, count = np.unique(g, return_index=True, return_counts=True)
+            q = self.q[self.q_offset[uniq][:, None] + np.arange(s * s)[None, :]].reshape(len(uniq), s, s)
+            for r in np.unique(count):
+                sel = np.flatnonzero(count == r)
+                idx = first[sel][:, None] + np.arange(r)[None, :]          # (G_r, r) rows of k
+                a1, a2 = d1[idx], d2[idx]                                   # (G_r, r, s)
+                out[k[idx]] = np.einsum("grs,grs->gr", np.matmul(a1, q[sel]), a2)
         return out

@@ -166,21 +166,30 @@ class ScreeningResult:
 
 
 # -- testing -------------------------------------------------------------------
-def _units(model, unit: str) -> list:
+def _units(model, unit: str) -> tuple[list, np.ndarray, np.ndarray]:
+    """The test units (observation index arrays) and, per unit, whether all and whether
+    any of its observations are active."""
     obs = model.observations
+    n = len(obs)
     if unit == "component":
-        return [np.array([i]) for i in range(len(obs))]
+        units = [np.array([i]) for i in range(n)]
+        return units, obs.active.copy(), obs.active.copy()
     order = np.argsort(obs.test_unit, kind="stable")
     bounds = np.flatnonzero(np.diff(obs.test_unit[order])) + 1
-    return np.split(order, bounds)
+    units = np.split(order, bounds)
+    starts = np.concatenate([[0], bounds]) if n else np.zeros(0, np.int64)
+    act = obs.active[order].astype(np.int8)
+    all_active = np.minimum.reduceat(act, starts).astype(bool) if n else np.zeros(0, bool)
+    any_active = np.maximum.reduceat(act, starts).astype(bool) if n else np.zeros(0, bool)
+    return units, all_active, any_active
 
 
 def test_all(model, result, settings: ScreenSettings, include_inactive: bool = False) -> tuple[list, float]:
     """Test every unit of the adjustment; returns (UnitResults, per-test alpha)."""
     obs = model.observations
-    units = _units(model, settings.unit)
-    active_units = [u for u in units if obs.active[u].all()]
-    inactive_units = [u for u in units if not obs.active[u].any()] if include_inactive else []
+    units, all_active, any_active = _units(model, settings.unit)
+    active_units = [u for u, a in zip(units, all_active) if a]
+    inactive_units = [u for u, a in zip(units, any_active) if not a] if include_inactive else []
     tested_units = active_units + inactive_units
     ut = unit_tests(result, active_units, settings.min_redundancy)
     if inactive_units:
@@ -233,7 +242,8 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
     nab_l, mdb_l = st.nabla.tolist(), st.mdb.tolist()
     f_l = f_obs.tolist()
     stat_l, ext_l = ut.statistic.tolist(), ut.statistic_external.tolist()
-    kind, group, point, comp_a = obs.kind, obs.group, obs.point, obs.component
+    kind, group, point = obs.kind, obs.group, obs.point
+    comp_a = obs.component.tolist()
     out = []
     for k, members in enumerate(tested_units):
         tested = ut.members[k]
@@ -257,7 +267,7 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
         first = all_m[0]
         out.append(UnitResult(
             unit=k, members=tested.tolist(), all_members=all_m, kind=kind[first],
-            group=str(group[first]), point=str(point[first]), component="".join(comp_a[i] for i in all_m),
+            group=str(group[first]), point=str(point[first]), component="".join([comp_a[i] for i in all_m]),
             statistic=stat, critical=crit, ratio=ratio, significant=bool(math.isfinite(ratio) and ratio > 1.0),
             checkable=b > 0, w=w_l[dom], tau=tau_l[dom], redundancy_number=r_l[dom], nabla=nab_l[dom],
             mdb=mdb_l[dom], dominant=str(comp_a[dom]), dominant_index=dom, order=min(all_m),
@@ -553,8 +563,8 @@ def _danish(case, model, result, settings: ScreenSettings):
     iterative loop confirms. Returns the reweighted history as dicts."""
     obs = model.observations
     sigma_orig = obs.sigma.copy()
-    units = _units(model, settings.unit)
-    active_units = [u for u in units if obs.active[u].all()]
+    units, all_active, _ = _units(model, settings.unit)
+    active_units = [u for u, a in zip(units, all_active) if a]
     factor = np.ones(len(active_units))
     r0 = result.redundancy_numbers.copy()
     c = settings.danish_c
