@@ -144,7 +144,7 @@ def correlation_column(result, j: int) -> np.ndarray:
     col = result.qvv_column(j)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = col / np.sqrt(result.qvv * result.qvv[j])
-    return np.nan_to_num(rho)
+    return np.clip(np.nan_to_num(rho), -1.0, 1.0)
 
 
 # -- groups (test units) -----------------------------------------------------------
