@@ -233,6 +233,16 @@ def _choice(value, choices, path, line, what) -> str:
     return value
 
 
+def _kind_and_model(item: dict, path, lines, span, what: str):
+    """The item's kind (default model-point) and, for a model point, its model id."""
+    kind = _choice(item.get("kind", "model-point"), KINDS, path, lines.key("kind", span), f"{what}: kind")
+    if kind != "model-point":
+        return kind, None
+    if "model" not in item:
+        raise InputError(path, span[0], f"{what}: a model point needs 'model'")
+    return kind, _id(item["model"], path, lines.key("model", span), f"{what}: model")
+
+
 def _check_keys(table: dict, allowed: set, required: set, path, lines: _Lines, span, what: str):
     for k in table:
         if k not in allowed:
@@ -319,12 +329,7 @@ def read_manual_log(path) -> ManualLog:
             fw = f"run {run_no}, flagged #{j + 1}"
             _check_keys(f, {"kind", "model", "point", "component", "v", "judged", "note"}, {"point", "component"},
                         path, lines, fs, fw)
-            kind = _choice(f.get("kind", "model-point"), KINDS, path, lines.key("kind", fs), f"{fw}: kind")
-            model = None
-            if kind == "model-point":
-                if "model" not in f:
-                    raise InputError(path, fs[0], f"{fw}: a model point needs 'model'")
-                model = _id(f["model"], path, lines.key("model", fs), f"{fw}: model")
+            kind, model = _kind_and_model(f, path, lines, fs, fw)
             run.flagged.append(ManualItem(
                 kind=kind, model=model, point=_id(f["point"], path, lines.key("point", fs), f"{fw}: point"),
                 component=_choice(f["component"], COMPONENTS, path, lines.key("component", fs), f"{fw}: component"),
@@ -363,12 +368,7 @@ def read_manual_log(path) -> ManualLog:
         _check_keys(e, {"kind", "model", "point", "component", "estimate", "convention", "from_run",
                         "exposed_in_run", "residual", "fraction"}, {"point", "component", "estimate"},
                     path, lines, es, ew)
-        kind = _choice(e.get("kind", "model-point"), KINDS, path, lines.key("kind", es), f"{ew}: kind")
-        model = None
-        if kind == "model-point":
-            if "model" not in e:
-                raise InputError(path, es[0], f"{ew}: a model point needs 'model'")
-            model = _id(e["model"], path, lines.key("model", es), f"{ew}: model")
+        kind, model = _kind_and_model(e, path, lines, es, ew)
         ints = {}
         for key in ("from_run", "exposed_in_run"):
             if key in e:

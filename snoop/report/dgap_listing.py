@@ -129,12 +129,7 @@ def dgap_listing(model, result) -> str:
             w(f"Image format       : sx = {c.format[0] * 1e3:.4f} mm  sy = {c.format[1] * 1e3:.4f} mm")
     w("")
     psig = case.point_sigmas()
-    w("Object point coordinates")
-    w(RULE)
-    w("Object point type:")
-    w("in=intersection, co=control point, ch=check point")
-    w("")
-    w(_point_header(ul))
+    _object_point_heading(w, ul)
     counts = {"in": 0, "co": 0, "ch": 0}
     for p, pt in case.points.items():
         s, checks = psig[p]
@@ -355,12 +350,7 @@ def dgap_listing(model, result) -> str:
     sres = model.station_results(result)
     w("*** Final (adjusted) unknown parameters ***")
     w("")
-    w("Object point coordinates")
-    w(RULE)
-    w("Object point type:")
-    w("in=intersection, co=control point, ch=check point")
-    w("")
-    w(_point_header(ul))
+    _object_point_heading(w, ul)
     counts = {"in": 0, "co": 0, "ch": 0}
     for p, r in pres.items():
         counts[r["type"]] += 1
@@ -491,6 +481,16 @@ def model_rotation(eo_type, angles):
 
 def _matrix(r):
     return "\n".join("  " + "  ".join(f"{v:10.7f}" for v in row) for row in r)
+
+
+def _object_point_heading(w, ul) -> None:
+    """The heading of DGAP's object point tables (input and adjusted)."""
+    w("Object point coordinates")
+    w(RULE)
+    w("Object point type:")
+    w("in=intersection, co=control point, ch=check point")
+    w("")
+    w(_point_header(ul))
 
 
 def _point_header(ul):
