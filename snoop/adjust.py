@@ -18,11 +18,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse import csgraph
 
 from snoop.errors import AdjustmentError
-from snoop.problem import FunctionalModel
+from snoop.problem import FunctionalModel, connected_parts
 from snoop.solver import ReducedNormalEquations
+
+DIVERGENCE_FACTOR = 1.001   # PAT-B: stop when the weighted RMS grows by more than this between iterations
+
+
+@dataclass(frozen=True)
+class AdjustOptions:
+    """How :func:`adjust` iterates: ``max_iterations`` (None: the model's own; linear
+    models take one step) and ``divergence_factor``."""
+
+    max_iterations: int | None = None
+    divergence_factor: float = DIVERGENCE_FACTOR
+
+
+@dataclass
+class IterationRecord:
+    """One Gauss-Newton step: vtPv at the values before it, vtPv of the linearised
+    system after it (what DGAP prints per iteration), vtPv at the new values, and the
+    step dx (units of the unknowns)."""
+
+    iteration: int
+    vtpv_before: float
+    vtpv_linearised: float
+    vtpv_after: float
+    step: np.ndarray = field(repr=False)
 
 
 @dataclass
@@ -32,9 +55,9 @@ class Part:
     index: int
     observations: np.ndarray      # indices of the part's observations (active or not)
     parameters: np.ndarray        # indices of its unknowns
-    n: int                        # active observations
+    n: int                        # active observations (constraint rows not counted)
     u: int
-    redundancy: int
+    redundancy: int               # n + active constraints - u
     vtpv: float
     sigma0: float                 # a posteriori; nan when redundancy == 0
 
@@ -48,9 +71,9 @@ class AdjustmentResult:
     weights: np.ndarray           # p_i used (0 for inactive observations)
     nominal_weights: np.ndarray   # sigma0^2 / sigma_i^2 for every observation
     sigma0_prior: float
-    n: int
+    n: int                        # active observations (constraint rows not counted)
     u: int
-    redundancy: int
+    redundancy: int               # n + active constraints - u
     vtpv: float
     sigma0: float                 # a posteriori sigma of unit weight (overall)
     iterations: int
@@ -64,14 +87,13 @@ class AdjustmentResult:
     part_of_parameter: np.ndarray
     normal_equations: ReducedNormalEquations = field(repr=False)
     jacobian: sp.csr_matrix = field(repr=False)
+    active: np.ndarray = field(repr=False, default=None)   # which observations took part
+    constraints: int = 0          # active constraint rows
+    iteration_log: list = field(default_factory=list, repr=False)   # IterationRecord per step
 
     @property
     def observations(self):
         return self.model.observations
-
-    @property
-    def active(self):
-        return self.model.observations.active
 
     # -- cofactors on request --------------------------------------------------
     def qvv_pairs(self, i, j) -> np.ndarray:
@@ -142,89 +164,93 @@ class AdjustmentResult:
         return f[self.part_of_observation]
 
     def summary(self) -> str:
-        from snoop.report.text import adjustment_summary
-        return adjustment_summary(self)
+        """n, u, f, sigma0 a priori / a posteriori and the largest |w| (plain text; the
+        tables of ``snoop adjust`` are in :mod:`snoop.output.text`)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(self.active, self.v / (self.sigma0_prior * np.sqrt(self.qvv)), np.nan)
+        lines = [f"adjustment: n {self.n}, u {self.u}, f {self.redundancy}, {self.iterations} iteration(s)"
+                 + ("" if self.converged else " (NOT converged)"),
+                 f"sigma0 a priori {self.sigma0_prior:.6g}, a posteriori {self.sigma0:.6g}, vtPv {self.vtpv:.6g}"]
+        if len(self.parts) > 1:
+            lines.append(f"{len(self.parts)} unconnected parts, each adjusted on its own")
+        if np.any(np.isfinite(w)):
+            i = int(np.nanargmax(np.abs(w)))
+            lines.append(f"largest |w| {abs(w[i]):.3g}: {self.observations.label(i)}")
+        return "\n".join(lines)
 
 
-def _parts(jacobian: sp.csr_matrix, u: int, active: np.ndarray):
-    """Connected parts of the block: unknowns linked through common active observations;
-    an inactive observation belongs to the part of its first unknown."""
-    a = sp.csr_matrix(jacobian, dtype=bool)[np.flatnonzero(active)].astype(np.int8)
-    graph = (a.T @ a).tocsr()
-    n_parts, label = csgraph.connected_components(graph, directed=False)
-    obs_part = np.full(jacobian.shape[0], n_parts, np.int64)   # n_parts: "no unknown"
-    coo = sp.csr_matrix(jacobian).tocoo()
-    obs_part[coo.row] = label[coo.col]
-    return n_parts, label, obs_part
-
-
-def adjust(model: FunctionalModel, sigma0: float = 1.0, max_iterations: int | None = None,
-           divergence_factor: float = 1.001) -> AdjustmentResult:
+def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions | None = None,
+           x0: np.ndarray | None = None) -> AdjustmentResult:
     """Adjust ``model`` by least squares; ``sigma0`` is the a priori sigma of unit weight
     in the units of the observations' sigmas (weights p = sigma0^2 / sigma^2).
 
-    Linear models take one step. Nonlinear models iterate Gauss-Newton until every
-    update is below ``model.convergence_tolerance`` or ``max_iterations`` is reached;
+    Linear models take one step. Nonlinear models iterate Gauss-Newton from ``x0``
+    (default: the model's initial values) until every update is below
+    ``model.convergence_tolerance`` or the maximum number of iterations is reached;
     if the weighted RMS of the residuals grows by more than ``divergence_factor``
     between iterations, the adjustment is stopped as diverging (PAT-B's rule).
     Raises AdjustmentError / DatumDefect (exit code 3).
     """
+    options = options or AdjustOptions()
     obs = model.observations
     par = model.parameters
     if not np.all(np.isfinite(obs.sigma)) or np.any(obs.sigma <= 0):
         bad = int(np.flatnonzero(~(obs.sigma > 0) | ~np.isfinite(obs.sigma))[0])
         raise AdjustmentError(f"{obs.label(bad)}: a priori sigma must be positive and finite")
+    active = obs.active.copy()
     nominal = sigma0 ** 2 / obs.sigma ** 2
-    p = np.where(obs.active, nominal, 0.0)
+    p = np.where(active, nominal, 0.0)
     labels = [par.label(j) for j in range(len(par))]
-    x = np.asarray(par.initial, float).copy()
-    max_it = 1 if model.linear else (max_iterations or model.max_iterations)
+    x = np.asarray(par.initial if x0 is None else x0, float).copy()
+    max_it = 1 if model.linear else (options.max_iterations or model.max_iterations)
     tol = model.convergence_tolerance
-    rms_history = []
+    rms_history, log = [], []
     converged = model.linear
-    rne = None
+    n = int(np.sum(active & ~obs.constraint))
+    n_equations = int(active.sum())
     computed, jac = model.evaluate(x)
     it = 0
     for it in range(1, max_it + 1):
         dl = obs.observed - computed
         vtpv = float(np.sum(p * dl ** 2))
-        rms_history.append(np.sqrt(vtpv / max(int(obs.active.sum()), 1)))
-        if len(rms_history) >= 3 and rms_history[-1] > divergence_factor * rms_history[-2]:
+        rms_history.append(np.sqrt(vtpv / max(n_equations, 1)))
+        if len(rms_history) >= 3 and rms_history[-1] > options.divergence_factor * rms_history[-2]:
             raise AdjustmentError(
                 f"adjustment diverges: RMS of the weighted residuals grew from "
                 f"{rms_history[-2]:.6g} to {rms_history[-1]:.6g} in iteration {it}")
         jac = sp.csr_matrix(jac)
         rne = ReducedNormalEquations(jac, p, par.point_blocks, labels)
         dx = rne.solve(jac.T @ (p * dl))
+        linearised = float(np.sum(p * (computed + jac @ dx - obs.observed) ** 2))
         x = model.update(x, dx)
         computed, jac_new = model.evaluate(x)
         if model.linear:
             jac_new = jac
+        log.append(IterationRecord(it, vtpv, linearised, float(np.sum(p * (computed - obs.observed) ** 2)), dx))
+        jac = sp.csr_matrix(jac_new)
         if not model.linear and tol is not None and np.all(np.abs(dx) <= tol):
             converged = True
-            jac = sp.csr_matrix(jac_new)
             break
-        jac = sp.csr_matrix(jac_new)
     if not model.linear:
         rne = ReducedNormalEquations(jac, p, par.point_blocks, labels)
     v = computed - obs.observed
     vtpv = float(np.sum(p * v ** 2))
-    n = int(obs.active.sum())
     u = len(par)
-    f = n - u
+    f = n_equations - u
     if f < 0:
         raise AdjustmentError(f"fewer observations ({n}) than unknowns ({u}): no adjustment possible")
     h = rne.hat_diagonal()
-    qvv = np.where(obs.active, 1.0 / nominal - h, 1.0 / nominal + h)
-    r = np.where(obs.active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
+    qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
+    r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
     r = np.clip(r, 0.0, 1.0)
-    n_parts, par_part, obs_part = _parts(jac, u, obs.active)
+    n_parts, par_part, obs_part = connected_parts(jac, active)
+    is_constraint = obs.constraint
     parts = []
     for k in range(n_parts):
         oi = np.flatnonzero(obs_part == k)
         pi = np.flatnonzero(par_part == k)
-        nk = int(obs.active[oi].sum())
-        fk = nk - len(pi)
+        nk = int(np.sum(active[oi] & ~is_constraint[oi]))
+        fk = int(active[oi].sum()) - len(pi)
         vk = float(np.sum(p[oi] * v[oi] ** 2))
         parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
     return AdjustmentResult(
@@ -233,4 +259,4 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, max_iterations: int | No
         sigma0=np.sqrt(vtpv / f) if f > 0 else np.nan, iterations=it, converged=converged,
         rms_history=rms_history, hat=h, qvv=qvv, redundancy_numbers=r, parts=parts,
         part_of_observation=obs_part, part_of_parameter=par_part,
-        normal_equations=rne, jacobian=jac)
+        normal_equations=rne, jacobian=jac, active=active, constraints=n_equations - n, iteration_log=log)

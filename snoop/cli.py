@@ -1,22 +1,45 @@
-"""Command line: ``snoop adjust``, ``snoop screen``, ``snoop compare``, ``snoop report``.
+"""Command line: ``snoop adjust``, ``snoop screen``, ``snoop report``, ``snoop compare``.
 
-Exit codes: 0 done (screen: nothing found), 1 gross errors found and eliminated
-(screen), 2 bad input, 3 adjustment failed, 4 internal error (a bug). Errors are one
-line on stderr, never a traceback (SNOOP_DEBUG=1 shows it for internal errors).
+All argparse lives here. ``screen``, ``report`` and ``compare`` are one job (read,
+screen, present) with the same options, parsed once (:func:`settings_from_args`,
+:func:`read_options_from_args`); they differ in what they print and write by default:
+``screen`` the history, ``report`` the report files (``--out``, default reports/),
+``compare`` the comparison with a manual Fehlersuche (its log defaults to
+``manual.toml`` in the case directory or its parent).
+
+Exit codes: 0 done / nothing found, 1 gross errors found and eliminated, 2 bad input
+or a bad option value, 3 adjustment failed, 4 internal error (a bug). Errors are one
+line on stderr, never a traceback (SNOOP_DEBUG=1 shows it for internal errors). With
+several cases, the worst code.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Console
 
-from snoop.errors import InputError, SnoopError
+from snoop import registry
+from snoop.errors import InputError, SnoopError, UsageError
 from snoop.io.case import DEFAULT_CASE
+from snoop.io.manual import find_manual_log, read_manual_log
+from snoop.output.compare import compare, print_comparison
+from snoop.output.history import print_batch_table, print_screening
+from snoop.output.json import adjust_document, batch_document, screening_document, write_json
+from snoop.output.text import adjustment_tables
+from snoop.screening import ScreenSettings, Strategy, Unit
+from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
 
 EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT, EXIT_INTERNAL = 0, 1, 2, 3, 4
+SCREENING_VERBS = ("screen", "report", "compare")
+# the bundled cases and their manual logs, for ``snoop report --all``
+BUNDLED = [("cases/schneider/completed", "cases/schneider/manual.toml"),
+           ("cases/schneider", None)]
+DEFAULT_REPORT_DIR = "reports"
+REPORT_WORST = 30          # observations per run in a report's modern listing
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,16 +59,107 @@ def _probability(text):
     return value
 
 
-def _add_test_options(p):
-    p.add_argument("--alpha0", type=_probability, default=0.001,
-                   help="level of the one-dimensional test and of the B-method (default 0.001)")
-    p.add_argument("--power", type=_probability, default=0.80,
-                   help="power beta0 of the B-method for the MDBs (default 0.80)")
-    p.add_argument("--alpha-global", type=_probability, default=0.05,
-                   help="level of the global test (default 0.05)")
+def _level_or_off(text):
+    """A family-wise level in (0, 1), or 0 for off."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (value == 0 or 0 < value < 1):
+        raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1 (0 switches it off)")
+    return value
+
+
+def _fraction(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1")
+    return value
+
+
+def _positive(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text} is not positive")
+    return value
+
+
+def _count(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text} is negative")
+    return value
+
+
+# -- options ------------------------------------------------------------------------
+def _add_reading_options(p):
     p.add_argument("--approximations", choices=["given", "auto"], default=None,
                    help="bundle blocks: exterior orientations from the EO file (given) or PAT-B's "
                         "automatic approximations (auto); default: auto only where the file has none")
+    p.add_argument("--detach-format", default=None, metavar="FMT",
+                   help="planar blocks: new number of a detached tie measurement, a Python format with {k} "
+                        "(1, 2, ...) and {point}; default PAT-M's '{k}{point:0>6}': 221 -> 1000221")
+
+
+def _add_test_options(p):
+    d = ScreenSettings()
+    p.add_argument("--alpha0", type=_probability, default=d.alpha0,
+                   help=f"level of the one-dimensional test and of the B-method (default {d.alpha0:g})")
+    p.add_argument("--power", type=_probability, default=d.power,
+                   help=f"power beta0 of the B-method for the MDBs (default {d.power:g})")
+    p.add_argument("--alpha-global", type=_probability, default=d.alpha_global,
+                   help=f"level of the global test (default {d.alpha_global:g})")
+
+
+def _add_screening_options(p):
+    d = ScreenSettings()
+    p.add_argument("paths", nargs="*", metavar="PATH",
+                   help=f"cases (a case directory, a case.toml or a DGAP project .cfg/.prj; default: the "
+                        f"bundled {DEFAULT_CASE})")
+    p.add_argument("--strategy", choices=[s.value for s in Strategy], default=d.strategy.value,
+                   help="iterative: one elimination per run (default); schneider: several uncorrelated "
+                        "ones per run; danish: robust reweighting, then an iterative pass")
+    p.add_argument("--test", choices=[s.value for s in Statistic], default=d.test.value,
+                   help="w: Baarda, a priori sigma0 (default); tau: Pope, a posteriori sigma0")
+    p.add_argument("--familywise", type=_level_or_off, default=d.familywise, metavar="ALPHA",
+                   help=f"family-wise level over all tests of a run, Sidak (default {d.familywise:g}; "
+                        f"0 switches it off)")
+    p.add_argument("--unit", choices=[u.value for u in Unit], default=d.unit.value,
+                   help="test and eliminate whole points (default) or single coordinates")
+    p.add_argument("--min-redundancy", type=_fraction, default=d.min_redundancy, metavar="R",
+                   help=f"never eliminate observations with redundancy number below R (default {POORLY_CONTROLLED:g})")
+    p.add_argument("--max-eliminations", type=_count, default=None, metavar="N", help="stop after N eliminations")
+    p.add_argument("--correlation-limit", type=_positive, default=d.correlation_limit, metavar="RHO",
+                   help=f"schneider strategy: |rho| from which a smaller significant test waits "
+                        f"(default {d.correlation_limit:g}; above 1: none waits)")
+    p.add_argument("--run-fraction", type=_fraction, default=d.run_fraction, metavar="F",
+                   help=f"schneider strategy: tests below F x the run's largest ratio wait (default {d.run_fraction:g})")
+    p.add_argument("--keep-out", action="store_true",
+                   help="do not put back eliminated observations that the clean solution accepts")
+    _add_reading_options(p)
+    _add_test_options(p)
+    p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1; "
+                                                  "several cases: snoop.batch/1 with one result each)")
+    p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here in their own format "
+                                                      "(several cases: one sub-directory each)")
+    p.add_argument("--report", "--out", dest="report", metavar="DIR",
+                   help=f"write HTML and Markdown reports here, one sub-directory per case "
+                        f"(snoop report: default {DEFAULT_REPORT_DIR}/)")
+    p.add_argument("--manual", metavar="FILE",
+                   help="manual Fehlersuche log to compare with (report and compare; compare's default: "
+                        "manual.toml in the case directory or its parent)")
+    p.add_argument("--worst", type=_count, default=REPORT_WORST, metavar="N",
+                   help=f"observations per run in the report's modern listing, worst |w| first (default {REPORT_WORST})")
+    p.add_argument("--quiet", action="store_true", help="only the verdict (one case) or the summary table")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,49 +168,136 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("adjust", help="adjust one case and print the test statistics")
     p.add_argument("path", nargs="?", default=str(DEFAULT_CASE),
-                   help=f"case directory, case.toml or DGAP .cfg (default {DEFAULT_CASE})")
+                   help=f"case directory, case.toml or DGAP .cfg/.prj (default {DEFAULT_CASE})")
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1)")
-    p.add_argument("--worst", type=int, default=10, help="how many observations to list (default 10)")
-    p.add_argument("--listing", action="store_true", help="print the model's full listing (DGAP style for bundles)")
+    p.add_argument("--worst", type=_count, default=10, help="how many observations to list (default 10)")
+    p.add_argument("--listing", action="store_true",
+                   help="print the model's full listing (PAT-M 4 for planar blocks, DGAP for bundles)")
+    _add_reading_options(p)
     _add_test_options(p)
 
-    from snoop.strategy import add_screen_arguments
     p = sub.add_parser("screen", help="find, eliminate and re-test gross errors (data snooping loop)")
-    add_screen_arguments(p)
-    _add_test_options(p)
-
-    try:
-        from snoop.report.cli import add_report_parsers
-    except ImportError:     # the reporter is optional at import time
-        add_report_parsers = None
-    if add_report_parsers is not None:
-        add_report_parsers(sub, _add_test_options)
+    _add_screening_options(p)
+    p = sub.add_parser("report", help="screen and write HTML + Markdown reports (listings, history, comparison, "
+                                      "figures)")
+    _add_screening_options(p)
+    p.add_argument("--all", action="store_true",
+                   help="the bundled cases: " + ", ".join(c + (f" with {m}" if m else "") for c, m in BUNDLED))
+    p = sub.add_parser("compare", help="screen and compare with a manual Fehlersuche log")
+    _add_screening_options(p)
     return ap
 
 
-def cmd_adjust(args, console) -> int:
-    from snoop.adjust import adjust
-    from snoop.io import read_case
-    from snoop.models import build_model
-    from snoop.report.text import adjustment_tables
-    from snoop.result import adjust_document, write_json
-    from snoop.statistics import BMethod
+def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
+    """The screening settings of ``screen``, ``report`` and ``compare`` (validated)."""
+    return ScreenSettings(strategy=args.strategy, test=args.test, alpha0=args.alpha0, power=args.power,
+                          familywise=args.familywise or None, unit=args.unit,
+                          min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
+                          correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
+                          reinstate=not args.keep_out, alpha_global=args.alpha_global,
+                          keep_runs=keep_runs).validate()
 
-    case = read_case(args.path, args.approximations)
-    model = build_model(case)
+
+def read_options_from_args(args) -> registry.ReadOptions:
+    if args.detach_format:
+        registry.check_detach_format(args.detach_format)
+    return registry.ReadOptions(approximations=args.approximations, detach_format=args.detach_format)
+
+
+# -- adjust ---------------------------------------------------------------------------
+def cmd_adjust(args, console) -> int:
+    case = registry.read_case(args.path, read_options_from_args(args))
+    model, result = registry.adjust_case(case)
+    presenter = registry.presenter_for(case.model_type)
     for w in getattr(model, "warnings", []):
         console.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
-    result = adjust(model, case.sigma0)
-    bm = BMethod(args.alpha0, args.power)
     console.print(f"[bold]{case.name}[/bold] ({case.model_type})", highlight=False)
-    if args.listing and hasattr(model, "listing"):
-        console.print(model.listing(result), highlight=False, markup=False)
-    for item in adjustment_tables(result, bm, args.worst, args.alpha_global):
+    if args.listing:
+        text = presenter.listing(model, result)
+        if text is None:
+            console.print(f"(no listing for model type {case.model_type})")
+        else:
+            console.print(text, highlight=False, markup=False)
+    for item in adjustment_tables(result, BMethod(args.alpha0, args.power), args.worst, args.alpha_global):
         console.print(item)
     if args.json:
         settings = {"alpha0": args.alpha0, "power": args.power, "alpha_global": args.alpha_global}
-        write_json(adjust_document(case, model, result, settings), args.json)
+        write_json(adjust_document(case, model, result, settings, presenter), args.json)
     return EXIT_OK
+
+
+# -- screen, report, compare -----------------------------------------------------------
+@dataclass
+class _Job:
+    path: str
+    manual: Path | None
+
+
+def _jobs(args) -> list:
+    if getattr(args, "all", False):
+        return [_Job(c, Path(m) if m else None) for c, m in BUNDLED]
+    paths = args.paths or [str(DEFAULT_CASE)]
+    jobs = []
+    for path in paths:
+        manual = Path(args.manual) if args.manual else None
+        if manual is None and args.verb == "compare":
+            manual = find_manual_log(path)
+            if manual is None:
+                raise InputError(path, None, "no manual log: give --manual FILE (or put manual.toml in the case "
+                                             "directory or its parent)")
+        jobs.append(_Job(path, manual))
+    return jobs
+
+
+def _output_dir(base: Path, path: str, several: bool) -> Path:
+    return base / Path(path).name if several else base
+
+
+def cmd_screening(args, console) -> int:
+    """``screen``, ``report`` and ``compare``: read, screen and present every case."""
+    report_dir = args.report or (DEFAULT_REPORT_DIR if args.verb == "report" else None)
+    settings = settings_from_args(args, keep_runs=bool(report_dir) or args.verb == "compare")
+    read_options = read_options_from_args(args)
+    jobs = _jobs(args)
+    several = len(jobs) > 1
+    rows, documents, codes = [], [], []
+    for job in jobs:
+        try:
+            log = read_manual_log(job.manual) if job.manual else None     # a bad log fails before screening
+            case = registry.read_case(job.path, read_options)
+            sr = registry.screen(case, settings)
+        except SnoopError as exc:
+            if not several:
+                raise
+            console.print(f"[red]{job.path}: {exc}[/red]", highlight=False)
+            rows.append({"path": job.path, "error": str(exc), "exit_code": exc.exit_code})
+            codes.append(exc.exit_code)
+            continue
+        presenter = registry.presenter_for(sr.model_type)
+        if args.verb == "compare":
+            cmp = compare(sr, log, presenter)
+            console.print(f"[bold]{sr.case_name}[/bold] against {job.manual}", highlight=False)
+            print_comparison(cmp, console)
+        elif not args.quiet:
+            print_screening(sr, console)
+        elif not several:
+            console.print(sr.verdict(), highlight=False)
+        documents.append(screening_document(sr, presenter))
+        codes.append(sr.exit_code)
+        rows.append({"path": job.path, "result": sr, "exit_code": sr.exit_code})
+        if args.clean_out:
+            out = registry.write_case(sr.final_case, _output_dir(Path(args.clean_out), job.path, several))
+            console.print(f"cleaned case written to {out}", highlight=False)
+        if report_dir:
+            from snoop.output.html import write_report    # matplotlib: the optional extra "report"
+            page = write_report(sr, Path(report_dir), presenter, manual=log, worst=args.worst)
+            console.print(f"report of {sr.case_name} written to {page}", highlight=False)
+    if several and args.verb == "screen":
+        print_batch_table(rows, console)
+    if args.json:
+        write_json(documents[0] if not several else
+                   batch_document(documents, [r for r in rows if "error" in r]), args.json)
+    return max(codes) if codes else EXIT_OK
 
 
 def main(argv=None) -> int:
@@ -106,11 +307,7 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.verb == "adjust":
             return cmd_adjust(args, console)
-        if args.verb == "screen":
-            from snoop.strategy import cmd_screen
-            return cmd_screen(args, console)
-        from snoop.report.cli import run_report_verb
-        return run_report_verb(args, console)
+        return cmd_screening(args, console)
     except SnoopError as exc:
         print(f"snoop: error: {exc}", file=sys.stderr)
         return exc.exit_code

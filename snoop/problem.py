@@ -1,9 +1,12 @@
-"""The *problem*: observations, parameters and the functional-model interface.
+"""The *problem*: observations, parameters, eliminations and the functional-model contract.
 
-A functional model (planar block, bundle block, later levelling and networks) describes
-its observations in an :class:`ObservationTable` and its unknowns in a
+Every functional model (planar block, bundle block, linear models, later networks)
+describes its observations in an :class:`ObservationTable` and its unknowns in a
 :class:`ParameterTable`, and computes, for a parameter vector x, the computed values
-f(x) of *all* observations (active or not) and the sparse Jacobian df/dx.
+f(x) of *all* observations (active or not) and the sparse Jacobian df/dx
+(:meth:`FunctionalModel.evaluate`). That is all the adjuster needs; the screening loop
+needs in addition which observations may be eliminated and how
+(:meth:`FunctionalModel.elimination_action`).
 
 Conventions used everywhere in snoop:
 
@@ -13,22 +16,134 @@ Conventions used everywhere in snoop:
   (weight-0 check points, eliminated observations): inactive observations take no part
   in the estimate but are still evaluated, so their discrepancies can be tested;
 * ``test_unit`` groups the observations that are tested and eliminated together
-  (the x and y of one point in one model, the X and Y of one control point, the x and y
-  of one image point).
+  (the x and y of one point in one model, the X Y Z of one control point, the x and y
+  of one image point);
+* constraint rows (kind with ``constraint=True``: the unit norm of a quaternion, a
+  datum condition) are conditions, not measurements: they are neither counted as
+  observations nor tested nor eliminated.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse import csgraph
 
 
+# -- kinds and actions ---------------------------------------------------------------
+_KINDS: dict = {}     # value -> kind, filled as the models define their kinds
+
+
+class ObservationKind(StrEnum):
+    """Base of the observation kinds of a functional model.
+
+    A member is its JSON string (``"model-point"``) and carries ``priority`` (ties
+    between tests that cannot be told apart go to the lower number: control before
+    model points before image points), ``template`` (how one unit is named in every
+    listing, with ``{group}``, ``{point}``, ``{component}``) and ``constraint`` (a
+    condition, not a measurement). Each model defines its own subclass; values are
+    compared as strings, so kinds of different models with the same name agree.
+    """
+
+    def __new__(cls, value: str, priority: int = 9, template: str = "{kind} {group} {point} {component}",
+                constraint: bool = False):
+        obj = str.__new__(cls, value)
+        obj._value_ = value
+        obj.priority = priority
+        obj.template = template
+        obj.constraint = constraint
+        _KINDS[value] = obj
+        return obj
+
+    @staticmethod
+    def lookup(value):
+        """The kind of a string (as the JSON or a manual log writes it), once the model
+        that defines it is imported; the string itself otherwise."""
+        return _KINDS.get(str(value), value)
+
+    def describe(self, group, point, component) -> str:
+        return self.template.format(kind=self.value, group=group, point=point, component=component)
+
+
+class Action(StrEnum):
+    """What an elimination does to its observations (seed 002's terms)."""
+
+    WEIGHT_0 = "weight-0"     # a control point (or observed parameter) goes to weight 0: a check value
+    DETACH = "detach"         # a tie measurement becomes a single point (PAT-M renumbering)
+    REMOVE = "remove"         # the observation leaves the adjustment, still listed with its discrepancy
+
+
+KIND_PRIORITY_UNKNOWN = 9     # priority of a kind given as a plain string
+
+
+def kind_priority(kind) -> int:
+    return getattr(ObservationKind.lookup(kind), "priority", KIND_PRIORITY_UNKNOWN)
+
+
+def unit_label(kind, group, point, component) -> str:
+    """The one readable name of an observation or test unit, e.g. ``model 35 point 221
+    y``, ``control 3142 xy``, ``image 12 point 4711 x``, ``station 12 Xo``."""
+    kind = ObservationKind.lookup(kind)
+    if isinstance(kind, ObservationKind):
+        return kind.describe(group, point, component)
+    return f"{kind} {group} {point} {component}"
+
+
+@dataclass
+class Elimination:
+    """One elimination decided by the screening loop: the unit (kind, group, point,
+    component), the test that decided, the action, and its bookkeeping.
+
+    ``component`` lists the unit's components ("xy", "x", "xyz", "Xo"); ``nabla`` and
+    ``mdb`` are those of the dominant component (units of the observation);
+    ``new_point`` is the number a detached tie measurement got; ``code`` its PAT-M code
+    before detachment (to undo it). The loop sets ``reinstated`` when the clean
+    solution accepted it and it was put back, and ``final`` when it must stay out."""
+
+    kind: str
+    group: str
+    point: str
+    component: str
+    action: Action
+    statistic: float = float("nan")
+    critical: float = float("nan")
+    ratio: float = float("nan")
+    w: float = float("nan")
+    tau: float = float("nan")
+    redundancy_number: float = float("nan")
+    nabla: float = float("nan")
+    mdb: float = float("nan")
+    dominant_component: str = ""
+    run: int = 0
+    ambiguous_with: list = field(default_factory=list)
+    reinstated: bool = False
+    reason: str = ""
+    new_point: str | None = None
+    code: str | None = None
+    reinstated_after_run: int | None = None
+    final: bool = False
+
+    @property
+    def label(self) -> str:
+        return unit_label(self.kind, self.group, self.point, self.component)
+
+    @property
+    def listed_point(self) -> str:
+        """The point number the eliminated observations carry afterwards."""
+        return self.new_point or self.point
+
+    def same_unit(self, kind, group, point) -> bool:
+        return (self.kind, self.group, self.point) == (kind, group, point)
+
+
+# -- tables ---------------------------------------------------------------------------
 @dataclass
 class ObservationTable:
     """One row per observation; arrays of equal length n."""
 
-    kind: np.ndarray        # "model-point", "control", "image-point", "eo", ...
+    kind: np.ndarray        # ObservationKind members (or their strings)
     group: np.ndarray       # model id, image id, or "control"
     point: np.ndarray       # point id (string of the input file)
     component: np.ndarray   # "x", "y", "z", ...
@@ -52,14 +167,13 @@ class ObservationTable:
 
     def label(self, i) -> str:
         """A readable name of observation i, e.g. ``model 35 point 221 y``."""
-        kind = self.kind[i]
-        if kind == "control":
-            return f"control {self.point[i]} {self.component[i]}"
-        if kind == "model-point":
-            return f"model {self.group[i]} point {self.point[i]} {self.component[i]}"
-        if kind == "image-point":
-            return f"image {self.group[i]} point {self.point[i]} {self.component[i]}"
-        return f"{kind} {self.group[i]} {self.point[i]} {self.component[i]}"
+        return unit_label(self.kind[i], self.group[i], self.point[i], self.component[i])
+
+    @property
+    def constraint(self) -> np.ndarray:
+        """True for constraint rows (conditions, not measurements)."""
+        flags = {k: bool(getattr(k, "constraint", False)) for k in set(self.kind.tolist())}
+        return np.fromiter((flags[k] for k in self.kind), bool, len(self.kind))
 
 
 @dataclass
@@ -84,20 +198,27 @@ class ParameterTable:
         return f"{self.block[j]} {self.name[j]}"
 
 
+# -- the contract ----------------------------------------------------------------------
 class FunctionalModel:
-    """Base class of functional models. Subclasses set ``observations``, ``parameters``
-    and ``linear``, and implement :meth:`evaluate`.
+    """Base class and contract of functional models.
+
+    A model sets ``observations`` (:class:`ObservationTable`), ``parameters``
+    (:class:`ParameterTable`) and ``linear``, and implements :meth:`evaluate`. The
+    screening loop asks :meth:`elimination_action` which units may be eliminated and
+    how; the default allows none. ``warnings`` are shown to the user.
 
     ``convergence_tolerance`` (per parameter, units of the parameter) and
-    ``max_iterations`` steer Gauss-Newton for nonlinear models.
+    ``max_iterations`` steer Gauss-Newton for nonlinear models; ``display_scale``
+    (factor, unit) is used by terminal tables for v, nabla and MDB.
     """
 
     observations: ObservationTable
     parameters: ParameterTable
     linear: bool = True
     max_iterations: int = 10
-    display_scale: tuple = (1.0, "")       # factor and unit for v, nabla, MDB in terminal tables
+    display_scale: tuple = (1.0, "")
     convergence_tolerance: np.ndarray | None = None
+    warnings: tuple = ()
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """Computed values f(x) of all n observations and the Jacobian (n x u, sparse)."""
@@ -106,3 +227,23 @@ class FunctionalModel:
     def update(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
         """Apply a Gauss-Newton step; models with constrained parameters override it."""
         return x + dx
+
+    def elimination_action(self, kind, group, point, component) -> Action | None:
+        """How a unit (its kind, group, point and tested components) is eliminated, or
+        None when it cannot be (a constraint, an observation the model cannot drop)."""
+        return None
+
+
+def connected_parts(jacobian: sp.spmatrix, active: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Connected parts of a problem: unknowns linked through common active observations.
+
+    Returns (number of parts, part of every unknown, part of every observation); an
+    inactive observation belongs to the part of its last unknown in column order, an
+    observation with no unknown to part ``n_parts`` ("none")."""
+    a = sp.csr_matrix(jacobian, dtype=bool)[np.flatnonzero(active)].astype(np.int8)
+    graph = (a.T @ a).tocsr()
+    n_parts, label = csgraph.connected_components(graph, directed=False)
+    obs_part = np.full(jacobian.shape[0], n_parts, np.int64)
+    coo = sp.csr_matrix(jacobian).tocoo()
+    obs_part[coo.row] = label[coo.col]
+    return n_parts, label, obs_part

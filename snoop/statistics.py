@@ -18,10 +18,16 @@ leave-one-out tests, and nabla = -v.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 from scipy import stats
+
+POORLY_CONTROLLED = 0.1   # redundancy number below which an observation is poorly controlled:
+                          # its error barely shows in its residual (also the default minimum
+                          # redundancy for testing and eliminating, see snoop.screening)
 
 
 # -- distributions ---------------------------------------------------------------
@@ -82,6 +88,62 @@ class BMethod:
         return float(stats.chi2.sf(crit, b))
 
 
+class Statistic(StrEnum):
+    """Which sigma0 the tests of data snooping use."""
+
+    W = "w"        # Baarda: the a priori sigma0, N(0, 1) / chi2(b)/b
+    TAU = "tau"    # Pope: the a posteriori sigma0, tau(f) / F(b, f - b)
+
+
+@dataclass
+class CriticalValues:
+    """Levels and critical values of the tests of one run.
+
+    A test of dimension b gets the B-method level alpha_b (the level at which it has
+    the same non-centrality lambda0 and power as the one-dimensional test at alpha0),
+    capped by the family-wise Sidak level 1 - (1 - familywise)^(1/m) over the run's m
+    tests (Pope); ``familywise`` None switches the cap off. Critical values are on the
+    |w| scale: sqrt of the chi2(b)/b or F(b, dof) quantile, or Pope's tau quantile."""
+
+    bmethod: BMethod
+    familywise: float | None
+    tests: int
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def sidak_level(self) -> float:
+        return sidak(self.familywise, self.tests) if self.familywise else 1.0
+
+    @property
+    def alpha(self) -> float:
+        """Level of the one-dimensional test."""
+        return min(self.bmethod.alpha0, self.sidak_level)
+
+    def level(self, b: int) -> float:
+        return min(self.bmethod.alpha(b), self.sidak_level)
+
+    def critical_w(self, b: int) -> float:
+        """sqrt(chi2(b)/b) quantile at level(b): the group test with the a priori sigma0."""
+        key = ("w", b)
+        if key not in self._cache:
+            self._cache[key] = math.sqrt(stats.chi2.isf(self.level(b), b) / b)
+        return self._cache[key]
+
+    def critical_tau(self, dof: int) -> float:
+        """Pope's tau quantile with ``dof`` degrees of freedom at the one-dimensional level."""
+        key = ("tau", dof)
+        if key not in self._cache:
+            self._cache[key] = tau_critical(self.alpha, dof)
+        return self._cache[key]
+
+    def critical_f(self, b: int, dof: int) -> float:
+        """sqrt(F(b, dof)) quantile at level(b): the group test with an external sigma0."""
+        key = ("F", b, dof)
+        if key not in self._cache:
+            self._cache[key] = math.sqrt(stats.f.isf(self.level(b), b, dof))
+        return self._cache[key]
+
+
 
 # -- single observations ---------------------------------------------------------
 def global_test(vtpv: float, sigma0_prior: float, f: int, alpha: float = 0.05) -> dict:
@@ -113,7 +175,7 @@ def observation_statistics(result, bmethod: BMethod = BMethod()) -> ObservationS
 
     tau and t use the a posteriori sigma0 and redundancy of the observation's part."""
     obs = result.observations
-    active = obs.active
+    active = result.active
     v, q, r = result.v, result.qvv, result.redundancy_numbers
     s0 = result.sigma0_prior
     s0_hat = result.sigma0_of_observation()

@@ -7,8 +7,7 @@ from statsmodels.stats.outliers_influence import OLSInfluence
 
 from snoop.adjust import adjust
 from snoop.errors import DatumDefect
-from snoop.io import read_case
-from snoop.models import build_model
+from snoop.registry import build_model, read_case
 from snoop.models.linear import LinearModel
 from snoop.solver import BlockTridiagonalFactor
 from snoop.statistics import observation_statistics, unit_tests

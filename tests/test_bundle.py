@@ -11,8 +11,14 @@ import numpy as np
 import pytest
 
 from snoop.adjust import adjust
-from snoop.io.dgap import APSet, EO_TYPES, read_dgap_case
-from snoop.models.bundle import (BundleBlockModel, angles_from_matrix, rotation_derivatives,
+from snoop.data.bundle import APSet
+from snoop.geometry.dgap_tables import EO_TYPES
+from snoop.io.dgap import read_dgap_case, write_dgap_case
+from snoop.output import bundle_results as br
+from snoop.output.dgap_listing import dgap_listing
+from snoop.problem import Action, Elimination
+from snoop.models.bundle import BundleBlockModel
+from snoop.geometry.rotations import (angles_from_matrix, rotation_derivatives,
                                  rotation_matrix)
 from snoop.synthetic.aerial import make_aerial_block
 
@@ -41,7 +47,7 @@ def test_example_global_figures(example):
     assert r.n == 36 and r.u == 27 and r.redundancy == 9
     assert round(r.vtpv, 13) == pytest.approx(2.864e-10)
     assert round(r.sigma0 * 1e6, 2) == 5.64
-    hist = m.iteration_history(r)
+    hist = br.iteration_history(m, r)
     assert [(f"{h['vtpv']:.2e}", f"{h['sigma0']:.2e}") for h in hist] == [
         (f"{e['vtpv']:.2e}", f"{e['sigma0']:.2e}") for e in EXPECTED["iteration_history"]]
     assert [h["convergence_failed_at"] for h in hist] == ["station 1 phi", "station 1 phi", None]
@@ -57,7 +63,7 @@ def test_example_residuals_to_printed_digits(example):
     for img, pts in EXPECTED["residuals_um"].items():
         for p, v in pts.items():
             assert got[img][p] == pytest.approx(v, abs=1e-9), (img, p)
-    res = m.image_residuals(r)
+    res = br.image_residuals(m, r)
     for img in ("1", "2"):
         assert np.round(res["images"][img]["rms"] * 1e6, 2).tolist() == EXPECTED["rms_residuals_um"][img]
     assert np.round(np.asarray(res["all"]["rms"]) * 1e6, 2).tolist() == EXPECTED["rms_residuals_um"]["all"]
@@ -65,13 +71,13 @@ def test_example_residuals_to_printed_digits(example):
 
 def test_example_points_and_stations_to_printed_digits(example):
     case, m, r = example
-    pts = m.points_json(r)
+    pts = br.points_json(m, r)
     for p, xyz in EXPECTED["adjusted_object_points_m"].items():
         assert [round(pts[p][k], 3) for k in "XYZ"] == xyz
     for p, s in EXPECTED["object_point_std_m"].items():
         assert [round(pts[p][k], 3) for k in ("sX", "sY", "sZ")] == s
     assert pts["11"]["X"] == 5083.205 and pts["11"]["sX"] == 0.0
-    st = m.stations_json(r)
+    st = br.stations_json(m, r)
     for sid, eo in EXPECTED["exterior_orientations"].items():
         a = eo["adjusted"]
         assert [round(st[sid][k], 3) for k in ("Xo", "Yo", "Zo")] == [a["Xo"], a["Yo"], a["Zo"]]
@@ -84,7 +90,7 @@ def test_example_points_and_stations_to_printed_digits(example):
 
 def test_example_listing_sections(example):
     case, m, r = example
-    text = m.listing(r)
+    text = dgap_listing(m, r)
     for section in ("Input data", "Least-squares parameters/options", "Iteration number 3",
                     "Residuals of image coords.", "*** Final (adjusted) unknown parameters ***",
                     "Check point analysis", "*** Precision from Qxx and Sigma 0 a posteriori ***"):
@@ -232,7 +238,7 @@ def test_mixed_parameterisations_converge_and_redundancy(small_block):
     # the quaternions stay unit quaternions
     for s in m.station_ids:
         if m.stations[s].eo_type == "ext-ori-quaternion":
-            q = m._full_eo(r.x)[s][3:]
+            q = m.full_eo(r.x)[s][3:]
             assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12)
     assert r.sigma0 == pytest.approx(5e-6, rel=0.35)
 
@@ -249,11 +255,11 @@ def test_parameterisation_does_not_change_the_solution(small_block):
             st.s_angles = st.s_angles_file = np.full(len(st.angles), 1e31)
         m, r = _solve(case)
         assert r.sigma0 == pytest.approx(r0.sigma0, rel=1e-7)
-        p0, p1 = m0.points_json(r0), m.points_json(r)
+        p0, p1 = br.points_json(m0, r0), br.points_json(m, r)
         for p in p0:
             for k in ("X", "Y", "Z", "sZ"):
                 assert p1[p][k] == pytest.approx(p0[p][k], abs=1e-5)
-        s0, s1 = m0.stations_json(r0), m.stations_json(r)
+        s0, s1 = br.stations_json(m0, r0), br.stations_json(m, r)
         for s in s0:
             np.testing.assert_allclose(s1[s]["rotation_matrix"], s0[s]["rotation_matrix"], atol=1e-9)
 
@@ -286,7 +292,7 @@ def test_example_without_point_approximations(tmp_path):
     case = read_dgap_case(d / "test.cfg")
     m, r = _solve(case)
     assert set(m.approximation_info["intersected"]) == {"12", "21", "22", "23", "32"}
-    pts = m.points_json(r)
+    pts = br.points_json(m, r)
     for p, xyz in EXPECTED["adjusted_object_points_m"].items():
         assert [round(pts[p][k], 3) for k in "XYZ"] == xyz
     assert round(r.sigma0 * 1e6, 2) == 5.64
@@ -304,7 +310,7 @@ def test_automatic_approximations_converge_to_truth(tmp_path):
     assert r.sigma0 == pytest.approx(5e-6, rel=0.2)
     planar = m.approximation_info["planar"]
     assert len(planar) == 18
-    st = m.stations_json(r)
+    st = br.stations_json(m, r)
     for s, (X0, ang) in b["truth"]["stations"].items():
         assert np.abs(planar[s]["X0"] - X0).max() < 60          # the planar block is already close
         for k, c in enumerate(("Xo", "Yo", "Zo")):               # the truth, within 4 sigma
@@ -314,17 +320,17 @@ def test_automatic_approximations_converge_to_truth(tmp_path):
             assert abs(d) < 4 * st[s][f"sa{k + 1}"] + 1e-4, (s, k)
     # the same least-squares solution as from good approximations (EOs given to the truth)
     given = read_dgap_case(b["cfg"])
-    from snoop.io.dgap import Station
+    from snoop.data.bundle import Station
     for s, (X0, ang) in b["truth"]["stations"].items():
         given.stations[s] = Station(s, "ext-ori-pok-rot", "rad", X0 + 1.0, np.full(3, 1e31), ang + 1e-3,
                                     np.full(3, 1e31))
     given.approximations = "given"
     mg, rg = _solve(given)
     assert rg.vtpv == pytest.approx(r.vtpv, rel=1e-8)
-    sg = mg.stations_json(rg)
+    sg = br.stations_json(mg, rg)
     for s in st:
         assert sg[s]["Xo"] == pytest.approx(st[s]["Xo"], abs=1e-4)
-    pts = m.points_json(r)
+    pts = br.points_json(m, r)
     err = np.array([[pts[p][k] - b["truth"]["points"][p][i] for i, k in enumerate("XYZ")] for p in pts])
     sig = np.array([[pts[p][k] for k in ("sX", "sY", "sZ")] for p in pts])
     assert np.all(np.abs(err) < 4.5 * sig + 1e-3)               # the truth within the precision
@@ -343,7 +349,7 @@ def test_additional_parameters_t_test(tmp_path):
         ip.y += k1 * ip.y * r2
     case.ap_sets = [APSet("radial-dist", "rd", "101", np.zeros(3), np.array([1e31, 1e-31, 1e-31]))]
     m, r = _solve(case)
-    aps = {a["parameter"]: a for a in m.additional_parameters(r)}
+    aps = {a["parameter"]: a for a in br.additional_parameters(m, r)}
     assert aps["K1"]["state"] == "significant" and abs(aps["K1"]["t"]) > 5
     assert aps["K1"]["t"] == pytest.approx(aps["K1"]["value"] / aps["K1"]["sigma"])
     assert abs(aps["K1"]["value"] - k1) < 3 * aps["K1"]["sigma"]
@@ -354,15 +360,14 @@ def test_additional_parameters_t_test(tmp_path):
 # -- screening hooks ------------------------------------------------------------------------
 def test_remove_image_point_stays_listed(example):
     case, m0, r0 = example
-    e = {"kind": "image-point", "group": "1", "point": "21", "component": "xy",
-         "action": case.action_for("image-point", "1", "21")}
-    assert e["action"] == "remove"
-    new = case.apply(e)
+    e = Elimination("image-point", "1", "21", "xy", m0.elimination_action("image-point", "1", "21", "xy"))
+    assert e.action == "remove"
+    new, _ = case.apply(e)
     assert not any(ip.removed for ip in case.image_points)        # the old case is untouched
     m, r = _solve(new)
     # point 21 keeps 1 ray in image 2: fewer than 2 -> no unknowns, rays listed only
     assert "21" not in m.point_ids
-    assert {(d["image"], d["point"]) for d in m.extra_json(r)["unused_rays"]} == {("1", "21"), ("2", "21")}
+    assert {(d["image"], d["point"]) for d in br.model_json(m, r)["unused_rays"]} == {("1", "21"), ("2", "21")}
     assert r.n == 32 and r.u == 24 and r.redundancy == 8
     back = new.revert(e)
     m2, r2 = _solve(back)
@@ -376,14 +381,14 @@ def test_removed_image_point_is_inactive_with_discrepancy(small_block):
     for ip in case.image_points:
         counts[ip.point] = counts.get(ip.point, 0) + 1
     ip = next(ip for ip in case.image_points if counts[ip.point] >= 3)
-    e = {"kind": "image-point", "group": ip.image, "point": ip.point, "component": "x", "action": "remove"}
-    new = case.apply(e)
+    e = Elimination("image-point", ip.image, ip.point, "x", Action.REMOVE)
+    new, _ = case.apply(e)
     m, r = _solve(new)
     sel = (m.observations.group == ip.image) & (m.observations.point == ip.point)
     assert sel.sum() == 2 and not m.observations.active[sel].any()
     assert r.n == r0.n - 2
     assert np.all(np.abs(r.v[sel]) < 5e-5) and np.all(r.v[sel] != 0)      # a discrepancy, not 0
-    out = new.write(small_block["cfg"].parent.parent / "cleaned")
+    out = write_dgap_case(new, small_block["cfg"].parent.parent / "cleaned")
     again = read_dgap_case(out)
     assert (ip.image, ip.point) not in {(i.image, i.point) for i in again.image_points}
     assert len(again.image_points) == len(case.image_points) - 1
@@ -391,14 +396,13 @@ def test_removed_image_point_is_inactive_with_discrepancy(small_block):
 
 def test_control_point_weight_0_becomes_check_point(example, tmp_path):
     case, m0, r0 = example
-    assert case.action_for("control", "control", "31") == "weight-0"
-    new = case.apply({"kind": "control", "group": "control", "point": "31", "component": "xyz",
-                      "action": "weight-0"})
+    assert m0.elimination_action("control", "control", "31", "XYZ") == "weight-0"
+    new, _ = case.apply(Elimination("control", "control", "31", "XYZ", Action.WEIGHT_0))
     m, r = _solve(new)
     assert m.point_type("31") == "ch"
     assert r.u == 30 and r.redundancy == 6
-    ca = m.extra_json(r)["check_point_analysis"]
-    pts = m.points_json(r)
+    ca = br.model_json(m, r)["check_point_analysis"]
+    pts = br.points_json(m, r)
     d = ca["points"]["31"]
     assert d["X"] == pytest.approx(5210.879 - pts["31"]["X"])
     assert ca["summary"]["Z"]["n"] == 1 and ca["summary"]["Z"]["rms"] == pytest.approx(abs(d["Z"]))
@@ -408,7 +412,7 @@ def test_control_point_weight_0_becomes_check_point(example, tmp_path):
     assert len(set(m.observations.test_unit[chk])) == 1
     np.testing.assert_allclose(r.v[chk], [-d["X"], -d["Y"], -d["Z"]])
     # written as a check point (control support 'ch'), read back the same
-    cfg = new.write(tmp_path / "w")
+    cfg = write_dgap_case(new, tmp_path / "w")
     again = read_dgap_case(cfg)
     m2, r2 = _solve(again)
     assert m2.point_type("31") == "ch" and r2.vtpv == pytest.approx(r.vtpv, rel=1e-9)
@@ -438,7 +442,7 @@ def test_cli_json(tmp_path):
 
 def test_correlations_on_request(example):
     case, m, r = example
-    cor = m.correlations(r, limit=0.8)
+    cor = br.correlations(m, r, limit=0.8)
     assert cor and all(abs(c["r"]) > 0.8 for c in cor)
     par = m.parameters
     lab = {par.label(j): j for j in range(len(par))}
@@ -447,17 +451,17 @@ def test_correlations_on_request(example):
     q = r.qxx_pairs(np.array([i]), np.array([j]))[0]
     d = r.qxx_diagonal()
     assert c["r"] == pytest.approx(q / np.sqrt(d[i] * d[j]))
-    assert "correlations" not in m.extra_json(r)
+    assert "correlations" not in br.model_json(m, r)
     case2 = copy.copy(case)
     case2.correlations = True
     m2, r2 = _solve(case2)
-    assert len(m2.extra_json(r2)["correlations"]) == len(cor)
+    assert len(br.model_json(m2, r2)["correlations"]) == len(cor)
 
 
 def test_single_ray_option_allows_resection_rays(example):
     case, m, r = example
     # remove point 11 from image 2: control point 11 keeps one ray; single ray option is on
-    new = case.apply({"kind": "image-point", "group": "2", "point": "11", "component": "xy", "action": "remove"})
+    new, _ = case.apply(Elimination("image-point", "2", "11", "xy", Action.REMOVE))
     m1, r1 = _solve(new)
     assert "11" in m1.point_ids and r1.n == 34 and r1.redundancy == 7
     off = copy.copy(new)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from snoop.errors import InputError
-from snoop.io.dgap import read_dgap_case
+from snoop.io.dgap import read_dgap_case, write_dgap_case
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "cases" / "dgap-schw-ack-dpe"
@@ -82,11 +82,11 @@ def test_input_files_are_not_modified(tmp_path):
     from snoop.models.bundle import BundleBlockModel
     case = read_dgap_case(EXAMPLE / "test.cfg")
     adjust(BundleBlockModel(case), case.sigma0)
-    case.write(tmp_path / "out")
+    write_dgap_case(case, tmp_path / "out")
     after = {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in EXAMPLE.iterdir()}
     assert before == after
-    with pytest.raises(ValueError, match="input directory"):
-        case.write(EXAMPLE)
+    with pytest.raises(InputError, match="input directory"):
+        write_dgap_case(case, EXAMPLE)
 
 
 # -- single file types ----------------------------------------------------------------------
@@ -127,7 +127,7 @@ def test_eo_units_common_type_time_flag(project, unit, factor):
 
 
 def test_eo_matrix_flag_and_quaternion(project):
-    from snoop.models.bundle import rotation_matrix
+    from snoop.geometry.rotations import rotation_matrix
     ang = np.array([0.01, -0.02, 0.4])
     r = rotation_matrix("ext-ori-opk-fix", ang)
     q = np.array([0.9, 0.1, -0.2, 0.3])
@@ -161,7 +161,7 @@ def test_object_coords_common_sdev_and_control_support(project):
 
 
 def test_ap_sets_all_types(project):
-    from snoop.io.dgap import AP_TYPES
+    from snoop.geometry.dgap_tables import AP_TYPES
     text = []
     for k, (t, names) in enumerate(AP_TYPES.items()):
         text.append(f"{t} set{k} 101" + (" 92.0" if t in ("p12", "p44") else ""))
@@ -262,7 +262,7 @@ def test_cli_bad_input_exit_code_2_one_line(project, capsys):
 
 def test_write_roundtrip(tmp_path):
     case = read_dgap_case(EXAMPLE / "test.cfg")
-    cfg = case.write(tmp_path / "copy")
+    cfg = write_dgap_case(case, tmp_path / "copy")
     again = read_dgap_case(cfg)
     assert [(i.image, i.point, i.raw) for i in again.image_points] == [(i.image, i.point, i.raw)
                                                                       for i in case.image_points]

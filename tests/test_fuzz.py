@@ -8,8 +8,7 @@ import pytest
 
 from snoop.adjust import adjust
 from snoop.errors import SnoopError
-from snoop.io import read_case
-from snoop.models import build_model
+from snoop.registry import build_model, read_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 TOKENS = ["x", "nan", "-1", "1e400", "", "0", "stop-dep", "#", "-0", "1,5", "inf"]

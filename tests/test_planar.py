@@ -7,8 +7,7 @@ import pytest
 from snoop.adjust import adjust
 from snoop.cli import main
 from snoop.errors import DatumDefect
-from snoop.io import read_case
-from snoop.models import build_model
+from snoop.registry import build_model, read_case
 from snoop.statistics import observation_statistics
 from snoop.synthetic.planar import make_planar_block
 

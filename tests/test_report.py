@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snoop.io import read_case
-from snoop.report.patm import chv_char, chv_flag, listing_rows, patm_listing, patm_number, patm_statistics
-from snoop.strategy import ScreenSettings, screen
+from snoop.output.patm import chv_char, chv_flag, listing_rows, patm_listing, patm_number, patm_statistics
+from snoop.registry import presenter_for, read_case, screen
+from snoop.screening import ScreenSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHNEIDER = ROOT / "cases" / "schneider"
@@ -145,11 +145,12 @@ def test_patm_listing_final_run_sp_and_weight_group(completed_sr):
 
 # -- comparison with the manual Fehlersuche ----------------------------------------
 def test_compare_completed_block_agrees_with_the_paper(completed_sr):
-    from snoop.report.compare import compare, read_manual_log
+    from snoop.io.manual import read_manual_log
+    from snoop.output.compare import compare
 
     log = read_manual_log(MANUAL)
     assert [r.sigma0 for r in log.runs] == [2.741, 0.514, 0.114]
-    c = compare(completed_sr, log)
+    c = compare(completed_sr, log, presenter_for("planar-block"))
     assert sorted(c.agree) == ["206", "221", "3142"]
     assert c.manual_only == [] and c.auto_only == []
     assert c.verdict.startswith("agreement")
@@ -163,7 +164,7 @@ def test_compare_completed_block_agrees_with_the_paper(completed_sr):
     est = {e["item"]: e for e in c.estimates}
     # errors as observed - true: the paper prints -17.976 / -8.889 as residuals, 35.84 as dy
     for item, want, fraction in (("control 3142 x", 17.976, 0.27), ("control 206 x", 8.889, 0.20),
-                                 ("model 35 221 y", 35.84, 0.35)):
+                                 ("model 35 point 221 y", 35.84, 0.35)):
         e = est[item]
         assert e["manual_error"] == pytest.approx(want)
         assert e["auto_error"] == pytest.approx(want, abs=0.1)
@@ -172,7 +173,7 @@ def test_compare_completed_block_agrees_with_the_paper(completed_sr):
         assert e["auto_r_clean"] == pytest.approx(fraction, abs=0.03)
     # the operator's "consequences" (189 y in run 1, ...) are not eliminated by snoop either
     assert all(f["agrees"] for f in c.flagged)
-    assert any(f["item"] == "model 35 189 y" and f["judged"] == "consequence" for f in c.flagged)
+    assert any(f["item"] == "model 35 point 189 y" and f["judged"] == "consequence" for f in c.flagged)
 
 
 BAD_LOGS = [
@@ -193,7 +194,7 @@ BAD_LOGS = [
 @pytest.mark.parametrize("text,line,message", BAD_LOGS)
 def test_manual_log_rejects_malformed_input_with_file_and_line(tmp_path, text, line, message):
     from snoop.errors import InputError
-    from snoop.report.compare import read_manual_log
+    from snoop.io.manual import read_manual_log
 
     path = tmp_path / "manual.toml"
     path.write_text(text)
@@ -217,8 +218,9 @@ def test_compare_verb_bad_log_is_one_line_exit_2(tmp_path, capsys):
 def test_compare_verb_prints_the_comparison(capsys):
     from snoop.cli import main
 
-    # the manual log is found next to the case (cases/schneider/manual.toml)
-    assert main(["compare", str(COMPLETED)]) == 0
+    # the manual log is found next to the case (cases/schneider/manual.toml); exit 1 as
+    # for screen: gross errors were found
+    assert main(["compare", str(COMPLETED)]) == 1
     out = capsys.readouterr().out
     assert "verdict: agreement" in out and "17.976" in out and "35.840" in out
 
@@ -226,10 +228,10 @@ def test_compare_verb_prints_the_comparison(capsys):
 # -- the report -----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def report_page(completed_sr, tmp_path_factory):
-    from snoop.report.html import write_report
+    from snoop.output.html import write_report
 
     out = tmp_path_factory.mktemp("report")
-    return write_report(completed_sr, out, manual=MANUAL)
+    return write_report(completed_sr, out, presenter_for("planar-block"), manual=MANUAL)
 
 
 def test_report_files_are_self_contained(report_page):
@@ -254,20 +256,17 @@ def test_report_files_are_self_contained(report_page):
 
 
 def test_report_degrades_for_a_bundle_block(tmp_path):
-    from snoop.report.html import write_report
+    from snoop.output.html import write_report
 
     cfg = ROOT / "cases" / "dgap-schw-ack-dpe" / "test.cfg"
-    try:
-        sr = screen(read_case(cfg), ScreenSettings(keep_runs=True))
-    except Exception as exc:           # the bundle model is someone else's work in progress
-        pytest.skip(f"bundle case not screenable here: {exc}")
+    sr = screen(read_case(cfg), ScreenSettings(keep_runs=True))
     assert sr.model_type == "bundle"
-    page = write_report(sr, tmp_path)
+    page = write_report(sr, tmp_path, presenter_for("bundle"))
     text = page.read_text()
     assert "elimination history" in text and "Distribution of Baarda's w" in text.replace("&#x27;", "'")
     assert len(re.findall(r'<img [^>]*src="data:image/png;base64,', text)) >= 2   # sigma0 and w
     assert "TRANSFORMED PHOTOGRAMMETRIC" not in text          # no PAT-M listing for a bundle
-    assert not (page.parent / "overview-run1.png").exists() or hasattr(sr.runs[0].model, "plot_points")
+    assert not (page.parent / "overview-run1.png").exists()                # no overview figure yet
 
 
 def _browser():

@@ -8,11 +8,9 @@ import pytest
 
 from snoop.adjust import adjust
 from snoop.cli import main
-from snoop.errors import DatumDefect
-from snoop.io import read_case
-from snoop.io.planar import PlanarCase
-from snoop.models import build_model
-from snoop.strategy import ScreenSettings, screen
+from snoop.data.planar import PlanarCase
+from snoop.registry import build_model, read_case, screen
+from snoop.screening import ScreenSettings
 from snoop.synthetic.planar import inject_blunders, make_planar_block, mdb_sizes, score
 
 
@@ -30,30 +28,30 @@ def published():
 
 
 def points(sr):
-    return [(e["point"], e["kind"]) for e in sr.kept_out]
+    return [(e.point, e.kind) for e in sr.kept_out]
 
 
 def test_defaults_find_schneiders_three_errors_in_order(completed):
     sr = screen(completed)
     assert points(sr) == [("221", "model-point"), ("3142", "control"), ("206", "control")]
-    assert [e["action"] for e in sr.kept_out] == ["detach", "weight-0", "weight-0"]
+    assert [e.action for e in sr.kept_out] == ["detach", "weight-0", "weight-0"]
     assert sr.exit_code == 1
     assert abs(sr.runs[0].sigma0 - 2.82) < 0.01
     assert 0.09 < sr.final_result.sigma0 < 0.12            # the paper: 0.114, 0.110
     assert sr.runs[-1].global_test["passed"]
     e221, e3142, e206 = sr.kept_out
-    assert e221["dominant_component"] == "y" and abs(e221["redundancy_number"] - 0.344) < 0.01
-    assert abs(abs(e221["nabla"]) - 35.7) < 0.3
-    assert e206["dominant_component"] == "x" and abs(e206["redundancy_number"] - 0.214) < 0.02
+    assert e221.dominant_component == "y" and abs(e221.redundancy_number - 0.344) < 0.01
+    assert abs(abs(e221.nabla) - 35.7) < 0.3
+    assert e206.dominant_component == "x" and abs(e206.redundancy_number - 0.214) < 0.02
     # the tie in two models and the control measured once cannot be told apart
-    assert any(a["point"] == "221" and a["group"] == "36" for a in e221["ambiguous_with"])
-    assert any(a["kind"] == "model-point" and a["point"] == "3142" for a in e3142["ambiguous_with"])
+    assert any(a["point"] == "221" and a["group"] == "36" for a in e221.ambiguous_with)
+    assert any(a["kind"] == "model-point" and a["point"] == "3142" for a in e3142.ambiguous_with)
     # re-tests in the clean solution: the paper reads 3142 x -17.976, 206 x -8.889, 221 y 35.84
-    rt = {r["point"]: r for r in sr.retests}
-    assert all(r["significant"] and not r["reinstated"] for r in rt.values())
-    assert abs(rt["3142"]["nabla"] - 17.976) < 0.1 and rt["3142"]["dominant_component"] == "x"
-    assert abs(rt["206"]["nabla"] - 8.889) < 0.1
-    assert abs(abs(rt["221"]["nabla"]) - 35.84) < 0.1 and rt["221"]["listed_as"] == "1000221"
+    rt = {r.elimination.point: r for r in sr.retests}
+    assert all(r.significant and not r.reinstated for r in rt.values())
+    assert abs(rt["3142"].nabla - 17.976) < 0.1 and rt["3142"].unit.dominant == "x"
+    assert abs(rt["206"].nabla - 8.889) < 0.1
+    assert abs(abs(rt["221"].nabla) - 35.84) < 0.1 and rt["221"].unit.point == "1000221"
 
 
 def test_history_records_every_run(completed):
@@ -69,7 +67,7 @@ def test_history_records_every_run(completed):
 
 def test_schneider_strategy_needs_three_runs_like_the_paper(completed):
     sr = screen(completed, ScreenSettings(strategy="schneider"))
-    assert [sorted(e["point"] for e in r.eliminated) for r in sr.runs] == [["221", "3142"], ["206"], []]
+    assert [sorted(e.point for e in r.eliminated) for r in sr.runs] == [["221", "3142"], ["206"], []]
     assert abs(sr.runs[1].sigma0 - 0.514) < 0.05          # the paper's run 2: 0.514
     assert any("189" in w for w in sr.runs[0].waiting)     # judged a consequence of 221
     assert sr.exit_code == 1
@@ -82,13 +80,13 @@ def test_every_strategy_and_unit_finds_the_three(completed, kw):
     assert sorted(p for p, _ in points(sr)) == ["206", "221", "3142"]
     assert 0.09 < sr.final_result.sigma0 < 0.12
     if kw.get("unit") == "component":
-        comps = {e["point"]: e["component"] for e in sr.kept_out}
+        comps = {e.point: e.component for e in sr.kept_out}
         assert comps == {"221": "y", "3142": "x", "206": "x"}
     if kw.get("strategy") == "danish":
         w = {(d["kind"], d["group"], d["point"]): d["weight_factor"] for d in sr.danish_weights}
         assert w[("model-point", "35", "221")] < 0.1 and w[("control", "control", "3142")] < 0.1
         assert np.median(list(w.values())) == 1.0
-        assert len(sr.runs[0].eliminated) == 3 and not any(e.get("reinstated") for e in sr.eliminations)
+        assert len(sr.runs[0].eliminated) == 3 and not any(e.reinstated for e in sr.eliminations)
 
 
 def test_without_familywise_level_a_good_point_can_go(completed):
@@ -96,7 +94,7 @@ def test_without_familywise_level_a_good_point_can_go(completed):
     what follows is a near miss of the kind the family-wise default keeps out."""
     sr = screen(completed, ScreenSettings(familywise=None))
     assert [p for p, _ in points(sr)][:3] == ["221", "3142", "206"]
-    assert all(e["ratio"] < 1.2 for e in sr.kept_out[3:])
+    assert all(e.ratio < 1.2 for e in sr.kept_out[3:])
     assert all(r.alpha == 0.001 for r in sr.runs)
     sr_fw = screen(completed)
     assert all(r.alpha < 0.001 for r in sr_fw.runs)
@@ -108,10 +106,10 @@ def test_published_block(published):
     assert found[:2] == ["221", "3142"]
     assert len(sr.final_result.parts) == 2
     # nothing with r < 0.1 is eliminated
-    assert all(e["redundancy_number"] >= 0.1 for e in sr.kept_out)
+    assert all(e.redundancy_number >= 0.1 for e in sr.kept_out)
     # 206 and 3141 cannot be separated without the east half that fixed the scale
-    e206 = next(e for e in sr.kept_out if e["point"] == "206")
-    assert any(a["point"] == "3141" and a["rho"] > 0.95 for a in e206["ambiguous_with"])
+    e206 = next(e for e in sr.kept_out if e.point == "206")
+    assert any(a["point"] == "3141" and a["rho"] > 0.95 for a in e206.ambiguous_with)
     assert any(u.point == "214" for u in sr.runs[-1].not_checkable)
 
 
@@ -125,17 +123,17 @@ def test_min_redundancy_safeguard(published):
     assert any(u.point == "214" and u.kind == "control" for u in nc)
     # without the safeguard the test sees it
     sr0 = screen(case, ScreenSettings(min_redundancy=0.0))
-    assert "214" in [p for p, _ in points(sr0)] or any("214" in str(e["ambiguous_with"]) for e in sr0.kept_out)
+    assert "214" in [p for p, _ in points(sr0)] or any("214" in str(e.ambiguous_with) for e in sr0.kept_out)
 
 
 class BrittleCase(PlanarCase):
     """A case whose elimination of control 3142 would break the datum."""
 
     def apply(self, elimination):
-        new = super().apply(elimination)
-        if elimination["point"] == "3142":
+        new, made = super().apply(elimination)
+        if elimination.point == "3142":
             new = new.copy(control=[c for c in new.control if c.point == "135"])
-        return BrittleCase(**new.__dict__)
+        return BrittleCase(**new.__dict__), made
 
 
 def test_refused_elimination_is_reported(completed):
@@ -154,18 +152,18 @@ def test_reinstatement_puts_back_innocent_observations(completed):
     sr = screen(completed, ScreenSettings(strategy="schneider", correlation_limit=1.01, run_fraction=0.0))
     assert len(sr.runs[0].eliminated) > 3
     assert {p for p, _ in points(sr)} >= {"221", "3142"}
-    back = {(e["group"], e["point"]) for e in sr.eliminations if e.get("reinstated")}
+    back = {(e.group, e.point) for e in sr.eliminations if e.reinstated}
     assert ("35", "189") in back
-    rt189 = next(r for r in sr.retests if r["point"] == "189")
-    assert rt189["significant"] is False and rt189["reinstated"] is True
+    rt189 = next(r for r in sr.retests if r.elimination.point == "189")
+    assert rt189.significant is False and rt189.reinstated is True
     # after putting back, the loop ran again and ended clean
     assert any(getattr(r, "reinstated", None) for r in sr.runs)
     assert sr.runs[-1].significant == 0
     # with --keep-out nothing is put back
     sr2 = screen(completed, ScreenSettings(strategy="schneider", correlation_limit=1.01, run_fraction=0.0,
                                            reinstate=False))
-    assert not any(e.get("reinstated") for e in sr2.eliminations)
-    assert ("35", "189") in {(e["group"], e["point"]) for e in sr2.kept_out}
+    assert not any(e.reinstated for e in sr2.eliminations)
+    assert ("35", "189") in {(e.group, e.point) for e in sr2.kept_out}
 
 
 def test_reinstatement_of_a_false_elimination_on_a_synthetic_block():
@@ -177,7 +175,7 @@ def test_reinstatement_of_a_false_elimination_on_a_synthetic_block():
     sr = screen(bad.case, loose)
     sc = score(sr, bad.blunders)
     assert sc["found"] == 2
-    assert any(e.get("reinstated") for e in sr.eliminations)
+    assert any(e.reinstated for e in sr.eliminations)
     assert sc["false"] <= 1
 
 
@@ -279,9 +277,8 @@ def test_detach_format_option(completed, tmp_path, capsys):
 def test_divergence_is_reported_with_exit_3(monkeypatch, tmp_path):
     """PAT-B's rule: stop when the RMS of the residuals grows between iterations."""
     from snoop.errors import AdjustmentError
-    from snoop.io import read_case as rc
     cfg = CASES / "dgap-schw-ack-dpe" / "test.cfg"
-    case = rc(cfg)
+    case = read_case(cfg)
     model = build_model(case)
     model.update = lambda x, dx: x - 3.0 * dx          # a step in the wrong direction
     with pytest.raises(AdjustmentError) as err:

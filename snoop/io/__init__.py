@@ -1,4 +1,3 @@
-"""Reading cases: ``read_case(path)`` dispatches on the case's model type."""
-from snoop.io.case import read_case, DEFAULT_CASE
-
-__all__ = ["read_case", "DEFAULT_CASE"]
+"""Reading and writing cases in their own formats (one module per format), the manual
+Fehlersuche log, and the one text-decoding rule. Readers return the records of
+:mod:`snoop.data`; which reader reads a case is decided by :mod:`snoop.registry`."""

@@ -1,33 +1,62 @@
-"""Locate and read a case: a directory with ``case.toml``, the ``case.toml`` itself,
-or a DGAP project file (``*.cfg``)."""
+"""Locate a case: a directory with ``case.toml``, the ``case.toml`` itself, or a project
+file of a format that carries its own model type (a DGAP ``*.cfg`` / ``*.prj``).
+
+:func:`locate_case` reads and checks the TOML and says which model type the case is;
+which reader reads it is the registry's business (:mod:`snoop.registry`).
+"""
 from __future__ import annotations
 
 import re
 import tomllib
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from snoop.errors import InputError
+from snoop.io.text import read_text
 
-MODEL_TYPES = ("planar-block", "bundle")
+CASE_FILE = "case.toml"
 # the bundled default case, relative to the project root (the working directory)
 DEFAULT_CASE = Path("cases/schneider/completed")
 
 
-def read_case(path, approximations: str | None = None):
-    """Read the case at ``path`` and return its case object (PlanarCase, BundleCase).
+@dataclass
+class CaseFile:
+    """What a case path points to: the file (``case.toml`` or a project file), its
+    directory, the model type, and the parsed TOML (empty for a project file)."""
 
-    ``approximations`` (bundle projects only): "given" (the EO file's values), "auto"
-    (PAT-B's automatic approximations) or None (auto where the EO file lacks them)."""
+    path: Path
+    directory: Path
+    model_type: str
+    spec: dict = field(default_factory=dict)
+    text: str = ""
+
+    @property
+    def is_project_file(self) -> bool:
+        return self.path.name != CASE_FILE and self.path.suffix.lower() != ".toml"
+
+
+def locate_case(path, model_types, project_suffixes: dict) -> CaseFile:
+    """``model_types``: the known model types; ``project_suffixes``: file suffix ->
+    model type of project files that are cases on their own (".cfg": "bundle")."""
     path = Path(path)
-    if path.suffix == ".cfg":
-        from snoop.io.dgap import read_dgap_case
-        return read_dgap_case(path, approximations)
-    toml_path = path / "case.toml" if path.is_dir() else path
-    if not toml_path.exists():
+    suffix = path.suffix.lower()
+    if suffix in project_suffixes and not path.is_dir():
         if not path.exists():
-            raise InputError(path, None, "no such case (want a directory with case.toml, a case.toml or a DGAP .cfg)")
-        raise InputError(toml_path, None, "file not found (a case directory needs a case.toml)")
-    text = toml_path.read_text(encoding="utf-8")
+            raise InputError(path, None, "no such project file")
+        return CaseFile(path, path.parent, project_suffixes[suffix])
+    if path.is_dir():
+        toml_path = path / CASE_FILE
+        if not toml_path.exists():
+            raise InputError(toml_path, None, "file not found (a case directory needs a case.toml)")
+    elif not path.exists():
+        raise InputError(path, None, f"no such case (want a directory with {CASE_FILE}, a {CASE_FILE} or a "
+                                     f"project file: {', '.join('*' + s for s in project_suffixes)})")
+    elif suffix != ".toml":
+        raise InputError(path, None, f"not a case: give a case directory, a {CASE_FILE} or a project file "
+                                     f"({', '.join('*' + s for s in project_suffixes)})")
+    else:
+        toml_path = path
+    text = read_text(toml_path)
     try:
         spec = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -39,22 +68,15 @@ def read_case(path, approximations: str | None = None):
         raise InputError(toml_path, None, "missing table [case]")
     model = spec["case"].get("model")
     if model is None:
-        raise InputError(toml_path, None, "[case] needs 'model' (one of: " + ", ".join(MODEL_TYPES) + ")")
-    if model not in MODEL_TYPES:
-        raise InputError(toml_path, _line_of(text, "model"),
-                         f"unknown model type '{model}' (known: {', '.join(MODEL_TYPES)})")
-    directory = toml_path.parent
-    if model == "planar-block":
-        from snoop.io.planar import read_planar_case
-        return read_planar_case(directory, spec, toml_path, text)
-    from snoop.io.dgap import read_dgap_case
-    cfg = spec.get("files", {}).get("cfg")
-    if not cfg:
-        raise InputError(toml_path, None, "[files] needs 'cfg' (the DGAP project file) for model 'bundle'")
-    return read_dgap_case(directory / cfg, approximations)
+        raise InputError(toml_path, None, "[case] needs 'model' (one of: " + ", ".join(model_types) + ")")
+    if model not in model_types:
+        raise InputError(toml_path, line_of(text, "model"),
+                         f"unknown model type '{model}' (known: {', '.join(model_types)})")
+    return CaseFile(toml_path, toml_path.parent, model, spec, text)
 
 
-def _line_of(text: str, key: str):
+def line_of(text: str, key: str):
+    """The line (1-based) where ``key = ...`` is set in a TOML text, or None."""
     for i, line in enumerate(text.splitlines(), 1):
         if line.strip().startswith(key) and "=" in line:
             return i

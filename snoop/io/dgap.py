@@ -1,63 +1,34 @@
 """Reading and writing DGAP projects (seed 000, section 15.1-15.12).
 
 ``read_dgap_case(cfg_path)`` reads the project file (``.cfg``/``.prj``) and every file it
-names, and returns a :class:`BundleCase`. Conventions inside snoop:
-
-* lengths in metres: camera constant, principal point and image format of the camera
-  file are given in mm (15.4) and converted; image coordinates and their sigmas are
-  multiplied by the file's scale factor (15.6) and are then metres (frame cameras) or
-  pixels (CCD cameras; converted to metres with the pixel size, see :class:`Camera`);
-* angles in radians (the unit of every EO record is given in the file: rad, deg, gon);
-  quaternion elements are dimensionless;
-* ids are the strings of the files.
+names, and returns a :class:`snoop.data.bundle.BundleCase` (units and conventions: see
+:mod:`snoop.data.bundle`).
 
 Every file's data ends at end of file or at the keyword ``stop-dep``; text after the
 final ``stop-dep`` is ignored, as in DGAP (in the image coordinate file one ``stop-dep``
 or ``-1`` ends each image and a second one ends the file). Text following ``stop-dep``
 on its own line is ignored too. Errors raise :class:`snoop.errors.InputError` naming the
-file, the line and the field. Input files are never modified; :meth:`BundleCase.write`
+file, the line and the field. Input files are never modified; :func:`write_dgap_case`
 writes a (cleaned) copy of the project into another directory.
 """
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
+                               ObjectPoint, PrOptions, Station)
 from snoop.errors import InputError
+from snoop.geometry.dgap_tables import (ANGLE_UNITS, AP_DERIVS, AP_TYPES, AP_WITH_BASE, CS_TYPES, EO_TYPES,
+                                        LENGTH_UNITS)
+from snoop.geometry.rotations import angles_from_matrix, rotation_matrix
+from snoop.io.text import read_text
 
 STOP = "stop-dep"
-ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0, "gon": math.pi / 200.0}
-LENGTH_UNITS = {"um": 1e-6, "mm": 1e-3, "cm": 1e-2, "m": 1.0}
-EO_TYPES = {
-    # keyword: (number of rotation parameters, parameter names in file order, description)
-    "ext-ori-opk-fix": (3, ("omega", "phi", "kappa"), "omega-phi-kappa, fixed axes"),
-    "ext-ori-opk-rot": (3, ("omega", "phi", "kappa"), "omega-phi-kappa, rotated"),
-    "ext-ori-pok-rot": (3, ("phi", "omega", "kappa"), "phi-omega-kappa, rotated"),
-    "ext-ori-australis": (3, ("alpha", "nu", "kappa"), "azimuth-elevation-roll, Australis"),
-    "ext-ori-quaternion": (4, ("q0", "q1", "q2", "q3"), "Hamilton quaternion"),
-}
-# additional parameter sets (table 15.21): keyword -> parameter names (in file order)
-AP_TYPES = {
-    "inner-or": ("dxp", "dyp", "dc"),
-    "radial-dist": ("K1", "K2", "K3"),
-    "decentering-dist": ("P1", "P2"),
-    "in-plane": tuple(f"a{k}" for k in range(1, 13)),
-    "out-of-plane": ("a13", "a14", "a15"),
-    "p12": tuple(f"b{k}" for k in range(1, 13)),
-    "p44": tuple(f"a{k}" for k in range(1, 45)),
-    "gap": ("dxp", "dyp", "dc", "sx", "a", "K1", "K2", "K3", "P1", "P2"),
-    "australis": ("dxp", "dyp", "dc", "K1", "K2", "K3", "P1", "P2", "b1", "b2"),
-}
-AP_WITH_BASE = ("p12", "p44")
-AP_DERIVS = ("image-coords", "image-coords-plus-aps", "collinear-equation")
 CFG_KEYWORDS = ("params", "ls-params", "camera", "image", "ext-ori", "image-crds", "obj-crds",
                 "ctrl-supp", "ap-set", "pos-cor", "att-cor")
-CS_TYPES = ("in", "co", "ch")
-CS_COMPONENTS = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,)}
 
 
 # -- tokens ---------------------------------------------------------------------------
@@ -70,15 +41,7 @@ class Tokens:
 
     def __init__(self, path: Path, comments: bool = False):
         self.path = Path(path)
-        if not self.path.exists():
-            raise InputError(self.path, None, "file not found")
-        try:
-            text = self.path.read_text(encoding="utf-8-sig")
-        except UnicodeDecodeError:
-            try:
-                text = self.path.read_text(encoding="latin-1")
-            except OSError as exc:  # pragma: no cover - unreadable file
-                raise InputError(self.path, None, f"cannot read: {exc}") from None
+        text = read_text(self.path)
         self.items: list[tuple[str, int]] = []
         self.n_lines = 0
         for lineno, line in enumerate(text.splitlines(), 1):
@@ -171,343 +134,6 @@ class Tokens:
             self.pos += 1
             return True
         return False
-
-
-# -- data ------------------------------------------------------------------------------
-@dataclass
-class PrOptions:
-    """Parameter/options file (15.2); only the single-ray option changes the result."""
-
-    single_ray: bool = False
-    print_check_approx: bool = False
-    print_check_rays: bool = False
-    print_intersection: bool = False
-    print_image_coords: bool = False
-    print_unknowns: tuple = (False, False, False, False, False)   # obj, eo, ap, pos, att
-    debug_upari: bool = False
-    debug_intersection: bool = False
-    ap_grid: tuple = (0, 0)
-    files: tuple = ("none", "none", "none", "none")
-
-
-@dataclass
-class LspOptions:
-    """Least-squares options (15.3). Sigmas and limits in metres / radians."""
-
-    sigma0: float = 1e-6
-    max_iter: int = 10
-    check: tuple = (False, False, True, True)          # obj, pcc, rot, geo(APs)
-    conv: tuple = (0.001, 0.001, 1e-6, 1e-8)
-    smin: float = 1e-30
-    smax: float = 1e30
-    smin_u: float = 1e-31
-    smax_u: float = 1e31
-    unksup_wt: float = 1e-10
-    constr_wt: float = 1e-10
-    ccoef_lim: float = 0.8
-    incr_crd: float = 1.0
-    incr_rot: float = 1e-3
-    t_quantile: float = 1.96
-    atpv_lim: float = 1e-4
-    res_lim: float = 1e-5
-    unit_objc: str = "m"
-    unit_angle: str = "rad"
-    adj_interface: str = "native"
-    ap_derivs: str = "image-coords-plus-aps"
-
-    def state(self, sigma: float) -> str:
-        """DGAP's status of a parameter by its sigma (8.1): fixed, observed or unknown."""
-        if sigma < self.smin:
-            return "fixed"
-        if sigma > self.smax:
-            return "unknown"
-        return "observed"
-
-
-@dataclass
-class Camera:
-    """A camera (15.4). ``c``, ``xp``, ``yp`` in metres. Frame cameras: ``format`` (sx, sy)
-    in metres, image coordinates metric. CCD cameras: ``pixels`` (nc, nr) and
-    ``pixel_size`` (sc, sr) in metres; image coordinates are pixel coordinates (column,
-    row) converted to metric image coordinates by x = (col - (nc-1)/2) sc,
-    y = ((nr-1)/2 - row) sr (origin at the sensor centre, y up; an assumption: seed 000
-    does not print the conversion)."""
-
-    id: str
-    name: str
-    type: str            # "frame" or "ccd"
-    c: float
-    xp: float
-    yp: float
-    format: tuple = (0.0, 0.0)
-    pixels: tuple = (0, 0)
-    pixel_size: tuple = (0.0, 0.0)
-    line: int | None = None
-
-    def to_metric(self, col, row):
-        if self.type != "ccd":
-            return col, row
-        nc, nr = self.pixels
-        sc, sr = self.pixel_size
-        return (col - (nc - 1) / 2.0) * sc, ((nr - 1) / 2.0 - row) * sr
-
-
-@dataclass
-class Image:
-    id: str
-    station: str
-    camera: str
-    type: str = "image-frame"
-    line: int | None = None
-
-
-@dataclass
-class ImagePoint:
-    """One measured image point. ``x``, ``y``, ``sx``, ``sy`` metric (metres) in the image
-    system; ``raw`` the four numbers of the file, ``scale`` the file's scale factor."""
-
-    image: str
-    point: str
-    x: float
-    y: float
-    sx: float
-    sy: float
-    raw: tuple
-    scale: float
-    file: str = ""
-    line: int | None = None
-    removed: bool = False    # eliminated by screening: listed, not an observation
-
-
-@dataclass
-class Station:
-    """Exterior orientation (15.7): projection centre (m), rotation parameters in radians
-    (quaternion: dimensionless), their sigmas, the file's angle unit and flags."""
-
-    id: str
-    eo_type: str
-    unit: str
-    X0: np.ndarray
-    sX0: np.ndarray
-    angles: np.ndarray
-    s_angles: np.ndarray
-    time: float | None = None
-    matrix_given: bool = False
-    file: str = ""
-    line: int | None = None
-    s_angles_file: np.ndarray | None = None   # sigmas as in the file (decide the state, 8.1)
-
-    def __post_init__(self):
-        if self.s_angles_file is None:
-            k = 1.0 if self.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[self.unit]
-            self.s_angles_file = np.asarray(self.s_angles, float) / k
-
-    def file_sigmas(self) -> np.ndarray:
-        """sXo, sYo, sZo, sa1.. as given in the file (metres, file angle unit)."""
-        return np.concatenate([self.sX0, self.s_angles_file])
-
-
-@dataclass
-class ObjectPoint:
-    """Given object coordinates (approximate for new points) and their sigmas, metres."""
-
-    id: str
-    xyz: np.ndarray
-    sxyz: np.ndarray
-    file: str = ""
-    line: int | None = None
-
-
-@dataclass
-class ControlSupport:
-    point: str
-    type: str            # in, co, ch
-    components: str      # xyz, xy, z
-    commented: bool = False
-    line: int | None = None
-
-
-@dataclass
-class APSet:
-    """A set of additional parameters (15.10) for the images of one camera. Values in
-    the units of metric reduced image coordinates in metres (dxp, dyp, dc in m; K1 in
-    m^-2, ...); ``base`` (p12, p44) in metres (the file gives mm)."""
-
-    type: str
-    id: str
-    camera: str
-    values: np.ndarray
-    sigmas: np.ndarray
-    base: float | None = None
-    line: int | None = None
-
-    @property
-    def names(self):
-        return AP_TYPES[self.type]
-
-
-# -- the case ---------------------------------------------------------------------------
-@dataclass
-class BundleCase:
-    """A DGAP project ready for :class:`snoop.models.bundle.BundleBlockModel`."""
-
-    name: str
-    directory: Path
-    cfg_path: Path
-    files: list                      # [(keyword, filename, line)] of the .cfg
-    pr: PrOptions
-    lsp: LspOptions
-    cameras: dict
-    images: dict
-    image_points: list
-    stations: dict
-    points: dict
-    control_support: list
-    ap_sets: list
-    approximations: str = "given"    # "given", or "auto": PAT-B's automatic approximations
-    check_components: dict = field(default_factory=dict)   # from screening: point -> set of 0,1,2
-    correlations: bool = False       # list correlations above ccoef_lim
-    eliminations: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)
-    model_type: str = "bundle"
-
-    @property
-    def sigma0(self) -> float:
-        """A priori sigma of unit weight in metres (.lsp)."""
-        return self.lsp.sigma0
-
-    # -- stochastic status of object points ------------------------------------------
-    def point_sigmas(self) -> dict:
-        """Effective sigmas per point after control support (15.9) and screening, and
-        the components that are check coordinates: {id: (sigma (3,), set of checks)}."""
-        out = {p: (pt.sxyz.copy(), set()) for p, pt in self.points.items()}
-        for cs in self.control_support:
-            if cs.commented or cs.point not in out:
-                continue
-            s, checks = out[cs.point]
-            for k in CS_COMPONENTS[cs.components]:
-                if cs.type == "in":
-                    s[k] = self.lsp.smax_u
-                    checks.discard(k)
-                elif cs.type == "co":
-                    if s[k] > self.lsp.smax:
-                        s[k] = self.lsp.smin_u
-                    checks.discard(k)
-                else:
-                    s[k] = self.lsp.smax_u
-                    checks.add(k)
-        for p, comps in self.check_components.items():
-            if p in out:
-                s, checks = out[p]
-                for k in comps:
-                    s[k] = self.lsp.smax_u
-                    checks.add(k)
-        return out
-
-    # -- screening hooks --------------------------------------------------------------
-    def action_for(self, kind: str, group: str, point: str, component: str = "xy") -> str:
-        """How an elimination is made: an image point is removed from its image (it stays
-        listed as an inactive observation), a control point (or an observed EO or AP
-        parameter) gets weight 0, i.e. becomes a check value whose discrepancy is listed."""
-        if kind == "image-point":
-            return "remove"
-        if kind in ("control", "eo", "ap"):
-            return "weight-0"
-        raise ValueError(f"bundle block: observations of kind {kind!r} cannot be eliminated")
-
-    def apply(self, elimination: dict) -> "BundleCase":
-        """A new case with ``elimination`` (kind, group, point, component, action) made."""
-        return self._change(elimination, undo=False)
-
-    def revert(self, elimination: dict) -> "BundleCase":
-        """A new case with ``elimination`` undone."""
-        return self._change(elimination, undo=True)
-
-    def _change(self, e: dict, undo: bool) -> "BundleCase":
-        new = copy.copy(self)
-        new.eliminations = list(self.eliminations) + ([] if undo else [dict(e)])
-        kind, group, point = e["kind"], str(e["group"]), str(e["point"])
-        if kind == "image-point":
-            found = False
-            pts = []
-            for ip in self.image_points:
-                if ip.image == group and ip.point == point:
-                    ip = copy.copy(ip)
-                    ip.removed = not undo
-                    found = True
-                pts.append(ip)
-            if not found:
-                raise ValueError(f"image {group} has no point {point}")
-            new.image_points = pts
-        elif kind == "control":
-            if point not in self.points:
-                raise ValueError(f"no object point {point}")
-            checks = {p: set(c) for p, c in self.check_components.items()}
-            comps = _components(e.get("component", "xyz"))
-            cur = checks.setdefault(point, set())
-            if undo:
-                cur -= set(comps)
-            else:
-                cur |= set(range(3))      # the whole point becomes a check point
-            if not cur:
-                del checks[point]
-            new.check_components = checks
-        elif kind in ("eo", "ap"):
-            new.stations = dict(self.stations)
-            new.ap_sets = list(self.ap_sets)
-            _free_parameter(new, kind, group, e.get("component"), undo, self)
-        else:
-            raise ValueError(f"bundle block: cannot eliminate {kind!r}")
-        return new
-
-    def write(self, directory) -> Path:
-        """Write the (cleaned) project into ``directory``: removed image points left out,
-        control points eliminated by screening written as check points (control support
-        ``ch``). Returns the path of the new .cfg. Never writes into the input directory."""
-        return write_dgap_case(self, directory)
-
-
-def _components(comp) -> tuple:
-    comp = str(comp or "xyz").lower()
-    out = tuple(sorted({"xyz".index(c) for c in comp if c in "xyz"}))
-    return out or (0, 1, 2)
-
-
-def _free_parameter(new, kind, group, component, undo, old):
-    """weight-0 for an observed EO or AP parameter: it becomes a free unknown (undo: back)."""
-    store = getattr(old, "_original_sigmas", {})
-    new._original_sigmas = dict(store)
-    if kind == "eo":
-        st = copy.deepcopy(old.stations[group])
-        names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
-        k = names.index(component)
-        key = ("eo", group, component)
-        if k < 3:
-            if undo:
-                st.sX0[k] = store.get(key, (st.sX0[k],))[0]
-            else:
-                new._original_sigmas[key] = (st.sX0[k],)
-                st.sX0[k] = old.lsp.smax_u
-        else:
-            kk = k - 3
-            if undo:
-                st.s_angles[kk], st.s_angles_file[kk] = store.get(key, (st.s_angles[kk], st.s_angles_file[kk]))
-            else:
-                new._original_sigmas[key] = (st.s_angles[kk], st.s_angles_file[kk])
-                st.s_angles[kk] = st.s_angles_file[kk] = old.lsp.smax_u
-        new.stations[group] = st
-    else:
-        for i, s in enumerate(old.ap_sets):
-            if s.id == group:
-                s = copy.deepcopy(s)
-                k = list(s.names).index(component)
-                key = ("ap", group, component)
-                if undo:
-                    s.sigmas[k] = store.get(key, s.sigmas[k])
-                else:
-                    new._original_sigmas[key] = s.sigmas[k]
-                    s.sigmas[k] = old.lsp.smax_u
-                new.ap_sets[i] = s
 
 
 # -- readers of the single files -----------------------------------------------------------
@@ -672,7 +298,6 @@ def read_image_coords(path, images: dict, cameras: dict, out: list) -> None:
 
 def _rotation_params(t: Tokens, eo_type: str, unit: str, matrix_flag: bool, what="") -> tuple:
     """Rotation parameters of one EO record in radians (quaternion: as given, normalised)."""
-    from snoop.models.bundle import angles_from_matrix
     n = EO_TYPES[eo_type][0]
     if matrix_flag:
         line = t.line()
@@ -848,7 +473,7 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
     if missing and approximations == "given":
         where = by["ext-ori"][0] if "ext-ori" in by else cfg
         raise InputError(where, None, f"no exterior orientation for station(s) {', '.join(missing[:10])}")
-    name = f"{cfg.parent.name}/{cfg.stem}"
+    name = f"{cfg.resolve().parent.name}/{cfg.stem}"
     return BundleCase(name=name, directory=cfg.parent, cfg_path=cfg, files=files, pr=pr, lsp=lsp,
                       cameras=cameras, images=images, image_points=ips, stations=stations, points=points,
                       control_support=cs, ap_sets=aps, approximations=approximations)
@@ -860,10 +485,13 @@ def _g(v: float) -> str:
 
 
 def write_dgap_case(case: BundleCase, directory) -> Path:
-    """Write ``case`` as a DGAP project into ``directory`` (see :meth:`BundleCase.write`)."""
+    """Write ``case`` as a DGAP project into ``directory``: removed image points left out,
+    control points eliminated by screening written as check points (control support
+    ``ch``). Returns the path of the new .cfg. Never writes into the input directory."""
     out = Path(directory)
     if out.exists() and out.resolve() == Path(case.directory).resolve():
-        raise ValueError(f"{out}: will not write into the input directory (input files are never modified)")
+        raise InputError(out, None, "refusing to write into the input directory (input files are never "
+                                    "modified): choose another directory")
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(case.cfg_path).stem
     names = {}
@@ -914,7 +542,6 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
         lines += [STOP, ""]
     text["image-crds"] = "\n".join(lines + [STOP]) + "\n"
     if case.stations:
-        from snoop.models.bundle import rotation_matrix
         lines = ["indiv-type", ""]
         for st in case.stations.values():
             k = 1.0 if st.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[st.unit]

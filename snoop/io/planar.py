@@ -12,140 +12,11 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
-
-
-@dataclass(frozen=True)
-class Measurement:
-    """A point measured in one model: model coordinates x, y (metres)."""
-
-    model: str
-    point: str
-    x: float
-    y: float
-    code: str = ""
-    sx: float | None = None
-    sy: float | None = None
-    line: int | None = None
-    extra: tuple = ()          # other columns of the input row, (name, value) pairs
-    original_point: str | None = None   # detached from this tie point (PAT-M renumbering)
-    use: str = "xy"            # components that take part in the adjustment
-
-    @property
-    def observes(self) -> str:
-        """The point this measurement observes: the original one when detached."""
-        return self.original_point or self.point
-
-
-@dataclass(frozen=True)
-class ControlPoint:
-    """Given ground coordinates X, Y (metres) with PAT-M weight group (1 normal, 2 weight 0)."""
-
-    point: str
-    X: float
-    Y: float
-    sx: float | None = None
-    sy: float | None = None
-    group: int = 1
-    line: int | None = None
-    extra: tuple = ()
-    use: str = "xy"            # components with normal weight (group 1 only)
-
-
-@dataclass
-class PlanarCase:
-    name: str
-    directory: Path
-    sigma0: float
-    measurements: list
-    control: list
-    description: str = ""
-    models_file: str = "models.csv"
-    control_file: str = "control.csv"
-    toml_text: str = ""
-    model_columns: list = field(default_factory=list)
-    control_columns: list = field(default_factory=list)
-    model_type: str = "planar-block"
-
-    def copy(self, **changes) -> "PlanarCase":
-        new = replace(self, **changes)
-        new.measurements = list(changes.get("measurements", self.measurements))
-        new.control = list(changes.get("control", self.control))
-        return new
-
-    # -- the screening protocol (see snoop.strategy) -------------------------------
-    detach_format = "{k}{point:0>6}"   # PAT-M: 221 -> 1000221, 2000221, ...
-
-    def action_for(self, kind: str, group: str, point: str, component: str = "xy") -> str:
-        """How an elimination is made (seed 002): a control point goes to weight group 2
-        (weight 0), a tie point measurement is detached into a single point, anything
-        else is removed (kept in the listing with its discrepancy). Single components
-        of model points are removed, not detached."""
-        if kind == "control":
-            return "weight-0"
-        if kind == "model-point":
-            n_models = sum(1 for m in self.measurements if m.observes == point)
-            return "detach" if n_models >= 2 and component in ("xy", "yx") else "remove"
-        raise ValueError(f"planar block has no observations of kind {kind!r}")
-
-    def apply(self, elimination: dict) -> "PlanarCase":
-        """A new case with ``elimination`` (kind, group, point, component, action) made."""
-        return self._change(elimination, undo=False)
-
-    def revert(self, elimination: dict) -> "PlanarCase":
-        """A new case with ``elimination`` undone (the observation is put back)."""
-        return self._change(elimination, undo=True)
-
-    def write(self, directory) -> Path:
-        return write_planar_case(self, directory)
-
-    def _change(self, e: dict, undo: bool) -> "PlanarCase":
-        comps = set(e["component"])
-        action = e["action"]
-        if e["kind"] == "control":
-            control = []
-            for c in self.control:
-                if c.point == e["point"]:
-                    use = set(c.use) | comps if undo else set(c.use) - comps
-                    group = 1 if use else 2
-                    c = replace(c, use="".join(sorted(use)) if use else "xy", group=group)
-                control.append(c)
-            return self.copy(control=control)
-        measurements = []
-        taken = {m.point for m in self.measurements}
-        for m in self.measurements:
-            if m.model == str(e["group"]) and (m.point == e["point"] if not undo or action != "detach"
-                                               else m.point == e.get("new_point")):
-                if action == "detach":
-                    if undo:
-                        m = replace(m, point=m.original_point, original_point=None, code=e.get("code", m.code))
-                    else:
-                        e["code"] = m.code
-                        m = replace(m, point=self._new_number(m.point, taken), original_point=m.point, code="SP 1")
-                        e["new_point"] = m.point
-                else:
-                    use = set(m.use) | comps if undo else set(m.use) - comps
-                    m = replace(m, use="".join(sorted(use)))
-            measurements.append(m)
-        return self.copy(measurements=measurements)
-
-    def _new_number(self, point: str, taken: set) -> str:
-        k = 1
-        while True:
-            new = self.detach_format.format(k=k, point=point)
-            if new not in taken:
-                return new
-            k += 1
-
-    @property
-    def model_ids(self) -> list:
-        seen = {}
-        for m in self.measurements:
-            seen.setdefault(m.model, None)
-        return list(seen)
+from snoop.io.text import read_text
 
 
 def _number(path, line, field_name, text, required=True):
@@ -171,12 +42,7 @@ def _sigma(path, line, name, text):
 
 
 def _rows(path: Path, required: list, optional: list):
-    if not path.exists():
-        raise InputError(path, None, "file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(path, None, f"not UTF-8 text ({exc.reason})") from None
+    text = read_text(path)
     lines = text.splitlines()
     # skip leading comment/blank lines
     start = 0

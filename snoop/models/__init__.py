@@ -1,11 +1,4 @@
-"""Functional models: ``build_model(case)`` turns a case into its functional model."""
-
-
-def build_model(case):
-    if case.model_type == "planar-block":
-        from snoop.models.planar import PlanarBlockModel
-        return PlanarBlockModel(case)
-    if case.model_type == "bundle":
-        from snoop.models.bundle import BundleBlockModel
-        return BundleBlockModel(case)
-    raise ValueError(f"no functional model for {case.model_type!r}")
+"""*Functional models*: set-up (observations, unknowns, approximations) and evaluation
+(computed values and Jacobian) of one family each: ``planar`` (PAT-M 4 independent
+models), ``bundle`` (collinearity, DGAP / PAT-B), ``linear`` (any l + v = A x). The
+registry (:mod:`snoop.registry`) says which model adjusts which case."""

@@ -27,171 +27,25 @@ from collections import defaultdict
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from snoop.errors import DatumDefect
-from snoop.io.dgap import ANGLE_UNITS, AP_TYPES, EO_TYPES, LENGTH_UNITS
-from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
-
-QUAT = "ext-ori-quaternion"
-
-
-# -- rotations (seed 000, eq. 10.1-10.5) ---------------------------------------------------
-def rotation_matrix(eo_type: str, a) -> np.ndarray:
-    """R for rotation parameters ``a`` (radians; quaternion dimensionless), shape (..., n)
-    -> (..., 3, 3). Works for complex arguments (complex-step derivatives)."""
-    a = np.asarray(a)
-    if eo_type == QUAT:
-        q0, q1, q2, q3 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-        rows = [[q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
-                [2 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2 * (q2 * q3 - q0 * q1)],
-                [2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3]]
-        return _stack(rows)
-    c, s = np.cos(a), np.sin(a)
-    if eo_type in ("ext-ori-opk-fix", "ext-ori-opk-rot"):
-        co, cp, ck = c[..., 0], c[..., 1], c[..., 2]
-        so, sp_, sk = s[..., 0], s[..., 1], s[..., 2]
-        # eq. 10.2: R = Rx(omega) Ry(phi) Rz(kappa), rotated axes, counter-clockwise
-        rows = [[cp * ck, -cp * sk, sp_],
-                [co * sk + so * sp_ * ck, co * ck - so * sp_ * sk, -so * cp],
-                [so * sk - co * sp_ * ck, so * ck + co * sp_ * sk, co * cp]]
-        r = _stack(rows)
-        if eo_type == "ext-ori-opk-fix":        # eq. 10.1 = transpose of 10.2 (fixed axes, clockwise)
-            r = np.swapaxes(r, -1, -2)
-        return r
-    if eo_type == "ext-ori-pok-rot":           # eq. 10.3: R = Ry(phi) Rx(omega) Rz(kappa)
-        cp, co, ck = c[..., 0], c[..., 1], c[..., 2]
-        sp_, so, sk = s[..., 0], s[..., 1], s[..., 2]
-        rows = [[cp * ck + sp_ * so * sk, -cp * sk + sp_ * so * ck, sp_ * co],
-                [co * sk, co * ck, -so],
-                [-sp_ * ck + cp * so * sk, sp_ * sk + cp * so * ck, cp * co]]
-        return _stack(rows)
-    if eo_type == "ext-ori-australis":         # eq. 10.4 (azimuth alpha, elevation nu, roll kappa)
-        ca, cn, ck = c[..., 0], c[..., 1], c[..., 2]
-        sa, sn, sk = s[..., 0], s[..., 1], s[..., 2]
-        rows = [[ca * ck + sa * sn * sk, -ca * sk + sa * sn * ck, sa * cn],
-                [sa * ck - ca * sn * sk, -sa * sk - ca * sn * ck, -ca * cn],
-                [cn * sk, cn * ck, -sn]]
-        return _stack(rows)
-    raise ValueError(f"unknown EO type {eo_type!r}")
+from snoop.adjust import adjust
+from snoop.data.bundle import BundleCase, Station
+from snoop.errors import AdjustmentError, DatumDefect
+from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES
+from snoop.geometry.distortion import ap_basis
+from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_derivatives, rotation_matrix
+from snoop.models.linear import LinearModel
+from snoop.problem import Action, FunctionalModel, ObservationKind, ObservationTable, ParameterTable
 
 
-def _stack(rows):
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+class BundleKind(ObservationKind):
+    CONTROL = ("control", 0, "control {point} {component}")
+    IMAGE_POINT = ("image-point", 2, "image {group} point {point} {component}")
+    EO = ("eo", 3, "station {group} {component}")
+    AP = ("ap", 4, "AP set {group} {component}")
+    CONSTRAINT = ("constraint", 9, "constraint {group} {component}", True)
 
 
-def rotation_derivatives(eo_type: str, a) -> np.ndarray:
-    """dR/da_k for parameters a (m, n): shape (m, n, 3, 3), by complex step (exact to
-    rounding: the matrices are analytic in their parameters)."""
-    a = np.asarray(a, float)
-    m, n = a.shape
-    out = np.empty((m, n, 3, 3))
-    h = 1e-30
-    for k in range(n):
-        ac = a.astype(complex)
-        ac[:, k] += 1j * h
-        out[:, k] = rotation_matrix(eo_type, ac).imag / h
-    return out
-
-
-def angles_from_matrix(eo_type: str, r) -> np.ndarray:
-    """Rotation parameters (radians; quaternion) of a rotation matrix, inverse of
-    :func:`rotation_matrix` (angles in the principal range)."""
-    r = np.asarray(r, float)
-    if eo_type == "ext-ori-opk-rot":
-        return np.array([np.arctan2(-r[1, 2], r[2, 2]), np.arcsin(np.clip(r[0, 2], -1, 1)),
-                         np.arctan2(-r[0, 1], r[0, 0])])
-    if eo_type == "ext-ori-opk-fix":
-        return angles_from_matrix("ext-ori-opk-rot", r.T)
-    if eo_type == "ext-ori-pok-rot":
-        return np.array([np.arctan2(r[0, 2], r[2, 2]), np.arcsin(np.clip(-r[1, 2], -1, 1)),
-                         np.arctan2(r[1, 0], r[1, 1])])
-    if eo_type == "ext-ori-australis":
-        return np.array([np.arctan2(r[0, 2], -r[1, 2]), np.arcsin(np.clip(-r[2, 2], -1, 1)),
-                         np.arctan2(r[2, 0], r[2, 1])])
-    if eo_type == QUAT:
-        tr = np.trace(r)
-        cand = np.array([tr, r[0, 0], r[1, 1], r[2, 2]])
-        k = int(np.argmax(cand))
-        if k == 0:
-            q0 = 0.5 * np.sqrt(max(1 + tr, 0.0))
-            q = [q0, (r[2, 1] - r[1, 2]) / (4 * q0), (r[0, 2] - r[2, 0]) / (4 * q0), (r[1, 0] - r[0, 1]) / (4 * q0)]
-        elif k == 1:
-            q1 = 0.5 * np.sqrt(max(1 + r[0, 0] - r[1, 1] - r[2, 2], 0.0))
-            q = [(r[2, 1] - r[1, 2]) / (4 * q1), q1, (r[0, 1] + r[1, 0]) / (4 * q1), (r[0, 2] + r[2, 0]) / (4 * q1)]
-        elif k == 2:
-            q2 = 0.5 * np.sqrt(max(1 - r[0, 0] + r[1, 1] - r[2, 2], 0.0))
-            q = [(r[0, 2] - r[2, 0]) / (4 * q2), (r[0, 1] + r[1, 0]) / (4 * q2), q2, (r[1, 2] + r[2, 1]) / (4 * q2)]
-        else:
-            q3 = 0.5 * np.sqrt(max(1 - r[0, 0] - r[1, 1] + r[2, 2], 0.0))
-            q = [(r[1, 0] - r[0, 1]) / (4 * q3), (r[0, 2] + r[2, 0]) / (4 * q3), (r[1, 2] + r[2, 1]) / (4 * q3), q3]
-        q = np.array(q)
-        return q if q[0] >= 0 else -q
-    raise ValueError(f"unknown EO type {eo_type!r}")
-
-
-# -- additional parameters (seed 000, ch. 11) ------------------------------------------------
-def ap_basis(ap_type: str, xb, yb, zb, base=None):
-    """Partial derivatives (fx, fy), each (m, n_par), of dx, dy w.r.t. the parameters of
-    one AP set at reduced image coordinates xb, yb, zb = -c (metres); dx = fx @ values."""
-    xb, yb, zb = np.asarray(xb, float), np.asarray(yb, float), np.asarray(zb, float)
-    one, zero = np.ones_like(xb), np.zeros_like(xb)
-    r2 = xb * xb + yb * yb
-    sx, sy = xb / zb, yb / zb
-    if ap_type == "inner-or":
-        cols = [(one, zero), (zero, one), (-sx, -sy)]
-    elif ap_type == "radial-dist":
-        cols = [(xb * r2, yb * r2), (xb * r2 ** 2, yb * r2 ** 2), (xb * r2 ** 3, yb * r2 ** 3)]
-    elif ap_type == "decentering-dist":
-        cols = [(3 * xb ** 2 + yb ** 2, 2 * xb * yb), (2 * xb * yb, 3 * yb ** 2 + xb ** 2)]
-    elif ap_type == "in-plane":
-        x2y2 = xb ** 2 * yb ** 2
-        cols = [(xb, zero), (yb, zero), (xb * yb, zero), (yb ** 2, zero), (xb ** 2 * yb, zero),
-                (xb * yb ** 2, zero), (x2y2, zero), (zero, xb * yb), (zero, xb ** 2), (zero, xb ** 2 * yb),
-                (zero, xb * yb ** 2), (zero, x2y2)]
-    elif ap_type == "out-of-plane":
-        d2, x2y2, d4 = xb ** 2 - yb ** 2, xb ** 2 * yb ** 2, xb ** 4 - yb ** 4
-        cols = [(d2 * sx, d2 * sy), (x2y2 * sx, x2y2 * sy), (d4 * sx, d4 * sy)]
-    elif ap_type == "p12":
-        b2 = base ** 2
-        k, l_ = xb ** 2 - 2 / 3 * b2, yb ** 2 - 2 / 3 * b2
-        cols = [(xb, -yb), (yb, xb), (-2 * k, xb * yb), (xb * yb, -2 * l_), (l_, zero), (zero, k),
-                (xb * l_, zero), (zero, yb * k), (yb * k, zero), (zero, xb * l_), (k * l_, zero), (zero, k * l_)]
-    elif ap_type == "p44":
-        cols = _p44(xb, yb, base, one, zero)
-    elif ap_type in ("gap", "australis"):
-        radial = [(xb * r2, yb * r2), (xb * r2 ** 2, yb * r2 ** 2), (xb * r2 ** 3, yb * r2 ** 3)]
-        dec = [(r2 + 2 * xb ** 2, 2 * xb * yb), (2 * xb * yb, r2 + 2 * yb ** 2)]
-        io = [(one, zero), (zero, one), (-sx, -sy)]
-        if ap_type == "gap":
-            cols = io + [(-xb, zero), (yb, xb)] + radial + dec
-        else:
-            cols = io + radial + dec + [(xb, zero), (yb, zero)]
-    else:
-        raise ValueError(f"unknown AP set type {ap_type!r}")
-    fx = np.stack([c[0] for c in cols], axis=-1)
-    fy = np.stack([c[1] for c in cols], axis=-1)
-    return fx, fy
-
-
-def _p44(x, y, b, one, zero):
-    """Gruen's 44-parameter orthogonal polynomial (eq. 11.8, as printed)."""
-    b2, b4 = b * b, b ** 4
-    k, l_ = x * x - b2 / 2, y * y - b2 / 2
-    p, q = x * x - 17 / 20 * b2, y * y - 17 / 20 * b2
-    r = x * x * (x * x - 31 / 28 * b2) + 9 / 70 * b4
-    s = y * y * (y * y - 31 / 28 * b2) + 9 / 70 * b4
-    xy = x * y
-    fx = {1: x, 2: y, 3: xy, 4: l_, 6: -10 / 7 * k, 7: x * p, 8: y * k, 9: x * l_, 10: y * q, 15: r, 16: xy * p,
-          17: k * l_, 18: xy * q, 19: s, 25: y * r, 26: x * l_ * p, 27: y * k * q, 28: x * s, 33: l_ * r,
-          34: xy * p * q, 35: k * s, 39: y * q * r, 40: x * p * s, 43: r * s}
-    fy = {1: -y, 2: x, 3: -10 / 7 * l_, 5: k, 6: xy, 11: x * p, 12: y * k, 13: x * l_, 14: y * q, 20: r,
-          21: xy * p, 22: k * l_, 23: xy * q, 24: s, 29: y * r, 30: x * l_ * p, 31: y * k * q, 32: x * s,
-          36: l_ * r, 37: xy * p * q, 38: k * s, 41: y * q * r, 42: x * p * s, 44: r * s}
-    return [(fx.get(i, zero), fy.get(i, zero)) for i in range(1, 45)]
-
-
-# -- the model ----------------------------------------------------------------------------------
 class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
 
@@ -205,8 +59,6 @@ class BundleBlockModel(FunctionalModel):
         self.lsp = lsp
         self.warnings: list[str] = list(case.warnings)
         self.max_iterations = lsp.max_iter
-        self.history: list[dict] = []
-        self.changes: list[np.ndarray] = []
         self._setup_points()
         self._setup_stations()
         self._setup_aps()
@@ -281,7 +133,6 @@ class BundleBlockModel(FunctionalModel):
             if s in case.stations:
                 self.stations[s] = case.stations[s]
             else:   # automatic approximations only: a free station
-                from snoop.io.dgap import Station
                 n = EO_TYPES[default_type][0]
                 self.stations[s] = Station(s, default_type, self.lsp.unit_angle, np.zeros(3),
                                            np.full(3, self.lsp.smax_u), np.zeros(n), np.full(n, self.lsp.smax_u))
@@ -369,7 +220,7 @@ class BundleBlockModel(FunctionalModel):
                 self.approximation_info["intersected"][p] = (v, ee)
         self.parameters.initial = x
 
-    def _full_eo(self, x):
+    def full_eo(self, x):
         out = {}
         for s in self.station_ids:
             v = self.eo_values[s].copy()
@@ -379,7 +230,7 @@ class BundleBlockModel(FunctionalModel):
             out[s] = v
         return out
 
-    def _full_aps(self, x):
+    def full_aps(self, x):
         out = []
         for a, idx in zip(self.ap_sets, self.ap_index):
             v = a.values.astype(float).copy()
@@ -388,7 +239,7 @@ class BundleBlockModel(FunctionalModel):
             out.append(v)
         return out
 
-    def _full_points(self, x):
+    def full_points(self, x):
         v = self.pt_values.copy()
         m = self.pt_index >= 0
         v[m] = x[self.pt_index[m]]
@@ -403,7 +254,7 @@ class BundleBlockModel(FunctionalModel):
         xb = np.array([ip.x - c.xp for ip, c in zip(ips, cams)])
         yb = np.array([ip.y - c.yp for ip, c in zip(ips, cams)])
         zb = np.array([-c.c for c in cams])
-        aps = self._full_aps(x)
+        aps = self.full_aps(x)
         for a, vals in zip(self.ap_sets, aps):
             sel = np.array([c.id == a.camera for c in cams])
             if sel.any():
@@ -416,7 +267,7 @@ class BundleBlockModel(FunctionalModel):
         """Spatial intersection (least squares over all rays) of ``points`` from the EOs in
         x. Returns coordinates (k, 3) and the RMS distance of the rays (k,) in metres."""
         case = self.case
-        eo = self._full_eo(x)
+        eo = self.full_eo(x)
         where = {p: i for i, p in enumerate(points)}
         rows = [k for k in self.obs_rows if case.image_points[k].point in where and
                 not case.image_points[k].removed]
@@ -504,15 +355,14 @@ class BundleBlockModel(FunctionalModel):
         u = 4 * len(imgs) + 2 * len(tie)
         a = sp.csr_matrix((vals, (rows, cols)), shape=(r, u))
         scale = 1.0 / np.maximum(np.sqrt(np.asarray(a.multiply(a).sum(axis=0)).ravel()), 1e-300)
-        a = a @ sp.diags(scale)
-        n = (a.T @ a).tocsc()
+        similarity = LinearModel(a @ sp.diags(scale), np.array(rhs))
+        similarity.parameters.point_blocks = [np.array([4 * len(imgs) + 2 * k, 4 * len(imgs) + 2 * k + 1])
+                                              for k in range(len(tie))]
         try:
-            sol = spla.spsolve(n, a.T @ np.array(rhs)) * scale
-        except Exception as exc:  # pragma: no cover
-            raise DatumDefect(f"automatic approximations: planar block not solvable ({exc})", []) from None
-        if not np.all(np.isfinite(sol)):
+            sol = adjust(similarity, 1.0).x * scale
+        except AdjustmentError:
             raise DatumDefect("automatic approximations: the planar similarity block is not determined "
-                              "(images not connected to 2 control points)", [])
+                              "(images not connected to 2 control points)", []) from None
         self.approximation_info["planar"] = {}
         for i in imgs:
             a_, b_, c_, d_ = sol[4 * ii[i]:4 * ii[i] + 4]
@@ -540,7 +390,7 @@ class BundleBlockModel(FunctionalModel):
         for k in self.obs_rows:
             ip = case.image_points[k]
             for c, l, s in (("x", ip.x, ip.sx), ("y", ip.y, ip.sy)):
-                kind.append("image-point"); group.append(ip.image); point.append(ip.point); comp.append(c)
+                kind.append(BundleKind.IMAGE_POINT); group.append(ip.image); point.append(ip.point); comp.append(c)
                 obs.append(l); sig.append(s); act.append(not ip.removed); unit.append(u_id)
             u_id += 1
         self.n_image_rows = len(kind)
@@ -552,7 +402,7 @@ class BundleBlockModel(FunctionalModel):
                 st = self.point_state[p][k]
                 is_check = k in self.point_checks[p]
                 if st == "observed" or is_check:
-                    kind.append("control"); group.append("control"); point.append(p); comp.append("XYZ"[k])
+                    kind.append(BundleKind.CONTROL); group.append("control"); point.append(p); comp.append("XYZ"[k])
                     obs.append(self.point_given[p][k]); act.append(not is_check and st == "observed")
                     sig.append(self.point_sigma[p][k] if st == "observed" else
                                case.points[p].sxyz[k] if case.points[p].sxyz[k] <= lsp.smax else 1.0)
@@ -570,7 +420,7 @@ class BundleBlockModel(FunctionalModel):
             file_sig = st.file_sigmas()
             for k, n in enumerate(self.eo_names[s]):
                 if lsp.state(file_sig[k]) == "observed":
-                    kind.append("eo"); group.append(s); point.append(s); comp.append(n)
+                    kind.append(BundleKind.EO); group.append(s); point.append(s); comp.append(n)
                     obs.append(val_all[k]); sig.append(sig_all[k]); act.append(True)
                     unit.append(u_id + (0 if k < 3 else 1))
                     self.param_rows.append((len(kind) - 1, self.eo_index[s][k]))
@@ -578,7 +428,7 @@ class BundleBlockModel(FunctionalModel):
         for a, idx in zip(self.ap_sets, self.ap_index):
             for k, n in enumerate(a.names):
                 if lsp.state(a.sigmas[k]) == "observed":
-                    kind.append("ap"); group.append(a.id); point.append(a.camera); comp.append(n)
+                    kind.append(BundleKind.AP); group.append(a.id); point.append(a.camera); comp.append(n)
                     obs.append(a.values[k]); sig.append(a.sigmas[k]); act.append(True); unit.append(u_id)
                     self.param_rows.append((len(kind) - 1, idx[k]))
                     u_id += 1
@@ -588,7 +438,7 @@ class BundleBlockModel(FunctionalModel):
             if self.stations[s].eo_type == QUAT:
                 idx = self.eo_index[s][3:]
                 if np.any(idx >= 0):
-                    kind.append("constraint"); group.append(s); point.append(s); comp.append("q'q")
+                    kind.append(BundleKind.CONSTRAINT); group.append(s); point.append(s); comp.append("q'q")
                     obs.append(1.0); sig.append(self.case.sigma0 / np.sqrt(lsp.constr_wt)); act.append(True)
                     unit.append(u_id)
                     u_id += 1
@@ -614,7 +464,7 @@ class BundleBlockModel(FunctionalModel):
     # -- functional model --------------------------------------------------------------------
     def _rotations(self, x):
         """R (S,3,3), dR (S,4,3,3) and unknown indices (S,7) of all stations at x."""
-        eo = self._full_eo(x)
+        eo = self.full_eo(x)
         ns = len(self.station_ids)
         rr = np.zeros((ns, 3, 3))
         dr = np.zeros((ns, 4, 3, 3))
@@ -638,7 +488,7 @@ class BundleBlockModel(FunctionalModel):
         comp = np.zeros(n)
         rows, cols, vals = [], [], []
         rr, dr, x0, sidx = self._rotations(x)
-        pts = self._full_points(x)
+        pts = self.full_points(x)
         m = len(self.obs_rows)
         if m:
             st, pj = self._img_station, self._img_point
@@ -657,7 +507,7 @@ class BundleBlockModel(FunctionalModel):
             rx, ry = 2 * ra, 2 * ra + 1
             # AP corrections
             if self.ap_sets:
-                aps = self._full_aps(x)
+                aps = self.full_aps(x)
                 xb, yb = self._xobs - self._xp, self._yobs - self._yp
                 zb = -c
                 mode = self.lsp.ap_derivs
@@ -715,7 +565,7 @@ class BundleBlockModel(FunctionalModel):
             comp[row] = x[ui]
             rows.append(np.array([row])); cols.append(np.array([ui])); vals.append(np.array([1.0]))
         for row, s in self.quat_rows:
-            q = self._full_eo(x)[s][3:]
+            q = self.full_eo(x)[s][3:]
             comp[row] = q @ q
             idx = self.eo_index[s][3:]
             sel = idx >= 0
@@ -725,30 +575,21 @@ class BundleBlockModel(FunctionalModel):
                                                         np.concatenate(cols).astype(np.int64))), shape=(n, u))
         else:
             jac = sp.csr_matrix((n, u))
-        self._record(x, comp, jac)
         return comp, jac
 
-    def _record(self, x, comp, jac):
-        """Iteration bookkeeping for the listing: vtPv at x, and the linearisation kept for
-        the linearised vtPv of the next step (what DGAP prints per iteration)."""
-        obs = self.observations
-        if np.array_equal(x, self.parameters.initial):
-            self.history = []
-            self.changes = []
-        p = np.where(obs.active, (self.case.sigma0 / obs.sigma) ** 2, 0.0)
-        vtpv = float(np.sum(p * (comp - obs.observed) ** 2))
-        self.history.append({"vtpv": vtpv})
-        self._last = (comp, jac, p)
+    def elimination_action(self, kind, group, point, component):
+        """An image point is removed from its image (still listed with its discrepancy);
+        a control point, an observed EO or AP parameter gets weight 0 (a check value
+        whose discrepancy is listed). Constraints are not eliminated."""
+        if kind == BundleKind.IMAGE_POINT:
+            return Action.REMOVE
+        if kind in (BundleKind.CONTROL, BundleKind.EO, BundleKind.AP):
+            return Action.WEIGHT_0
+        return None
 
     def update(self, x, dx):
         """x + dx; quaternions are normalised afterwards (eq. 10.6)."""
-        dx = np.asarray(dx, float)
-        self.changes.append(dx.copy())
-        if getattr(self, "_last", None) is not None and self.history:
-            comp, jac, p = self._last
-            v_lin = comp + jac @ dx - self.observations.observed
-            self.history[-1]["vtpv_linearised_next"] = float(np.sum(p * v_lin ** 2))
-        x = x + dx
+        x = x + np.asarray(dx, float)
         for s in self.station_ids:
             if self.stations[s].eo_type == QUAT:
                 idx = self.eo_index[s][3:]
@@ -757,40 +598,13 @@ class BundleBlockModel(FunctionalModel):
                     x[idx] = q / np.linalg.norm(q)
         return x
 
-    # -- results ----------------------------------------------------------------------------
+    # -- results in the model's terms ---------------------------------------------------
     def angle_factor(self, eo_type):
         """Factor from radians to the output angle unit (.lsp unit_angle)."""
         return 1.0 if eo_type == QUAT else 1.0 / ANGLE_UNITS[self.lsp.unit_angle]
 
-    def station_results(self, result) -> dict:
-        """Adjusted EO per station: values and sigmas (metres, radians), rotation matrix,
-        state of each parameter."""
-        sig = result.parameter_sigmas()
-        eo = self._full_eo(result.x)
-        out = {}
-        for s in self.station_ids:
-            st = self.stations[s]
-            idx = self.eo_index[s]
-            sg = np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0)
-            states = [self.lsp.state(v) for v in st.file_sigmas()]
-            out[s] = {"values": eo[s], "sigmas": sg, "states": states, "names": self.eo_names[s],
-                      "initial": self._initial_eo(s), "R": rotation_matrix(st.eo_type, eo[s][3:]),
-                      "type": st.eo_type}
-        return out
-
-    def _initial_eo(self, s):
-        return self._full_eo(self.parameters.initial)[s]
-
-    def point_results(self, result) -> dict:
-        sig = result.parameter_sigmas()
-        pts = self._full_points(result.x)
-        out = {}
-        for j, p in enumerate(self.point_ids):
-            idx = self.pt_index[j]
-            out[p] = {"xyz": pts[j], "sigmas": np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0),
-                      "states": self.point_state[p], "checks": self.point_checks[p],
-                      "type": self.point_type(p)}
-        return out
+    def initial_eo(self, s):
+        return self.full_eo(self.parameters.initial)[s]
 
     def point_type(self, p) -> str:
         """DGAP's classification: co (any coordinate not free), ch (check), in (new point)."""
@@ -799,200 +613,3 @@ class BundleBlockModel(FunctionalModel):
         if self.point_checks[p]:
             return "ch"
         return "in"
-
-    def points_json(self, result) -> dict:
-        """Adjusted coordinates and a posteriori sigmas in metres; fixed coordinates carry
-        their given values and sigma 0."""
-        return {p: {"X": r["xyz"][0], "Y": r["xyz"][1], "Z": r["xyz"][2],
-                    "sX": r["sigmas"][0], "sY": r["sigmas"][1], "sZ": r["sigmas"][2], "type": r["type"]}
-                for p, r in self.point_results(result).items()}
-
-    def stations_json(self, result) -> dict:
-        """Xo, Yo, Zo (m) and a1.. (the file's parameterisation, in the .lsp angle unit)."""
-        out = {}
-        for s, r in self.station_results(result).items():
-            f = self.angle_factor(r["type"])
-            v, sg = r["values"], r["sigmas"]
-            rec = {"Xo": v[0], "Yo": v[1], "Zo": v[2], "sXo": sg[0], "sYo": sg[1], "sZo": sg[2]}
-            for k in range(3, len(v)):
-                rec[f"a{k - 2}"] = v[k] * f
-                rec[f"sa{k - 2}"] = sg[k] * f
-            rec["rotation_matrix"] = r["R"].tolist()
-            rec["type"] = r["type"]
-            rec["parameters"] = r["names"][3:]
-            rec["unit_angle"] = "1" if r["type"] == QUAT else self.lsp.unit_angle
-            out[s] = rec
-        return out
-
-    def check_point_analysis(self, result) -> dict:
-        """Differences DX = X* - X (given minus adjusted, seed 000 eq. 13.3) at check
-        coordinates, with count, maximum of |D|, mean and RMS per component (metres)."""
-        pts = self._full_points(result.x)
-        rows = []
-        for row, j, k, ui in self.coord_rows:
-            p = self.point_ids[j]
-            if k in self.point_checks[p]:
-                rows.append((p, k, self.point_given[p][k] - pts[j, k]))
-        return _difference_summary(rows, "check")
-
-    def control_residuals(self, result) -> dict:
-        """Residuals v = adjusted - given of observed control coordinates (metres)."""
-        rows = []
-        for row, j, k, ui in self.coord_rows:
-            p = self.point_ids[j]
-            if k not in self.point_checks[p]:
-                rows.append((p, k, result.v[row]))
-        return _difference_summary(rows, "control")
-
-    def additional_parameters(self, result) -> list:
-        """Adjusted AP values, sigmas and the t-test of seed 000 11.10: t = (X - X0)/s with
-        X0 the file's value; |t| > t_quantile: significant."""
-        sig = result.parameter_sigmas()
-        vals = self._full_aps(result.x)
-        out = []
-        for a, v, idx in zip(self.ap_sets, vals, self.ap_index):
-            for k, n in enumerate(a.names):
-                rec = {"set": a.id, "type": a.type, "camera": a.camera, "parameter": n, "value": v[k],
-                       "given": a.values[k]}
-                if idx[k] < 0:
-                    rec.update(sigma=0.0, t=None, state="eliminated")
-                else:
-                    s = sig[idx[k]]
-                    t = (v[k] - a.values[k]) / s if s > 0 else np.inf
-                    rec.update(sigma=s, t=t, state="significant" if abs(t) > self.lsp.t_quantile
-                               else "not significant")
-                out.append(rec)
-        return out
-
-    def image_residuals(self, result) -> dict:
-        """Per image: (point, vx, vy, active, control flag) rows and RMS / mean (metres) of
-        the active residuals; 'all' summarises every image."""
-        obs = self.observations
-        out, allx, ally = {}, [], []
-        for t in range(self.n_image_rows // 2):
-            i = 2 * t
-            img = obs.group[i]
-            rec = out.setdefault(img, {"rows": []})
-            p = obs.point[i]
-            rec["rows"].append((p, result.v[i], result.v[i + 1], bool(obs.active[i]), self.point_type(p)))
-        for img, rec in out.items():
-            act = [(vx, vy) for _, vx, vy, a, _ in rec["rows"] if a]
-            arr = np.array(act) if act else np.zeros((0, 2))
-            rec["n"] = len(arr)
-            rec["rms"] = np.sqrt(np.mean(arr ** 2, axis=0)) if len(arr) else np.array([np.nan, np.nan])
-            rec["mean"] = np.mean(arr, axis=0) if len(arr) else np.array([np.nan, np.nan])
-            allx += list(arr[:, 0])
-            ally += list(arr[:, 1])
-        arr = np.column_stack([allx, ally]) if allx else np.zeros((0, 2))
-        summary = {"n": len(arr), "rms": np.sqrt(np.mean(arr ** 2, axis=0)) if len(arr) else [np.nan] * 2,
-                   "mean": np.mean(arr, axis=0) if len(arr) else [np.nan] * 2}
-        return {"images": out, "all": summary}
-
-    def correlations(self, result, limit=None) -> list:
-        """Correlation coefficients r_ij = q_ij / sqrt(q_ii q_jj) (seed 000 eq. 14.1) above
-        ``limit`` (default ccoef_lim) within each station, each point, each AP set, and
-        between AP sets and the stations of their camera."""
-        limit = self.lsp.ccoef_lim if limit is None else limit
-        groups = []
-        for s in self.station_ids:
-            idx = self.eo_index[s]
-            groups.append(idx[idx >= 0])
-        for j in range(len(self.point_ids)):
-            idx = self.pt_index[j]
-            groups.append(idx[idx >= 0])
-        for a, idx in zip(self.ap_sets, self.ap_index):
-            own = idx[idx >= 0]
-            for s in self.station_ids:
-                imgs = [i for i in self.image_ids if self.case.images[i].station == s
-                        and self.case.images[i].camera == a.camera]
-                if imgs:
-                    e = self.eo_index[s]
-                    groups.append(np.concatenate([own, e[e >= 0]]))
-            groups.append(own)
-        ii, jj = [], []
-        seen = set()
-        for g in groups:
-            for a_ in range(len(g)):
-                for b_ in range(a_ + 1, len(g)):
-                    key = (min(g[a_], g[b_]), max(g[a_], g[b_]))
-                    if key not in seen:
-                        seen.add(key)
-                        ii.append(key[0])
-                        jj.append(key[1])
-        if not ii:
-            return []
-        ii, jj = np.array(ii), np.array(jj)
-        q = result.qxx_pairs(ii, jj)
-        d = result.qxx_diagonal()
-        r = q / np.sqrt(d[ii] * d[jj])
-        par = self.parameters
-        sel = np.flatnonzero(np.abs(r) > limit)
-        return [{"a": par.label(ii[k]), "b": par.label(jj[k]), "r": float(r[k])} for k in sel]
-
-    def iteration_history(self, result) -> list:
-        """Per iteration: vtPv of the linearised system and sigma0 a posteriori (as DGAP
-        prints them), vtPv at the new values, the largest changes of the unknowns per
-        class (metres; rotations radians) and the first unknown that failed the
-        convergence check."""
-        out = []
-        f = result.redundancy
-        for it, (h0, h, dx) in enumerate(zip(self.history, self.history[1:], self.changes), 1):
-            lin = h0.get("vtpv_linearised_next", h["vtpv"])
-            rec = {"iteration": it, "vtpv": lin, "sigma0": np.sqrt(lin / f) if f > 0 else None,
-                   "vtpv_at_new_values": h["vtpv"]}
-            for cls, sel in (("object_points", self.param_kind == "point"), ("eo", self.param_kind == "eo"),
-                             ("ap", self.param_kind == "ap")):
-                rec[f"max_change_{cls}"] = float(np.abs(dx[sel]).max()) if sel.any() else None
-            failed = np.flatnonzero(np.abs(dx) > self.convergence_tolerance)
-            rec["convergence_failed_at"] = self.parameters.label(failed[0]) if len(failed) else None
-            out.append(rec)
-        return out
-
-    def extra_json(self, result) -> dict:
-        res = self.image_residuals(result)
-        out = {
-            "check_point_analysis": _jsonable_summary(self.check_point_analysis(result)),
-            "control_point_residuals": _jsonable_summary(self.control_residuals(result)),
-            "additional_parameters": self.additional_parameters(result),
-            "iteration_history": self.iteration_history(result),
-            "image_residuals_rms": {img: {"n": r["n"], "rms_x": r["rms"][0], "rms_y": r["rms"][1],
-                                          "mean_x": r["mean"][0], "mean_y": r["mean"][1]}
-                                    for img, r in res["images"].items()},
-            "image_residuals_rms_all": {"n": res["all"]["n"], "rms_x": res["all"]["rms"][0],
-                                        "rms_y": res["all"]["rms"][1]},
-            "unused_rays": [{"image": self.case.image_points[k].image, "point": self.case.image_points[k].point,
-                             "reason": why} for k, why in self.unused_rays],
-            "intersected_points": {p: {"X": v[0], "Y": v[1], "Z": v[2], "e": e}
-                                   for p, (v, e) in self.approximation_info["intersected"].items()},
-            "approximations": self.case.approximations,
-            "unit_objc": self.lsp.unit_objc, "unit_angle": self.lsp.unit_angle,
-        }
-        if self.case.correlations:
-            out["correlations"] = self.correlations(result)
-        return out
-
-    def listing(self, result) -> str:
-        from snoop.report.dgap_listing import dgap_listing
-        return dgap_listing(self, result)
-
-
-def _difference_summary(rows, what) -> dict:
-    per = {}
-    for p, k, d in rows:
-        per.setdefault(p, [None, None, None])[k] = d
-    stats = {}
-    for k, c in enumerate("XYZ"):
-        v = np.array([d for p, kk, d in rows if kk == k])
-        stats[c] = {"n": len(v), "max_abs": float(np.abs(v).max()) if len(v) else 0.0,
-                    "mean": float(v.mean()) if len(v) else 0.0,
-                    "rms": float(np.sqrt(np.mean(v ** 2))) if len(v) else 0.0}
-    return {"points": per, "summary": stats, "what": what}
-
-
-def _jsonable_summary(s):
-    return {"points": {p: {"XYZ"[k]: v for k, v in enumerate(d) if v is not None} for p, d in s["points"].items()},
-            "summary": s["summary"]}
-
-
-UNIT_LENGTH = LENGTH_UNITS
-AP_NAMES = AP_TYPES

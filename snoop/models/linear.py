@@ -2,14 +2,20 @@
 
 Used for cross-checks against statsmodels and as the template for further linear
 functional models (levelling networks: one height unknown per point, observed height
-differences). ``design`` may be dense or sparse (n x u).
+differences). ``design`` may be dense or sparse (n x u). Every row is its own test
+unit and can be removed (weight 0).
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
+from snoop.data.linear import LinearCase
+from snoop.problem import Action, FunctionalModel, ObservationKind, ObservationTable, ParameterTable
+
+
+class LinearKind(ObservationKind):
+    OBSERVATION = ("observation", 5, "observation {point}")
 
 
 class LinearModel(FunctionalModel):
@@ -19,9 +25,10 @@ class LinearModel(FunctionalModel):
         a = sp.csr_matrix(design)
         n, u = a.shape
         self.jacobian = a
+        self.warnings = []
         sigma = np.ones(n) if sigma is None else np.broadcast_to(np.asarray(sigma, float), (n,)).copy()
         self.observations = ObservationTable(
-            kind=np.array(["observation"] * n, dtype=object), group=np.array(["-"] * n, dtype=object),
+            kind=np.array([LinearKind.OBSERVATION] * n, dtype=object), group=np.array(["-"] * n, dtype=object),
             point=np.array([str(i + 1) for i in range(n)], dtype=object),
             component=np.array(["l"] * n, dtype=object), observed=np.asarray(observed, float),
             sigma=sigma, active=np.ones(n, bool) if active is None else np.asarray(active, bool),
@@ -30,5 +37,13 @@ class LinearModel(FunctionalModel):
         self.parameters = ParameterTable(block=np.array(["unknown"] * u, dtype=object),
                                          name=np.array(names, dtype=object), initial=np.zeros(u))
 
+    @classmethod
+    def from_case(cls, case: LinearCase) -> "LinearModel":
+        sigma = case.sigma if case.sigma is not None else case.sigma0
+        return cls(case.design, case.observed, sigma, case.names, case.active_rows())
+
     def evaluate(self, x):
         return self.jacobian @ x, self.jacobian
+
+    def elimination_action(self, kind, group, point, component):
+        return Action.REMOVE

@@ -28,11 +28,15 @@ from collections import Counter, defaultdict
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse import csgraph
 
+from snoop.data.planar import PlanarCase
 from snoop.errors import DatumDefect
-from snoop.io.planar import PlanarCase
-from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
+from snoop.problem import Action, FunctionalModel, ObservationKind, ObservationTable, ParameterTable, connected_parts
+
+
+class PlanarKind(ObservationKind):
+    CONTROL = ("control", 0, "control {point} {component}")
+    MODEL_POINT = ("model-point", 1, "model {group} point {point} {component}")
 
 
 class PlanarBlockModel(FunctionalModel):
@@ -129,7 +133,7 @@ class PlanarBlockModel(FunctionalModel):
         self.constant = np.concatenate([np.zeros(nm_obs), np.tile([x0, y0], nc)])
         xy_comp = np.tile(np.array(["x", "y"], dtype=object), len(meas) + nc)
         self.observations = ObservationTable(
-            kind=np.array(["model-point"] * nm_obs + ["control"] * (2 * nc), dtype=object),
+            kind=np.array([PlanarKind.MODEL_POINT] * nm_obs + [PlanarKind.CONTROL] * (2 * nc), dtype=object),
             group=np.array([ms[k].model for k in meas for _ in (0, 1)] + ["control"] * (2 * nc), dtype=object),
             point=np.array([ms[k].point for k in meas for _ in (0, 1)] + [c.point for c in ctrl for _ in (0, 1)],
                            dtype=object),
@@ -152,6 +156,17 @@ class PlanarBlockModel(FunctionalModel):
     # -- functional model ----------------------------------------------------------
     def evaluate(self, x):
         return self.jacobian @ x + self.constant, self.jacobian
+
+    def elimination_action(self, kind, group, point, component):
+        """Seed 002: a control point goes to weight group 2 (weight 0), a tie point
+        measurement (both coordinates) is detached into a single point, a single
+        component is removed (kept in the listing with its discrepancy)."""
+        if kind == PlanarKind.CONTROL:
+            return Action.WEIGHT_0
+        if kind == PlanarKind.MODEL_POINT:
+            tie = len(self.models_of_point.get(point, ())) >= 2
+            return Action.DETACH if tie and component in ("xy", "yx") else Action.REMOVE
+        return None
 
     # -- datum ---------------------------------------------------------------------
     def _check_datum(self):
@@ -183,16 +198,11 @@ class PlanarBlockModel(FunctionalModel):
                     [f"model {m}" for m in models])
 
     def model_parts(self) -> np.ndarray:
-        """Connected part of each model (models linked through common unknown points)."""
-        # model observations come first in the observation order
-        m_act = self.observations.active[:len(self._obs_model)]
-        nm, npnt = len(self.model_ids), len(self.unknown_points)
-        g = sp.csr_matrix((np.ones(int(m_act.sum())), (self._obs_model[m_act], nm + self._obs_point[m_act])),
-                          shape=(nm + npnt, nm + npnt))
-        _, lab = csgraph.connected_components(g, directed=False)
+        """Connected part of each model (models linked through common unknown points),
+        numbered in the order of the models."""
+        _, par_part, _ = connected_parts(self.jacobian, self.observations.active)
         first = {}
-        out = np.array([first.setdefault(l, len(first)) for l in lab[:nm]])
-        return out
+        return np.array([first.setdefault(lab, len(first)) for lab in par_part[0:self.u_models:4]], np.int64)
 
     # -- results in the input's terms ---------------------------------------------
     def transformed(self, x) -> np.ndarray:
@@ -221,27 +231,3 @@ class PlanarBlockModel(FunctionalModel):
         d0 = d + self.ground_offset[1] - b * cx - a * cy
         return {"scale": float(np.hypot(a, b)), "rotation_gon": float(np.arctan2(b, a) * 200 / np.pi),
                 "a": float(a), "b": float(b), "c": float(c0), "d": float(d0)}
-
-    # -- JSON ----------------------------------------------------------------------
-    def points_json(self, result) -> dict:
-        """Adjusted coordinates and their a posteriori sigmas (metres)."""
-        sig = result.parameter_sigmas()
-        out = {}
-        for p, (X, Y) in self.point_coordinates(result.x).items():
-            j = self.u_models + 2 * self.point_index[p]
-            out[p] = {"X": X, "Y": Y, "sX": sig[j], "sY": sig[j + 1]}
-        return out
-
-    def extra_json(self, result) -> dict:
-        parts = self.model_parts()
-        return {"models": {m: {**self.transformation(result.x, m), "part": int(parts[k]) + 1}
-                           for k, m in enumerate(self.model_ids)},
-                "single_points": [{"model": self.case.measurements[k].model,
-                                   "point": self.case.measurements[k].point}
-                                  for k in self.single_points]}
-
-    # -- listing -------------------------------------------------------------------
-    def listing(self, result) -> str:
-        """PAT-M 4 listing of this adjustment (seed 002, Abb. 3-10)."""
-        from snoop.report.patm import patm_listing
-        return patm_listing(self, result)

@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from snoop.geometry.rotations import rotation_matrix
+
 GON = np.pi / 200.0
 
 
 def _rot_pok(phi, omega, kappa):
     """Eq. 10.3 (phi-omega-kappa, rotated axes), radians."""
-    from snoop.models.bundle import rotation_matrix
     return rotation_matrix("ext-ori-pok-rot", np.array([phi, omega, kappa]))
 
 

@@ -17,7 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from snoop.io.planar import ControlPoint, Measurement, PlanarCase
+from snoop.adjust import adjust
+from snoop.data.planar import ControlPoint, Measurement, PlanarCase
+from snoop.models.planar import PlanarBlockModel
+from snoop.statistics import BMethod, observation_statistics
 
 
 @dataclass
@@ -152,9 +155,6 @@ def inject_blunders(block: SyntheticPlanar, count: int, size, seed: int = 0,
 def mdb_sizes(block: SyntheticPlanar, factor: float, bmethod=None):
     """A ``size`` function for inject_blunders: ``factor`` x the MDB (the larger of the
     point's x and y MDBs in the clean block), in ground metres."""
-    from snoop.adjust import adjust
-    from snoop.models.planar import PlanarBlockModel
-    from snoop.statistics import BMethod, observation_statistics
     model = PlanarBlockModel(block.case)
     res = adjust(model, block.case.sigma0)
     st = observation_statistics(res, bmethod or BMethod())
@@ -186,12 +186,12 @@ def score(screening, blunders: list) -> dict:
     found = set()
     false = []
     for e in screening.kept_out:
-        keys = {key(e["kind"], e["group"], e["point"])}
-        keys |= {key(a["kind"], a["group"], a["point"]) for a in e.get("ambiguous_with", [])}
+        keys = {key(e.kind, e.group, e.point)}
+        keys |= {key(a["kind"], a["group"], a["point"]) for a in e.ambiguous_with}
         hit = keys & wanted
         if hit:
             found |= hit
         else:
             false.append(e)
     return {"blunders": len(wanted), "found": len(found), "false": len(false),
-            "missed": sorted(wanted - found), "false_items": [(e["kind"], e["group"], e["point"]) for e in false]}
+            "missed": sorted(wanted - found), "false_items": [(e.kind, e.group, e.point) for e in false]}

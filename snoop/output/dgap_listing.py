@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from snoop.io.dgap import ANGLE_UNITS, EO_TYPES, LENGTH_UNITS
+from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES, LENGTH_UNITS
+from snoop.geometry.rotations import rotation_matrix
+from snoop.output.bundle_results import (additional_parameters, check_point_analysis, control_residuals, correlations,
+                                 image_residuals, iteration_history, point_results, station_results)
 
 RULE = "=" * 40
 
@@ -157,7 +160,7 @@ def dgap_listing(model, result) -> str:
               f"{n:<8}{_state(lsp.state(sg)):<7}{v:14.5f}{sg:12.1e}")
         w("")
         w("Rotation matrix:")
-        w(_matrix(model_rotation(st.eo_type, st.angles)))
+        w(_matrix(rotation_matrix(st.eo_type, st.angles)))
     w("")
     # -- initialisation ------------------------------------------------------------------
     w("*** Start initialize adjustment")
@@ -247,16 +250,17 @@ def dgap_listing(model, result) -> str:
     w("")
     # -- iterations ----------------------------------------------------------------------
     w("*** Start iteration loop")
-    hist = model.iteration_history(result)
+    hist = iteration_history(model, result)
+    steps = [step.step for step in result.iteration_log]
     xs = [model.parameters.initial]
-    for dx in model.changes:
+    for dx in steps:
         xs.append(xs[-1] + dx)
-    for rec, dx, x_old, x_new in zip(hist, model.changes, xs, xs[1:]):
+    for rec, dx, x_old, x_new in zip(hist, steps, xs, xs[1:]):
         w("")
         w(f"Iteration number {rec['iteration']}")
         w("")
         if pr.print_unknowns[1]:
-            eo_old, eo_new = model._full_eo(x_old), model._full_eo(x_new)
+            eo_old, eo_new = model.full_eo(x_old), model.full_eo(x_new)
             w("Exterior orientations")
             w(RULE)
             for s in model.station_ids:
@@ -303,7 +307,7 @@ def dgap_listing(model, result) -> str:
     w(f"Number of iterations: {result.iterations}")
     w("")
     # -- residuals -----------------------------------------------------------------------
-    res = model.image_residuals(result)
+    res = image_residuals(model, result)
     w("Residuals of image coords.")
     w(RULE)
     w(f"Limit for printing residuals: {lsp.res_lim * 1e6:.2f} um")
@@ -346,8 +350,8 @@ def dgap_listing(model, result) -> str:
     w(f"vtpv (all observations) : {result.vtpv:.3e}   sigma 0 a posteriori : {result.sigma0:.3e}")
     w("")
     # -- adjusted unknowns -----------------------------------------------------------------
-    pres = model.point_results(result)
-    sres = model.station_results(result)
+    pres = point_results(model, result)
+    sres = station_results(model, result)
     w("*** Final (adjusted) unknown parameters ***")
     w("")
     _object_point_heading(w, ul)
@@ -380,7 +384,7 @@ def dgap_listing(model, result) -> str:
         w(_matrix(r["R"]))
     w("")
     # -- control and check points ----------------------------------------------------------
-    cr = model.control_residuals(result)
+    cr = control_residuals(model, result)
     w("Control point residuals")
     w(RULE)
     w(f"{'Point ID':>10} {'X/' + ul:>12} {'Y/' + ul:>12} {'Z/' + ul:>10} {'vX/' + ul:>8} {'vY/' + ul:>8} "
@@ -395,7 +399,7 @@ def dgap_listing(model, result) -> str:
     w("")
     w(_summary_block("Std. dev. from control point residuals", cr["summary"], "v", ul, lu, "residuals"))
     w("")
-    ca = model.check_point_analysis(result)
+    ca = check_point_analysis(model, result)
     w("Check point analysis")
     w(RULE)
     w(f"{'Point ID':>10} {'X-new/' + ul:>12} {'Y-new/' + ul:>12} {'Z-new/' + ul:>10} {'DX/' + ul:>8} "
@@ -450,7 +454,7 @@ def dgap_listing(model, result) -> str:
         w("")
         w("Rotation matrix:")
         w(_matrix(r["R"]))
-    aps = model.additional_parameters(result)
+    aps = additional_parameters(model, result)
     if aps:
         w("")
         w("Additional parameters")
@@ -461,7 +465,7 @@ def dgap_listing(model, result) -> str:
             t = "---" if a["t"] is None else f"{a['t']:8.2f}"
             w(f"{a['set']:>10} {a['parameter']:>7} {a['value']:14.6e} {a['sigma']:12.4e} {t:>8}  {a['state']}")
     if case.correlations:
-        cor = model.correlations(result)
+        cor = correlations(model, result)
         w("")
         w(f"Correlation coefficients |r| > {lsp.ccoef_lim:.2f}")
         w(RULE)
@@ -472,11 +476,6 @@ def dgap_listing(model, result) -> str:
     w("")
     w("*** Processing completed ***")
     return "\n".join(out) + "\n"
-
-
-def model_rotation(eo_type, angles):
-    from snoop.models.bundle import rotation_matrix
-    return rotation_matrix(eo_type, angles)
 
 
 def _matrix(r):

@@ -3,30 +3,15 @@ from __future__ import annotations
 
 import io
 
-import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-
-def _f(x, d=3):
-    if x is None:
-        return "-"
-    try:
-        if not np.isfinite(x):
-            return "-"
-    except TypeError:
-        return str(x)
-    return f"{x:.{d}f}"
+from snoop.output.format import fmt as _f
+from snoop.problem import unit_label
 
 
-def _item(e) -> str:
-    where = "control" if e["kind"] == "control" else f"{'model' if e['kind'] == 'model-point' else 'image'} {e['group']}"
-    return f"{where} {e['point']} {e['component']}"
-
-
-def _short(u) -> str:
-    where = "control" if u.kind == "control" else f"{'model' if u.kind == 'model-point' else 'image'} {u.group}"
-    return f"{where} {u.point} {u.component}"
+def _scale(sr):
+    return getattr(sr.final_model, "display_scale", (1.0, ""))
 
 
 def history_table(sr) -> Table:
@@ -38,14 +23,10 @@ def history_table(sr) -> Table:
     for rec in sr.runs:
         gt = rec.global_test
         gtext = f"{gt['statistic']:.4g} {'<=' if gt['passed'] else '>'} {gt['critical']:.4g}"
-        largest = "-" if rec.largest is None else f"{_short(rec.largest)} ({rec.largest.ratio:.2f})"
+        largest = "-" if rec.largest is None else f"{rec.largest.label()} ({rec.largest.ratio:.2f})"
         t.add_row(str(rec.run), str(rec.n), str(rec.u), str(rec.redundancy), f"{rec.sigma0:.4g}",
                   f"{rec.vtpv:.4g}", gtext, largest, str(len(rec.eliminated)))
     return t
-
-
-def _scale(sr):
-    return getattr(sr.final_model, "display_scale", (1.0, ""))
 
 
 def elimination_table(sr) -> Table:
@@ -59,17 +40,12 @@ def elimination_table(sr) -> Table:
         for label in rec.reinstated:
             t.add_row(str(rec.run), f"[green]{label}[/green]", "", "", "", "", "", "", "put back")
         for e in rec.eliminated:
-            t.add_row(str(rec.run), _item(e), f"{e['statistic']:.2f}/{e['critical']:.2f}", _f(e["w"], 1),
-                      _f(e["tau"], 2), _f(e["redundancy_number"], 2), _f(k * e["nabla"]), _f(k * e["mdb"]),
-                      e["action"] + (" (put back later)" if e.get("reinstated") else ""))
+            t.add_row(str(rec.run), e.label, f"{e.statistic:.2f}/{e.critical:.2f}", _f(e.w, 1),
+                      _f(e.tau, 2), _f(e.redundancy_number, 2), _f(k * e.nabla), _f(k * e.mdb),
+                      str(e.action) + (" (put back later)" if e.reinstated else ""))
         for label, reason in rec.refused:
             t.add_row(str(rec.run), f"[yellow]{label}[/yellow]", "", "", "", "", "", "", "refused: " + reason[:70])
     return t
-
-
-def _short(u) -> str:
-    where = "control" if u.kind == "control" else f"{'model' if u.kind == 'model-point' else 'image'} {u.group}"
-    return f"{where} {u.point} {u.component}"
 
 
 def retest_table(sr) -> Table:
@@ -79,12 +55,13 @@ def retest_table(sr) -> Table:
     for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
         t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right")
     for rt in sr.retests:
-        e = rt["elimination"]
-        t.add_row(_item(e), str(rt.get("listed_as", "-")), _f(rt["statistic"], 2), _f(rt["critical"], 2),
-                  "-" if rt["significant"] is None else ("yes" if rt["significant"] else "no"),
-                  f"{_f(None if rt['nabla'] is None else k * rt['nabla'])} ({rt.get('dominant_component', '')})",
-                  _f(rt.get("redundancy_number"), 2),
-                  "put back" if e.get("reinstated") else "kept out")
+        e, u = rt.elimination, rt.unit
+        t.add_row(e.label, "-" if u is None else u.point, _f(None if u is None else u.statistic, 2),
+                  _f(None if u is None else u.critical, 2),
+                  "-" if u is None else ("yes" if u.significant else "no"),
+                  f"{_f(None if u is None else k * u.nabla)} ({'' if u is None else u.dominant})",
+                  _f(None if u is None else u.redundancy_number, 2),
+                  "put back" if e.reinstated else "kept out")
     return t
 
 
@@ -102,17 +79,12 @@ def not_checkable_table(sr, limit: int = 12) -> Table | None:
     return t
 
 
-def verdict(sr) -> str:
-    fin = sr.runs[-1]
-    kept = sr.kept_out
-    gt = fin.global_test
-    if not kept:
-        head = "no gross error found"
-    else:
-        head = f"{len(kept)} gross error(s) found and eliminated: " + ", ".join(_item(e) for e in kept)
-    return (f"{head}; final sigma0 {fin.sigma0:.4g} (a priori {sr.final_result.sigma0_prior:.4g}), "
-            f"global test {'passed' if gt['passed'] else 'REJECTED'} "
-            f"({gt['statistic']:.1f} vs {gt['critical']:.1f}, f = {fin.redundancy})")
+def ambiguity_lines(sr) -> list:
+    """One line per kept-out elimination whose test cannot be told apart from others."""
+    return [f"{e.label} cannot be told apart from "
+            + ", ".join(f"{unit_label(a['kind'], a['group'], a['point'], a['component'])} (|rho| {a['rho']:.3f})"
+                        for a in e.ambiguous_with)
+            for e in sr.kept_out if e.ambiguous_with]
 
 
 def print_screening(sr, console) -> None:
@@ -128,10 +100,8 @@ def print_screening(sr, console) -> None:
         console.print(elimination_table(sr))
     if sr.retests:
         console.print(retest_table(sr))
-    for e in sr.kept_out:
-        if e.get("ambiguous_with"):
-            console.print(f"[yellow]ambiguous:[/yellow] {_item(e)} cannot be told apart from " + ", ".join(
-                f"{_item(a)} (|rho| {a['rho']:.3f})" for a in e["ambiguous_with"]))
+    for line in ambiguity_lines(sr):
+        console.print(f"[yellow]ambiguous:[/yellow] {line}")
     t = not_checkable_table(sr)
     if t is not None:
         console.print(t)
@@ -141,9 +111,10 @@ def print_screening(sr, console) -> None:
         for col in ("observation", "weight factor", "statistic"):
             t.add_column(col)
         for w in low:
-            t.add_row(_item(w), f"{w['weight_factor']:.3g}", f"{w['statistic']:.2f}")
+            t.add_row(unit_label(w["kind"], w["group"], w["point"], w["component"]), f"{w['weight_factor']:.3g}",
+                      f"{w['statistic']:.2f}")
         console.print(t)
-    console.print(verdict(sr))
+    console.print(sr.verdict())
 
 
 def print_batch_table(rows, console) -> None:
@@ -156,12 +127,13 @@ def print_batch_table(rows, console) -> None:
             continue
         sr = r["result"]
         fin = sr.runs[-1]
-        t.add_row(sr.case_name, str(len(sr.runs)), ", ".join(_item(e) for e in sr.kept_out) or "none",
+        t.add_row(sr.case_name, str(len(sr.runs)), ", ".join(e.label for e in sr.kept_out) or "none",
                   f"{fin.sigma0:.4g}", "passed" if fin.global_test["passed"] else "rejected", str(r["exit_code"]))
     console.print(t)
 
 
-def screening_summary(sr) -> str:
+def screening_text(sr, width: int = 140) -> str:
+    """All of the above as plain text."""
     buf = io.StringIO()
-    print_screening(sr, Console(file=buf, width=140, force_terminal=False))
+    print_screening(sr, Console(file=buf, width=width, force_terminal=False))
     return buf.getvalue()

@@ -1,4 +1,5 @@
-"""Compact rich summaries for the terminal."""
+"""The terminal tables of one adjustment (``snoop adjust``): the overview and the worst
+observations by |w|."""
 from __future__ import annotations
 
 import io
@@ -7,16 +8,8 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from snoop.statistics import BMethod, global_test, normal_critical, observation_statistics
-
-
-POORLY_CONTROLLED = 0.1   # redundancy number below which an observation is poorly controlled
-
-
-def _fmt(x, digits=3):
-    if x is None or (isinstance(x, float) and not np.isfinite(x)):
-        return "-"
-    return f"{x:.{digits}f}"
+from snoop.output.format import fmt as _fmt
+from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, normal_critical, observation_statistics
 
 
 def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alpha_global: float = 0.05):
@@ -39,7 +32,7 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
         head.add_row("convergence", f"NOT converged after {result.iterations} iterations")
     st = observation_statistics(result, bmethod)
     obs = result.observations
-    weak = np.flatnonzero(obs.active & (st.redundancy_numbers < POORLY_CONTROLLED))
+    weak = np.flatnonzero(result.active & (st.redundancy_numbers < POORLY_CONTROLLED))
     if len(weak):
         order_weak = weak[np.argsort(st.redundancy_numbers[weak])]
         shown = ", ".join(f"{obs.label(i)} ({st.redundancy_numbers[i]:.3f})" for i in order_weak[:8])
@@ -55,9 +48,9 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
     order = np.argsort(-np.nan_to_num(np.abs(st.w), nan=-1))[:worst]
     for i in order:
         flag = "!" if abs(st.w[i]) > crit else ""
-        if st.redundancy_numbers[i] < 0.1:
-            flag += " r<0.1"
-        table.add_row(obs.label(i) + ("" if obs.active[i] else " (weight 0)"), _fmt(k * result.v[i]),
+        if st.redundancy_numbers[i] < POORLY_CONTROLLED:
+            flag += f" r<{POORLY_CONTROLLED:g}"
+        table.add_row(obs.label(i) + ("" if result.active[i] else " (weight 0)"), _fmt(k * result.v[i]),
                       _fmt(st.redundancy_numbers[i], 2), _fmt(st.w[i], 2), _fmt(st.tau[i], 2),
                       _fmt(k * st.nabla[i]), _fmt(k * st.mdb[i]), flag)
     return head, table

@@ -45,11 +45,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from snoop.statistics import BMethod, normal_critical, observation_statistics
+from snoop.output.format import fmt as _f
+from snoop.statistics import POORLY_CONTROLLED, BMethod, normal_critical, observation_statistics
 
 CHV_BASE = 3.0
 
@@ -127,15 +128,12 @@ def _rms(values) -> tuple[float, int]:
     return float(np.sqrt(np.mean(values ** 2))), int(len(values))
 
 
-def is_planar(model) -> bool:
-    return hasattr(model, "observation_of_measurement") and hasattr(model, "transformed")
-
-
 def patm_statistics(model, result) -> PatmStatistics:
     """The STATISTICS block (Abb. 4) of one run of the planar block."""
     case = model.case
     obs = result.observations
-    mp = (obs.kind == "model-point") & obs.active
+    active = result.active
+    mp = (obs.kind == "model-point") & active
     control_points = set(model.control)
     in_control = np.array([p in control_points for p in obs.point], bool)
     ctl = obs.kind == "control"
@@ -144,8 +142,8 @@ def patm_statistics(model, result) -> PatmStatistics:
         c = obs.component == comp
         rms[("MP", comp)] = _rms(result.v[mp & c])
         rms[("CH", comp)] = _rms(result.v[mp & c & in_control])
-        rms[("CP1", comp)] = _rms(result.v[ctl & c & obs.active])
-        rms[("CP2", comp)] = _rms(result.v[ctl & c & ~obs.active])
+        rms[("CP1", comp)] = _rms(result.v[ctl & c & active])
+        rms[("CP2", comp)] = _rms(result.v[ctl & c & ~active])
     models_of = {}
     for m in case.measurements:
         models_of.setdefault(m.point, set()).add(m.model)
@@ -198,7 +196,7 @@ def listing_rows(model, result, check_values=None) -> list:
                 continue
             vals, flag = [], ""
             for i, check in ((ix, cx), (iy, cy)):
-                if obs.active[i]:
+                if result.active[i]:
                     v = float(result.v[i])
                     vals.append(v)
                     flag += chv_char(v, check)
@@ -214,7 +212,7 @@ def listing_rows(model, result, check_values=None) -> list:
         c = model.control[p]
         ix, iy = model.observation_of_control[p]
         code = codes.get(p) or f"HO {len(model.models_of_point.get(p, []))}"
-        act_x, act_y = bool(obs.active[ix]), bool(obs.active[iy])
+        act_x, act_y = bool(result.active[ix]), bool(result.active[iy])
         group = "1" if act_x and act_y else "2" if not (act_x or act_y) else ("2y" if act_x else "2x")
         rows.append(ListingRow("control", "", p, float(c.X), float(c.Y), code,
                                float(result.v[ix]), float(result.v[iy]), group))
@@ -259,8 +257,12 @@ def statistics_text(st: PatmStatistics) -> str:
 def patm_listing(model, result, title: str | None = None) -> str:
     """The whole PAT-M 4 listing of one run as plain text."""
     st = patm_statistics(model, result)
+    return patm_text(st, listing_rows(model, result, st.check_values), title)
+
+
+def patm_text(st: PatmStatistics, rows: list, title: str | None = None) -> str:
+    """The PAT-M 4 listing from its statistics block and rows."""
     cx, cy = st.check_values
-    rows = listing_rows(model, result, st.check_values)
     out = []
     if title:
         out += [title, "=" * len(title), ""]
@@ -286,24 +288,26 @@ def patm_listing(model, result, title: str | None = None) -> str:
 
 # -- modern listing --------------------------------------------------------------
 def modern_rows(result, bmethod: BMethod = BMethod(), alpha: float | None = None,
-                min_redundancy: float = 0.10, eliminated=(), order: str = "file", limit: int | None = None) -> list:
+                min_redundancy: float = POORLY_CONTROLLED, eliminated=(), order: str = "file",
+                limit: int | None = None) -> list:
     """Per observation v, r, w, tau, nabla, MDB and a flag, as dicts.
 
     ``alpha`` the per-test level of the run's one-dimensional test (default alpha0);
-    ``eliminated`` ELIMINATION dicts decided after this run (flagged ``ELIM``);
+    ``eliminated`` the Elimination records decided after this run (flagged ``ELIM``);
     ``order`` "file" or "worst" (largest |w| first)."""
     obs = result.observations
     st = observation_statistics(result, bmethod)
     crit = normal_critical(alpha if alpha is not None else bmethod.alpha0)
     elim = set()
     for e in eliminated:
-        for comp in e["component"]:
-            elim.add((e["kind"], "control" if e["kind"] == "control" else str(e["group"]), str(e["point"]), comp))
+        for comp in e.component:
+            elim.add((e.kind, "control" if e.kind == "control" else str(e.group), str(e.point), comp))
     rows = []
+    active = result.active
     for i in range(len(obs)):
         flags = []
         w = float(st.w[i])
-        if not obs.active[i]:
+        if not active[i]:
             flags.append("wt0")
         elif st.redundancy_numbers[i] < min_redundancy:
             flags.append("r<")
@@ -314,17 +318,13 @@ def modern_rows(result, bmethod: BMethod = BMethod(), alpha: float | None = None
         rows.append({"index": i, "kind": obs.kind[i], "group": str(obs.group[i]), "point": str(obs.point[i]),
                      "component": obs.component[i], "label": obs.label(i), "v": float(result.v[i]),
                      "r": float(st.redundancy_numbers[i]), "w": w, "tau": float(st.tau[i]),
-                     "nabla": float(st.nabla[i]), "mdb": float(st.mdb[i]), "active": bool(obs.active[i]),
+                     "nabla": float(st.nabla[i]), "mdb": float(st.mdb[i]), "active": bool(active[i]),
                      "flag": " ".join(flags)})
     if order == "worst":
         rows.sort(key=lambda r: -abs(r["w"]) if np.isfinite(r["w"]) else math.inf)
     elif order != "file":
         raise ValueError(f"order must be 'file' or 'worst', not {order!r}")
     return rows[:limit] if limit else rows
-
-
-def _f(x, d=3):
-    return "-" if x is None or not np.isfinite(x) else f"{x:.{d}f}"
 
 
 def modern_listing(rows: list, critical: float | None = None) -> str:
@@ -340,30 +340,6 @@ def modern_listing(rows: list, critical: float | None = None) -> str:
 
 
 # -- per run -------------------------------------------------------------------
-def ensure_runs(sr):
-    """A ScreeningResult whose runs carry their model and result (``keep_runs``);
-    re-screens the initial case when they do not (the loop is deterministic)."""
-    if all(getattr(rec, "result", None) is not None for rec in sr.runs):
-        return sr
-    from snoop.strategy import screen
-    new = screen(sr.initial_case, replace(sr.settings, keep_runs=True))
-    if len(new.runs) != len(sr.runs):
-        raise RuntimeError("re-screening with keep_runs gave a different number of runs")
-    return new
-
-
 def run_title(sr, rec) -> str:
     kind = "clean solution" if rec is sr.runs[-1] else f"run {rec.run}"
     return f"{sr.case_name}: adjustment run {rec.run} of {len(sr.runs)} ({kind}), sigma0 {rec.sigma0:.4g}"
-
-
-def run_listings(sr, order: str = "file", limit: int | None = None) -> list:
-    """[(RunRecord, PAT-M text or None, modern rows, critical)] for every run."""
-    sr = ensure_runs(sr)
-    bm = sr.settings.bmethod()
-    out = []
-    for rec in sr.runs:
-        text = patm_listing(rec.model, rec.result, run_title(sr, rec)) if is_planar(rec.model) else None
-        rows = modern_rows(rec.result, bm, rec.alpha, sr.settings.min_redundancy, rec.eliminated, order, limit)
-        out.append((rec, text, rows, normal_critical(rec.alpha)))
-    return out

@@ -1,12 +1,9 @@
 """Figures of the report, drawn with matplotlib's Agg renderer (no display, no pyplot
-state): the block overview (the paper's Abb. 1 and 2: model outlines as the convex
-hull of each model's points, points, residual vectors to scale with a scale bar,
+state): the planar block overview (the paper's Abb. 1 and 2: model outlines as the
+convex hull of each model's points, points, residual vectors to scale with a scale bar,
 flagged and eliminated points marked), sigma0 per run, and the distribution of w
-against N(0, 1).
-
-Models other than the planar block get an overview only when they offer
-``plot_points(result)``, returning ``{point id: (X, Y)}`` (planimetric coordinates of
-the points to draw); otherwise it is skipped.
+against N(0, 1). Which model gets which overview is its presenter's business
+(:mod:`snoop.output.presenter`).
 """
 from __future__ import annotations
 
@@ -64,15 +61,13 @@ def _hull(points: np.ndarray) -> np.ndarray | None:
     return np.vstack([hull, hull[:1]])
 
 
-def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figure | None:
+def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figure:
     """Planar block: model outlines, points and residual vectors of one run.
 
     ``flagged``: (model, point) pairs with a CHV digit in this run; ``eliminated``:
-    ELIMINATION dicts to mark (point ids are marked wherever they appear)."""
-    if not hasattr(model, "transformed"):
-        return _points_overview(model, result, title, eliminated)
+    Elimination records to mark (point ids are marked wherever they appear)."""
     case = model.case
-    obs = result.observations
+    active = result.active
     xy = model.transformed(result.x)
     fig = Figure(figsize=(8.2, 6.6))
     ax = fig.add_subplot(1, 1, 1)
@@ -89,12 +84,12 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
     # residual vectors of the model points (adjusted = transformed + v)
     base, vec = [], []
     for k, (ix, iy) in enumerate(model.observation_of_measurement):
-        if ix < 0 or not (obs.active[ix] and obs.active[iy]):
+        if ix < 0 or not (active[ix] and active[iy]):
             continue
         base.append(xy[k])
         vec.append((result.v[ix], result.v[iy]))
     for p, (ix, iy) in model.observation_of_control.items():
-        if obs.active[ix] and obs.active[iy]:
+        if active[ix] and active[iy]:
             c = model.control[p]
             base.append((c.X, c.Y))
             vec.append((result.v[ix], result.v[iy]))
@@ -122,8 +117,8 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
     ax.plot(tie[:, 0], tie[:, 1], ".", color="black", ms=3, zorder=2, label="tie point")
     for group, face in ((1, "black"), (2, "none")):
         cp = np.array([pts[p] for p, c in model.control.items() if p in pts and
-                       (obs.active[model.observation_of_control[p][0]] or
-                        obs.active[model.observation_of_control[p][1]]) == (group == 1)]).reshape(-1, 2)
+                       (active[model.observation_of_control[p][0]] or
+                        active[model.observation_of_control[p][1]]) == (group == 1)]).reshape(-1, 2)
         if len(cp):
             ax.plot(cp[:, 0], cp[:, 1], "^", mfc=face, mec="black", ms=7, zorder=2,
                     label="control point" if group == 1 else "control point, weight 0")
@@ -139,7 +134,7 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
                 label="CHV flag (|v| >= check value)")
     marked = set()
     for e in eliminated:
-        p = e["point"]
+        p = e.point
         if p in marked:
             continue
         marked.add(p)
@@ -169,27 +164,6 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
     return fig
 
 
-def _points_overview(model, result, title, eliminated) -> Figure | None:
-    if not hasattr(model, "plot_points"):
-        return None
-    pts = model.plot_points(result)
-    if not pts:
-        return None
-    fig = Figure(figsize=(7.5, 6.0))
-    ax = fig.add_subplot(1, 1, 1)
-    arr = np.array([tuple(v)[:2] for v in pts.values()], float)
-    ax.plot(arr[:, 0], arr[:, 1], ".", color="black", ms=4, label="point")
-    for e in eliminated:
-        if e["point"] in pts:
-            X, Y = tuple(pts[e["point"]])[:2]
-            ax.plot([X], [Y], "o", mfc="none", mec=RED, ms=14, mew=2)
-            ax.annotate(e["point"], (X, Y), xytext=(8, 8), textcoords="offset points", color=RED)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.2)
-    return fig
-
-
 def sigma0_plot(sr) -> Figure:
     """sigma0 of every run (log scale) against the a priori sigma0, with what each run
     eliminated."""
@@ -201,7 +175,7 @@ def sigma0_plot(sr) -> Figure:
     for r in sr.runs:
         ok = r.global_test["passed"]
         ax.plot([r.run], [r.sigma0], "o", color="#2e8b57" if ok else RED, ms=7, zorder=2)
-        label = ", ".join(f"{e['point']} {e['component']}" for e in r.eliminated)
+        label = ", ".join(f"{e.point} {e.component}" for e in r.eliminated)
         if getattr(r, "reinstated", None):
             label = "put back " + ", ".join(r.reinstated)
         ax.annotate(f"{r.sigma0:.3g}" + (f"\nthen out: {label}" if label else ""), (r.run, r.sigma0),
@@ -234,7 +208,7 @@ def w_histogram(sr) -> Figure:
 
     def ws(result):
         st = observation_statistics(result, bm)
-        sel = result.observations.active & (st.redundancy_numbers >= sr.settings.min_redundancy) & np.isfinite(st.w)
+        sel = result.active & (st.redundancy_numbers >= sr.settings.min_redundancy) & np.isfinite(st.w)
         return st.w[sel]
 
     final = ws(sr.final_result)

@@ -10,24 +10,31 @@
 
 Content: summary (verdict, key figures), figures (block overview of the first and the
 clean run, sigma0 per run, distribution of w), the elimination history and re-tests
-(:mod:`snoop.report.history`), the comparison with a manual Fehlersuche when a log is
-given (:mod:`snoop.report.compare`), and per run the PAT-M listing
-(:mod:`snoop.report.patm`) with the worst observations of the modern listing. Models
-other than the planar block (bundle) get summary, history, w histogram and the modern
-listing; the block overview only when the model offers ``plot_points()``.
+(:mod:`snoop.output.history`), the comparison with a manual Fehlersuche when a log is
+given (:mod:`snoop.output.compare`), and per run the model's own listing (the PAT-M
+listing of a planar block, :mod:`snoop.output.patm`) with the worst observations of
+the modern listing. What is model-specific comes from the model's presenter
+(:mod:`snoop.output.presenter`): a model without a per-run listing or overview figure
+gets summary, history, sigma0 and w figures and the modern listing.
 """
 from __future__ import annotations
 
 import base64
 import html
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from rich.text import Text
 
-from snoop.report.compare import Comparison, ManualLog, Tab, compare, comparison_tables, read_manual_log
+from snoop.io.manual import ManualLog, read_manual_log
+from snoop.output.compare import Comparison, Tab, compare, comparison_tables, run_views
+from snoop.output.history import (ambiguity_lines, elimination_table, history_table, not_checkable_table,
+                                  retest_table)
+from snoop.output.json import screening_document, write_json
+from snoop.output.patm import modern_listing, modern_rows
+from snoop.output.presenter import Presenter
+from snoop.statistics import normal_critical
 
 
 # -- blocks ----------------------------------------------------------------------------
@@ -75,29 +82,27 @@ def _fmt(x, d=4):
 
 # -- content ---------------------------------------------------------------------------
 def _kept_out_text(sr, e) -> str:
-    from snoop.report.history import _item
-    rt = next((r for r in sr.retests if r["elimination"] is e), None)
-    text = f"{_item(e)} ({e['action']} after run {e['run']}"
-    if rt is not None and rt.get("nabla") is not None:
-        text += f"; estimated error {rt['nabla']:.3f} in {rt.get('dominant_component', '')} (clean re-test)"
-    return text + f"; r {e['redundancy_number']:.2f})"
+    rt = next((r for r in sr.retests if r.elimination is e), None)
+    text = f"{e.label} ({e.action} after run {e.run}"
+    if rt is not None and rt.nabla is not None:
+        text += f"; estimated error {rt.nabla:.3f} in {rt.unit.dominant} (clean re-test)"
+    return text + f"; r {e.redundancy_number:.2f})"
 
 
-def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[list, str, Comparison | None]:
-    """The report's sections, the listings text, and the comparison (or None)."""
-    from snoop.report import figures
-    from snoop.report.history import (_item, elimination_table, history_table, not_checkable_table,
-                                      retest_table, verdict)
-    from snoop.report.patm import is_planar, listing_rows, modern_listing, modern_rows, run_listings
+def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
+                   worst: int = 30) -> tuple[list, str, Comparison | None]:
+    """The report's sections, the listings text, and the comparison (or None). Reads the
+    runs kept by the screening (``keep_runs``); every run's view is built once."""
+    from snoop.output import figures   # matplotlib: the optional extra "report"
 
     sections = []
     fin = sr.runs[-1]
-    planar = is_planar(fin.model)
-    cmp = compare(sr, log) if log is not None else None
+    views = run_views(sr, presenter)
+    cmp = compare(sr, log, presenter, views) if log is not None else None
 
     # summary
     s = Section("Summary", anchor="summary")
-    s.blocks.append(("verdict", verdict(sr), bool(sr.kept_out)))
+    s.blocks.append(("verdict", sr.verdict(), bool(sr.kept_out)))
     if cmp is not None:
         s.blocks.append(("verdict", "Comparison with the manual Fehlersuche: " + cmp.verdict,
                          bool(cmp.manual_only or cmp.auto_only)))
@@ -127,18 +132,14 @@ def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[l
 
     # figures
     f = Section("Figures", anchor="figures")
-    listings = run_listings(sr, order="worst")
     first = sr.runs[0]
-    for rec, title in ((first, f"run 1: residuals before any elimination, sigma0 {first.sigma0:.3g}"),
-                       (fin, f"run {fin.run} (clean): residuals after the eliminations, sigma0 {fin.sigma0:.3g}")):
+    for rec, view, title in ((first, views[0], f"run 1: residuals before any elimination, sigma0 {first.sigma0:.3g}"),
+                             (fin, views[-1], f"run {fin.run} (clean): residuals after the eliminations, "
+                                              f"sigma0 {fin.sigma0:.3g}")):
         if rec is first and len(sr.runs) == 1 and rec is fin:
             title = f"run 1: residuals, sigma0 {rec.sigma0:.3g}"
-        flagged = []
-        if planar:
-            flagged = [(r.model, r.point) for r in listing_rows(rec.model, rec.result)
-                       if r.section == "model" and any(ch.isdigit() for ch in r.flag)]
         marks = rec.eliminated if rec is not fin else sr.kept_out
-        fig = figures.block_overview(rec.model, rec.result, f"{sr.case_name}, {title}", flagged, marks)
+        fig = presenter.overview(rec.model, rec.result, f"{sr.case_name}, {title}", view.flagged, marks)
         if fig is not None:
             f.blocks.append(Figure_(f"overview-run{rec.run}.png", figures.png_bytes(fig),
                                     f"Block overview, {title}. Grey: model outlines (convex hull of each model's "
@@ -148,7 +149,7 @@ def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[l
         if rec is fin:
             break
     if not f.blocks:
-        f.blocks.append("No block overview: this model type offers no planimetric plot (plot_points).")
+        f.blocks.append("No block overview: this model type has no overview figure yet.")
     f.blocks.append(Figure_("sigma0.png", figures.png_bytes(figures.sigma0_plot(sr)),
                             "sigma0 of every adjustment run, log scale, against the a priori sigma0."))
     f.blocks.append(Figure_("w.png", figures.png_bytes(figures.w_histogram(sr)),
@@ -165,10 +166,8 @@ def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[l
         h.blocks.append("After the loop every eliminated observation is tested again against the clean "
                         "solution (leave one out); its estimated error is the discrepancy.")
         h.blocks.append(tab_from_rich(retest_table(sr)))
-    for e in sr.kept_out:
-        if e.get("ambiguous_with"):
-            h.blocks.append(f"ambiguous: {_item(e)} cannot be told apart from "
-                            + ", ".join(f"{_item(a)} (|rho| {a['rho']:.3f})" for a in e["ambiguous_with"]))
+    for line in ambiguity_lines(sr):
+        h.blocks.append(f"ambiguous: {line}")
     nc = not_checkable_table(sr)
     if nc is not None:
         h.blocks.append(tab_from_rich(nc))
@@ -190,18 +189,20 @@ def build_sections(sr, log: ManualLog | None = None, worst: int = 30) -> tuple[l
                      "3 x RMS MP, else 1 + floor(log3(|v| / check value)), at most 9), then the observations "
                      f"with the largest |w| (all of them in listings.txt).")
     text_all = []
-    for rec, patm_text, rows, crit in listings:
+    bm = sr.settings.bmethod()
+    for rec, view in zip(sr.runs, views):
+        crit = normal_critical(rec.alpha)
+        rows = modern_rows(rec.result, bm, rec.alpha, sr.settings.min_redundancy, rec.eliminated, "worst")
         blocks = []
-        if patm_text is not None:
-            blocks.append(("pre", patm_text))
-            text_all.append(patm_text)
+        if view.listing is not None:
+            blocks.append(("pre", view.listing))
+            text_all.append(view.listing)
         head = f"run {rec.run}: sigma0 {rec.sigma0:.4g}" + (
-            "; eliminated after it: " + ", ".join(_item(e) for e in rec.eliminated) if rec.eliminated else "")
+            "; eliminated after it: " + ", ".join(e.label for e in rec.eliminated) if rec.eliminated else "")
         blocks.append(f"Modern listing, worst {min(worst, len(rows))} by |w| (critical {crit:.2f} at the "
                       f"run's per-test level {rec.alpha:.2g}):")
         blocks.append(("pre", modern_listing(rows[:worst], crit)))
-        full = modern_rows(rec.result, sr.settings.bmethod(), rec.alpha, sr.settings.min_redundancy,
-                           rec.eliminated, "file")
+        full = modern_rows(rec.result, bm, rec.alpha, sr.settings.min_redundancy, rec.eliminated, "file")
         text_all.append(f"{sr.case_name}: modern listing of run {rec.run}\n" + modern_listing(full, crit))
         li.blocks.append(("details", head, blocks, rec.run == 1))
     sections.append(li)
@@ -335,17 +336,15 @@ def render_markdown(sr, sections) -> str:
     return "\n".join(out)
 
 
-def write_report(sr, out_dir, manual=None, worst: int = 30) -> Path:
+def write_report(sr, out_dir, presenter: Presenter | None = None, manual=None, worst: int = 30) -> Path:
     """Write the report of ``sr`` into ``out_dir/<case>/``; returns the HTML file.
 
-    ``manual``: a manual log (path or :class:`ManualLog`) to compare with, or None."""
-    from snoop.report.patm import ensure_runs
-    from snoop.result import write_json
-    from snoop.strategy import screening_document
-
-    sr = ensure_runs(sr)
+    ``presenter``: the model's (``snoop.registry.presenter_for``); ``manual``: a manual
+    log (path or :class:`ManualLog`) to compare with, or None. The screening must have
+    kept its runs (``ScreenSettings(keep_runs=True)``)."""
+    presenter = presenter or Presenter()
     log = manual if isinstance(manual, ManualLog) or manual is None else read_manual_log(manual)
-    sections, listings, _ = build_sections(sr, log, worst)
+    sections, listings, _ = build_sections(sr, presenter, log, worst)
     d = Path(out_dir) / _slug(sr.case_name)
     d.mkdir(parents=True, exist_ok=True)
     for s in sections:
@@ -354,7 +353,7 @@ def write_report(sr, out_dir, manual=None, worst: int = 30) -> Path:
                 (d / b.name).write_bytes(b.png)
     (d / "report.md").write_text(render_markdown(sr, sections), encoding="utf-8")
     (d / "listings.txt").write_text(listings, encoding="utf-8")
-    write_json(screening_document(sr), d / "result.json")
+    write_json(screening_document(sr, presenter), d / "result.json")
     page = d / "index.html"
     page.write_text(render_html(sr, sections), encoding="utf-8")
     return page

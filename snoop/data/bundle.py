@@ -1,0 +1,365 @@
+"""The records of a bundle block (a DGAP project, seed 000 section 15) and its edits.
+
+``io.dgap`` reads them, ``models.bundle`` adjusts them. Conventions inside snoop:
+
+* lengths in metres: camera constant, principal point and image format of the camera
+  file are given in mm (15.4) and converted; image coordinates and their sigmas are
+  multiplied by the file's scale factor (15.6) and are then metres (frame cameras) or
+  pixels (CCD cameras; converted to metres with the pixel size, see :class:`Camera`);
+* angles in radians (the unit of every EO record is given in the file: rad, deg, gon);
+  quaternion elements are dimensionless;
+* ids are the strings of the files.
+
+Eliminations are made on a copy (:meth:`BundleCase.apply`, :meth:`BundleCase.revert`).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, CS_COMPONENTS, EO_TYPES
+from snoop.problem import Elimination
+
+
+@dataclass
+class PrOptions:
+    """Parameter/options file (15.2); only the single-ray option changes the result."""
+
+    single_ray: bool = False
+    print_check_approx: bool = False
+    print_check_rays: bool = False
+    print_intersection: bool = False
+    print_image_coords: bool = False
+    print_unknowns: tuple = (False, False, False, False, False)   # obj, eo, ap, pos, att
+    debug_upari: bool = False
+    debug_intersection: bool = False
+    ap_grid: tuple = (0, 0)
+    files: tuple = ("none", "none", "none", "none")
+
+
+@dataclass
+class LspOptions:
+    """Least-squares options (15.3). Sigmas and limits in metres / radians."""
+
+    sigma0: float = 1e-6
+    max_iter: int = 10
+    check: tuple = (False, False, True, True)          # obj, pcc, rot, geo(APs)
+    conv: tuple = (0.001, 0.001, 1e-6, 1e-8)
+    smin: float = 1e-30
+    smax: float = 1e30
+    smin_u: float = 1e-31
+    smax_u: float = 1e31
+    unksup_wt: float = 1e-10
+    constr_wt: float = 1e-10
+    ccoef_lim: float = 0.8
+    incr_crd: float = 1.0
+    incr_rot: float = 1e-3
+    t_quantile: float = 1.96
+    atpv_lim: float = 1e-4
+    res_lim: float = 1e-5
+    unit_objc: str = "m"
+    unit_angle: str = "rad"
+    adj_interface: str = "native"
+    ap_derivs: str = "image-coords-plus-aps"
+
+    def state(self, sigma: float) -> str:
+        """DGAP's status of a parameter by its sigma (8.1): fixed, observed or unknown."""
+        if sigma < self.smin:
+            return "fixed"
+        if sigma > self.smax:
+            return "unknown"
+        return "observed"
+
+
+@dataclass
+class Camera:
+    """A camera (15.4). ``c``, ``xp``, ``yp`` in metres. Frame cameras: ``format`` (sx, sy)
+    in metres, image coordinates metric. CCD cameras: ``pixels`` (nc, nr) and
+    ``pixel_size`` (sc, sr) in metres; image coordinates are pixel coordinates (column,
+    row) converted to metric image coordinates by x = (col - (nc-1)/2) sc,
+    y = ((nr-1)/2 - row) sr (origin at the sensor centre, y up; an assumption: seed 000
+    does not print the conversion)."""
+
+    id: str
+    name: str
+    type: str            # "frame" or "ccd"
+    c: float
+    xp: float
+    yp: float
+    format: tuple = (0.0, 0.0)
+    pixels: tuple = (0, 0)
+    pixel_size: tuple = (0.0, 0.0)
+    line: int | None = None
+
+    def to_metric(self, col, row):
+        if self.type != "ccd":
+            return col, row
+        nc, nr = self.pixels
+        sc, sr = self.pixel_size
+        return (col - (nc - 1) / 2.0) * sc, ((nr - 1) / 2.0 - row) * sr
+
+
+@dataclass
+class Image:
+    id: str
+    station: str
+    camera: str
+    type: str = "image-frame"
+    line: int | None = None
+
+
+@dataclass
+class ImagePoint:
+    """One measured image point. ``x``, ``y``, ``sx``, ``sy`` metric (metres) in the image
+    system; ``raw`` the four numbers of the file, ``scale`` the file's scale factor."""
+
+    image: str
+    point: str
+    x: float
+    y: float
+    sx: float
+    sy: float
+    raw: tuple
+    scale: float
+    file: str = ""
+    line: int | None = None
+    removed: bool = False    # eliminated by screening: listed, not an observation
+
+
+@dataclass
+class Station:
+    """Exterior orientation (15.7): projection centre (m), rotation parameters in radians
+    (quaternion: dimensionless), their sigmas, the file's angle unit and flags."""
+
+    id: str
+    eo_type: str
+    unit: str
+    X0: np.ndarray
+    sX0: np.ndarray
+    angles: np.ndarray
+    s_angles: np.ndarray
+    time: float | None = None
+    matrix_given: bool = False
+    file: str = ""
+    line: int | None = None
+    s_angles_file: np.ndarray | None = None   # sigmas as in the file (decide the state, 8.1)
+
+    def __post_init__(self):
+        if self.s_angles_file is None:
+            k = 1.0 if self.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[self.unit]
+            self.s_angles_file = np.asarray(self.s_angles, float) / k
+
+    def file_sigmas(self) -> np.ndarray:
+        """sXo, sYo, sZo, sa1.. as given in the file (metres, file angle unit)."""
+        return np.concatenate([self.sX0, self.s_angles_file])
+
+
+@dataclass
+class ObjectPoint:
+    """Given object coordinates (approximate for new points) and their sigmas, metres."""
+
+    id: str
+    xyz: np.ndarray
+    sxyz: np.ndarray
+    file: str = ""
+    line: int | None = None
+
+
+@dataclass
+class ControlSupport:
+    point: str
+    type: str            # in, co, ch
+    components: str      # xyz, xy, z
+    commented: bool = False
+    line: int | None = None
+
+
+@dataclass
+class APSet:
+    """A set of additional parameters (15.10) for the images of one camera. Values in
+    the units of metric reduced image coordinates in metres (dxp, dyp, dc in m; K1 in
+    m^-2, ...); ``base`` (p12, p44) in metres (the file gives mm)."""
+
+    type: str
+    id: str
+    camera: str
+    values: np.ndarray
+    sigmas: np.ndarray
+    base: float | None = None
+    line: int | None = None
+
+    @property
+    def names(self):
+        return AP_TYPES[self.type]
+
+
+# -- the case ---------------------------------------------------------------------------
+@dataclass
+class BundleCase:
+    """A DGAP project as :class:`snoop.models.bundle.BundleBlockModel` adjusts it."""
+
+    name: str
+    directory: Path
+    cfg_path: Path
+    files: list                      # [(keyword, filename, line)] of the .cfg
+    pr: PrOptions
+    lsp: LspOptions
+    cameras: dict
+    images: dict
+    image_points: list
+    stations: dict
+    points: dict
+    control_support: list
+    ap_sets: list
+    approximations: str = "given"    # "given", or "auto": PAT-B's automatic approximations
+    check_components: dict = field(default_factory=dict)   # from screening: point -> set of 0,1,2
+    correlations: bool = False       # list correlations above ccoef_lim
+    warnings: list = field(default_factory=list)
+    model_type: str = "bundle"
+    # sigmas of observed EO / AP parameters freed by screening: (kind, group, name) -> sigmas
+    original_sigmas: dict = field(default_factory=dict)
+
+    @property
+    def sigma0(self) -> float:
+        """A priori sigma of unit weight in metres (.lsp)."""
+        return self.lsp.sigma0
+
+    # -- stochastic status of object points ------------------------------------------
+    def point_sigmas(self) -> dict:
+        """Effective sigmas per point after control support (15.9) and screening, and
+        the components that are check coordinates: {id: (sigma (3,), set of checks)}."""
+        out = {p: (pt.sxyz.copy(), set()) for p, pt in self.points.items()}
+        for cs in self.control_support:
+            if cs.commented or cs.point not in out:
+                continue
+            s, checks = out[cs.point]
+            for k in CS_COMPONENTS[cs.components]:
+                if cs.type == "in":
+                    s[k] = self.lsp.smax_u
+                    checks.discard(k)
+                elif cs.type == "co":
+                    if s[k] > self.lsp.smax:
+                        s[k] = self.lsp.smin_u
+                    checks.discard(k)
+                else:
+                    s[k] = self.lsp.smax_u
+                    checks.add(k)
+        for p, comps in self.check_components.items():
+            if p in out:
+                s, checks = out[p]
+                for k in comps:
+                    s[k] = self.lsp.smax_u
+                    checks.add(k)
+        return out
+
+    # -- edits ----------------------------------------------------------------------
+    def apply(self, e: Elimination) -> tuple["BundleCase", Elimination]:
+        """A new case with ``e`` made: an image point is removed from its image (it stays
+        listed), a control point becomes a check point (all its coordinates), an observed
+        EO or AP parameter becomes a free unknown. Returns the case and ``e``."""
+        return self._change(e, undo=False), e
+
+    def revert(self, e: Elimination) -> "BundleCase":
+        """A new case with ``e`` undone."""
+        return self._change(e, undo=True)
+
+    def _change(self, e: Elimination, undo: bool) -> "BundleCase":
+        new = copy.copy(self)
+        kind, group, point = e.kind, str(e.group), str(e.point)
+        if kind == "image-point":
+            pts, found = [], False
+            for ip in self.image_points:
+                if ip.image == group and ip.point == point:
+                    ip = replace(ip, removed=not undo)
+                    found = True
+                pts.append(ip)
+            if not found:
+                raise ValueError(f"image {group} has no point {point}")
+            new.image_points = pts
+        elif kind == "control":
+            if point not in self.points:
+                raise ValueError(f"no object point {point}")
+            checks = {p: set(c) for p, c in self.check_components.items()}
+            cur = checks.setdefault(point, set())
+            if undo:
+                cur -= set(_components(e.component))
+            else:
+                cur |= set(range(3))      # the whole point becomes a check point
+            if not cur:
+                del checks[point]
+            new.check_components = checks
+        elif kind == "eo":
+            new.stations = dict(self.stations)
+            new.original_sigmas = dict(self.original_sigmas)
+            new.stations[group] = _free_eo(self.stations[group], e.component, undo, new.original_sigmas,
+                                           self.lsp.smax_u)
+        elif kind == "ap":
+            new.ap_sets = list(self.ap_sets)
+            new.original_sigmas = dict(self.original_sigmas)
+            for i, s in enumerate(self.ap_sets):
+                if s.id == group:
+                    new.ap_sets[i] = _free_ap(s, e.component, undo, new.original_sigmas, self.lsp.smax_u)
+        else:
+            raise ValueError(f"bundle block: cannot eliminate {kind!r}")
+        return new
+
+
+def _components(comp) -> tuple:
+    comp = str(comp or "xyz").lower()
+    out = tuple(sorted({"xyz".index(c) for c in comp if c in "xyz"}))
+    return out or (0, 1, 2)
+
+
+def _parameter_names(component: str, names) -> list:
+    """The parameter names that a tested component string concatenates ("Xo",
+    "XoYoZo", "a13"), split from the left, longest name first."""
+    out, rest = [], component
+    ordered = sorted(names, key=len, reverse=True)
+    while rest:
+        name = next((n for n in ordered if rest.startswith(n)), None)
+        if name is None:
+            raise ValueError(f"no parameter {component!r} among {', '.join(names)}")
+        out.append(name)
+        rest = rest[len(name):]
+    return out
+
+
+def _free_eo(st: Station, component: str, undo: bool, store: dict, free_sigma: float) -> Station:
+    """weight 0 for observed EO parameters (one, or a projection centre's three): they
+    become free unknowns (undo: back to their sigmas)."""
+    st = copy.deepcopy(st)
+    names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
+    for name in _parameter_names(component, names):
+        k = names.index(name)
+        key = ("eo", st.id, name)
+        if k < 3:
+            if undo:
+                st.sX0[k] = store.get(key, (st.sX0[k],))[0]
+            else:
+                store[key] = (st.sX0[k],)
+                st.sX0[k] = free_sigma
+        else:
+            kk = k - 3
+            if undo:
+                st.s_angles[kk], st.s_angles_file[kk] = store.get(key, (st.s_angles[kk], st.s_angles_file[kk]))
+            else:
+                store[key] = (st.s_angles[kk], st.s_angles_file[kk])
+                st.s_angles[kk] = st.s_angles_file[kk] = free_sigma
+    return st
+
+
+def _free_ap(s: APSet, component: str, undo: bool, store: dict, free_sigma: float) -> APSet:
+    """weight 0 for observed additional parameters (undo: back)."""
+    s = copy.deepcopy(s)
+    for name in _parameter_names(component, s.names):
+        k = list(s.names).index(name)
+        key = ("ap", s.id, name)
+        if undo:
+            s.sigmas[k] = store.get(key, s.sigmas[k])
+        else:
+            store[key] = s.sigmas[k]
+            s.sigmas[k] = free_sigma
+    return s

@@ -1,0 +1,241 @@
+"""The bundle block's results in its own terms, for the JSON and the DGAP listing:
+adjusted points and stations with their sigmas, control residuals, the check point
+analysis, the additional parameters with their t-test, image residuals per image,
+correlations on request, and the iteration history (from the adjuster's log).
+Lengths in metres, angles in radians unless a function says otherwise."""
+from __future__ import annotations
+
+import numpy as np
+
+from snoop.geometry.rotations import QUAT, rotation_matrix
+
+
+def station_results(model, result) -> dict:
+    """Adjusted EO per station: values and sigmas (metres, radians), rotation matrix,
+    state of each parameter."""
+    sig = result.parameter_sigmas()
+    eo = model.full_eo(result.x)
+    out = {}
+    for s in model.station_ids:
+        st = model.stations[s]
+        idx = model.eo_index[s]
+        sg = np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0)
+        states = [model.lsp.state(v) for v in st.file_sigmas()]
+        out[s] = {"values": eo[s], "sigmas": sg, "states": states, "names": model.eo_names[s],
+                  "initial": model.initial_eo(s), "R": rotation_matrix(st.eo_type, eo[s][3:]),
+                  "type": st.eo_type}
+    return out
+
+
+def point_results(model, result) -> dict:
+    sig = result.parameter_sigmas()
+    pts = model.full_points(result.x)
+    out = {}
+    for j, p in enumerate(model.point_ids):
+        idx = model.pt_index[j]
+        out[p] = {"xyz": pts[j], "sigmas": np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0),
+                  "states": model.point_state[p], "checks": model.point_checks[p],
+                  "type": model.point_type(p)}
+    return out
+
+
+def points_json(model, result) -> dict:
+    """Adjusted coordinates and a posteriori sigmas in metres; fixed coordinates carry
+    their given values and sigma 0."""
+    return {p: {"X": r["xyz"][0], "Y": r["xyz"][1], "Z": r["xyz"][2],
+                "sX": r["sigmas"][0], "sY": r["sigmas"][1], "sZ": r["sigmas"][2], "type": r["type"]}
+            for p, r in point_results(model, result).items()}
+
+
+def stations_json(model, result) -> dict:
+    """Xo, Yo, Zo (m) and a1.. (the file's parameterisation, in the .lsp angle unit)."""
+    out = {}
+    for s, r in station_results(model, result).items():
+        f = model.angle_factor(r["type"])
+        v, sg = r["values"], r["sigmas"]
+        rec = {"Xo": v[0], "Yo": v[1], "Zo": v[2], "sXo": sg[0], "sYo": sg[1], "sZo": sg[2]}
+        for k in range(3, len(v)):
+            rec[f"a{k - 2}"] = v[k] * f
+            rec[f"sa{k - 2}"] = sg[k] * f
+        rec["rotation_matrix"] = r["R"].tolist()
+        rec["type"] = r["type"]
+        rec["parameters"] = r["names"][3:]
+        rec["unit_angle"] = "1" if r["type"] == QUAT else model.lsp.unit_angle
+        out[s] = rec
+    return out
+
+
+def check_point_analysis(model, result) -> dict:
+    """Differences DX = X* - X (given minus adjusted, seed 000 eq. 13.3) at check
+    coordinates, with count, maximum of |D|, mean and RMS per component (metres)."""
+    pts = model.full_points(result.x)
+    rows = []
+    for row, j, k, ui in model.coord_rows:
+        p = model.point_ids[j]
+        if k in model.point_checks[p]:
+            rows.append((p, k, model.point_given[p][k] - pts[j, k]))
+    return _difference_summary(rows, "check")
+
+
+def control_residuals(model, result) -> dict:
+    """Residuals v = adjusted - given of observed control coordinates (metres)."""
+    rows = []
+    for row, j, k, ui in model.coord_rows:
+        p = model.point_ids[j]
+        if k not in model.point_checks[p]:
+            rows.append((p, k, result.v[row]))
+    return _difference_summary(rows, "control")
+
+
+def additional_parameters(model, result) -> list:
+    """Adjusted AP values, sigmas and the t-test of seed 000 11.10: t = (X - X0)/s with
+    X0 the file's value; |t| > t_quantile: significant."""
+    sig = result.parameter_sigmas()
+    vals = model.full_aps(result.x)
+    out = []
+    for a, v, idx in zip(model.ap_sets, vals, model.ap_index):
+        for k, n in enumerate(a.names):
+            rec = {"set": a.id, "type": a.type, "camera": a.camera, "parameter": n, "value": v[k],
+                   "given": a.values[k]}
+            if idx[k] < 0:
+                rec.update(sigma=0.0, t=None, state="eliminated")
+            else:
+                s = sig[idx[k]]
+                t = (v[k] - a.values[k]) / s if s > 0 else np.inf
+                rec.update(sigma=s, t=t, state="significant" if abs(t) > model.lsp.t_quantile
+                           else "not significant")
+            out.append(rec)
+    return out
+
+
+def image_residuals(model, result) -> dict:
+    """Per image: (point, vx, vy, active, control flag) rows and RMS / mean (metres) of
+    the active residuals; 'all' summarises every image."""
+    obs = model.observations
+    out, allx, ally = {}, [], []
+    for t in range(model.n_image_rows // 2):
+        i = 2 * t
+        img = obs.group[i]
+        rec = out.setdefault(img, {"rows": []})
+        p = obs.point[i]
+        rec["rows"].append((p, result.v[i], result.v[i + 1], bool(obs.active[i]), model.point_type(p)))
+    for img, rec in out.items():
+        act = [(vx, vy) for _, vx, vy, a, _ in rec["rows"] if a]
+        arr = np.array(act) if act else np.zeros((0, 2))
+        rec["n"] = len(arr)
+        rec["rms"] = np.sqrt(np.mean(arr ** 2, axis=0)) if len(arr) else np.array([np.nan, np.nan])
+        rec["mean"] = np.mean(arr, axis=0) if len(arr) else np.array([np.nan, np.nan])
+        allx += list(arr[:, 0])
+        ally += list(arr[:, 1])
+    arr = np.column_stack([allx, ally]) if allx else np.zeros((0, 2))
+    summary = {"n": len(arr), "rms": np.sqrt(np.mean(arr ** 2, axis=0)) if len(arr) else [np.nan] * 2,
+               "mean": np.mean(arr, axis=0) if len(arr) else [np.nan] * 2}
+    return {"images": out, "all": summary}
+
+
+def correlations(model, result, limit=None) -> list:
+    """Correlation coefficients r_ij = q_ij / sqrt(q_ii q_jj) (seed 000 eq. 14.1) above
+    ``limit`` (default ccoef_lim) within each station, each point, each AP set, and
+    between AP sets and the stations of their camera."""
+    limit = model.lsp.ccoef_lim if limit is None else limit
+    groups = []
+    for s in model.station_ids:
+        idx = model.eo_index[s]
+        groups.append(idx[idx >= 0])
+    for j in range(len(model.point_ids)):
+        idx = model.pt_index[j]
+        groups.append(idx[idx >= 0])
+    for a, idx in zip(model.ap_sets, model.ap_index):
+        own = idx[idx >= 0]
+        for s in model.station_ids:
+            imgs = [i for i in model.image_ids if model.case.images[i].station == s
+                    and model.case.images[i].camera == a.camera]
+            if imgs:
+                e = model.eo_index[s]
+                groups.append(np.concatenate([own, e[e >= 0]]))
+        groups.append(own)
+    ii, jj = [], []
+    seen = set()
+    for g in groups:
+        for a_ in range(len(g)):
+            for b_ in range(a_ + 1, len(g)):
+                key = (min(g[a_], g[b_]), max(g[a_], g[b_]))
+                if key not in seen:
+                    seen.add(key)
+                    ii.append(key[0])
+                    jj.append(key[1])
+    if not ii:
+        return []
+    ii, jj = np.array(ii), np.array(jj)
+    q = result.qxx_pairs(ii, jj)
+    d = result.qxx_diagonal()
+    r = q / np.sqrt(d[ii] * d[jj])
+    par = model.parameters
+    sel = np.flatnonzero(np.abs(r) > limit)
+    return [{"a": par.label(ii[k]), "b": par.label(jj[k]), "r": float(r[k])} for k in sel]
+
+
+def iteration_history(model, result) -> list:
+    """Per iteration: vtPv of the linearised system and sigma0 a posteriori (as DGAP
+    prints them), vtPv at the new values, the largest changes of the unknowns per
+    class (metres; rotations radians) and the first unknown that failed the
+    convergence check."""
+    out = []
+    f = result.redundancy
+    for step in result.iteration_log:
+        lin, dx = step.vtpv_linearised, step.step
+        rec = {"iteration": step.iteration, "vtpv": lin, "sigma0": np.sqrt(lin / f) if f > 0 else None,
+               "vtpv_at_new_values": step.vtpv_after}
+        for cls, sel in (("object_points", model.param_kind == "point"), ("eo", model.param_kind == "eo"),
+                         ("ap", model.param_kind == "ap")):
+            rec[f"max_change_{cls}"] = float(np.abs(dx[sel]).max()) if sel.any() else None
+        failed = np.flatnonzero(np.abs(dx) > model.convergence_tolerance)
+        rec["convergence_failed_at"] = model.parameters.label(failed[0]) if len(failed) else None
+        out.append(rec)
+    return out
+
+
+def model_json(model, result) -> dict:
+    """The bundle block's part of the JSON's ``final``: points, stations and the rest."""
+    res = image_residuals(model, result)
+    out = {
+        "points": points_json(model, result),
+        "stations": stations_json(model, result),
+        "check_point_analysis": _jsonable_summary(check_point_analysis(model, result)),
+        "control_point_residuals": _jsonable_summary(control_residuals(model, result)),
+        "additional_parameters": additional_parameters(model, result),
+        "iteration_history": iteration_history(model, result),
+        "image_residuals_rms": {img: {"n": r["n"], "rms_x": r["rms"][0], "rms_y": r["rms"][1],
+                                      "mean_x": r["mean"][0], "mean_y": r["mean"][1]}
+                                for img, r in res["images"].items()},
+        "image_residuals_rms_all": {"n": res["all"]["n"], "rms_x": res["all"]["rms"][0],
+                                    "rms_y": res["all"]["rms"][1]},
+        "unused_rays": [{"image": model.case.image_points[k].image, "point": model.case.image_points[k].point,
+                         "reason": why} for k, why in model.unused_rays],
+        "intersected_points": {p: {"X": v[0], "Y": v[1], "Z": v[2], "e": e}
+                               for p, (v, e) in model.approximation_info["intersected"].items()},
+        "approximations": model.case.approximations,
+        "unit_objc": model.lsp.unit_objc, "unit_angle": model.lsp.unit_angle,
+    }
+    if model.case.correlations:
+        out["correlations"] = correlations(model, result)
+    return out
+
+
+def _difference_summary(rows, what) -> dict:
+    per = {}
+    for p, k, d in rows:
+        per.setdefault(p, [None, None, None])[k] = d
+    stats = {}
+    for k, c in enumerate("XYZ"):
+        v = np.array([d for p, kk, d in rows if kk == k])
+        stats[c] = {"n": len(v), "max_abs": float(np.abs(v).max()) if len(v) else 0.0,
+                    "mean": float(v.mean()) if len(v) else 0.0,
+                    "rms": float(np.sqrt(np.mean(v ** 2))) if len(v) else 0.0}
+    return {"points": per, "summary": stats, "what": what}
+
+
+def _jsonable_summary(s):
+    return {"points": {p: {"XYZ"[k]: v for k, v in enumerate(d) if v is not None} for p, d in s["points"].items()},
+            "summary": s["summary"]}
+

@@ -1,0 +1,16 @@
+"""Number formats shared by the outputs."""
+from __future__ import annotations
+
+import math
+
+
+def fmt(x, digits: int = 3) -> str:
+    """``x`` with ``digits`` decimals; "-" for None, nan and inf."""
+    if x is None:
+        return "-"
+    try:
+        if not math.isfinite(x):
+            return "-"
+    except TypeError:
+        return str(x)
+    return f"{x:.{digits}f}"

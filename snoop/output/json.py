@@ -1,0 +1,177 @@
+"""The machine-readable result (``--json FILE``), schema ``snoop.result/1``; several
+cases ``snoop.batch/1``.
+
+Field names follow ``docs/result-json.md`` (a contract: other programs read them);
+extra fields are additions, never renames. The documents are built from the results
+only: :func:`adjust_document` from one adjustment, :func:`screening_document` from a
+:class:`snoop.screening.ScreeningResult`. The model-specific parts (points,
+stations, models, ...) come from the model's presenter (:mod:`snoop.output.presenter`).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from snoop.problem import Elimination
+from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, observation_statistics
+
+SCHEMA = "snoop.result/1"
+BATCH_SCHEMA = "snoop.batch/1"
+
+
+def clean(value):
+    """JSON-safe: numpy scalars to Python, nan/inf to None."""
+    if isinstance(value, dict):
+        return {str(k): clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [clean(v) for v in value.tolist()]
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, str):
+        return str(value)
+    return value
+
+
+def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None) -> list:
+    """One OBSERVATION record per observation, in the model's order."""
+    obs = result.observations
+    st = stats or observation_statistics(result, bmethod)
+    out = []
+    active = result.active
+    for i in range(len(obs)):
+        out.append({"kind": obs.kind[i], "group": str(obs.group[i]), "point": str(obs.point[i]),
+                    "component": obs.component[i], "v": result.v[i],
+                    "redundancy_number": st.redundancy_numbers[i], "w": st.w[i], "tau": st.tau[i],
+                    "mdb": st.mdb[i], "t": st.t[i], "nabla": st.nabla[i], "sigma": st.sigma[i],
+                    "external_reliability": st.external_reliability[i],
+                    "observed": obs.observed[i], "computed": result.computed[i],
+                    "status": status[i] if status is not None else "active",
+                    "part": int(result.part_of_observation[i]) + 1,
+                    "in_adjustment": bool(active[i]),
+                    "poorly_controlled": bool(active[i] and st.redundancy_numbers[i] < POORLY_CONTROLLED)})
+    return out
+
+
+def run_document(run_number: int, result, alpha_global: float = 0.05, eliminated=()) -> dict:
+    """The RUN record of ``snoop adjust`` (one adjustment, no tests)."""
+    gt = global_test(result.vtpv, result.sigma0_prior, result.redundancy, alpha_global)
+    return {"run": run_number, "observations": result.n, "unknowns": result.u,
+            "redundancy": result.redundancy, "sigma0": result.sigma0, "vtpv": result.vtpv,
+            "sigma0_prior": result.sigma0_prior, "iterations": result.iterations,
+            "global_test": {"statistic": gt["statistic"], "critical": gt["critical"],
+                            "passed": gt["passed"], "alpha": gt["alpha"]},
+            "parts": [{"part": p.index + 1, "observations": p.n, "unknowns": p.u,
+                       "redundancy": p.redundancy, "sigma0": p.sigma0, "vtpv": p.vtpv}
+                      for p in result.parts],
+            "eliminated": list(eliminated)}
+
+
+def final_document(model, result, presenter, bmethod: BMethod = BMethod(), status=None) -> dict:
+    rec = {"sigma0": result.sigma0, "sigma0_prior": result.sigma0_prior,
+           "redundancy": result.redundancy, "vtpv": result.vtpv, "iterations": result.iterations,
+           "observations_count": result.n, "unknowns": result.u,
+           "observations": observation_records(result, bmethod=bmethod, status=status),
+           "points": {}, "stations": {}}
+    rec.update(presenter.model_json(model, result))
+    return rec
+
+
+def adjust_document(case, model, result, settings: dict, presenter) -> dict:
+    """The JSON of ``snoop adjust``: one run, no eliminations."""
+    return clean({"schema": SCHEMA, "case": case.name, "model": case.model_type,
+                  "settings": settings, "warnings": list(getattr(model, "warnings", [])),
+                  "runs": [run_document(1, result, settings.get("alpha_global", 0.05))],
+                  "eliminations": [],
+                  "final": final_document(model, result, presenter,
+                                          BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)))})
+
+
+def elimination_record(e: Elimination) -> dict:
+    """An ELIMINATION record (``docs/result-json.md``)."""
+    rec = {"kind": e.kind, "group": e.group, "point": e.point, "component": e.component,
+           "statistic": e.statistic, "critical": e.critical, "ratio": e.ratio, "w": e.w, "tau": e.tau,
+           "redundancy_number": e.redundancy_number, "nabla": e.nabla, "mdb": e.mdb,
+           "dominant_component": e.dominant_component, "action": e.action, "run": e.run,
+           "ambiguous_with": e.ambiguous_with, "reinstated": e.reinstated, "reason": e.reason}
+    if e.new_point is not None:
+        rec["new_point"] = e.new_point
+    if e.reinstated_after_run is not None:
+        rec["reinstated_after_run"] = e.reinstated_after_run
+    return rec
+
+
+def retest_record(rt) -> dict:
+    e, u = rt.elimination, rt.unit
+    if u is None:
+        return {"kind": e.kind, "group": e.group, "point": e.point, "component": e.component,
+                "statistic": None, "critical": None, "significant": None, "nabla": None,
+                "note": "not testable in the clean solution", "reinstated": rt.reinstated}
+    return {"kind": e.kind, "group": e.group, "point": e.point, "listed_as": u.point, "component": e.component,
+            "statistic": u.statistic, "critical": u.critical, "significant": bool(u.significant), "w": u.w,
+            "nabla": u.nabla, "dominant_component": u.dominant, "redundancy_number": u.redundancy_number,
+            "alpha": rt.alpha, "reinstated": rt.reinstated}
+
+
+def observation_status(sr) -> list:
+    """"eliminated" for every observation of a unit kept out, else "active"."""
+    obs = sr.final_model.observations
+    keys = set()
+    for e in sr.kept_out:
+        for comp in e.component:
+            keys.add((e.kind, "control" if e.kind == "control" else e.group, e.listed_point, comp))
+    return ["eliminated" if (obs.kind[i], str(obs.group[i]), str(obs.point[i]), obs.component[i]) in keys
+            else "active" for i in range(len(obs))]
+
+
+def screening_document(sr, presenter) -> dict:
+    """The JSON of ``snoop screen``: every run, every elimination, the re-tests, the
+    clean solution."""
+    runs = []
+    for rec in sr.runs:
+        runs.append({
+            "run": rec.run, "observations": rec.n, "unknowns": rec.u, "redundancy": rec.redundancy,
+            "sigma0": rec.sigma0, "vtpv": rec.vtpv,
+            "global_test": {k: rec.global_test[k] for k in ("statistic", "critical", "passed", "alpha")},
+            "alpha": rec.alpha, "tested": rec.tested, "significant": rec.significant,
+            "largest": None if rec.largest is None else {**rec.largest.describe(), "statistic": rec.largest.statistic,
+                                                           "critical": rec.largest.critical,
+                                                           "ratio": rec.largest.ratio},
+            "eliminated": [elimination_record(e) for e in rec.eliminated],
+            "refused": [{"unit": a, "reason": b} for a, b in rec.refused],
+            "not_checkable": [{**u.describe(), "redundancy_number": u.redundancy_number, "mdb": u.mdb}
+                              for u in rec.not_checkable],
+            "waiting": rec.waiting, "reinstated": rec.reinstated, "parts": rec.parts})
+    final = final_document(sr.final_model, sr.final_result, presenter, sr.settings.bmethod(),
+                           status=observation_status(sr))
+    final["global_test"] = global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
+                                       sr.final_result.redundancy, sr.settings.alpha_global)
+    doc = {"schema": SCHEMA, "case": sr.case_name, "model": sr.model_type, "settings": asdict(sr.settings),
+           "warnings": sr.warnings, "runs": runs,
+           "eliminations": [elimination_record(e) for e in sr.kept_out],
+           "reinstated": [elimination_record(e) for e in sr.eliminations if e.reinstated],
+           "retests": [retest_record(rt) for rt in sr.retests],
+           "final": final, "exit_code": sr.exit_code}
+    if sr.danish_weights is not None:
+        doc["danish_weights"] = sr.danish_weights
+    return clean(doc)
+
+
+def batch_document(documents: list, errors: list) -> dict:
+    return {"schema": BATCH_SCHEMA, "results": documents, "errors": errors}
+
+
+def write_json(document: dict, path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(clean(document), indent=1, allow_nan=False) + "\n")

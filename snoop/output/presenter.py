@@ -1,0 +1,39 @@
+"""How the outputs show one family of functional models: the model-specific part of the
+JSON, the model's own listing, its per-run listing and flags in reports, and its
+overview figure. The registry (:mod:`snoop.registry`) gives every model type its
+presenter; the base class shows nothing model-specific, so a new model works with
+every output before it has a presenter of its own.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class RunView:
+    """What a report shows of one run in the model's own terms, built once per run:
+    the listing text (None: the model has none per run), the units its listing flags
+    as ``(kind, group, point, components)`` (PAT-M's CHV digits) and its check values."""
+
+    listing: str | None = None
+    flagged: list = field(default_factory=list)
+    check_values: tuple | None = None
+
+
+class Presenter:
+    """The defaults: no model-specific JSON, listing or figure."""
+
+    def model_json(self, model, result) -> dict:
+        """Keys added to the JSON's ``final`` (``points``, ``stations``, ...)."""
+        return {}
+
+    def listing(self, model, result) -> str | None:
+        """The model's full listing of one adjustment (``snoop adjust --listing``)."""
+        return None
+
+    def run_view(self, model, result, title: str) -> RunView:
+        return RunView()
+
+    def overview(self, model, result, title: str, flagged=(), eliminated=()):
+        """A matplotlib Figure of the run (residuals to scale), or None."""
+        return None

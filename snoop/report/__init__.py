@@ -1,1 +1,0 @@
-"""*Report*: terminal summaries, PAT-M style listings, histories, comparisons, HTML."""

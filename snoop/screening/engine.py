@@ -1,0 +1,73 @@
+"""*Edits*: how the loop makes an elimination and gets the next adjustment.
+
+An engine holds the current case, its functional model and its adjustment, and makes
+eliminations and reinstatements on them. :class:`ExactEngine` is the reference: every
+edit goes to the case (``case.apply`` / ``case.revert``, :mod:`snoop.data`), the
+functional model is rebuilt from the edited case and adjusted from a cold start.
+An edit that leaves part of the block undetermined raises DatumDefect and changes
+nothing.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from snoop.adjust import AdjustOptions, adjust
+from snoop.errors import DatumDefect
+from snoop.problem import Elimination
+
+
+class ExactEngine:
+    """Rebuild and re-adjust after every edit (see the module doc).
+
+    ``build_model``: case -> functional model (the registry's factory for the case's
+    model type); ``options``: how the adjuster iterates."""
+
+    def __init__(self, case, build_model, options: AdjustOptions | None = None):
+        self.build_model = build_model
+        self.options = options
+        self.case = case
+        self.model, self.result = self._adjust(case)
+
+    def _adjust(self, case):
+        model = self.build_model(case)
+        return model, adjust(model, case.sigma0, self.options)
+
+    def eliminate(self, elimination: Elimination) -> Elimination:
+        """Make ``elimination``; returns it as made (a detached point's new number).
+        DatumDefect (and no change) when the result cannot be adjusted."""
+        case, made = self.case.apply(elimination)
+        model, result = self._adjust(case)
+        self.case, self.model, self.result = case, model, result
+        return made
+
+    def reinstate(self, eliminations: list) -> list:
+        """Put back those of ``eliminations`` that leave the block determined, then adjust
+        once; returns the ones put back (in order)."""
+        case, put_back = self.case, []
+        for e in eliminations:
+            trial = case.revert(e)
+            try:
+                self._adjust(trial)
+            except DatumDefect:
+                continue
+            case = trial
+            put_back.append(e)
+        if put_back:
+            self.case = case
+            self.model, self.result = self._adjust(case)
+        return put_back
+
+    def reweighted(self, sigma: np.ndarray):
+        """The adjustment of the current model with the a priori sigmas ``sigma``
+        (Danish reweighting); the model's own sigmas are restored afterwards."""
+        obs = self.model.observations
+        original = obs.sigma.copy()
+        obs.sigma[:] = sigma
+        try:
+            return adjust(self.model, self.case.sigma0, self.options)
+        finally:
+            obs.sigma[:] = original
+
+    def refresh(self) -> None:
+        """Rebuild and re-adjust the current case (after temporary changes)."""
+        self.model, self.result = self._adjust(self.case)

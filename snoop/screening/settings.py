@@ -1,0 +1,86 @@
+"""The settings of the screening loop, and every threshold it uses, named."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+from snoop.errors import UsageError
+from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
+
+
+class Strategy(StrEnum):
+    ITERATIVE = "iterative"     # one elimination per run, the most significant unit
+    SCHNEIDER = "schneider"     # several uncorrelated eliminations per run, as Schneider did by hand
+    DANISH = "danish"           # robust reweighting, then a confirming iterative pass
+
+
+class Unit(StrEnum):
+    POINT = "point"             # a point's coordinates in one model / image, tested together
+    COMPONENT = "component"     # every coordinate on its own
+
+
+# -- thresholds -------------------------------------------------------------------------
+AMBIGUITY_LIMIT = 0.95          # |rho| from which two tests cannot be told apart
+TIE_TOLERANCE = 1e-6            # ratios this close (relative) are the same test seen twice
+SCHNEIDER_CANDIDATES = 40       # schneider: the largest significant units considered per run (each
+                                # costs a correlation column, one solve); the rest wait
+REINSTATEMENT_ROUNDS = 3        # put back and screen again at most this often
+DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustments
+DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
+DANISH_MIN_FACTOR = 1e-8        # smallest weight factor (keeps the weights finite)
+MAX_RUNS = 200                  # safety stop of the loop
+
+
+@dataclass
+class ScreenSettings:
+    """How :func:`snoop.screening.screen` tests and decides (README: ``snoop screen``)."""
+
+    strategy: Strategy = Strategy.ITERATIVE
+    test: Statistic = Statistic.W         # w: a priori sigma0 (Baarda) | tau: a posteriori (Pope)
+    alpha0: float = 0.001                 # B-method: level of the one-dimensional test
+    power: float = 0.80                   # B-method: power beta0 (the MDBs)
+    familywise: float | None = 0.05       # Sidak cap over a run's tests; None: no cap
+    unit: Unit = Unit.POINT
+    min_redundancy: float = POORLY_CONTROLLED   # never test or eliminate below this r
+    max_eliminations: int | None = None
+    correlation_limit: float = 0.3        # schneider: |rho| from which a smaller test waits
+    run_fraction: float = 0.3             # schneider: ratios below this share of the largest wait
+    ambiguity_limit: float = AMBIGUITY_LIMIT
+    reinstate: bool = True                # put back what the clean solution no longer rejects
+    alpha_global: float = 0.05            # level of the global test
+    danish_c: float = 3.0                 # Danish method: weight 1 up to c, then exp decay
+    danish_eliminate_below: float = 0.1   # weight factor below which Danish suspects are eliminated
+    max_runs: int = MAX_RUNS
+    keep_runs: bool = False               # keep each run's (model, result) on its RunRecord (reports)
+
+    def __post_init__(self):
+        self.strategy = _choice(Strategy, self.strategy, "strategy")
+        self.test = _choice(Statistic, self.test, "test")
+        self.unit = _choice(Unit, self.unit, "unit")
+
+    def validate(self) -> "ScreenSettings":
+        """UsageError (exit 2) for values outside their range."""
+        if self.familywise is not None and not 0 < self.familywise < 1:
+            raise UsageError("--familywise must be between 0 and 1 (0 switches it off)")
+        for name in ("alpha0", "power", "alpha_global"):
+            if not 0 < getattr(self, name) < 1:
+                raise UsageError(f"--{name.replace('_', '-')} must be between 0 and 1")
+        if not 0 <= self.min_redundancy < 1:
+            raise UsageError("--min-redundancy must be between 0 and 1")
+        if self.max_eliminations is not None and self.max_eliminations < 0:
+            raise UsageError("--max-eliminations must not be negative")
+        if not self.correlation_limit > 0:
+            raise UsageError("--correlation-limit must be positive (above 1: never wait)")
+        if not 0 <= self.run_fraction <= 1:
+            raise UsageError("--run-fraction must be between 0 and 1")
+        return self
+
+    def bmethod(self) -> BMethod:
+        return BMethod(self.alpha0, self.power)
+
+
+def _choice(enum, value, name):
+    try:
+        return enum(value)
+    except ValueError:
+        raise ValueError(f"unknown {name} {value!r} (known: {', '.join(e.value for e in enum)})") from None
