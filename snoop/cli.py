@@ -209,7 +209,7 @@ def cmd_adjust(args, console) -> int:
     case = registry.read_case(args.path, read_options_from_args(args))
     model, result = registry.adjust_case(case)
     presenter = registry.presenter_for(case.model_type)
-    for w in getattr(model, "warnings", []):
+    for w in model.warnings:
         console.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
     console.print(f"[bold]{case.name}[/bold] ({case.model_type})", highlight=False)
     if args.listing:

@@ -25,6 +25,7 @@ from scipy.sparse import csgraph
 from snoop.errors import DatumDefect
 
 PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matrix
+NULL_SPACE = 1e-8         # eigenvalues below this share of the largest span a datum defect
 MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
 
 
@@ -170,7 +171,7 @@ class BlockTridiagonalFactor:
 
     def _raise_defect(self, k, sigma):
         vals, vecs = la.eigh(sigma)
-        null = vecs[:, vals < max(PIVOT_TOLERANCE, 1e-8 * vals.max())]
+        null = vecs[:, vals < max(PIVOT_TOLERANCE, NULL_SPACE * vals.max())]
         if null.shape[1] == 0:
             null = vecs[:, :1]
         weight = np.sqrt((null ** 2).sum(axis=1))

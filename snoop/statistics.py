@@ -28,6 +28,9 @@ from scipy import stats
 POORLY_CONTROLLED = 0.1   # redundancy number below which an observation is poorly controlled:
                           # its error barely shows in its residual (also the default minimum
                           # redundancy for testing and eliminating, see snoop.screening)
+UNCONTROLLED = 1e-12      # redundancy number (or relative cofactor) below which nabla, MDB and w
+                          # are undefined: the observation is not checked at all
+COND_LIMIT = 1e12         # a group's Qvv block with a larger condition number is not tested
 
 
 # -- distributions ---------------------------------------------------------------
@@ -182,15 +185,15 @@ def observation_statistics(result, bmethod: BMethod = BMethod()) -> ObservationS
     f = result.redundancy_of_observation().astype(float)
     with np.errstate(invalid="ignore", divide="ignore"):
         sq = np.sqrt(q)
-        w = np.where(sq > 1e-12 * obs.sigma / s0, v / (s0 * sq), np.nan)
+        w = np.where(sq > UNCONTROLLED * obs.sigma / s0, v / (s0 * sq), np.nan)
         raw = v / (s0_hat * sq)
         # active: raw is tau; inactive: raw is an externally studentised t with f dof
         tau = np.where(active, raw, t_to_tau(raw, f + 1))
         t = np.where(active, tau_to_t(raw, f), raw)
         tau = np.where(np.isfinite(tau), tau, np.nan)
-        nabla = np.where(active, np.where(r > 1e-12, -v / r, np.nan), -v)
-        mdb = np.where(r > 1e-12, bmethod.delta0 * obs.sigma / np.sqrt(r), np.inf)
-        ext = np.where(r > 1e-12, bmethod.delta0 * np.sqrt(np.maximum(1 - r, 0) / r), np.inf)
+        nabla = np.where(active, np.where(r > UNCONTROLLED, -v / r, np.nan), -v)
+        mdb = np.where(r > UNCONTROLLED, bmethod.delta0 * obs.sigma / np.sqrt(r), np.inf)
+        ext = np.where(r > UNCONTROLLED, bmethod.delta0 * np.sqrt(np.maximum(1 - r, 0) / r), np.inf)
     return ObservationStatistics(v, r, w, tau, t, nabla, mdb, ext, obs.sigma.copy())
 
 
@@ -252,7 +255,7 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
         jj = np.tile(idx, (1, b)).reshape(-1)
         q = result.qvv_pairs(ii, jj).reshape(len(which), b, b)
         v = result.v[idx]                                          # (mb, b)
-        ok = np.linalg.cond(q) < 1e12
+        ok = np.linalg.cond(q) < COND_LIMIT
         qs = np.where(ok[:, None, None], q, np.eye(b))
         sol = np.linalg.solve(qs, v[:, :, None])[:, :, 0]          # Q^-1 v
         quad = np.einsum("ki,ki->k", v, sol)

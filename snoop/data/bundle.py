@@ -21,7 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, CS_COMPONENTS, EO_TYPES
-from snoop.problem import Elimination
+from snoop.problem import Elimination, ObservationKind
+
+
+class BundleKind(ObservationKind):
+    """The observations of a bundle block."""
+
+    CONTROL = ("control", 0, "control {point} {component}")              # given object coordinates
+    IMAGE_POINT = ("image-point", 2, "image {group} point {point} {component}")   # measured x, y
+    EO = ("eo", 3, "station {group} {component}")                         # observed EO parameters
+    AP = ("ap", 4, "AP set {group} {component}")                          # observed additional parameters
+    CONSTRAINT = ("constraint", 9, "constraint {group} {component}", True)   # unit quaternion (eq. 10.6)
 
 
 @dataclass
@@ -217,6 +227,7 @@ class BundleCase:
     approximations: str = "given"    # "given", or "auto": PAT-B's automatic approximations
     check_components: dict = field(default_factory=dict)   # from screening: point -> set of 0,1,2
     correlations: bool = False       # list correlations above ccoef_lim
+    description: str = ""
     warnings: list = field(default_factory=list)
     model_type: str = "bundle"
     # sigmas of observed EO / AP parameters freed by screening: (kind, group, name) -> sigmas
@@ -269,7 +280,7 @@ class BundleCase:
     def _change(self, e: Elimination, undo: bool) -> "BundleCase":
         new = copy.copy(self)
         kind, group, point = e.kind, str(e.group), str(e.point)
-        if kind == "image-point":
+        if kind == BundleKind.IMAGE_POINT:
             pts, found = [], False
             for ip in self.image_points:
                 if ip.image == group and ip.point == point:
@@ -279,7 +290,7 @@ class BundleCase:
             if not found:
                 raise ValueError(f"image {group} has no point {point}")
             new.image_points = pts
-        elif kind == "control":
+        elif kind == BundleKind.CONTROL:
             if point not in self.points:
                 raise ValueError(f"no object point {point}")
             checks = {p: set(c) for p, c in self.check_components.items()}
@@ -291,12 +302,12 @@ class BundleCase:
             if not cur:
                 del checks[point]
             new.check_components = checks
-        elif kind == "eo":
+        elif kind == BundleKind.EO:
             new.stations = dict(self.stations)
             new.original_sigmas = dict(self.original_sigmas)
             new.stations[group] = _free_eo(self.stations[group], e.component, undo, new.original_sigmas,
                                            self.lsp.smax_u)
-        elif kind == "ap":
+        elif kind == BundleKind.AP:
             new.ap_sets = list(self.ap_sets)
             new.original_sigmas = dict(self.original_sigmas)
             for i, s in enumerate(self.ap_sets):

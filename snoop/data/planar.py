@@ -9,7 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from snoop.problem import Action, Elimination
+from snoop.problem import Action, Elimination, ObservationKind
+
+
+class PlanarKind(ObservationKind):
+    """The observations of a planar block."""
+
+    CONTROL = ("control", 0, "control {point} {component}")            # given X, Y of a control point
+    MODEL_POINT = ("model-point", 1, "model {group} point {point} {component}")   # transformed x, y
 
 
 @dataclass(frozen=True)
@@ -85,7 +92,7 @@ class PlanarCase:
         component leaves the ``use`` column. Returns the case and ``e`` with the new
         number of a detached measurement."""
         comps = set(e.component)
-        if e.kind == "control":
+        if e.kind == PlanarKind.CONTROL:
             return self.copy(control=[self._control_use(c, e.point, comps, undo=False) for c in self.control]), e
         measurements, made = [], e
         taken = {m.point for m in self.measurements}
@@ -103,7 +110,7 @@ class PlanarCase:
     def revert(self, e: Elimination) -> "PlanarCase":
         """A new case with ``e`` undone (the observation is put back)."""
         comps = set(e.component)
-        if e.kind == "control":
+        if e.kind == PlanarKind.CONTROL:
             return self.copy(control=[self._control_use(c, e.point, comps, undo=True) for c in self.control])
         measurements = []
         for m in self.measurements:

@@ -29,22 +29,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from snoop.adjust import adjust
-from snoop.data.bundle import BundleCase, Station
+from snoop.data.bundle import BundleCase, BundleKind, Station
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES
 from snoop.geometry.distortion import ap_basis
 from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_derivatives, rotation_matrix
 from snoop.models.linear import LinearModel
-from snoop.problem import Action, FunctionalModel, ObservationKind, ObservationTable, ParameterTable
+from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
-
-class BundleKind(ObservationKind):
-    CONTROL = ("control", 0, "control {point} {component}")
-    IMAGE_POINT = ("image-point", 2, "image {group} point {point} {component}")
-    EO = ("eo", 3, "station {group} {component}")
-    AP = ("ap", 4, "AP set {group} {component}")
-    CONSTRAINT = ("constraint", 9, "constraint {group} {component}", True)
-
+PARALLEL_RAYS = 1e-10    # smallest relative eigenvalue of an intersection's normal matrix
 
 class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
@@ -293,7 +286,7 @@ class BundleBlockModel(FunctionalModel):
         out = np.zeros((len(points), 3))
         for i, p in enumerate(points):
             ev = np.linalg.eigvalsh(nmat[i])
-            if ev[0] < 1e-10 * max(ev[-1], 1e-300):
+            if ev[0] < PARALLEL_RAYS * max(ev[-1], 1e-300):
                 raise DatumDefect(f"point {p}: spatial intersection not possible (rays parallel or fewer than 2)",
                                   [f"point {p}"])
             out[i] = np.linalg.solve(nmat[i], rhs[i])

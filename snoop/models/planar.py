@@ -29,15 +29,9 @@ from collections import Counter, defaultdict
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.data.planar import PlanarCase
+from snoop.data.planar import PlanarCase, PlanarKind
 from snoop.errors import DatumDefect
-from snoop.problem import Action, FunctionalModel, ObservationKind, ObservationTable, ParameterTable, connected_parts
-
-
-class PlanarKind(ObservationKind):
-    CONTROL = ("control", 0, "control {point} {component}")
-    MODEL_POINT = ("model-point", 1, "model {group} point {point} {component}")
-
+from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts
 
 class PlanarBlockModel(FunctionalModel):
     linear = True
@@ -173,7 +167,7 @@ class PlanarBlockModel(FunctionalModel):
         """Name models and parts that cannot be determined, before any factorisation."""
         ms = self.case.measurements
         obs = self.observations
-        per_model = Counter(obs.group[(obs.kind == "model-point") & obs.active])
+        per_model = Counter(obs.group[(obs.kind == PlanarKind.MODEL_POINT) & obs.active])
         weak = [m for m in self.model_ids if per_model[m] < 4]
         if weak:
             raise DatumDefect(

@@ -32,7 +32,7 @@ def _find_obs(result, kind, group, point, comp):
     obs = result.observations
     for i in range(len(obs)):
         if obs.kind[i] == kind and str(obs.point[i]) == point and obs.component[i] == comp and \
-                (kind == "control" or group is None or str(obs.group[i]) == group):
+                (group is None or str(obs.group[i]) == group):
             return i
     return None
 
@@ -179,7 +179,7 @@ def compare(sr, log: ManualLog, presenter: Presenter | None = None, views: list 
                "manual_fraction": est.fraction, "auto_error": None, "difference": None, "auto_r_clean": None,
                "auto_r_run": None, "auto_fraction": None, "auto_run": None, "auto_item": None}
         if e is not None:
-            group = e.group if e.kind != "control" else None
+            group = e.group
             comp = est.component if est.component in e.component else e.dominant_component
             i = _find_obs(final, e.kind, group, e.listed_point, comp)
             if i is not None:
@@ -220,7 +220,7 @@ def compare(sr, log: ManualLog, presenter: Presenter | None = None, views: list 
     notes = []
     if log.block:
         notes.append(f"the manual runs were made on {log.block}; snoop screened case '{sr.case_name}' "
-                     f"({getattr(sr.initial_case, 'description', '')}): sigma0 and residuals differ by "
+                     f"({sr.initial_case.description}): sigma0 and residuals differ by "
                      f"that much")
     if any(j != k for k, j in pairing.items()):
         notes.append("snoop eliminates one point per run (strategy iterative), the operator several: each "

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snoop.data.bundle import BundleKind
 from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES, LENGTH_UNITS
 from snoop.geometry.rotations import rotation_matrix
 from snoop.output.bundle_results import (additional_parameters, check_point_analysis, control_residuals, correlations,
@@ -216,9 +217,9 @@ def dgap_listing(model, result) -> str:
     w(f"Check points              : {n_chk}")
     w("")
     obs = model.observations
-    act = obs.active
+    act = result.active
     kinds = obs.kind
-    n_img = int(np.sum(act & (kinds == "image-point")))
+    n_img = int(np.sum(act & (kinds == BundleKind.IMAGE_POINT)))
     n_tot = int(act.sum())
     n_con = int(np.sum(act & (kinds == "constraint")))
     w("Number of observations, unknowns and redundancy")
@@ -233,8 +234,8 @@ def dgap_listing(model, result) -> str:
     w("Unknowns:                      total  thereof")
     w("                                       obs.  eli.")
     pk = model.param_kind
-    n_obs_par = {"point": int(np.sum(act & (kinds == "control"))), "eo": int(np.sum(act & (kinds == "eo"))),
-                 "ap": int(np.sum(act & (kinds == "ap")))}
+    n_obs_par = {"point": int(np.sum(act & (kinds == BundleKind.CONTROL))),
+                 "eo": int(np.sum(act & (kinds == BundleKind.EO))), "ap": int(np.sum(act & (kinds == BundleKind.AP)))}
     n_fixed_pts = int(np.sum(model.pt_index < 0))
     n_fixed_eo = int(sum(np.sum(model.eo_index[s] < 0) for s in model.station_ids))
     n_fixed_ap = int(sum(np.sum(i < 0) for i in model.ap_index))
@@ -342,7 +343,7 @@ def dgap_listing(model, result) -> str:
     w(f"RMS of residuals       : {a['rms'][0] * 1e6:9.2f} {a['rms'][1] * 1e6:9.2f}")
     w(f"Average of residuals   : {a['mean'][0] * 1e6:9.2f} {a['mean'][1] * 1e6:9.2f}")
     w("")
-    img_rows = (kinds == "image-point") & act
+    img_rows = (kinds == BundleKind.IMAGE_POINT) & act
     vtpv_img = float(np.sum(result.weights[img_rows] * result.v[img_rows] ** 2))
     s0 = np.sqrt(vtpv_img / result.redundancy) if result.redundancy > 0 else float("nan")
     w(f"Contribution to vtpv and sigma 0: {vtpv_img:.3e} m^2 {s0 * 1e6:.2f} um")

@@ -176,7 +176,7 @@ def sigma0_plot(sr) -> Figure:
         ok = r.global_test["passed"]
         ax.plot([r.run], [r.sigma0], "o", color="#2e8b57" if ok else RED, ms=7, zorder=2)
         label = ", ".join(f"{e.point} {e.component}" for e in r.eliminated)
-        if getattr(r, "reinstated", None):
+        if r.reinstated:
             label = "put back " + ", ".join(r.reinstated)
         ax.annotate(f"{r.sigma0:.3g}" + (f"\nthen out: {label}" if label else ""), (r.run, r.sigma0),
                     xytext=(6, 4), textcoords="offset points", fontsize=7)
@@ -212,7 +212,7 @@ def w_histogram(sr) -> Figure:
         return st.w[sel]
 
     final = ws(sr.final_result)
-    first = ws(sr.runs[0].result) if getattr(sr.runs[0], "result", None) is not None else None
+    first = ws(sr.runs[0].result) if sr.runs[0].result is not None else None
     ax.hist(np.clip(final, -lim, lim), bins=bins, density=True, color=BLUE, alpha=0.55,
             label=f"final run (n = {len(final)})")
     if first is not None and len(sr.runs) > 1:

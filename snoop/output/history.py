@@ -11,7 +11,7 @@ from snoop.problem import unit_label
 
 
 def _scale(sr):
-    return getattr(sr.final_model, "display_scale", (1.0, ""))
+    return sr.final_model.display_scale
 
 
 def history_table(sr) -> Table:

@@ -108,7 +108,7 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
                          bool(cmp.manual_only or cmp.auto_only)))
     key = Tab("key figures", ["", "value"], [
         ["case", f"{sr.case_name} ({sr.model_type})"],
-        ["description", getattr(sr.initial_case, "description", "") or "-"],
+        ["description", sr.initial_case.description or "-"],
         ["strategy / test / unit", f"{sr.settings.strategy} / {sr.settings.test} / {sr.settings.unit}"],
         ["alpha0 / power / family-wise", f"{sr.settings.alpha0:g} / {sr.settings.power:g} / "
                                          f"{sr.settings.familywise if sr.settings.familywise else 'off'}"],

@@ -90,7 +90,7 @@ def final_document(model, result, presenter, bmethod: BMethod = BMethod(), statu
 def adjust_document(case, model, result, settings: dict, presenter) -> dict:
     """The JSON of ``snoop adjust``: one run, no eliminations."""
     return clean({"schema": SCHEMA, "case": case.name, "model": case.model_type,
-                  "settings": settings, "warnings": list(getattr(model, "warnings", [])),
+                  "settings": settings, "warnings": list(model.warnings),
                   "runs": [run_document(1, result, settings.get("alpha_global", 0.05))],
                   "eliminations": [],
                   "final": final_document(model, result, presenter,
@@ -129,7 +129,7 @@ def observation_status(sr) -> list:
     keys = set()
     for e in sr.kept_out:
         for comp in e.component:
-            keys.add((e.kind, "control" if e.kind == "control" else e.group, e.listed_point, comp))
+            keys.add((e.kind, e.group, e.listed_point, comp))
     return ["eliminated" if (obs.kind[i], str(obs.group[i]), str(obs.point[i]), obs.component[i]) in keys
             else "active" for i in range(len(obs))]
 

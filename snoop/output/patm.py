@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snoop.data.planar import PlanarKind
 from snoop.output.format import fmt as _f
 from snoop.statistics import POORLY_CONTROLLED, BMethod, normal_critical, observation_statistics
 
@@ -133,10 +134,10 @@ def patm_statistics(model, result) -> PatmStatistics:
     case = model.case
     obs = result.observations
     active = result.active
-    mp = (obs.kind == "model-point") & active
+    mp = (obs.kind == PlanarKind.MODEL_POINT) & active
     control_points = set(model.control)
     in_control = np.array([p in control_points for p in obs.point], bool)
-    ctl = obs.kind == "control"
+    ctl = obs.kind == PlanarKind.CONTROL
     rms = {}
     for comp in ("x", "y"):
         c = obs.component == comp
@@ -301,7 +302,7 @@ def modern_rows(result, bmethod: BMethod = BMethod(), alpha: float | None = None
     elim = set()
     for e in eliminated:
         for comp in e.component:
-            elim.add((e.kind, "control" if e.kind == "control" else str(e.group), str(e.point), comp))
+            elim.add((e.kind, str(e.group), str(e.point), comp))
     rows = []
     active = result.active
     for i in range(len(obs)):

@@ -40,7 +40,7 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
         head.add_row(f"poorly controlled (r < {POORLY_CONTROLLED})",
                      f"{len(weak)} observations: {shown}{more}; errors there barely show in the residuals")
     crit = normal_critical(bmethod.alpha0)
-    k, unit = getattr(result.model, "display_scale", (1.0, ""))
+    k, unit = result.model.display_scale
     table = Table(title=f"worst {worst} observations by |w| (critical {crit:.2f} at alpha0 {bmethod.alpha0:g})")
     for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):
         label = f"{col} [{unit}]" if unit and col in ("v", "nabla", "MDB") else col

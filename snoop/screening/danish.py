@@ -70,7 +70,7 @@ def danish_pass(engine, settings: ScreenSettings) -> tuple[list, list]:
         # correlated pair, a smeared neighbour) is no longer significant: it stays
         tests = test_all(engine.model, engine.result, settings)
         unit = next((u for u in tests.rows(tests.active) if u.kind == rec["kind"] and u.point == rec["point"]
-                     and (u.kind == "control" or u.group == rec["group"])), None)
+                     and u.group == rec["group"]), None)
         if unit is None or not unit.significant:
             continue
         elim, _ = try_eliminate(engine, engine.result, tests, unit, 0,

@@ -35,7 +35,7 @@ def _elimination(model, unit: UnitResult, run: int, ambiguous: list, reason: str
     action = model.elimination_action(unit.kind, unit.group, unit.point, unit.component)
     if action is None:
         return None
-    return Elimination(kind=unit.kind, group=unit.group if unit.kind != "control" else "control",
+    return Elimination(kind=unit.kind, group=unit.group,
                        point=unit.point, component=unit.component, action=action, statistic=unit.statistic,
                        critical=unit.critical, ratio=unit.ratio, w=unit.w, tau=unit.tau,
                        redundancy_number=unit.redundancy_number, nabla=unit.nabla, mdb=unit.mdb,

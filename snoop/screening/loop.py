@@ -44,7 +44,7 @@ from snoop.screening.engine import ExactEngine
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
-from snoop.statistics import correlation_column, global_test, normal_critical
+from snoop.statistics import UNCONTROLLED, correlation_column, global_test, normal_critical
 
 
 def screen(case, settings: ScreenSettings | None = None, *, build_model,
@@ -55,7 +55,7 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
     top-level :func:`snoop.screen` passes it for you)."""
     settings = (settings or ScreenSettings()).validate()
     engine = ExactEngine(case, build_model, options)
-    warnings = list(getattr(engine.model, "warnings", []))
+    warnings = list(engine.model.warnings)
     state = _State(engine)
     danish_weights = None
     if settings.strategy == Strategy.DANISH:
@@ -178,7 +178,7 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
             r_js = np.array([column(a)[cand.dominant_index] for a in idx])
             w_s = np.array([c.w for c in chosen])
             coef = np.linalg.lstsq(r_ss, r_js, rcond=None)[0]
-            w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, 1e-12))
+            w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, UNCONTROLLED))
             if abs(w_cond) <= crit1:
                 waiting.append(cand)
                 continue
@@ -188,7 +188,7 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
 
 def _find_unit(units: list, e: Elimination) -> UnitResult | None:
     for u in units:
-        if u.kind == e.kind and u.point == e.listed_point and (u.kind == "control" or u.group == e.group) \
+        if u.kind == e.kind and u.point == e.listed_point and u.group == e.group \
                 and set(e.component) <= set(u.component):
             return u
     return None
