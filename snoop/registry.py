@@ -27,7 +27,9 @@ from snoop.output.planar import PlanarPresenter
 from snoop.output.presenter import Presenter
 from snoop.screening import ScreeningResult, ScreenSettings
 from snoop.screening import screen as screen_loop
-from snoop.synthetic import samples
+from snoop.synthetic.aerial import bundle_sample
+from snoop.synthetic.linear import linear_sample
+from snoop.synthetic.planar import planar_sample
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,7 @@ class ModelPlugin:
     build: Callable                     # case -> FunctionalModel
     write: Callable | None              # (case, directory) -> path of the written case
     presenter: Presenter
-    sample: Callable                    # directory -> samples.Sample (contract tests)
+    sample: Callable                    # directory -> snoop.synthetic.Sample (contract tests)
     project_suffixes: tuple = ()        # project files that are cases on their own
 
 
@@ -83,11 +85,11 @@ def check_detach_format(fmt: str) -> None:
 
 PLUGINS = {p.model_type: p for p in (
     ModelPlugin("planar-block", "planar independent-model block (PAT-M 4)", _read_planar, PlanarBlockModel,
-                write_planar_case, PlanarPresenter(), samples.planar_sample),
+                write_planar_case, PlanarPresenter(), planar_sample),
     ModelPlugin("bundle", "bundle block (DGAP / PAT-B)", _read_bundle, BundleBlockModel, write_dgap_case,
-                BundlePresenter(), samples.bundle_sample, project_suffixes=(".cfg", ".prj")),
+                BundlePresenter(), bundle_sample, project_suffixes=(".cfg", ".prj")),
     ModelPlugin("linear", "linear Gauss-Markov model l + v = A x (Python API)", None, LinearModel.from_case,
-                None, Presenter(), samples.linear_sample),
+                None, Presenter(), linear_sample),
 )}
 
 

@@ -12,11 +12,15 @@ points other than the control points get no approximations (DGAP intersects them
 """
 from __future__ import annotations
 
+import collections
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
 from snoop.geometry.rotations import rotation_matrix
+from snoop.io.dgap import read_dgap_case
+from snoop.synthetic import Sample
 
 GON = np.pi / 200.0
 
@@ -141,3 +145,17 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
         + "stop-dep\n")
     out["cfg"] = d / f"{name}.cfg"
     return out
+
+
+def bundle_sample(directory: Path, seed: int = 2) -> Sample:
+    """A 2 x 5 image aerial block (sigma 5 um) with a 20-sigma error on an image point
+    seen in three or more images."""
+    blk = make_aerial_block(2, 5, seed=seed, directory=Path(directory) / "aerial")
+    case = read_dgap_case(blk["cfg"])
+    rays = collections.Counter(ip.point for ip in case.image_points)
+    ips = list(case.image_points)
+    k = next(k for k, ip in enumerate(ips) if rays[ip.point] >= 3 and abs(ip.x) < 0.05 and abs(ip.y) < 0.05)
+    ip = ips[k]
+    dx = 20 * ip.sx
+    ips[k] = dataclasses.replace(ip, x=ip.x + dx, raw=(ip.raw[0] + dx / ip.scale,) + tuple(ip.raw[1:]))
+    return Sample(dataclasses.replace(case, image_points=ips), {("image-point", ip.image, ip.point)})

@@ -21,6 +21,7 @@ from snoop.adjust import adjust
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.models.planar import PlanarBlockModel
 from snoop.statistics import BMethod, observation_statistics
+from snoop.synthetic import Sample
 
 
 @dataclass
@@ -195,3 +196,9 @@ def score(screening, blunders: list) -> dict:
             false.append(e)
     return {"blunders": len(wanted), "found": len(found), "false": len(false),
             "missed": sorted(wanted - found), "false_items": [(e.kind, e.group, e.point) for e in false]}
+
+
+def planar_sample(directory: Path, seed: int = 3) -> Sample:
+    """A 2 x 4 model block (sigma 0.1 m) with a 3 m error in one model measurement."""
+    block = inject_blunders(make_planar_block(2, 4, seed=seed), 1, 3.0, seed=seed)
+    return Sample(block.case, {tuple(b[:3]) for b in block.blunders})
