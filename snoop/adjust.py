@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from snoop.errors import AdjustmentError
 from snoop.problem import FunctionalModel, connected_parts
 from snoop.solver import ReducedNormalEquations
+from snoop.weights import Weights
 
 DIVERGENCE_FACTOR = 1.001   # PAT-B: stop when the weighted RMS grows by more than this between iterations
 
@@ -68,7 +69,7 @@ class AdjustmentResult:
     x: np.ndarray                 # estimates of the unknowns
     computed: np.ndarray          # f(x_hat) for every observation
     v: np.ndarray                 # residuals / discrepancies, computed - observed
-    weights: np.ndarray           # p_i used (0 for inactive observations)
+    weights: np.ndarray           # diag(P) used (0 for inactive observations)
     nominal_weights: np.ndarray   # sigma0^2 / sigma_i^2 for every observation
     sigma0_prior: float
     n: int                        # active observations (constraint rows not counted)
@@ -90,6 +91,15 @@ class AdjustmentResult:
     active: np.ndarray = field(repr=False, default=None)   # which observations took part
     constraints: int = 0          # active constraint rows
     iteration_log: list = field(default_factory=list, repr=False)   # IterationRecord per step
+    weighting: Weights | None = field(default=None, repr=False)     # P, with its correlated clusters
+    # correlated observations only (see statistics): (P v)_i and (P Qvv P)_ii; for
+    # inactive rows v_i / qvv_i and 1 / qvv_i (the leave-one-out test of the discrepancy)
+    test_vector: np.ndarray | None = field(default=None, repr=False)
+    test_cofactor: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def correlated(self) -> bool:
+        return self.weighting is not None and self.weighting.correlated
 
     @property
     def observations(self):
@@ -104,7 +114,8 @@ class AdjustmentResult:
         j = np.asarray(j, np.int64)
         h = self.normal_equations.hat_pairs(i, j)
         act_i, act_j = self.active[i], self.active[j]
-        diag_part = np.where(i == j, 1.0 / self.nominal_weights[i], 0.0)
+        diag_part = (self.weighting.cofactor_pairs(i, j) if self.correlated
+                     else np.where(i == j, 1.0 / self.nominal_weights[i], 0.0))
         # active: Qvv = P^-1 - A Qxx A'; inactive discrepancies: P^-1 + A Qxx A';
         # an active residual and an inactive discrepancy are uncorrelated (v is
         # uncorrelated with x_hat), so mixed pairs are 0.
@@ -121,8 +132,46 @@ class AdjustmentResult:
         col = np.where(self.active, -h, h) if self.active[j] else np.where(self.active, 0.0, h)
         if self.active[j]:
             col[~self.active] = 0.0
-        col[j] += 1.0 / self.nominal_weights[j]
+        if self.correlated and self.weighting.cluster_of[j] >= 0:
+            c = self.weighting.clusters[self.weighting.cluster_of[j]]
+            same = c.indices[c.active == bool(self.active[j])]
+            col[same] += self.weighting.cofactor_pairs(same, np.full(len(same), j))
+        else:
+            col[j] += 1.0 / self.nominal_weights[j]
         return col
+
+    def test_cofactor_column(self, j: int) -> np.ndarray:
+        """Column j of P Qvv P for the active observations (0 for inactive ones), one solve:
+        P Qvv P e_j = P (Q_ll y - A Qxx A' y) with y = P e_j."""
+        e = np.zeros(len(self.v))
+        e[j] = 1.0
+        y = self.weighting.times(e)
+        qll_y = np.zeros_like(y)
+        w = self.weighting
+        plain = self.active & ~w.clustered
+        qll_y[plain] = y[plain] / w.nominal[plain]
+        for c in w.clusters:
+            if c.weight is not None:
+                ia = c.active_indices
+                qll_y[ia] = np.linalg.solve(c.weight, y[ia])
+        hy = self.jacobian @ self.normal_equations.solve(self.jacobian.T @ y)
+        out = w.times(np.where(self.active, qll_y - hy, 0.0))
+        return np.where(self.active, out, 0.0)
+
+    def test_cofactor_block(self, idx) -> np.ndarray:
+        """(P Qvv P)[idx, idx] of active observations, correlated ones included: the
+        cofactor matrix of P v, whose group test is u' G^-1 u (Baarda's test of a bias
+        in these observations)."""
+        idx = np.asarray(idx, np.int64)
+        w = self.weighting
+        support = np.unique(np.concatenate([w.clusters[w.cluster_of[i]].active_indices if w.cluster_of[i] >= 0
+                                            else np.array([i]) for i in idx]))
+        k = len(support)
+        p_sk = _dense_weights(w, support)
+        h = self.normal_equations.hat_pairs(np.repeat(support, k), np.tile(support, k)).reshape(k, k)
+        g = p_sk - p_sk @ h @ p_sk
+        pos = np.searchsorted(support, idx)
+        return g[np.ix_(pos, pos)]
 
     def qvv_block(self, idx) -> np.ndarray:
         """The dense Qvv block of a group of observations in one neighbourhood (a point's
@@ -179,6 +228,22 @@ class AdjustmentResult:
         return "\n".join(lines)
 
 
+def _dense_weights(weighting: Weights, rows: np.ndarray) -> np.ndarray:
+    """P[rows, rows] as a dense matrix (rows sorted)."""
+    k = len(rows)
+    out = np.diag(weighting.diagonal[rows]).astype(float)
+    for c in weighting.clusters:
+        if c.weight is None:
+            continue
+        ia = c.active_indices
+        pos = np.searchsorted(rows, ia)
+        ok = (pos < k) & (rows[np.minimum(pos, k - 1)] == ia)
+        if ok.any():
+            sel = np.flatnonzero(ok)
+            out[np.ix_(pos[sel], pos[sel])] = c.weight[np.ix_(sel, sel)]
+    return out
+
+
 def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions | None = None,
            x0: np.ndarray | None = None) -> AdjustmentResult:
     """Adjust ``model`` by least squares; ``sigma0`` is the a priori sigma of unit weight
@@ -198,8 +263,10 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         bad = int(np.flatnonzero(~(obs.sigma > 0) | ~np.isfinite(obs.sigma))[0])
         raise AdjustmentError(f"{obs.label(bad)}: a priori sigma must be positive and finite")
     active = obs.active.copy()
-    nominal = sigma0 ** 2 / obs.sigma ** 2
-    p = np.where(active, nominal, 0.0)
+    weighting = Weights(obs.sigma, active, sigma0, model.covariance_blocks)
+    nominal = weighting.nominal
+    p = weighting.diagonal
+    pmat = weighting.matrix()
     labels = [par.label(j) for j in range(len(par))]
     x = np.asarray(par.initial if x0 is None else x0, float).copy()
     max_it = 1 if model.linear else (options.max_iterations or model.max_iterations)
@@ -212,29 +279,29 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     it = 0
     for it in range(1, max_it + 1):
         dl = obs.observed - computed
-        vtpv = float(np.sum(p * dl ** 2))
+        vtpv = weighting.quadratic(dl)
         rms_history.append(np.sqrt(vtpv / max(n_equations, 1)))
         if len(rms_history) >= 3 and rms_history[-1] > options.divergence_factor * rms_history[-2]:
             raise AdjustmentError(
                 f"adjustment diverges: RMS of the weighted residuals grew from "
                 f"{rms_history[-2]:.6g} to {rms_history[-1]:.6g} in iteration {it}")
         jac = sp.csr_matrix(jac)
-        rne = ReducedNormalEquations(jac, p, par.point_blocks, labels)
-        dx = rne.solve(jac.T @ (p * dl))
-        linearised = float(np.sum(p * (computed + jac @ dx - obs.observed) ** 2))
+        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels)
+        dx = rne.solve(jac.T @ weighting.times(dl))
+        linearised = weighting.quadratic(computed + jac @ dx - obs.observed)
         x = model.update(x, dx)
         computed, jac_new = model.evaluate(x)
         if model.linear:
             jac_new = jac
-        log.append(IterationRecord(it, vtpv, linearised, float(np.sum(p * (computed - obs.observed) ** 2)), dx))
+        log.append(IterationRecord(it, vtpv, linearised, weighting.quadratic(computed - obs.observed), dx))
         jac = sp.csr_matrix(jac_new)
         if not model.linear and tol is not None and np.all(np.abs(dx) <= tol):
             converged = True
             break
     if not model.linear:
-        rne = ReducedNormalEquations(jac, p, par.point_blocks, labels)
+        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels)
     v = computed - obs.observed
-    vtpv = float(np.sum(p * v ** 2))
+    vtpv = weighting.quadratic(v)
     u = len(par)
     f = n_equations - u
     if f < 0:
@@ -242,6 +309,9 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     h = rne.hat_diagonal()
     qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
     r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
+    test_vector = test_cofactor = None
+    if weighting.correlated:
+        r, test_vector, test_cofactor = _correlated_statistics(weighting, rne, v, qvv, r, active)
     r = np.clip(r, 0.0, 1.0)
     n_parts, par_part, obs_part = connected_parts(jac, active)
     is_constraint = obs.constraint
@@ -251,7 +321,8 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         pi = np.flatnonzero(par_part == k)
         nk = int(np.sum(active[oi] & ~is_constraint[oi]))
         fk = int(active[oi].sum()) - len(pi)
-        vk = float(np.sum(p[oi] * v[oi] ** 2))
+        vk = float(np.sum(p[oi] * v[oi] ** 2)) if not weighting.correlated else float(
+            v[oi] @ weighting.times(v)[oi])
         parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
     return AdjustmentResult(
         model=model, x=x, computed=computed, v=v, weights=p, nominal_weights=nominal,
@@ -259,4 +330,23 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         sigma0=np.sqrt(vtpv / f) if f > 0 else np.nan, iterations=it, converged=converged,
         rms_history=rms_history, hat=h, qvv=qvv, redundancy_numbers=r, parts=parts,
         part_of_observation=obs_part, part_of_parameter=par_part,
-        normal_equations=rne, jacobian=jac, active=active, constraints=n_equations - n, iteration_log=log)
+        normal_equations=rne, jacobian=jac, active=active, constraints=n_equations - n, iteration_log=log,
+        weighting=weighting, test_vector=test_vector, test_cofactor=test_cofactor)
+
+
+def _correlated_statistics(weighting: Weights, rne, v, qvv, r, active):
+    """Redundancy numbers r_i = (Qvv P)_ii, P v and diag(P Qvv P) with correlated
+    clusters: Qvv P = I - A Qxx A' P, P Qvv P = P - P (A Qxx A') P within each cluster."""
+    r = r.copy()
+    pv = np.where(active, weighting.times(v), v / qvv)
+    g = np.where(active, weighting.diagonal * r, 1.0 / qvv)
+    for c in weighting.clusters:
+        if c.weight is None:
+            continue
+        ia = c.active_indices
+        k = len(ia)
+        h = rne.hat_pairs(np.repeat(ia, k), np.tile(ia, k)).reshape(k, k)
+        hp = h @ c.weight
+        r[ia] = 1.0 - np.diag(hp)
+        g[ia] = np.diag(c.weight - c.weight @ hp)
+    return r, pv, g

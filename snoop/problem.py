@@ -219,6 +219,9 @@ class FunctionalModel:
     display_scale: tuple = (1.0, "")
     convergence_tolerance: np.ndarray | None = None
     warnings: tuple = ()
+    # correlated clusters: (row indices, covariance matrix in the observations' units
+    # squared); ObservationTable.sigma holds the square roots of their diagonals
+    covariance_blocks: tuple = ()
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """Computed values f(x) of all n observations and the Jacobian (n x u, sparse)."""

@@ -319,7 +319,7 @@ class ReducedNormalEquations:
         pos[self.r] = np.arange(len(self.r))
         self.a_e = a[:, self.e].tocsr()
         self.a_r = a[:, self.r].tocsr()
-        pw = sp.diags(weights)
+        pw = weights if sp.issparse(weights) else sp.diags(weights)
         n_ee = (self.a_e.T @ pw @ self.a_e).tocsr()
         n_er = (self.a_e.T @ pw @ self.a_r).tocsr()
         n_rr = (self.a_r.T @ pw @ self.a_r).tocsr()

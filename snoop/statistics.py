@@ -194,6 +194,19 @@ def observation_statistics(result, bmethod: BMethod = BMethod()) -> ObservationS
         nabla = np.where(active, np.where(r > UNCONTROLLED, -v / r, np.nan), -v)
         mdb = np.where(r > UNCONTROLLED, bmethod.delta0 * obs.sigma / np.sqrt(r), np.inf)
         ext = np.where(r > UNCONTROLLED, bmethod.delta0 * np.sqrt(np.maximum(1 - r, 0) / r), np.inf)
+        if result.correlated:
+            # Baarda's test of a bias in one correlated observation: u = (P v)_i with
+            # cofactor g = (P Qvv P)_ii; w = u / (sigma0 sqrt g), nabla = -u / g,
+            # MDB = delta0 sigma0 / sqrt(g) (all equal to the formulas above when P is diagonal)
+            c = result.weighting.clustered & active
+            u, g = result.test_vector[c], result.test_cofactor[c]
+            sg = np.sqrt(np.maximum(g, 0.0))
+            w[c] = np.where(sg > 0, u / (s0 * sg), np.nan)
+            raw_c = u / (s0_hat[c] * sg)
+            tau[c] = np.where(np.isfinite(raw_c), raw_c, np.nan)
+            t[c] = tau_to_t(raw_c, f[c])
+            nabla[c] = np.where(g > 0, -u / g, np.nan)
+            mdb[c] = np.where(g > 0, bmethod.delta0 * s0 / sg, np.inf)
     return ObservationStatistics(v, r, w, tau, t, nabla, mdb, ext, obs.sigma.copy())
 
 
@@ -205,7 +218,13 @@ def external_reliability_effect(result, i: int, bias: float) -> np.ndarray:
 
 def correlation_column(result, j: int) -> np.ndarray:
     """rho_ij of the test statistic of observation j with those of all observations:
-    Qvv_ij / sqrt(Qvv_ii Qvv_jj) (P diagonal cancels)."""
+    Qvv_ij / sqrt(Qvv_ii Qvv_jj) (P diagonal cancels); with correlated observations
+    (P Qvv P)_ij / sqrt((P Qvv P)_ii (P Qvv P)_jj), the correlation of the w-tests."""
+    if result.correlated and result.active[j]:
+        col = result.test_cofactor_column(j)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = col / np.sqrt(result.test_cofactor * result.test_cofactor[j])
+        return np.clip(np.nan_to_num(rho), -1.0, 1.0)
     col = result.qvv_column(j)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = col / np.sqrt(result.qvv * result.qvv[j])
@@ -230,8 +249,10 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
 
     Members with r below ``min_redundancy`` are left out of their unit's test (they are
     not checkable); a unit with no member left gets statistic nan and checkable False.
-    Active units: T = v' Qvv^-1 v / (b sigma0^2); inactive units (all members weight 0):
-    the discrepancies with their cofactor P^-1 + A Qxx A'.
+    Active units: T = v' Qvv^-1 v / (b sigma0^2); with correlated members the general
+    T = u' G^-1 u / (b sigma0^2), u = C'P v, G = C'P Qvv P C (Baarda's test of a bias in
+    the unit; the same T when P is diagonal); inactive units (all members weight 0): the
+    discrepancies with their cofactor Q_ll + A Qxx A'.
     """
     r = result.redundancy_numbers
     s0 = result.sigma0_prior
@@ -246,10 +267,32 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
     nabla = [np.full(len(u), np.nan) for u in members]
     s0_hat = result.sigma0_of_observation()
     f_obs = result.redundancy_of_observation()
+    general = np.zeros(m, bool)
+    if result.correlated:
+        clustered = result.weighting.clustered
+        general = np.array([len(u) > 0 and bool(result.active[u[0]]) and bool(clustered[u].any())
+                            for u in members], bool)
+        for k in np.flatnonzero(general):
+            idx = members[k]
+            b = len(idx)
+            g = result.test_cofactor_block(idx)
+            if np.linalg.cond(g) >= COND_LIMIT:
+                continue
+            u = result.test_vector[idx]
+            sol = np.linalg.solve(g, u)
+            quad = float(u @ sol)
+            f = float(f_obs[idx[0]])
+            s_hat2 = s0_hat[idx[0]] ** 2
+            with np.errstate(invalid="ignore", divide="ignore"):
+                stat_ext[k] = (quad / b) / ((s_hat2 * f - quad) / (f - b))
+            stat[k] = quad / (b * s0 ** 2)
+            nabla[k] = -sol
     for b in np.unique(dim):
         if b == 0:
             continue
-        which = np.flatnonzero(dim == b)
+        which = np.flatnonzero((dim == b) & ~general)
+        if not len(which):
+            continue
         idx = np.array([members[k] for k in which])              # (mb, b)
         ii = np.repeat(idx, b, axis=1).reshape(-1)
         jj = np.tile(idx, (1, b)).reshape(-1)
