@@ -30,10 +30,15 @@ DIVERGENCE_FACTOR = 1.001   # PAT-B: stop when the weighted RMS grows by more th
 @dataclass(frozen=True)
 class AdjustOptions:
     """How :func:`adjust` iterates: ``max_iterations`` (None: the model's own; linear
-    models take one step) and ``divergence_factor``."""
+    models take one step), ``divergence_factor``, and ``step_tolerance``: when set,
+    Gauss-Newton goes on until the last step changes no computed value by more than
+    this many of its standard deviations (|a_i dx| <= step_tolerance sigma_i, whatever
+    the model's per-unknown tolerances check), or until the steps stop shrinking (the
+    rounding floor). Used for the clean solution of a screening."""
 
     max_iterations: int | None = None
     divergence_factor: float = DIVERGENCE_FACTOR
+    step_tolerance: float | None = None
 
 
 @dataclass
@@ -245,7 +250,7 @@ def _dense_weights(weighting: Weights, rows: np.ndarray) -> np.ndarray:
 
 
 def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions | None = None,
-           x0: np.ndarray | None = None) -> AdjustmentResult:
+           x0: np.ndarray | None = None, ordering=None) -> AdjustmentResult:
     """Adjust ``model`` by least squares; ``sigma0`` is the a priori sigma of unit weight
     in the units of the observations' sigmas (weights p = sigma0^2 / sigma^2).
 
@@ -254,7 +259,9 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     ``model.convergence_tolerance`` or the maximum number of iterations is reached;
     if the weighted RMS of the residuals grows by more than ``divergence_factor``
     between iterations, the adjustment is stopped as diverging (PAT-B's rule).
-    Raises AdjustmentError / DatumDefect (exit code 3).
+    The solver orders the unknowns once (``ordering``: reuse an earlier adjustment's,
+    whose sparsity pattern covers this one) and computes the selected inverse only for
+    the final statistics. Raises AdjustmentError / DatumDefect (exit code 3).
     """
     options = options or AdjustOptions()
     obs = model.observations
@@ -271,6 +278,9 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     x = np.asarray(par.initial if x0 is None else x0, float).copy()
     max_it = 1 if model.linear else (options.max_iterations or model.max_iterations)
     tol = model.convergence_tolerance
+    if options.step_tolerance is not None and not model.linear:
+        max_it = max(max_it, 2 * model.max_iterations)
+    previous_effect = np.inf
     rms_history, log = [], []
     converged = model.linear
     n = int(np.sum(active & ~obs.constraint))
@@ -286,7 +296,8 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
                 f"adjustment diverges: RMS of the weighted residuals grew from "
                 f"{rms_history[-2]:.6g} to {rms_history[-1]:.6g} in iteration {it}")
         jac = sp.csr_matrix(jac)
-        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels)
+        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
+        ordering = rne.ordering
         dx = rne.solve(jac.T @ weighting.times(dl))
         linearised = weighting.quadratic(computed + jac @ dx - obs.observed)
         x = model.update(x, dx)
@@ -294,12 +305,19 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         if model.linear:
             jac_new = jac
         log.append(IterationRecord(it, vtpv, linearised, weighting.quadratic(computed - obs.observed), dx))
+        jac_prev = jac
         jac = sp.csr_matrix(jac_new)
-        if not model.linear and tol is not None and np.all(np.abs(dx) <= tol):
+        if not model.linear and options.step_tolerance is not None:
+            effect = float(np.max(np.abs(jac_prev @ dx) / obs.sigma)) if len(dx) else 0.0
+            if effect <= options.step_tolerance or effect >= 0.5 * previous_effect:
+                converged = True
+                break
+            previous_effect = effect
+        elif not model.linear and tol is not None and np.all(np.abs(dx) <= tol):
             converged = True
             break
     if not model.linear:
-        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels)
+        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
     v = computed - obs.observed
     vtpv = weighting.quadratic(v)
     u = len(par)

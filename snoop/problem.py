@@ -236,6 +236,23 @@ class FunctionalModel:
         None when it cannot be (a constraint, an observation the model cannot drop)."""
         return None
 
+    def apply_edit(self, case, elimination: Elimination, undo: bool = False):
+        """Bring this model in place to ``case`` = the model's case with ``elimination``
+        made (``undo``: put back): the weights (``observations.active``) and labels of
+        the rows it changes, and the model's own bookkeeping. Returns the changed rows,
+        or None when the edit changes the structure (unknowns, rows), so the model must
+        be built again from ``case``. The default: always None."""
+        return None
+
+    def snapshot(self) -> "FunctionalModel":
+        """A copy that later in-place edits do not change (for the records of a run)."""
+        import copy
+        new = copy.copy(self)
+        o = self.observations
+        new.observations = ObservationTable(o.kind, o.group, o.point.copy(), o.component, o.observed,
+                                            o.sigma.copy(), o.active.copy(), o.test_unit)
+        return new
+
 
 def connected_parts(jacobian: sp.spmatrix, active: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """Connected parts of a problem: unknowns linked through common active observations.

@@ -99,23 +99,15 @@ def _merge_levels(levels: np.ndarray, min_size: int) -> np.ndarray:
     return block_of_level[levels]
 
 
-class BlockTridiagonalFactor:
-    """LDL'-type block factorisation of an SPD matrix that is block-tridiagonal in a
-    level ordering, with a rank check, solves and the selected inverse."""
+class Ordering:
+    """The symbolic part of a block-tridiagonal factorisation: the components, the level
+    blocks and every unknown's position in its block. Computed once per sparsity pattern
+    and reused by every factorisation whose pattern it covers (the iterations of one
+    adjustment, the refactorisations of a screening: eliminations only remove edges)."""
 
-    def __init__(self, matrix: sp.spmatrix, labels=None, min_level_size: int = MIN_LEVEL_SIZE,
-                 structure: sp.spmatrix | None = None):
-        matrix = sp.csr_matrix(matrix)
-        n = matrix.shape[0]
+    def __init__(self, pattern: sp.spmatrix, min_level_size: int = MIN_LEVEL_SIZE):
+        n = pattern.shape[0]
         self.n = n
-        self.labels = labels
-        diag = matrix.diagonal()
-        bad = np.flatnonzero(~(diag > 0))
-        if len(bad):
-            raise DatumDefect(self._name("not determined (no observation acts on it)", bad), self._names(bad))
-        self.scale = 1.0 / np.sqrt(diag)
-        scaled = sp.diags(self.scale) @ matrix @ sp.diags(self.scale)
-        pattern = scaled if structure is None else (abs(scaled) + abs(structure)).tocsr()
         self.component, lev = level_structure(pattern)
         blocks = _merge_levels(lev, min_level_size)
         order = np.argsort(blocks, kind="stable")
@@ -126,6 +118,34 @@ class BlockTridiagonalFactor:
         self.pos = np.empty(n, dtype=np.int64)
         for idx in self.index:
             self.pos[idx] = np.arange(len(idx))
+
+
+class BlockTridiagonalFactor:
+    """LDL'-type block factorisation of an SPD matrix that is block-tridiagonal in a
+    level ordering, with a rank check, solves and the selected inverse. ``ordering``
+    reuses the symbolic part of an earlier factorisation whose pattern covers this one."""
+
+    def __init__(self, matrix: sp.spmatrix, labels=None, min_level_size: int = MIN_LEVEL_SIZE,
+                 structure: sp.spmatrix | None = None, ordering: Ordering | None = None):
+        matrix = sp.csr_matrix(matrix)
+        n = matrix.shape[0]
+        self.n = n
+        self.labels = labels
+        diag = matrix.diagonal()
+        bad = np.flatnonzero(~(diag > 0))
+        if len(bad):
+            raise DatumDefect(self._name("not determined (no observation acts on it)", bad), self._names(bad))
+        self.scale = 1.0 / np.sqrt(diag)
+        scaled = sp.diags(self.scale) @ matrix @ sp.diags(self.scale)
+        if ordering is None or ordering.n != n:
+            pattern = scaled if structure is None else (abs(scaled) + abs(structure)).tocsr()
+            ordering = Ordering(pattern, min_level_size)
+        self.ordering = ordering
+        self.component = ordering.component
+        self.block_of = ordering.block_of
+        self.n_blocks = ordering.n_blocks
+        self.index = ordering.index
+        self.pos = ordering.pos
         scaled = scaled.tocsr()
         self._diag = [scaled[idx][:, idx].toarray() for idx in self.index]
         self._upper = [scaled[self.index[k]][:, self.index[k + 1]].toarray()
@@ -302,8 +322,8 @@ class ReducedNormalEquations:
     (weight 0) can be tested too.
     """
 
-    def __init__(self, jacobian: sp.csr_matrix, weights: np.ndarray, point_blocks: list,
-                 labels=None):
+    def __init__(self, jacobian: sp.csr_matrix, weights, point_blocks: list, labels=None,
+                 ordering: Ordering | None = None):
         a = sp.csr_matrix(jacobian)
         n, u = a.shape
         self.u = u
@@ -335,8 +355,10 @@ class ReducedNormalEquations:
         # T = A_r - A_e N_ee^-1 N_er: the rows' reduced "effective" Jacobian.
         self.t = (self.a_r - self.a_e @ self.m).tocsr()
         self.t.eliminate_zeros()
-        structure = abs(self.t).T @ abs(self.t) if len(self.r) else None
-        self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure) if len(self.r) else None
+        structure = abs(self.t).T @ abs(self.t) if len(self.r) and ordering is None else None
+        self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure,
+                                             ordering=ordering) if len(self.r) else None
+        self.ordering = self.factor.ordering if self.factor is not None else None
         self._e_rows = (self.a_e @ self.n_ee_inv).tocsr()      # A_e N_ee^-1
         # rows grouped by the point block they observe: all rows of one group (and the
         # rows of M for that block's unknowns) live on one small set of reduced unknowns
@@ -349,7 +371,16 @@ class ReducedNormalEquations:
         first_e[has] = block_of_e[ae.indices[ae.indptr[:-1][has]]]
         self._row_group = np.where(first_e >= 0, first_e, len(blocks_local) + np.arange(n))
         self._m_group = block_of_e
-        self._groups = _Groups(self, len(blocks_local) + n) if len(self.r) else None
+        self._n_groups = len(blocks_local) + n
+        self._groups_cache = None
+
+    @property
+    def _groups(self):
+        """The dense Qrr blocks of the row groups, from the selected inverse: computed on
+        the first request for hat values or Qxx (never for solves alone)."""
+        if self._groups_cache is None and len(self.r):
+            self._groups_cache = _Groups(self, self._n_groups)
+        return self._groups_cache
 
     @staticmethod
     def _check_point_blocks(n_ee, blocks):

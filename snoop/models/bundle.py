@@ -441,7 +441,11 @@ class BundleBlockModel(FunctionalModel):
             point=np.array(point, dtype=object), component=np.array(comp, dtype=object),
             observed=np.array(obs, float), sigma=np.array(sig, float), active=np.array(act, bool),
             test_unit=np.array(unit, np.int64))
-        # static arrays for the image rows
+        # static arrays for the image rows; where each image point's rows are
+        self._image_row = {k: 2 * t for t, k in enumerate(self.obs_rows)}
+        self._rays_of = defaultdict(list)
+        for k, ip in enumerate(case.image_points):
+            self._rays_of[ip.point].append(k)
         ips = [case.image_points[k] for k in self.obs_rows]
         self._img_station = np.array([self.station_index[case.images[ip.image].station] for ip in ips], np.int64)
         self._img_point = np.array([self.point_index[ip.point] for ip in ips], np.int64)
@@ -569,6 +573,54 @@ class BundleBlockModel(FunctionalModel):
         else:
             jac = sp.csr_matrix((n, u))
         return comp, jac
+
+    def apply_edit(self, case, e, undo=False):
+        """Weight edits in place (see FunctionalModel.apply_edit): an image point removed
+        or put back while its object point keeps enough rays; a control point turned
+        into a check point (or back) while none of its coordinates changes between fixed
+        and unknown. Anything else changes the structure (None)."""
+        obs = self.observations
+        if e.kind == BundleKind.IMAGE_POINT:
+            k = next((k for k, ip in enumerate(case.image_points) if ip.image == str(e.group) and ip.point == e.point),
+                     None)
+            row = self._image_row.get(k) if k is not None else None
+            if row is None:
+                return None
+            p = e.point
+            active_rays = sum(1 for kk in self._rays_of[p] if not case.image_points[kk].removed)
+            control = any(st != "unknown" for st in self.point_state[p])
+            if not (active_rays >= 2 or (active_rays >= 1 and case.pr.single_ray and control)):
+                return None
+            rows = np.array([row, row + 1], np.int64)
+            obs.active[rows] = not case.image_points[k].removed
+        elif e.kind == BundleKind.CONTROL:
+            p = e.point
+            if p not in self.point_index:
+                return None
+            s, checks = case.point_sigmas()[p]
+            states = [self.lsp.state(v) for v in s]
+            if any((a == "fixed") != (b == "fixed") for a, b in zip(states, self.point_state[p])):
+                return None
+            rows = []
+            j = self.point_index[p]
+            for row, jj, k, _ in self.coord_rows:
+                if jj == j:
+                    obs.active[row] = k not in checks and states[k] == "observed"
+                    rows.append(row)
+            if len(rows) != sum(1 for k in range(3) if states[k] == "observed" or k in checks):
+                return None
+            self.point_state[p], self.point_sigma[p], self.point_checks[p] = states, s, checks
+            rows = np.array(rows, np.int64)
+        else:
+            return None
+        self.case = case
+        return rows
+
+    def snapshot(self):
+        new = super().snapshot()
+        new.point_state, new.point_sigma = dict(self.point_state), dict(self.point_sigma)
+        new.point_checks = {p: set(c) for p, c in self.point_checks.items()}
+        return new
 
     def elimination_action(self, kind, group, point, component):
         """An image point is removed from its image (still listed with its discrepancy);

@@ -40,10 +40,18 @@ class LinearModel(FunctionalModel):
     @classmethod
     def from_case(cls, case: LinearCase) -> "LinearModel":
         sigma = case.sigma if case.sigma is not None else case.sigma0
-        return cls(case.design, case.observed, sigma, case.names, case.active_rows())
+        model = cls(case.design, case.observed, sigma, case.names, case.active_rows())
+        model.case = case
+        return model
 
     def evaluate(self, x):
         return self.jacobian @ x, self.jacobian
 
     def elimination_action(self, kind, group, point, component):
         return Action.REMOVE
+
+    def apply_edit(self, case, e, undo=False):
+        row = int(e.point) - 1
+        self.observations.active[row] = case.active_rows()[row]
+        self.case = case
+        return np.array([row])

@@ -151,6 +151,42 @@ class PlanarBlockModel(FunctionalModel):
     def evaluate(self, x):
         return self.jacobian @ x + self.constant, self.jacobian
 
+    def apply_edit(self, case, e, undo=False):
+        """Weight edits in place (see FunctionalModel.apply_edit): a control point's rows
+        follow its weight group and ``use``; a measurement's rows follow its ``use``, a
+        detached one is inactive and carries its new number."""
+        obs = self.observations
+        if len(case.measurements) != len(self.case.measurements) or \
+                [c.point for c in case.control] != [c.point for c in self.case.control]:
+            return None                        # not a weight edit: build the model again
+        if e.kind == PlanarKind.CONTROL:
+            if e.point not in self.observation_of_control:
+                return None
+            c = next(c for c in case.control if c.point == e.point)
+            rows = np.array(self.observation_of_control[e.point], np.int64)
+            use = c.use if c.group == 1 else ""
+            obs.active[rows] = ["x" in use, "y" in use]
+            self.control[e.point] = c
+        elif e.kind == PlanarKind.MODEL_POINT:
+            k = next((k for k, m in enumerate(case.measurements)
+                      if m.model == str(e.group) and m.observes == e.point), None)
+            if k is None or self.observation_of_measurement[k][0] < 0:
+                return None
+            m = case.measurements[k]
+            rows = np.array(self.observation_of_measurement[k], np.int64)
+            use = "" if m.original_point else m.use
+            obs.active[rows] = ["x" in use, "y" in use]
+            obs.point[rows] = m.point
+        else:
+            return None
+        self.case = case
+        return rows
+
+    def snapshot(self):
+        new = super().snapshot()
+        new.control = dict(self.control)
+        return new
+
     def elimination_action(self, kind, group, point, component):
         """Seed 002: a control point goes to weight group 2 (weight 0), a tie point
         measurement (both coordinates) is detached into a single point, a single

@@ -9,11 +9,14 @@ nothing.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from snoop.adjust import AdjustOptions, adjust
 from snoop.errors import DatumDefect
 from snoop.problem import Elimination
+from snoop.screening.settings import FINAL_STEP
 
 
 class ExactEngine:
@@ -71,3 +74,14 @@ class ExactEngine:
     def refresh(self) -> None:
         """Rebuild and re-adjust the current case (after temporary changes)."""
         self.model, self.result = self._adjust(self.case)
+
+    def finalize(self) -> None:
+        """The clean solution: a nonlinear model is iterated on from its solution until
+        the last step changes no computed value by more than FINAL_STEP sigmas (a linear
+        one is exact already)."""
+        if not self.model.linear:
+            opts = replace(self.options or AdjustOptions(), step_tolerance=FINAL_STEP)
+            self.result = adjust(self.model, self.case.sigma0, opts, x0=self.result.x)
+
+    def snapshot_model(self):
+        return self.model

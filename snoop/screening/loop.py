@@ -32,7 +32,7 @@ tests cannot be told apart (|rho| >= 0.95) are named in ``ambiguous_with``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -41,6 +41,7 @@ from snoop.problem import Elimination
 from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
 from snoop.screening.engine import ExactEngine
+from snoop.screening.fast import FastEngine
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
@@ -54,7 +55,7 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
     ``build_model``: case -> functional model (``snoop.registry.build_model``; the
     top-level :func:`snoop.screen` passes it for you)."""
     settings = (settings or ScreenSettings()).validate()
-    engine = ExactEngine(case, build_model, options)
+    engine = (ExactEngine if settings.exact else FastEngine)(case, build_model, options)
     warnings = list(engine.model.warnings)
     state = _State(engine)
     danish_weights = None
@@ -68,6 +69,7 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
         state.runs.append(first)
         state.eliminations.extend(made)
     _loop(state, settings, Strategy.SCHNEIDER if settings.strategy == Strategy.SCHNEIDER else Strategy.ITERATIVE)
+    engine.finalize()
     retests = _retest_and_reinstate(state, settings) if state.eliminations else []
     return ScreeningResult(case_name=case.name, model_type=case.model_type, settings=settings, runs=state.runs,
                            eliminations=state.eliminations, retests=retests, final_case=engine.case,
@@ -79,7 +81,7 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
 class _State:
     """What the loop carries from run to run."""
 
-    engine: ExactEngine
+    engine: ExactEngine | FastEngine
     runs: list = field(default_factory=list)
     eliminations: list = field(default_factory=list)
 
@@ -98,7 +100,9 @@ def _run_record(run: int, engine, tests: RunTests, settings: ScreenSettings) -> 
                     parts=[{"part": p.index + 1, "observations": p.n, "unknowns": p.u,
                             "redundancy": p.redundancy, "sigma0": p.sigma0} for p in result.parts])
     if settings.keep_runs:
-        rec.model, rec.result = engine.model, engine.result
+        # a persistent model changes with later edits: the run keeps a copy of its state
+        rec.model = engine.snapshot_model()
+        rec.result = result if rec.model is engine.model else replace(result, model=rec.model)
     return rec
 
 
@@ -224,6 +228,7 @@ def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
             e.reinstated_after_run = state.run
         before = len(state.eliminations)
         _loop(state, settings, Strategy.ITERATIVE, reinstated=[e.label for e in put_back])
+        engine.finalize()
         for e in state.eliminations[before:]:
             e.final = True           # eliminated again, or newly found: stays out
         found, alpha = retest_all()

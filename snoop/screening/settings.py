@@ -29,6 +29,8 @@ DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustme
 DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
 DANISH_MIN_FACTOR = 1e-8        # smallest weight factor (keeps the weights finite)
 MAX_RUNS = 200                  # safety stop of the loop
+FINAL_STEP = 1e-10              # the clean solution of a nonlinear model: iterated until the last
+                                # step changes no computed value by more than this many sigmas
 
 
 @dataclass
@@ -52,6 +54,7 @@ class ScreenSettings:
     danish_eliminate_below: float = 0.1   # weight factor below which Danish suspects are eliminated
     max_runs: int = MAX_RUNS
     keep_runs: bool = False               # keep each run's (model, result) on its RunRecord (reports)
+    exact: bool = False                   # the reference loop: rebuild and re-adjust after every edit
 
     def __post_init__(self):
         self.strategy = _choice(Strategy, self.strategy, "strategy")

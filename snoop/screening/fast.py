@@ -1,0 +1,386 @@
+"""The screening engine at the cost of about one adjustment: eliminations as weight
+edits on one persistent functional model, warm starts, low-rank updates.
+
+The model is built once, with its approximations; the solver's ordering is computed
+once. A *base* factorisation of N_0 = A_0' P_0 A_0 (and its selected inverse) is made
+at x_0; every later weight edit of k rows (elimination: the weight goes to 0; putting
+back: it returns) is a rank-k change N = N_0 + A_R' dP_R A_R on the set R of rows whose
+weights differ from the base. With Z_0 = Qxx_0 A_R' and H_0 = A_R Qxx_0 A_R':
+
+    Qxx = Qxx_0 - Z_0 dP (I + H_0 dP)^-1 Z_0'        (Woodbury; k solves with the factor)
+
+so a solve costs two solves with the base factor, and the step of one edit of rows k
+(Z = Qxx A_k', H = A_k Z, v_k their residuals) is
+
+    x  <- x - Z (I + dP H)^-1 dP v_k
+    h  <- h - rowwise((A Z) M (A Z)'),  M = dP (I + H dP)^-1       (all hat values)
+
+and the same for the Qvv blocks of every test unit and correlated cluster. For a
+nonlinear model the step is then corrected by simplified Gauss-Newton with the exact
+gradient J(x)' P v and the updated Qxx (the fixed point is the least-squares solution
+of the edited problem); the statistics keep the base Jacobian.
+
+When to refactorise (a documented rule, :data:`MAX_RANK` and :data:`LINEARISATION`):
+- the rows changed since the base exceed MAX_RANK (the cost of a solve and the rounding
+  of the chained updates grow with it);
+- for a nonlinear model, the base Jacobian's linearisation error at the current x
+  exceeds LINEARISATION standard deviations on some observation;
+- an edit changes the structure (the model cannot make it in place, or it would make
+  the normal equations singular: a point losing its last redundant rays is dropped,
+  a datum defect is refused): the model is built again from the edited case, warm;
+- and always for the clean solution that the re-tests and reports use (``finalize``),
+  iterated until the last step changes no computed value by more than FINAL_STEP sigmas.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
+from snoop.errors import AdjustmentError, DatumDefect
+from snoop.problem import Elimination, connected_parts
+from snoop.screening.settings import FINAL_STEP
+from snoop.weights import Weights
+
+MAX_RANK = 256              # refactorise when more rows than this differ from the base
+LINEARISATION = 1e-3        # refactorise when f(x) - (f(x0) + J0 (x - x0)) exceeds this many sigmas
+SINGULAR = 1e-9             # an edit whose (I + H dP) has a smaller singular value changes the rank
+POLISH_ITERATIONS = 20      # simplified Gauss-Newton steps after an edit (nonlinear models)
+POLISH_TOLERANCE = 1e-3     # ... until every step is below this share of the convergence tolerance
+
+
+class _UpdatedNormals:
+    """The normal equations of the engine's current state, with the interface of
+    :class:`snoop.solver.ReducedNormalEquations` that AdjustmentResult uses."""
+
+    def __init__(self, engine: "FastEngine"):
+        self.engine = engine
+        self.ordering = engine.base.normal_equations.ordering
+        self.u = engine.base.normal_equations.u
+
+    def solve(self, rhs):
+        return self.engine._solve(rhs)
+
+    def hat_diagonal(self):
+        return self.engine.h.copy()
+
+    def hat_pairs(self, i, j):
+        return self.engine._pairs(np.asarray(i, np.int64), np.asarray(j, np.int64))
+
+    def qxx_pairs(self, i, j):
+        i = np.asarray(i, np.int64)
+        j = np.asarray(j, np.int64)
+        out = np.empty(len(i))
+        cols = {}
+        for t, (a, b) in enumerate(zip(i, j)):
+            if b not in cols:
+                e = np.zeros(self.u)
+                e[b] = 1.0
+                cols[b] = self.engine._solve(e)
+            out[t] = cols[b][a]
+        return out
+
+    def qxx_diagonal(self):
+        base = self.engine.base.normal_equations
+        d = base.qxx_diagonal()
+        eng = self.engine
+        if eng.rows.size:
+            z0 = base.solve(eng.a_rows.T.toarray())
+            d = d - np.einsum("ik,kl,il->i", z0, eng.k_r, z0)
+        return d
+
+
+class FastEngine:
+    """Eliminations as weight edits on one persistent model (see the module doc). The
+    same interface as :class:`snoop.screening.engine.ExactEngine`: ``case``, ``model``,
+    ``result``, ``eliminate``, ``reinstate``, ``reweighted``, ``refresh``, ``finalize``."""
+
+    def __init__(self, case, build_model, options: AdjustOptions | None = None):
+        self.build_model = build_model
+        self.options = options or AdjustOptions()
+        self.case = case
+        self.model = build_model(case)
+        self.ordering = None
+        self.refactorisations = 0
+        self._refactor(None)
+
+    # -- the base ------------------------------------------------------------------
+    def _refactor(self, x0, step_tolerance: float | None = None) -> None:
+        opts = replace(self.options, step_tolerance=step_tolerance)
+        base = adjust(self.model, self.case.sigma0, opts, x0=x0, ordering=self.ordering)
+        self.refactorisations += 1
+        self.base = base
+        self.ordering = base.normal_equations.ordering
+        self.x = base.x.copy()
+        self.computed = base.computed.copy()
+        self.jac = base.jacobian
+        self.h = base.hat.copy()
+        self.rows = np.zeros(0, np.int64)             # R: rows whose weights differ from the base
+        self.a_rows = sp.csr_matrix((0, self.jac.shape[1]))
+        self.dp = np.zeros((0, 0))                    # P - P_0 on R
+        self.h0_rr = np.zeros((0, 0))                 # A_R Qxx_0 A_R'
+        self.k_r = np.zeros((0, 0))                   # dP (I + H_0 dP)^-1
+        self._build_pair_table()
+        self._result = base
+
+    def _build_pair_table(self) -> None:
+        """Hat values h_ij = a_i Qxx a_j' of every pair inside a test unit or a
+        correlated cluster, kept up to date by every edit (the group tests need them)."""
+        obs = self.model.observations
+        groups = {}
+        for i, u in enumerate(obs.test_unit):
+            groups.setdefault(int(u), []).append(i)
+        members = [np.array(g) for g in groups.values() if len(g) > 1]
+        members += [np.asarray(idx, np.int64) for idx, _ in self.model.covariance_blocks]
+        ii = [np.repeat(m, len(m)) for m in members]
+        jj = [np.tile(m, len(m)) for m in members]
+        n = len(obs)
+        i = np.concatenate(ii) if ii else np.zeros(0, np.int64)
+        j = np.concatenate(jj) if jj else np.zeros(0, np.int64)
+        keys, first = np.unique(i * n + j, return_index=True)
+        self.pair_keys = keys
+        self.pair_i, self.pair_j = i[first], j[first]
+        self.pair_h = self.base.normal_equations.hat_pairs(self.pair_i, self.pair_j) if len(keys) else np.zeros(0)
+
+    # -- solves with the updated normals --------------------------------------------
+    def _solve(self, rhs):
+        base = self.base.normal_equations
+        w = base.solve(rhs)
+        if not self.rows.size:
+            return w
+        t = self.a_rows @ w
+        corr = base.solve(self.a_rows.T @ (self.k_r @ t))
+        return w - corr
+
+    def _pairs(self, i, j):
+        n = len(self.h)
+        out = np.empty(len(i))
+        same = i == j
+        out[same] = self.h[i[same]]
+        rest = np.flatnonzero(~same)
+        if len(rest):
+            keys = i[rest] * n + j[rest]
+            pos = np.searchsorted(self.pair_keys, keys)
+            ok = (pos < len(self.pair_keys)) & (self.pair_keys[np.minimum(pos, len(self.pair_keys) - 1)] == keys)
+            out[rest[ok]] = self.pair_h[pos[ok]]
+            for t in rest[~ok]:          # a pair outside the table: one solve
+                e = self.jac[j[t]].toarray().ravel()
+                out[t] = float(self.jac[i[t]] @ self._solve(e))
+        return out
+
+    # -- edits ------------------------------------------------------------------------
+    def _weights(self) -> Weights:
+        obs = self.model.observations
+        return Weights(obs.sigma, obs.active, self.case.sigma0, self.model.covariance_blocks)
+
+    def _changed_rows(self, rows: np.ndarray) -> np.ndarray:
+        """The edited rows and, for a correlated cluster, all its rows (the weights of
+        the rest of a cluster change with it)."""
+        cov = self.model.covariance_blocks
+        if not cov:
+            return np.unique(rows)
+        extra = [np.asarray(idx, np.int64) for idx, _ in cov if np.isin(rows, idx).any()]
+        return np.unique(np.concatenate([rows] + extra))
+
+    def _weight_step(self, rows: np.ndarray, p_old: Weights, p_new: Weights) -> None:
+        """The low-rank step of a weight change on ``rows`` (module doc). DatumDefect when
+        it would make the normal equations singular (nothing is changed then)."""
+        from snoop.adjust import _dense_weights
+        rows = np.unique(rows)
+        dp = _dense_weights(p_new, rows) - _dense_weights(p_old, rows)
+        a_k = self.jac[rows]
+        z = self._solve(a_k.T.toarray())                         # Qxx A_k'  (u x k)
+        hk = np.asarray(a_k @ z)                                  # A_k Qxx A_k'
+        k = len(rows)
+        core = np.eye(k) + hk @ dp
+        if np.linalg.svd(core, compute_uv=False).min() < SINGULAR:
+            raise DatumDefect("the edit would leave the block undetermined", [])
+        m = dp @ np.linalg.inv(core)                              # dP (I + H dP)^-1
+        az = np.asarray(self.jac @ z)                             # A Z  (n x k)
+        self.h = self.h - np.einsum("ik,kl,il->i", az, m, az)
+        if len(self.pair_i):
+            self.pair_h = self.pair_h - np.einsum("ik,kl,il->i", az[self.pair_i], m, az[self.pair_j])
+        v_k = (self.computed - self.model.observations.observed)[rows]
+        self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
+        self._extend_rows(rows, dp)
+
+    def _extend_rows(self, rows: np.ndarray, dp: np.ndarray) -> None:
+        """Add ``rows`` (weight change ``dp``) to R; recompute dP (I + H_0 dP)^-1."""
+        base = self.base.normal_equations
+        old, new = self.rows, np.setdiff1d(rows, self.rows)
+        all_rows = np.concatenate([old, new])
+        if len(new):
+            a_new = self.jac[new]
+            z0 = base.solve(a_new.T.toarray())
+            a_all = sp.vstack([self.a_rows, a_new]).tocsr()
+            h_cross = np.asarray(a_all @ z0)                      # (|R| + k) x k
+            h0 = np.zeros((len(all_rows), len(all_rows)))
+            h0[:len(old), :len(old)] = self.h0_rr
+            h0[:, len(old):] = h_cross
+            h0[len(old):, :len(old)] = h_cross[:len(old)].T
+            self.h0_rr, self.a_rows = h0, a_all
+            dpr = np.zeros((len(all_rows), len(all_rows)))
+            dpr[:len(old), :len(old)] = self.dp
+            self.dp = dpr
+        self.rows = all_rows
+        pos = {int(r): t for t, r in enumerate(all_rows)}
+        idx = np.array([pos[int(r)] for r in rows])
+        self.dp[np.ix_(idx, idx)] += dp
+        n = len(all_rows)
+        self.k_r = self.dp @ np.linalg.inv(np.eye(n) + self.h0_rr @ self.dp)
+
+    def _after_edit(self) -> None:
+        """Polish the solution of a nonlinear model, refactorise when the rule asks."""
+        model = self.model
+        if model.linear:
+            self.computed = model.evaluate(self.x)[0]
+        else:
+            self._polish()
+        if self.rows.size > MAX_RANK or (not model.linear and self._linearisation_error() > LINEARISATION):
+            self._refactor(self.x)
+        self._result = None
+
+    def _polish(self) -> None:
+        model, obs = self.model, self.model.observations
+        w = self._weights()
+        tol = model.convergence_tolerance
+        x = self.x
+        computed, jac = model.evaluate(x)
+        for _ in range(POLISH_ITERATIONS):
+            dx = self._solve(jac.T @ w.times(obs.observed - computed))
+            x = model.update(x, dx)
+            computed, jac = model.evaluate(x)
+            if tol is None or np.all(np.abs(dx) <= POLISH_TOLERANCE * tol):
+                break
+        self.x, self.computed = x, computed
+
+    def _linearisation_error(self) -> float:
+        obs = self.model.observations
+        predicted = self.base.computed + self.jac @ (self.x - self.base.x)
+        return float(np.max(np.abs(self.computed - predicted) / obs.sigma))
+
+    def _edit(self, case, elimination: Elimination, undo: bool) -> None:
+        """Make an edit in place with a low-rank step, or rebuild when the structure
+        changes; DatumDefect (state unchanged) when it would leave the block undetermined."""
+        old_case = self.case
+        p_old = self._weights()
+        rows = self.model.apply_edit(case, elimination, undo)
+        if rows is None:
+            self._rebuild(case)
+            return
+        try:
+            self._weight_step(self._changed_rows(np.asarray(rows, np.int64)), p_old, self._weights())
+        except DatumDefect:
+            self.model.apply_edit(old_case, elimination, not undo)
+            self._rebuild(case)        # the exact path decides: a new structure, or a datum defect
+            return
+        self.case = case
+        self._after_edit()
+
+    def _rebuild(self, case) -> None:
+        """Build the model again from ``case``, warm-started from the current solution
+        (unknowns matched by their labels)."""
+        model = self.build_model(case)
+        labels = {self.model.parameters.label(j): j for j in range(len(self.model.parameters))}
+        x0 = np.asarray(model.parameters.initial, float).copy()
+        for j in range(len(model.parameters)):
+            k = labels.get(model.parameters.label(j))
+            if k is not None:
+                x0[j] = self.x[k]
+        old = (self.model, self.case, self.ordering)
+        self.model, self.case, self.ordering = model, case, None
+        try:
+            self._refactor(x0)
+        except AdjustmentError:
+            self.model, self.case, self.ordering = old
+            raise
+
+    def eliminate(self, elimination: Elimination) -> Elimination:
+        case, made = self.case.apply(elimination)
+        self._edit(case, made, undo=False)
+        return made
+
+    def reinstate(self, eliminations: list) -> list:
+        put_back = []
+        for e in eliminations:
+            try:
+                self._edit(self.case.revert(e), e, undo=True)
+            except DatumDefect:
+                continue
+            put_back.append(e)
+        return put_back
+
+    def reweighted(self, sigma: np.ndarray) -> AdjustmentResult:
+        """A temporary adjustment with the a priori sigmas ``sigma`` (Danish reweighting),
+        warm from the current solution; the engine's state is not changed."""
+        obs = self.model.observations
+        original = obs.sigma.copy()
+        obs.sigma[:] = sigma
+        try:
+            return adjust(self.model, self.case.sigma0, self.options, x0=self.x, ordering=self.ordering)
+        finally:
+            obs.sigma[:] = original
+
+    def refresh(self) -> None:
+        """Nothing to do: ``reweighted`` leaves the state as it was."""
+
+    def finalize(self) -> None:
+        """Refactorise for the clean solution: a linear model from scratch (the same
+        numbers as the exact loop's), a nonlinear one warm and converged tightly."""
+        if self.model.linear:
+            self.ordering = None
+            self._refactor(None)
+        else:
+            self._refactor(self.x, FINAL_STEP)
+
+    def snapshot_model(self):
+        return self.model.snapshot()
+
+    # -- the current adjustment -----------------------------------------------------------
+    @property
+    def result(self) -> AdjustmentResult:
+        if self._result is None:
+            self._result = self._current_result()
+        return self._result
+
+    def _current_result(self) -> AdjustmentResult:
+        from snoop.adjust import Part, _correlated_statistics
+        model, obs = self.model, self.model.observations
+        active = obs.active.copy()
+        weighting = self._weights()
+        nominal, p = weighting.nominal, weighting.diagonal
+        v = self.computed - obs.observed
+        vtpv = weighting.quadratic(v)
+        n = int(np.sum(active & ~obs.constraint))
+        n_eq = int(active.sum())
+        u = len(model.parameters)
+        f = n_eq - u
+        h = self.h
+        normals = _UpdatedNormals(self)
+        qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
+        r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
+        test_vector = test_cofactor = None
+        if weighting.correlated:
+            r, test_vector, test_cofactor = _correlated_statistics(weighting, normals, v, qvv, r, active)
+        r = np.clip(r, 0.0, 1.0)
+        n_parts, par_part, obs_part = connected_parts(self.jac, active)
+        is_constraint = obs.constraint
+        parts = []
+        for k in range(n_parts):
+            oi = np.flatnonzero(obs_part == k)
+            pi = np.flatnonzero(par_part == k)
+            nk = int(np.sum(active[oi] & ~is_constraint[oi]))
+            fk = int(active[oi].sum()) - len(pi)
+            vk = float(np.sum(p[oi] * v[oi] ** 2)) if not weighting.correlated else float(
+                v[oi] @ weighting.times(v)[oi])
+            parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
+        return AdjustmentResult(
+            model=model, x=self.x.copy(), computed=self.computed.copy(), v=v, weights=p, nominal_weights=nominal,
+            sigma0_prior=self.case.sigma0, n=n, u=u, redundancy=f, vtpv=vtpv,
+            sigma0=np.sqrt(vtpv / f) if f > 0 else np.nan, iterations=0, converged=True, rms_history=[],
+            hat=h.copy(), qvv=qvv, redundancy_numbers=r, parts=parts, part_of_observation=obs_part,
+            part_of_parameter=par_part, normal_equations=normals, jacobian=self.jac, active=active,
+            constraints=n_eq - n, iteration_log=[], weighting=weighting, test_vector=test_vector,
+            test_cofactor=test_cofactor)

@@ -1,0 +1,128 @@
+"""The fast screening engine (weight edits on one persistent model, low-rank updates,
+warm starts) against the exact reference loop (rebuild and re-adjust after every
+edit): the same eliminations in the same order, and the clean solution's sigma0 and
+every r_i, w and nabla within 1e-9.
+
+Tolerances: sigma0 and r relative / absolute 1e-9; w relative to max(|w|, 1) and nabla
+relative to max(|nabla|, sigma_i), for observations with r >= 1e-3 (below that w and
+nabla are v / sqrt(r), v / r of an uncontrolled observation: rounding noise, not
+numbers)."""
+import collections
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import snoop
+from snoop.io.dgap import read_dgap_case
+from snoop.screening import ScreenSettings
+from snoop.screening.fast import FastEngine
+from snoop.statistics import observation_statistics
+from snoop.synthetic.aerial import make_aerial_block
+from snoop.synthetic.planar import inject_blunders, make_planar_block, mdb_sizes
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
+TOL = 1e-9
+
+
+def _both(case, **kw):
+    exact = snoop.screen(case, ScreenSettings(exact=True, **kw))
+    fast = snoop.screen(case, ScreenSettings(exact=False, **kw))
+    return exact, fast
+
+
+def assert_same(exact, fast):
+    key = lambda e: (e.label, e.action, e.run, e.reinstated, e.new_point)   # noqa: E731
+    assert [key(e) for e in fast.eliminations] == [key(e) for e in exact.eliminations]
+    assert len(fast.runs) == len(exact.runs)
+    ra, rb = exact.final_result, fast.final_result
+    assert rb.sigma0 == pytest.approx(ra.sigma0, rel=TOL)
+    la = [ra.observations.label(i) for i in range(len(ra.v))]
+    lb = {rb.observations.label(i): i for i in range(len(rb.v))}
+    assert set(la) == set(lb)
+    ia = np.arange(len(la))
+    ib = np.array([lb[label] for label in la])
+    sa, sb = observation_statistics(ra), observation_statistics(rb)
+    np.testing.assert_allclose(sb.redundancy_numbers[ib], sa.redundancy_numbers[ia], rtol=0, atol=TOL)
+    ok = sa.redundancy_numbers[ia] >= 1e-3
+    for name, floor in (("w", np.ones(len(ia))), ("nabla", sa.sigma[ia])):
+        x, y = getattr(sa, name)[ia][ok], getattr(sb, name)[ib][ok]
+        fin = np.isfinite(x)
+        assert np.array_equal(fin, np.isfinite(y))
+        err = np.abs(x[fin] - y[fin]) / np.maximum(np.abs(x[fin]), floor[ok][fin])
+        assert err.max(initial=0.0) <= TOL, (name, err.max())
+
+
+@pytest.fixture(scope="module")
+def completed():
+    return snoop.read_case(CASES / "schneider" / "completed")
+
+
+@pytest.mark.parametrize("kw", [{}, {"strategy": "schneider"}, {"strategy": "danish"}, {"unit": "component"},
+                                {"test": "tau"}, {"strategy": "schneider", "correlation_limit": 1.01,
+                                                  "run_fraction": 0.0}],
+                         ids=["iterative", "schneider", "danish", "component", "tau", "schneider-loose"])
+def test_bundled_planar_case(completed, kw):
+    assert_same(*_both(completed, **kw))
+
+
+def test_published_and_dgap_cases():
+    assert_same(*_both(snoop.read_case(CASES / "schneider")))
+    assert_same(*_both(snoop.read_case(CASES / "dgap-schw-ack-dpe" / "test.cfg")))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_synthetic_planar_blocks_with_several_blunders(seed):
+    block = make_planar_block(4, 8, seed=seed)
+    bad = inject_blunders(block, 4, mdb_sizes(block, 5.0), seed=seed, control_share=0.25)
+    assert_same(*_both(bad.case))
+
+
+def _aerial(seed, tmp_path, count=4, two_ray=False):
+    blk = make_aerial_block(3, 8, seed=seed, directory=tmp_path / f"b{seed}")
+    case = read_dgap_case(blk["cfg"])
+    rays = collections.Counter(ip.point for ip in case.image_points)
+    rng = np.random.default_rng(seed)
+    ips = list(case.image_points)
+    pool = [k for k, ip in enumerate(ips) if (rays[ip.point] == 2) == two_ray]
+    for k in rng.choice(pool, count, replace=False):
+        ip = ips[k]
+        ang = rng.uniform(0, 2 * np.pi)
+        mag = rng.uniform(8, 12) * ip.sx
+        dx, dy = mag * np.cos(ang), mag * np.sin(ang)
+        raw = (ip.raw[0] + dx / ip.scale, ip.raw[1] + dy / ip.scale) + tuple(ip.raw[2:])
+        ips[k] = dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
+    return dataclasses.replace(case, image_points=ips)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_synthetic_bundle_blocks_with_several_blunders(seed, tmp_path):
+    assert_same(*_both(_aerial(seed, tmp_path)))
+
+
+def test_bundle_blunders_on_two_ray_points_change_the_structure(tmp_path):
+    """A two-ray point that loses a ray has no unknowns any more: the fast engine
+    builds the model again (warm) where the exact loop always does."""
+    exact, fast = _both(_aerial(5, tmp_path, count=3, two_ray=True))
+    assert_same(exact, fast)
+
+
+def test_the_fast_engine_edits_in_place(completed):
+    """Eliminations and re-tests cost solves, not factorisations: the base is
+    factorised for the first adjustment and for the clean solution (one per clean
+    solution of a reinstatement round), never per elimination."""
+    engines = []
+    original = FastEngine.__init__
+
+    def spy(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        engines.append(self)
+
+    FastEngine.__init__ = spy
+    try:
+        sr = snoop.screen(completed)
+    finally:
+        FastEngine.__init__ = original
+    assert len(sr.kept_out) == 3
+    assert engines[0].refactorisations == 2          # the first adjustment and the clean solution
