@@ -14,7 +14,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from snoop.strategy import screen  # noqa: E402
+from snoop.registry import screen  # noqa: E402
 from snoop.synthetic.planar import inject_blunders, make_planar_block, score  # noqa: E402
 from benchmarks.planar_blocks import shape_for  # noqa: E402
 

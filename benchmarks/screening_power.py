@@ -19,7 +19,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from snoop.strategy import ScreenSettings, screen  # noqa: E402
+from snoop.registry import screen  # noqa: E402
+from snoop.screening import ScreenSettings  # noqa: E402
 from snoop.synthetic.planar import inject_blunders, make_planar_block, mdb_sizes, score  # noqa: E402
 
 

@@ -30,7 +30,8 @@ DIVERGENCE_FACTOR = 1.001   # PAT-B: stop when the weighted RMS grows by more th
 @dataclass(frozen=True)
 class AdjustOptions:
     """How :func:`adjust` iterates: ``max_iterations`` (None: the model's own; linear
-    models take one step), ``divergence_factor``, and ``step_tolerance``: when set,
+    models take one step; 0: no step, the statistics of a nonlinear model at ``x0``),
+    ``divergence_factor``, and ``step_tolerance``: when set,
     Gauss-Newton goes on until the last step changes no computed value by more than
     this many of its standard deviations (|a_i dx| <= step_tolerance sigma_i, whatever
     the model's per-unknown tolerances check), or until the steps stop shrinking (the
@@ -131,9 +132,16 @@ class AdjustmentResult:
     def qvv_column(self, j: int) -> np.ndarray:
         """Exact column j of Qvv for all observations (one solve, no dense matrices).
         Used for the correlation of a test statistic with all others."""
-        a = self.jacobian
-        z = self.normal_equations.solve(np.asarray(a[j].todense()).ravel())
-        h = a @ z
+        return self.qvv_columns([j])[:, 0]
+
+    def qvv_columns(self, js) -> np.ndarray:
+        """Columns ``js`` of Qvv (n x k), one solve with k right-hand sides."""
+        js = [int(j) for j in js]
+        z = self.normal_equations.solve_rows(js, self.jacobian)
+        hs = np.asarray(self.jacobian @ z)
+        return np.column_stack([self._qvv_column_from(j, hs[:, t]) for t, j in enumerate(js)])
+
+    def _qvv_column_from(self, j: int, h: np.ndarray) -> np.ndarray:
         col = np.where(self.active, -h, h) if self.active[j] else np.where(self.active, 0.0, h)
         if self.active[j]:
             col[~self.active] = 0.0
@@ -276,7 +284,8 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     pmat = weighting.matrix()
     labels = [par.label(j) for j in range(len(par))]
     x = np.asarray(par.initial if x0 is None else x0, float).copy()
-    max_it = 1 if model.linear else (options.max_iterations or model.max_iterations)
+    max_it = 1 if model.linear else (model.max_iterations if options.max_iterations is None
+                                     else options.max_iterations)     # 0: the statistics at x0, no step
     tol = model.convergence_tolerance
     if options.step_tolerance is not None and not model.linear:
         max_it = max(max_it, 2 * model.max_iterations)

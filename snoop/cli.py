@@ -145,6 +145,9 @@ def _add_screening_options(p):
                    help=f"schneider strategy: tests below F x the run's largest ratio wait (default {d.run_fraction:g})")
     p.add_argument("--keep-out", action="store_true",
                    help="do not put back eliminated observations that the clean solution accepts")
+    p.add_argument("--exact", action="store_true",
+                   help="the reference loop: rebuild the model and adjust it from scratch after every "
+                        "elimination (slow; the default makes eliminations as low-rank weight edits)")
     _add_reading_options(p)
     _add_test_options(p)
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1; "
@@ -195,7 +198,7 @@ def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
                           min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
                           correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
                           reinstate=not args.keep_out, alpha_global=args.alpha_global,
-                          keep_runs=keep_runs).validate()
+                          keep_runs=keep_runs, exact=args.exact).validate()
 
 
 def read_options_from_args(args) -> registry.ReadOptions:

@@ -171,9 +171,15 @@ class ObservationTable:
 
     @property
     def constraint(self) -> np.ndarray:
-        """True for constraint rows (conditions, not measurements)."""
-        flags = {k: bool(getattr(k, "constraint", False)) for k in set(self.kind.tolist())}
-        return np.fromiter((flags[k] for k in self.kind), bool, len(self.kind))
+        """True for constraint rows (conditions, not measurements); kinds never change,
+        so it is computed once."""
+        cached = self.__dict__.get("_constraint")
+        if cached is None or len(cached) != len(self.kind):
+            kinds = set(self.kind.tolist())
+            flagged = [k for k in kinds if getattr(ObservationKind.lookup(k), "constraint", False)]
+            cached = np.isin(self.kind, flagged) if flagged else np.zeros(len(self.kind), bool)
+            self.__dict__["_constraint"] = cached
+        return cached
 
 
 @dataclass
@@ -257,13 +263,97 @@ class FunctionalModel:
 def connected_parts(jacobian: sp.spmatrix, active: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """Connected parts of a problem: unknowns linked through common active observations.
 
-    Returns (number of parts, part of every unknown, part of every observation); an
-    inactive observation belongs to the part of its last unknown in column order, an
-    observation with no unknown to part ``n_parts`` ("none")."""
-    a = sp.csr_matrix(jacobian, dtype=bool)[np.flatnonzero(active)].astype(np.int8)
-    graph = (a.T @ a).tocsr()
-    n_parts, label = csgraph.connected_components(graph, directed=False)
-    obs_part = np.full(jacobian.shape[0], n_parts, np.int64)
+    Returns (number of parts, part of every unknown, part of every observation); parts
+    are numbered by their first unknown; an inactive observation belongs to the part of
+    its last unknown in column order, an observation with no unknown to part
+    ``n_parts`` ("none"). The graph is the bipartite one of unknowns and active
+    observations (no A'A product)."""
     coo = sp.csr_matrix(jacobian).tocoo()
+    n, u = jacobian.shape
+    keep = np.asarray(active, bool)[coo.row]
+    rows, cols = coo.row[keep], coo.col[keep]
+    graph = sp.csr_matrix((np.ones(len(rows), bool), (cols, u + rows)), shape=(u + n, u + n))
+    _, label_all = csgraph.connected_components(graph, directed=False)
+    # renumber: parts in the order of their first unknown (as csgraph numbers unknowns first)
+    uniq, first_index, inverse = np.unique(label_all[:u], return_index=True, return_inverse=True)
+    rank = np.empty(len(uniq), np.int64)
+    rank[np.argsort(first_index, kind="stable")] = np.arange(len(uniq))
+    label = rank[inverse].astype(np.int64)
+    n_parts = len(uniq)
+    obs_part = np.full(n, n_parts, np.int64)
     obs_part[coo.row] = label[coo.col]
     return n_parts, label, obs_part
+
+
+class IndexGroups:
+    """Groups of observation indices (test units, their checkable members), stored flat:
+    group k is ``flat[start[k]:start[k + 1]]``. Vectorised where lists of arrays were
+    Python loops over tens of thousands of units."""
+
+    def __init__(self, flat: np.ndarray, start: np.ndarray):
+        self.flat = np.asarray(flat, np.int64)
+        self.start = np.asarray(start, np.int64)
+
+    @classmethod
+    def from_lists(cls, groups) -> "IndexGroups":
+        groups = [np.asarray(g, np.int64) for g in groups]
+        sizes = np.array([len(g) for g in groups], np.int64)
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        flat = np.concatenate(groups) if groups else np.zeros(0, np.int64)
+        return cls(flat, start)
+
+    def __len__(self) -> int:
+        return len(self.start) - 1
+
+    def __getitem__(self, k: int) -> np.ndarray:
+        return self.flat[self.start[k]:self.start[k + 1]]
+
+    def __iter__(self):
+        for k in range(len(self)):
+            yield self[k]
+
+    @property
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.start)
+
+    @property
+    def group_of_flat(self) -> np.ndarray:
+        """For every entry of ``flat``: the group it belongs to."""
+        return np.repeat(np.arange(len(self)), self.sizes)
+
+    def first(self) -> np.ndarray:
+        """The first member of every group (-1 for an empty one)."""
+        out = np.full(len(self), -1, np.int64)
+        ne = self.sizes > 0
+        out[ne] = self.flat[self.start[:-1][ne]]
+        return out
+
+    def reduce(self, values: np.ndarray, ufunc=np.maximum, empty=np.nan) -> np.ndarray:
+        """``ufunc`` over each group's entries of ``values`` (one per flat entry)."""
+        out = np.full(len(self), empty, dtype=np.result_type(values, float))
+        ne = self.sizes > 0
+        if ne.any():
+            out[ne] = ufunc.reduceat(np.asarray(values), self.start[:-1][ne])
+        return out
+
+    def keep(self, mask: np.ndarray) -> "IndexGroups":
+        """The groups with only the entries where ``mask`` (one per flat entry) holds."""
+        mask = np.asarray(mask, bool)
+        counts = np.bincount(self.group_of_flat[mask], minlength=len(self))
+        return IndexGroups(self.flat[mask], np.concatenate([[0], np.cumsum(counts)]))
+
+    def take(self, groups: np.ndarray) -> "IndexGroups":
+        """The groups ``groups`` (indices), in that order."""
+        groups = np.asarray(groups, np.int64)
+        sizes = self.sizes[groups]
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        offs = np.repeat(self.start[groups] - start[:-1], sizes) + np.arange(int(start[-1]))
+        return IndexGroups(self.flat[offs], start)
+
+    def concat(self, other: "IndexGroups") -> "IndexGroups":
+        return IndexGroups(np.concatenate([self.flat, other.flat]),
+                           np.concatenate([self.start, self.start[-1] + other.start[1:]]))
+
+    def padded(self, groups: np.ndarray, width: int) -> np.ndarray:
+        """(len(groups), width) member indices of groups of exactly ``width`` members."""
+        return self.flat[self.start[np.asarray(groups, np.int64)][:, None] + np.arange(width)[None, :]]

@@ -24,6 +24,17 @@ from scipy.sparse import csgraph
 
 from snoop.errors import DatumDefect
 
+_DPOTRS = la.get_lapack_funcs("potrs", (np.zeros(1),))
+
+
+def _potrs(lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """cho_solve without its per-call checks (the solves of a screening are many and small)."""
+    x, info = _DPOTRS(lower, rhs, lower=1)
+    if info != 0:                                   # pragma: no cover - LAPACK argument error
+        raise la.LinAlgError(f"potrs failed (info {info})")
+    return x
+
+
 PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matrix
 NULL_SPACE = 1e-8         # eigenvalues below this share of the largest span a datum defect
 MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
@@ -215,7 +226,7 @@ class BlockTridiagonalFactor:
         x = [None] * self.n_blocks
         for k in range(self.n_blocks - 1, -1, -1):
             t = y[k] if k == self.n_blocks - 1 else y[k] - self._upper[k] @ x[k + 1]
-            x[k] = la.cho_solve(self._chol[k], t, check_finite=False)
+            x[k] = _potrs(self._chol[k][0], t)
         out = np.empty_like(b)
         for idx, xk in zip(self.index, x):
             out[idx] = xk
@@ -390,6 +401,10 @@ class ReducedNormalEquations:
         coo = n_ee.tocoo()
         if np.any(inside[coo.row] != inside[coo.col]):
             raise ValueError("point blocks couple with each other: they cannot be eliminated blockwise")
+
+    def solve_rows(self, rows, jacobian) -> np.ndarray:
+        """Qxx A_rows' (u x k) for rows of ``jacobian``."""
+        return self.solve(jacobian[np.asarray(rows, np.int64)].T.toarray())
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """x = N^-1 rhs (vector or matrix with u rows)."""

@@ -25,6 +25,8 @@ from enum import StrEnum
 import numpy as np
 from scipy import stats
 
+from snoop.problem import IndexGroups
+
 POORLY_CONTROLLED = 0.1   # redundancy number below which an observation is poorly controlled:
                           # its error barely shows in its residual (also the default minimum
                           # redundancy for testing and eliminating, see snoop.screening)
@@ -220,14 +222,32 @@ def correlation_column(result, j: int) -> np.ndarray:
     """rho_ij of the test statistic of observation j with those of all observations:
     Qvv_ij / sqrt(Qvv_ii Qvv_jj) (P diagonal cancels); with correlated observations
     (P Qvv P)_ij / sqrt((P Qvv P)_ii (P Qvv P)_jj), the correlation of the w-tests."""
-    if result.correlated and result.active[j]:
-        col = result.test_cofactor_column(j)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rho = col / np.sqrt(result.test_cofactor * result.test_cofactor[j])
-        return np.clip(np.nan_to_num(rho), -1.0, 1.0)
+    return correlation_columns(result, [j])[:, 0]
+
+
+def correlation_columns(result, js) -> np.ndarray:
+    """correlation_column for several observations at once (n x k, one solve)."""
+    js = [int(j) for j in js]
+    if result.correlated and any(result.active[j] for j in js):
+        return np.column_stack([correlation_column_correlated(result, j) if result.active[j]
+                                else _plain_correlation(result, j) for j in js])
+    cols = result.qvv_columns(js)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = cols / np.sqrt(result.qvv[:, None] * result.qvv[js][None, :])
+    return np.clip(np.nan_to_num(rho), -1.0, 1.0)
+
+
+def _plain_correlation(result, j: int) -> np.ndarray:
     col = result.qvv_column(j)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = col / np.sqrt(result.qvv * result.qvv[j])
+    return np.clip(np.nan_to_num(rho), -1.0, 1.0)
+
+
+def correlation_column_correlated(result, j: int) -> np.ndarray:
+    col = result.test_cofactor_column(j)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = col / np.sqrt(result.test_cofactor * result.test_cofactor[j])
     return np.clip(np.nan_to_num(rho), -1.0, 1.0)
 
 
@@ -236,16 +256,21 @@ def correlation_column(result, j: int) -> np.ndarray:
 class UnitTests:
     """Tests of groups of observations (a point's coordinates), one row per unit."""
 
-    members: list                 # list of observation index arrays
+    members: IndexGroups          # the observations tested (checkable members) of each unit
     dimension: np.ndarray         # b
     statistic: np.ndarray         # T ~ F(b, inf) with the a priori sigma0
     statistic_external: np.ndarray  # T with sigma0_hat of the adjustment without the unit
-    nabla: list                   # estimated error vectors (units of the observations)
+    nabla: np.ndarray             # estimated errors, one per member (flat, as members.flat)
     checkable: np.ndarray         # False: all members below the minimum redundancy
 
+    def nabla_of(self, k: int) -> np.ndarray:
+        """The estimated error vector of unit k (units of the observations)."""
+        return self.nabla[self.members.start[k]:self.members.start[k + 1]]
 
-def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
-    """Group tests of ``units`` (lists of observation indices in one neighbourhood).
+
+def unit_tests(result, units, min_redundancy: float = 0.0) -> UnitTests:
+    """Group tests of ``units`` (IndexGroups, or lists of observation indices in one
+    neighbourhood).
 
     Members with r below ``min_redundancy`` are left out of their unit's test (they are
     not checkable); a unit with no member left gets statistic nan and checkable False.
@@ -254,24 +279,24 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
     the unit; the same T when P is diagonal); inactive units (all members weight 0): the
     discrepancies with their cofactor Q_ll + A Qxx A'.
     """
+    if not isinstance(units, IndexGroups):
+        units = IndexGroups.from_lists(units)
     r = result.redundancy_numbers
     s0 = result.sigma0_prior
-    members = []
-    for u in units:
-        u = np.asarray(u, np.int64)
-        members.append(u[r[u] >= min_redundancy] if min_redundancy > 0 else u)
+    members = units.keep(r[units.flat] >= min_redundancy) if min_redundancy > 0 else units
     m = len(members)
-    dim = np.array([len(u) for u in members], np.int64)
+    dim = members.sizes
     stat = np.full(m, np.nan)
     stat_ext = np.full(m, np.nan)
-    nabla = [np.full(len(u), np.nan) for u in members]
+    nabla = np.full(len(members.flat), np.nan)
     s0_hat = result.sigma0_of_observation()
     f_obs = result.redundancy_of_observation()
+    first = members.first()
     general = np.zeros(m, bool)
     if result.correlated:
         clustered = result.weighting.clustered
-        general = np.array([len(u) > 0 and bool(result.active[u[0]]) and bool(clustered[u].any())
-                            for u in members], bool)
+        general = (dim > 0) & result.active[np.maximum(first, 0)] & \
+            (members.reduce(clustered[members.flat].astype(float), np.maximum, 0.0) > 0)
         for k in np.flatnonzero(general):
             idx = members[k]
             b = len(idx)
@@ -286,19 +311,21 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
             with np.errstate(invalid="ignore", divide="ignore"):
                 stat_ext[k] = (quad / b) / ((s_hat2 * f - quad) / (f - b))
             stat[k] = quad / (b * s0 ** 2)
-            nabla[k] = -sol
+            nabla[members.start[k]:members.start[k + 1]] = -sol
     for b in np.unique(dim):
         if b == 0:
             continue
         which = np.flatnonzero((dim == b) & ~general)
         if not len(which):
             continue
-        idx = np.array([members[k] for k in which])              # (mb, b)
+        idx = members.padded(which, b)                             # (mb, b)
         ii = np.repeat(idx, b, axis=1).reshape(-1)
         jj = np.tile(idx, (1, b)).reshape(-1)
         q = result.qvv_pairs(ii, jj).reshape(len(which), b, b)
         v = result.v[idx]                                          # (mb, b)
-        ok = np.linalg.cond(q) < COND_LIMIT
+        ev = np.linalg.eigvalsh(q)                                 # symmetric: cheaper than cond (svd)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ok = (ev[:, 0] > 0) & (ev[:, -1] < COND_LIMIT * ev[:, 0])
         qs = np.where(ok[:, None, None], q, np.eye(b))
         sol = np.linalg.solve(qs, v[:, :, None])[:, :, 0]          # Q^-1 v
         quad = np.einsum("ki,ki->k", v, sol)
@@ -306,18 +333,17 @@ def unit_tests(result, units: list, min_redundancy: float = 0.0) -> UnitTests:
         act = result.active[idx[:, 0]]
         p = result.nominal_weights[idx]
         nab = np.where(act[:, None], -sol / p, -v)
-        first = idx[:, 0]
-        f = f_obs[first].astype(float)
-        s_hat2 = s0_hat[first] ** 2
+        f = f_obs[idx[:, 0]].astype(float)
+        s_hat2 = s0_hat[idx[:, 0]] ** 2
         with np.errstate(invalid="ignore", divide="ignore"):
             vtpv_part = s_hat2 * f
             ext_active = (quad / b) / ((vtpv_part - quad) / (f - b))
             ext_inactive = (quad / b) / s_hat2
         t_ext = np.where(act, ext_active, ext_inactive)
-        for row, k in enumerate(which):
-            if ok[row]:
-                stat[k] = t_a[row]
-                stat_ext[k] = t_ext[row]
-                nabla[k] = nab[row]
+        good = which[ok]
+        stat[good] = t_a[ok]
+        stat_ext[good] = t_ext[ok]
+        pos = members.start[good][:, None] + np.arange(b)[None, :]
+        nabla[pos] = nab[ok]
     checkable = dim > 0
     return UnitTests(members, dim, stat, stat_ext, nabla, checkable)

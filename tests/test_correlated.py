@@ -93,7 +93,7 @@ def test_group_tests_of_clusters_and_single_components_against_dense():
         gcc = g[np.ix_(idx, idx)]
         want = u[idx] @ np.linalg.solve(gcc, u[idx]) / (len(idx) * SIGMA0 ** 2)
         assert ut.statistic[k] == pytest.approx(want, rel=1e-8)
-        np.testing.assert_allclose(ut.nabla[k], -np.linalg.solve(gcc, u[idx]), rtol=1e-7)
+        np.testing.assert_allclose(ut.nabla_of(k), -np.linalg.solve(gcc, u[idx]), rtol=1e-7)
     # a whole cluster: the same T as v' Qvv^-1 v (the formula for diagonal P)
     idx = blocks[3][0]
     assert ut.statistic[3] == pytest.approx(v[idx] @ np.linalg.solve(qvv[np.ix_(idx, idx)], v[idx])

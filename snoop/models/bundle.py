@@ -213,15 +213,38 @@ class BundleBlockModel(FunctionalModel):
                 self.approximation_info["intersected"][p] = (v, ee)
         self.parameters.initial = x
 
-    def full_eo(self, x):
-        out = {}
-        for s in self.station_ids:
-            v = self.eo_values[s].copy()
-            idx = self.eo_index[s]
-            m = idx >= 0
-            v[m] = x[idx[m]]
-            out[s] = v
+    def _eo_tables(self):
+        """(S, 7) tables of the stations' values and unknown indices (-1: fixed or no
+        such parameter), and the stations of each EO type: built once."""
+        if getattr(self, "_eo_table", None) is None:
+            ns = len(self.station_ids)
+            vals = np.zeros((ns, 7))
+            idx = np.full((ns, 7), -1, np.int64)
+            width = np.zeros(ns, np.int64)
+            by_type = defaultdict(list)
+            for j, s in enumerate(self.station_ids):
+                k = len(self.eo_values[s])
+                vals[j, :k] = self.eo_values[s]
+                idx[j, :k] = self.eo_index[s]
+                width[j] = k
+                by_type[self.stations[s].eo_type].append(j)
+            self._eo_table = (vals, idx, width, {t: np.array(js) for t, js in by_type.items()})
+        return self._eo_table
+
+    def full_eo_matrix(self, x) -> np.ndarray:
+        """(S, 7) EO values of all stations at x (the file's parameterisation, radians;
+        rows of 3-angle stations padded with 0)."""
+        vals, idx, _, _ = self._eo_tables()
+        out = vals.copy()
+        m = idx >= 0
+        out[m] = x[idx[m]]
         return out
+
+    def full_eo(self, x):
+        """{station: its EO values at x} (metres, radians; quaternion elements)."""
+        mat = self.full_eo_matrix(x)
+        _, _, width, _ = self._eo_tables()
+        return {s: mat[j, :width[j]].copy() for j, s in enumerate(self.station_ids)}
 
     def full_aps(self, x):
         out = []
@@ -258,44 +281,38 @@ class BundleBlockModel(FunctionalModel):
 
     def intersect(self, points, x):
         """Spatial intersection (least squares over all rays) of ``points`` from the EOs in
-        x. Returns coordinates (k, 3) and the RMS distance of the rays (k,) in metres."""
+        x. Returns coordinates (k, 3) and the RMS distance of the rays (k,) in metres.
+        Vectorised: the normal matrices of all points are accumulated at once."""
         case = self.case
         eo = self.full_eo(x)
         where = {p: i for i, p in enumerate(points)}
         rows = [k for k in self.obs_rows if case.image_points[k].point in where and
                 not case.image_points[k].removed]
         vec = self._image_vectors(rows, x)
+        stations = [case.images[case.image_points[k].image].station for k in rows]
+        rot = {}
+        for s in set(stations):
+            rot[s] = rotation_matrix(self.stations[s].eo_type, eo[s][3:])
+        r = np.array([rot[s] for s in stations]).reshape(-1, 3, 3)
+        o = np.array([eo[s][:3] for s in stations]).reshape(-1, 3)
+        d = np.einsum("mij,mj->mi", r, vec)
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        proj = np.eye(3)[None] - d[:, :, None] * d[:, None, :]
+        pi = np.array([where[case.image_points[k].point] for k in rows], np.int64)
         nmat = np.zeros((len(points), 3, 3))
         rhs = np.zeros((len(points), 3))
-        o_all, d_all, pi_all = [], [], []
-        for k, p_img in zip(rows, vec):
-            ip = case.image_points[k]
-            s = case.images[ip.image].station
-            st = self.stations[s]
-            r = rotation_matrix(st.eo_type, eo[s][3:])
-            d = r @ p_img
-            d /= np.linalg.norm(d)
-            o = eo[s][:3]
-            proj = np.eye(3) - np.outer(d, d)
-            i = where[ip.point]
-            nmat[i] += proj
-            rhs[i] += proj @ o
-            o_all.append(o)
-            d_all.append(d)
-            pi_all.append(i)
-        out = np.zeros((len(points), 3))
-        for i, p in enumerate(points):
-            ev = np.linalg.eigvalsh(nmat[i])
-            if ev[0] < PARALLEL_RAYS * max(ev[-1], 1e-300):
-                raise DatumDefect(f"point {p}: spatial intersection not possible (rays parallel or fewer than 2)",
-                                  [f"point {p}"])
-            out[i] = np.linalg.solve(nmat[i], rhs[i])
-        dist2 = np.zeros(len(points))
-        cnt = np.zeros(len(points))
-        for o, d, i in zip(o_all, d_all, pi_all):
-            w = out[i] - o
-            dist2[i] += w @ w - (w @ d) ** 2
-            cnt[i] += 1
+        np.add.at(nmat, pi, proj)
+        np.add.at(rhs, pi, np.einsum("mij,mj->mi", proj, o))
+        ev = np.linalg.eigvalsh(nmat)
+        bad = np.flatnonzero(~(ev[:, 0] >= PARALLEL_RAYS * np.maximum(ev[:, -1], 1e-300)))
+        if len(bad):
+            p = points[int(bad[0])]
+            raise DatumDefect(f"point {p}: spatial intersection not possible (rays parallel or fewer than 2)",
+                              [f"point {p}"])
+        out = np.linalg.solve(nmat, rhs[:, :, None])[:, :, 0]
+        w = out[pi] - o
+        dist2 = np.bincount(pi, np.einsum("mi,mi->m", w, w) - np.einsum("mi,mi->m", w, d) ** 2, len(points))
+        cnt = np.bincount(pi, minlength=len(points))
         return out, np.sqrt(np.maximum(dist2, 0) / np.maximum(cnt, 1))
 
     def _auto_eo(self, x):
@@ -461,22 +478,16 @@ class BundleBlockModel(FunctionalModel):
     # -- functional model --------------------------------------------------------------------
     def _rotations(self, x):
         """R (S,3,3), dR (S,4,3,3) and unknown indices (S,7) of all stations at x."""
-        eo = self.full_eo(x)
+        eo = self.full_eo_matrix(x)
+        _, idx, _, by_type = self._eo_tables()
         ns = len(self.station_ids)
         rr = np.zeros((ns, 3, 3))
         dr = np.zeros((ns, 4, 3, 3))
-        x0 = np.zeros((ns, 3))
-        idx = np.full((ns, 7), -1, np.int64)
-        by_type = defaultdict(list)
-        for j, s in enumerate(self.station_ids):
-            by_type[self.stations[s].eo_type].append(j)
-            x0[j] = eo[s][:3]
-            idx[j, :len(self.eo_index[s])] = self.eo_index[s]
         for t, js in by_type.items():
-            a = np.array([eo[self.station_ids[j]][3:] for j in js])
+            a = eo[js, 3:3 + EO_TYPES[t][0]]
             rr[js] = rotation_matrix(t, a)
             dr[js, :a.shape[1]] = rotation_derivatives(t, a)
-        return rr, dr, x0, idx
+        return rr, dr, eo[:, :3].copy(), idx
 
     def evaluate(self, x):
         """Computed values of all observations at x and the sparse Jacobian (n x u)."""
@@ -561,18 +572,33 @@ class BundleBlockModel(FunctionalModel):
         for row, ui in self.param_rows:
             comp[row] = x[ui]
             rows.append(np.array([row])); cols.append(np.array([ui])); vals.append(np.array([1.0]))
+        eo_all = self.full_eo(x) if self.quat_rows else {}
         for row, s in self.quat_rows:
-            q = self.full_eo(x)[s][3:]
+            q = eo_all[s][3:]
             comp[row] = q @ q
             idx = self.eo_index[s][3:]
             sel = idx >= 0
             rows.append(np.full(sel.sum(), row)); cols.append(idx[sel]); vals.append(2 * q[sel])
-        if rows:
-            jac = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows).astype(np.int64),
-                                                        np.concatenate(cols).astype(np.int64))), shape=(n, u))
-        else:
-            jac = sp.csr_matrix((n, u))
-        return comp, jac
+        return comp, self._assemble(rows, cols, vals, n, u)
+
+    def _assemble(self, rows, cols, vals, n, u) -> sp.csr_matrix:
+        """The sparse Jacobian from its (row, col, value) pieces. The pattern is the same
+        at every x: its CSR structure is computed once and only the values are filled in."""
+        if not rows:
+            return sp.csr_matrix((n, u))
+        r = np.concatenate(rows).astype(np.int64)
+        c = np.concatenate(cols).astype(np.int64)
+        v = np.concatenate(vals)
+        cached = getattr(self, "_pattern", None)
+        if cached is None or cached[0].shape != r.shape or not (np.array_equal(cached[0], r)
+                                                               and np.array_equal(cached[1], c)):
+            keys, inverse = np.unique(r * u + c, return_inverse=True)
+            indptr = np.searchsorted(keys // u, np.arange(n + 1)).astype(np.int64)
+            cached = (r, c, inverse.ravel(), (keys % u).astype(np.int64), indptr)
+            self._pattern = cached
+        _, _, inverse, indices, indptr = cached
+        data = np.bincount(inverse, weights=v, minlength=len(indices))
+        return sp.csr_matrix((data, indices, indptr), shape=(n, u))
 
     def apply_edit(self, case, e, undo=False):
         """Weight edits in place (see FunctionalModel.apply_edit): an image point removed

@@ -13,4 +13,5 @@ def fmt(x, digits: int = 3) -> str:
             return "-"
     except TypeError:
         return str(x)
-    return f"{x:.{digits}f}"
+    text = f"{x:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text      # no "-0.000"

@@ -9,7 +9,7 @@ from snoop.errors import DatumDefect
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
-from snoop.statistics import correlation_column
+from snoop.statistics import correlation_columns
 
 
 def unit_correlations(result, unit: UnitResult, others: list) -> np.ndarray:
@@ -20,8 +20,8 @@ def unit_correlations(result, unit: UnitResult, others: list) -> np.ndarray:
 
 def _rho(result, unit: UnitResult) -> np.ndarray:
     """max |rho| of the tests of ``unit``'s members with the test of every observation."""
-    cols = [correlation_column(result, i) for i in unit.members or unit.all_members]
-    return np.max(np.abs(np.vstack(cols)), axis=0)
+    cols = correlation_columns(result, unit.members or unit.all_members)
+    return np.max(np.abs(cols), axis=1)
 
 
 def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float) -> list:

@@ -20,11 +20,13 @@ nonlinear model the step is then corrected by simplified Gauss-Newton with the e
 gradient J(x)' P v and the updated Qxx (the fixed point is the least-squares solution
 of the edited problem); the statistics keep the base Jacobian.
 
-When to refactorise (a documented rule, :data:`MAX_RANK` and :data:`LINEARISATION`):
+When to refactorise (a documented rule, :data:`MAX_RANK` and :data:`JACOBIAN_CHANGE`):
 - the rows changed since the base exceed MAX_RANK (the cost of a solve and the rounding
   of the chained updates grow with it);
-- for a nonlinear model, the base Jacobian's linearisation error at the current x
-  exceeds LINEARISATION standard deviations on some observation;
+- for a nonlinear model, some row of the Jacobian at the current x differs from the
+  base Jacobian's by more than JACOBIAN_CHANGE of its norm (the hat values, redundancy
+  numbers and test statistics, which come from the base Jacobian, are then no longer
+  right to about that relative accuracy; the solution itself is always exact);
 - an edit changes the structure (the model cannot make it in place, or it would make
   the normal equations singular: a point losing its last redundant rays is dropped,
   a datum defect is refused): the model is built again from the edited case, warm;
@@ -40,15 +42,16 @@ import scipy.sparse as sp
 
 from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
 from snoop.errors import AdjustmentError, DatumDefect
-from snoop.problem import Elimination, connected_parts
+from snoop.problem import Elimination, IndexGroups, connected_parts
 from snoop.screening.settings import FINAL_STEP
 from snoop.weights import Weights
 
 MAX_RANK = 256              # refactorise when more rows than this differ from the base
-LINEARISATION = 1e-3        # refactorise when f(x) - (f(x0) + J0 (x - x0)) exceeds this many sigmas
+JACOBIAN_CHANGE = 1e-3      # refactorise when a Jacobian row has changed by this share of its norm
 SINGULAR = 1e-9             # an edit whose (I + H dP) has a smaller singular value changes the rank
 POLISH_ITERATIONS = 20      # simplified Gauss-Newton steps after an edit (nonlinear models)
-POLISH_TOLERANCE = 1e-3     # ... until every step is below this share of the convergence tolerance
+POLISH_STEP = 1e-3          # ... until a step changes no computed value by more than this many sigmas
+                            # (the accuracy of the statistics between refactorisations, JACOBIAN_CHANGE)
 
 
 class _UpdatedNormals:
@@ -62,6 +65,9 @@ class _UpdatedNormals:
 
     def solve(self, rhs):
         return self.engine._solve(rhs)
+
+    def solve_rows(self, rows, jacobian=None):
+        return self.engine._solve_rows(rows)[1]
 
     def hat_diagonal(self):
         return self.engine.h.copy()
@@ -107,8 +113,13 @@ class FastEngine:
         self._refactor(None)
 
     # -- the base ------------------------------------------------------------------
-    def _refactor(self, x0, step_tolerance: float | None = None) -> None:
-        opts = replace(self.options, step_tolerance=step_tolerance)
+    def _refactor(self, x0, step_tolerance: float | None = None, max_iterations: int | None = None) -> None:
+        opts = replace(self.options, step_tolerance=step_tolerance,
+                       max_iterations=self.options.max_iterations if max_iterations is None else max_iterations)
+        # the old factorisation goes before the new one is made (the peak memory of a
+        # screening stays that of one adjustment)
+        self.base = self._result = None
+        self._cache = {}
         base = adjust(self.model, self.case.sigma0, opts, x0=x0, ordering=self.ordering)
         self.refactorisations += 1
         self.base = base
@@ -129,13 +140,20 @@ class FastEngine:
         """Hat values h_ij = a_i Qxx a_j' of every pair inside a test unit or a
         correlated cluster, kept up to date by every edit (the group tests need them)."""
         obs = self.model.observations
-        groups = {}
-        for i, u in enumerate(obs.test_unit):
-            groups.setdefault(int(u), []).append(i)
-        members = [np.array(g) for g in groups.values() if len(g) > 1]
-        members += [np.asarray(idx, np.int64) for idx, _ in self.model.covariance_blocks]
-        ii = [np.repeat(m, len(m)) for m in members]
-        jj = [np.tile(m, len(m)) for m in members]
+        tu = obs.test_unit
+        order = np.argsort(tu, kind="stable")
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(tu[order])) + 1, [len(order)]])
+        units = IndexGroups(order, starts)
+        sizes = units.sizes
+        ii, jj = [], []
+        for b in np.unique(sizes[sizes > 1]):
+            idx = units.padded(np.flatnonzero(sizes == b), int(b))
+            ii.append(np.repeat(idx, b, axis=1).ravel())
+            jj.append(np.tile(idx, (1, b)).ravel())
+        for idx, _ in self.model.covariance_blocks:
+            idx = np.asarray(idx, np.int64)
+            ii.append(np.repeat(idx, len(idx)))
+            jj.append(np.tile(idx, len(idx)))
         n = len(obs)
         i = np.concatenate(ii) if ii else np.zeros(0, np.int64)
         j = np.concatenate(jj) if jj else np.zeros(0, np.int64)
@@ -145,6 +163,19 @@ class FastEngine:
         self.pair_h = self.base.normal_equations.hat_pairs(self.pair_i, self.pair_j) if len(keys) else np.zeros(0)
 
     # -- solves with the updated normals --------------------------------------------
+    def _solve_rows(self, rows) -> tuple:
+        """(Qxx_0 A_rows', Qxx A_rows') at the current state, kept until the next edit:
+        the ambiguity check and the elimination of the same unit share them."""
+        key = tuple(int(r) for r in rows)
+        if key not in self._cache:
+            base = self.base.normal_equations
+            z0 = base.solve(self.jac[list(key)].T.toarray())
+            z = z0
+            if self.rows.size:
+                z = z0 - base.solve(self.a_rows.T @ (self.k_r @ (self.a_rows @ z0)))
+            self._cache[key] = (z0, z)
+        return self._cache[key]
+
     def _solve(self, rhs):
         base = self.base.normal_equations
         w = base.solve(rhs)
@@ -191,7 +222,7 @@ class FastEngine:
         rows = np.unique(rows)
         dp = _dense_weights(p_new, rows) - _dense_weights(p_old, rows)
         a_k = self.jac[rows]
-        z = self._solve(a_k.T.toarray())                         # Qxx A_k'  (u x k)
+        z0, z = self._solve_rows(rows)                            # Qxx_0 A_k', Qxx A_k' (u x k)
         hk = np.asarray(a_k @ z)                                  # A_k Qxx A_k'
         k = len(rows)
         core = np.eye(k) + hk @ dp
@@ -204,16 +235,17 @@ class FastEngine:
             self.pair_h = self.pair_h - np.einsum("ik,kl,il->i", az[self.pair_i], m, az[self.pair_j])
         v_k = (self.computed - self.model.observations.observed)[rows]
         self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
-        self._extend_rows(rows, dp)
+        self._extend_rows(rows, dp, z0)
+        self._cache = {}
 
-    def _extend_rows(self, rows: np.ndarray, dp: np.ndarray) -> None:
-        """Add ``rows`` (weight change ``dp``) to R; recompute dP (I + H_0 dP)^-1."""
-        base = self.base.normal_equations
+    def _extend_rows(self, rows: np.ndarray, dp: np.ndarray, z0_rows: np.ndarray) -> None:
+        """Add ``rows`` (weight change ``dp``; Qxx_0 A_rows' = ``z0_rows``) to R;
+        recompute dP (I + H_0 dP)^-1."""
         old, new = self.rows, np.setdiff1d(rows, self.rows)
         all_rows = np.concatenate([old, new])
         if len(new):
             a_new = self.jac[new]
-            z0 = base.solve(a_new.T.toarray())
+            z0 = z0_rows[:, np.searchsorted(rows, new)]
             a_all = sp.vstack([self.a_rows, a_new]).tocsr()
             h_cross = np.asarray(a_all @ z0)                      # (|R| + k) x k
             h0 = np.zeros((len(all_rows), len(all_rows)))
@@ -238,28 +270,41 @@ class FastEngine:
             self.computed = model.evaluate(self.x)[0]
         else:
             self._polish()
-        if self.rows.size > MAX_RANK or (not model.linear and self._linearisation_error() > LINEARISATION):
+        if self.rows.size > MAX_RANK or (not model.linear and self._jacobian_change() > JACOBIAN_CHANGE):
             self._refactor(self.x)
         self._result = None
 
-    def _polish(self) -> None:
+    def _polish(self, step: float = None) -> None:
+        step = POLISH_STEP if step is None else step
         model, obs = self.model, self.model.observations
         w = self._weights()
-        tol = model.convergence_tolerance
         x = self.x
         computed, jac = model.evaluate(x)
+        previous = np.inf
         for _ in range(POLISH_ITERATIONS):
             dx = self._solve(jac.T @ w.times(obs.observed - computed))
+            jdx = jac @ dx
+            effect = float(np.max(np.abs(jdx) / obs.sigma))
             x = model.update(x, dx)
-            computed, jac = model.evaluate(x)
-            if tol is None or np.all(np.abs(dx) <= POLISH_TOLERANCE * tol):
+            if effect <= step and step >= POLISH_STEP:
+                # a last step this small: its linear prediction is right to ~effect^2,
+                # no evaluation needed
+                computed = computed + jdx
                 break
-        self.x, self.computed = x, computed
+            computed, jac = model.evaluate(x)
+            if effect <= step or effect >= 0.5 * previous:      # converged, or at the rounding floor
+                break
+            previous = effect
+        self.x, self.computed, self.jac_now = x, computed, sp.csr_matrix(jac)
 
-    def _linearisation_error(self) -> float:
-        obs = self.model.observations
-        predicted = self.base.computed + self.jac @ (self.x - self.base.x)
-        return float(np.max(np.abs(self.computed - predicted) / obs.sigma))
+    def _jacobian_change(self) -> float:
+        """max over the rows of |J_i(x) - J0_i| / |J0_i|."""
+        d = self.jac_now - self.jac
+        num = np.sqrt(np.asarray(d.multiply(d).sum(axis=1)).ravel())
+        den = np.sqrt(np.asarray(self.jac.multiply(self.jac).sum(axis=1)).ravel())
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.where(den > 0, num / den, 0.0)
+        return float(rel.max(initial=0.0))
 
     def _edit(self, case, elimination: Elimination, undo: bool) -> None:
         """Make an edit in place with a low-rank step, or rebuild when the structure
@@ -328,12 +373,19 @@ class FastEngine:
 
     def finalize(self) -> None:
         """Refactorise for the clean solution: a linear model from scratch (the same
-        numbers as the exact loop's), a nonlinear one warm and converged tightly."""
+        numbers as the exact loop's); a nonlinear one is first converged with the updated
+        normals (simplified Gauss-Newton until a step changes no computed value by more
+        than FINAL_STEP sigmas: solves, not factorisations), then factorised once at its
+        solution for the statistics."""
         if self.model.linear:
+            # from scratch, as the exact loop's last adjustment: the same arithmetic, so the
+            # same numbers to the last bit (observations like 2 048 000 m leave residuals
+            # only ~5e-10 m of float64 resolution, and a warm start would change those bits)
             self.ordering = None
             self._refactor(None)
-        else:
-            self._refactor(self.x, FINAL_STEP)
+            return
+        self._polish(FINAL_STEP)
+        self._refactor(self.x, max_iterations=0)
 
     def snapshot_model(self):
         return self.model.snapshot()

@@ -96,7 +96,7 @@ def _run_record(run: int, engine, tests: RunTests, settings: ScreenSettings) -> 
     rec = RunRecord(run=run, n=result.n, u=result.u, redundancy=result.redundancy, sigma0=result.sigma0,
                     vtpv=result.vtpv, global_test=gt, alpha=tests.alpha, tested=tests.tested,
                     significant=int(np.sum(tests.active & tests.significant)), largest=tests.largest(),
-                    tests=tests, not_checkable=tests.not_checkable(),
+                    tests=tests if settings.keep_runs else None, not_checkable=tests.not_checkable(),
                     parts=[{"part": p.index + 1, "observations": p.n, "unknowns": p.u,
                             "redundancy": p.redundancy, "sigma0": p.sigma0} for p in result.parts])
     if settings.keep_runs:

@@ -28,10 +28,12 @@ class RunRecord:
     tested: int
     significant: int
     largest: UnitResult | None
-    tests: RunTests | None = field(default=None, repr=False)   # every unit's test in this run
+    # every unit's test in this run, kept with ScreenSettings.keep_runs (reports and compare
+    # read them; without, a long screening of a large block would keep them all)
+    tests: RunTests | None = field(default=None, repr=False)
     eliminated: list = field(default_factory=list)     # Elimination records decided after this run
     refused: list = field(default_factory=list)        # (unit label, reason)
-    not_checkable: list = field(default_factory=list)  # units below the minimum redundancy
+    not_checkable: object = field(default_factory=list)  # units below the minimum redundancy (RunTests)
     waiting: list = field(default_factory=list)        # schneider: significant, left for the next run
     reinstated: list = field(default_factory=list)     # labels put back before this run
     parts: list = field(default_factory=list)

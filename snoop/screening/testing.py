@@ -13,12 +13,11 @@ never tested.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from snoop.problem import kind_priority, unit_label
+from snoop.problem import IndexGroups, kind_priority, unit_label
 from snoop.screening.settings import TIE_TOLERANCE, ScreenSettings, Unit
 from snoop.statistics import CriticalValues, Statistic, observation_statistics, unit_tests
 
@@ -60,8 +59,8 @@ class RunTests:
     """The tests of one run as arrays (one row per tested unit), cheap to keep for every
     run; rows become :class:`UnitResult` records on request."""
 
-    def __init__(self, observations, members: list, tested: list, statistic, critical, dominant, active,
-                 stats, alpha: float):
+    def __init__(self, observations, members: IndexGroups, tested: IndexGroups, statistic, critical, dominant,
+                 active, stats, alpha: float):
         self.observations = observations
         self.alpha = alpha
         m = len(members)
@@ -74,11 +73,12 @@ class RunTests:
             self.ratio = np.where(np.isfinite(self.statistic) & (self.critical > 0),
                                   self.statistic / self.critical, np.nan)
         self.significant = np.isfinite(self.ratio) & (self.ratio > 1.0)
-        self.checkable = np.array([len(t) > 0 for t in tested], bool)
+        self.checkable = tested.sizes > 0
         self.active = np.asarray(active, bool)
         self.dominant_index = np.asarray(dominant, np.int64)
-        self.first = np.array([int(mm[0]) for mm in members], np.int64) if m else np.zeros(0, np.int64)
-        self.order = np.array([int(np.min(mm)) for mm in members], np.int64) if m else np.zeros(0, np.int64)
+        self.first = members.first()
+        self.order = members.reduce(members.flat, np.minimum, -1).astype(np.int64)
+        self._unit_of = None
         d = self.dominant_index
         self.w = stats.w[d]
         self.tau = stats.tau[d]
@@ -88,6 +88,22 @@ class RunTests:
 
     def __len__(self):
         return self.size
+
+    def __iter__(self):
+        for k in range(self.size):
+            yield self.row(k)
+
+    def subset(self, mask) -> "RunTests":
+        """The tests of the units where ``mask`` holds (their own RunTests, compact)."""
+        keep = np.flatnonzero(mask)
+        new = object.__new__(RunTests)
+        new.observations, new.alpha, new.size = self.observations, self.alpha, len(keep)
+        new._members, new._tested = self._members.take(keep), self._tested.take(keep)
+        for name in ("statistic", "critical", "ratio", "significant", "checkable", "active", "dominant_index",
+                     "first", "order", "w", "tau", "redundancy_number", "nabla", "mdb"):
+            setattr(new, name, getattr(self, name)[keep])
+        new._unit_of = None
+        return new
 
     def row(self, k: int) -> UnitResult:
         obs = self.observations
@@ -112,8 +128,9 @@ class RunTests:
     def active_significant(self) -> list:
         return self.rows(self.active & self.significant)
 
-    def not_checkable(self) -> list:
-        return self.rows(self.active & ~self.checkable)
+    def not_checkable(self) -> "RunTests":
+        """The active units with no member above the minimum redundancy (compact)."""
+        return self.subset(self.active & ~self.checkable)
 
     def largest(self) -> UnitResult | None:
         """The checkable active unit with the largest ratio (the first in the model's
@@ -127,10 +144,11 @@ class RunTests:
 
     def of_observation(self, i: int) -> UnitResult | None:
         """The unit that contains observation i, or None."""
-        for k, mm in enumerate(self._members):
-            if i in mm:
-                return self.row(k)
-        return None
+        if self._unit_of is None:
+            self._unit_of = np.full(len(self.observations), -1, np.int64)
+            self._unit_of[self._members.flat] = self._members.group_of_flat
+        k = int(self._unit_of[i])
+        return None if k < 0 else self.row(k)
 
     def inactive(self) -> list:
         return self.rows(~self.active)
@@ -141,28 +159,23 @@ class RunTests:
 
     def unit_maxima(self, values: np.ndarray) -> np.ndarray:
         """max of ``values`` (one per observation) over each unit's members."""
-        if not self.size:
-            return np.zeros(0)
-        flat = np.concatenate(self._members)
-        starts = np.cumsum([0] + [len(mm) for mm in self._members[:-1]])
-        return np.maximum.reduceat(np.asarray(values)[flat], starts)
+        return self._members.reduce(np.asarray(values)[self._members.flat], np.maximum, 0.0)
 
 
-def test_units(model, unit: Unit) -> tuple[list, np.ndarray, np.ndarray]:
-    """The test units (observation index arrays, constraint rows left out) and, per unit,
-    whether all and whether any of its observations are active."""
+def test_units(model, unit: Unit) -> tuple[IndexGroups, np.ndarray, np.ndarray]:
+    """The test units (constraint rows left out) and, per unit, whether all and whether
+    any of its observations are active."""
     obs = model.observations
     candidates = np.flatnonzero(~obs.constraint)
     if unit == Unit.COMPONENT:
-        units = [np.array([i]) for i in candidates]
+        units = IndexGroups(candidates, np.arange(len(candidates) + 1))
         return units, obs.active[candidates].copy(), obs.active[candidates].copy()
     if not len(candidates):
-        return [], np.zeros(0, bool), np.zeros(0, bool)
-    tu = obs.test_unit[candidates]
-    order = candidates[np.argsort(tu, kind="stable")]
+        return IndexGroups(np.zeros(0, np.int64), np.zeros(1, np.int64)), np.zeros(0, bool), np.zeros(0, bool)
+    order = candidates[np.argsort(obs.test_unit[candidates], kind="stable")]
     bounds = np.flatnonzero(np.diff(obs.test_unit[order])) + 1
-    units = np.split(order, bounds)
     starts = np.concatenate([[0], bounds])
+    units = IndexGroups(order, np.concatenate([starts, [len(order)]]))
     act = obs.active[order].astype(np.int8)
     all_active = np.minimum.reduceat(act, starts).astype(bool)
     any_active = np.maximum.reduceat(act, starts).astype(bool)
@@ -174,56 +187,65 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
     ``include_inactive`` the units that are entirely inactive (eliminated, weight 0) are
     re-tested too, leave-one-out, after the active ones."""
     units, all_active, any_active = test_units(model, settings.unit)
-    active_units = [u for u, a in zip(units, all_active) if a]
-    inactive_units = [u for u, a in zip(units, any_active) if not a] if include_inactive else []
-    tested_units = active_units + inactive_units
+    active_units = units.take(np.flatnonzero(all_active))
+    n_active = len(active_units)
     ut = unit_tests(result, active_units, settings.min_redundancy)
-    if inactive_units:
+    tested_units, tested = active_units, ut.members
+    dim, stat_t, stat_e = ut.dimension, ut.statistic, ut.statistic_external
+    if include_inactive:
         # a discrepancy can always be re-tested: its cofactor 1/p + a Qxx a' is positive
+        inactive_units = units.take(np.flatnonzero(~any_active))
         ui = unit_tests(result, inactive_units, 0.0)
-        ut.members += ui.members
-        ut.dimension = np.concatenate([ut.dimension, ui.dimension])
-        ut.statistic = np.concatenate([ut.statistic, ui.statistic])
-        ut.statistic_external = np.concatenate([ut.statistic_external, ui.statistic_external])
-        ut.nabla += ui.nabla
+        tested_units = tested_units.concat(inactive_units)
+        tested = tested.concat(ui.members)
+        dim = np.concatenate([dim, ui.dimension])
+        stat_t = np.concatenate([stat_t, ui.statistic])
+        stat_e = np.concatenate([stat_e, ui.statistic_external])
     st = observation_statistics(result, settings.bmethod())
-    m = int(sum(1 for k in range(len(active_units)) if ut.dimension[k] > 0))
+    m = int(np.sum(ut.dimension > 0))
     levels = CriticalValues(settings.bmethod(), settings.familywise, m)
 
-    # dominant member (largest |w|) of every unit, vectorised over a padded index matrix
+    # dominant member (largest |w|) of every unit: among the tested members, or all
+    # members of a unit that is not checkable
     n_units = len(tested_units)
-    pools = [ut.members[k] if ut.dimension[k] > 0 else tested_units[k] for k in range(n_units)]
-    width = max((len(p) for p in pools), default=1)
-    pad = np.full((n_units, width), -1, np.int64)
-    for k, p in enumerate(pools):
-        pad[k, :len(p)] = p
-    absw = np.nan_to_num(np.abs(st.w), nan=-1.0)
-    score = np.where(pad >= 0, absw[np.maximum(pad, 0)], -2.0)
-    dominant = pad[np.arange(n_units), np.argmax(score, axis=1)] if n_units else np.zeros(0, np.int64)
-    f_obs = result.redundancy_of_observation().tolist()
-    tau_l = st.tau.tolist()
-    stat_l, ext_l = ut.statistic.tolist(), ut.statistic_external.tolist()
+    in_pool = np.ones(len(tested_units.flat), bool)
+    n_flat_active = len(active_units.flat)
+    if settings.min_redundancy > 0:
+        in_pool[:n_flat_active] = result.redundancy_numbers[active_units.flat] >= settings.min_redundancy
+    in_pool |= (dim == 0)[tested_units.group_of_flat]
+    pools = tested_units.keep(in_pool)
+    absw = np.nan_to_num(np.abs(st.w), nan=-1.0)[pools.flat]
+    dominant = np.zeros(n_units, np.int64)
+    if n_units:
+        best = pools.reduce(absw, np.maximum, -np.inf)
+        grp_of = pools.group_of_flat
+        hits = np.flatnonzero(absw == best[grp_of])
+        groups, first_hit = np.unique(grp_of[hits], return_index=True)
+        dominant[groups] = pools.flat[hits[first_hit]]
+    f_obs = result.redundancy_of_observation()
     statistic = np.full(n_units, np.nan)
     critical = np.full(n_units, np.nan)
-    for k in range(n_units):
-        tested = ut.members[k]
-        b = int(ut.dimension[k])
-        if b == 0 or not math.isfinite(stat_l[k]):
-            continue
-        is_active = k < len(active_units)
-        f = int(f_obs[tested[0]])
-        if settings.test == Statistic.W:
-            statistic[k] = math.sqrt(max(stat_l[k], 0.0))
-            critical[k] = levels.critical_w(b)
-        elif b == 1 and is_active:
-            statistic[k] = abs(tau_l[tested[0]])
-            critical[k] = levels.critical_tau(f)
-        else:
-            statistic[k] = math.sqrt(max(ext_l[k], 0.0))
-            critical[k] = levels.critical_f(b, max(f - b, 1) if is_active else max(f, 1))
-    active = np.arange(n_units) < len(active_units)
-    return RunTests(result.observations, tested_units, [np.asarray(t, np.int64) for t in ut.members],
-                    statistic, critical, dominant, active, st, levels.alpha)
+    first = tested.first()
+    ok = (dim > 0) & np.isfinite(stat_t)
+    is_active = np.arange(n_units) < n_active
+    f = f_obs[np.maximum(first, 0)].astype(int)
+    if settings.test == Statistic.W:
+        statistic[ok] = np.sqrt(np.maximum(stat_t[ok], 0.0))
+        for b in np.unique(dim[ok]):
+            sel = ok & (dim == b)
+            critical[sel] = levels.critical_w(int(b))
+    else:
+        one = ok & (dim == 1) & is_active
+        statistic[one] = np.abs(st.tau[first[one]])
+        for k in np.flatnonzero(one):
+            critical[k] = levels.critical_tau(int(f[k]))
+        grp = ok & ~one
+        statistic[grp] = np.sqrt(np.maximum(stat_e[grp], 0.0))
+        for k in np.flatnonzero(grp):
+            b = int(dim[k])
+            critical[k] = levels.critical_f(b, max(int(f[k]) - b, 1) if is_active[k] else max(int(f[k]), 1))
+    return RunTests(result.observations, tested_units, tested, statistic, critical, dominant, is_active, st,
+                    levels.alpha)
 
 
 def ranked(units: list) -> list:

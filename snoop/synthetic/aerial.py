@@ -30,6 +30,39 @@ def _rot_pok(phi, omega, kappa):
     return rotation_matrix("ext-ori-pok-rot", np.array([phi, omega, kappa]))
 
 
+def _image_points(stations: dict, points: dict, c: float, lim: float, sigma: float, rng) -> list:
+    """Project every point into every image that sees it (|x|, |y| < lim), with white
+    noise; linear in the number of images: each image looks only at the points in the
+    grid cells under its footprint. Noise is drawn image by image, point by point."""
+    ids = list(points)
+    xyz = np.array([points[p] for p in ids]).reshape(-1, 3)
+    if not len(ids):
+        return []
+    z_low = float(xyz[:, 2].min())
+    radius = max(lim / c * (max(s[0][2] for s in stations.values()) - z_low) * 1.3 + 50.0, 1.0)
+    cell = radius
+    keys = np.floor(xyz[:, :2] / cell).astype(np.int64)
+    cells = {}
+    for i, key in enumerate(map(tuple, keys)):
+        cells.setdefault(key, []).append(i)
+    obs = []
+    for sid, (X0, ang) in stations.items():
+        cx, cy = int(np.floor(X0[0] / cell)), int(np.floor(X0[1] / cell))
+        cand = [i for a in (cx - 1, cx, cx + 1) for b in (cy - 1, cy, cy + 1) for i in cells.get((a, b), ())]
+        if not cand:
+            continue
+        cand = np.sort(np.array(cand, np.int64))
+        p = (xyz[cand] - X0) @ _rot_pok(*ang)          # R' (X - X0), row-wise
+        front = p[:, 2] < 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x, y = -c * p[:, 0] / p[:, 2], -c * p[:, 1] / p[:, 2]
+        seen = front & (np.abs(x) < lim) & (np.abs(y) < lim)
+        idx = np.flatnonzero(seen)
+        noise = rng.normal(0, sigma, size=(len(idx), 2))
+        obs += [(sid, ids[cand[t]], x[t] + nx, y[t] + ny) for t, (nx, ny) in zip(idx, noise)]
+    return obs
+
+
 def terrain(X, Y, mean=500.0, relief=50.0):
     """Terrain height (m): two smooth waves, +- ``relief`` about ``mean``."""
     return mean + relief * (0.6 * np.sin(X / 1700.0 + 0.3) * np.cos(Y / 1300.0) + 0.4 * np.sin((X + Y) / 900.0))
@@ -87,16 +120,7 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
             if on_edge and (a + b) % 2 == 0:
                 edge.add(pid)
     lim = 0.5 * image_format * 0.96
-    obs = []
-    for sid, (X0, ang) in stations.items():
-        R = _rot_pok(*ang)
-        for pid, X in points.items():
-            p = R.T @ (X - X0)
-            if p[2] >= 0:
-                continue
-            x, y = -c * p[0] / p[2], -c * p[1] / p[2]
-            if abs(x) < lim and abs(y) < lim:
-                obs.append((sid, pid, x + rng.normal(0, sigma_image), y + rng.normal(0, sigma_image)))
+    obs = _image_points(stations, points, c, lim, sigma_image, rng)
     rays = {}
     for _, pid, _, _ in obs:
         rays[pid] = rays.get(pid, 0) + 1
@@ -122,8 +146,11 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
                                   f"{image_format * 1e3:.1f} {image_format * 1e3:.1f}\nstop-dep\n")
     (d / f"{name}.im").write_text("".join(f"image-frame {s} {s} 101\n" for s in stations) + "stop-dep\n")
     lines = []
+    by_station = {}
+    for o in obs:
+        by_station.setdefault(o[0], []).append(o)
     for sid in stations:
-        mine = [o for o in obs if o[0] == sid]
+        mine = by_station.get(sid, [])
         if not mine:
             continue
         lines.append(f"{sid} 1e-3")
@@ -159,3 +186,32 @@ def bundle_sample(directory: Path, seed: int = 2) -> Sample:
     dx = 20 * ip.sx
     ips[k] = dataclasses.replace(ip, x=ip.x + dx, raw=(ip.raw[0] + dx / ip.scale,) + tuple(ip.raw[1:]))
     return Sample(dataclasses.replace(case, image_points=ips), {("image-point", ip.image, ip.point)})
+
+
+def inject_image_blunders(case, count: int, seed: int = 0, lo: float = 8.0, hi: float = 12.0,
+                          min_rays: int = 3) -> tuple:
+    """A copy of a bundle case with ``count`` image-point blunders of ``lo``..``hi`` times
+    the point's sigma in a random direction, on distinct points seen in at least
+    ``min_rays`` images (in a two-ray point the base direction is not controlled).
+    Returns (case, {(image, point)})."""
+    rays = collections.Counter(ip.point for ip in case.image_points)
+    rng = np.random.default_rng(20_000 + seed)
+    ips = list(case.image_points)
+    pool, seen = [], set()
+    for k in rng.permutation(len(ips)):
+        ip = ips[k]
+        if rays[ip.point] >= min_rays and ip.point not in seen:
+            pool.append(int(k))
+            seen.add(ip.point)
+        if len(pool) == count:
+            break
+    bad = set()
+    for k in pool:
+        ip = ips[k]
+        ang = rng.uniform(0, 2 * np.pi)
+        mag = rng.uniform(lo, hi) * ip.sx
+        dx, dy = mag * np.cos(ang), mag * np.sin(ang)
+        raw = (ip.raw[0] + dx / ip.scale, ip.raw[1] + dy / ip.scale) + tuple(ip.raw[2:])
+        ips[k] = dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
+        bad.add((ip.image, ip.point))
+    return dataclasses.replace(case, image_points=ips), bad

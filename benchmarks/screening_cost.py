@@ -1,0 +1,133 @@
+"""What a screening costs, against one adjustment and against the exact reference loop.
+
+    python benchmarks/screening_cost.py                 # every block below
+    python benchmarks/screening_cost.py aerial-1000 planar-2000
+    python benchmarks/screening_cost.py --exact-all     # the exact loop on the big blocks too
+
+Per block, measured in this one process: one adjustment (model build + adjust with all
+r_i, as ``snoop adjust`` does), the whole screening (default: the fast engine), their
+ratio, the exact reference loop (``--exact``: rebuild and re-adjust after every
+elimination) and the ratio fast / exact; the blunders found and the false eliminations
+of both; the peak memory (numpy allocations, tracemalloc) of one adjustment and of the
+screening, in a second pass. Then the adjustment of a 10 000-image block with all r_i.
+
+Aims (issue 9): screening <= 3x one adjustment with 20 blunders, <= 5x with 1 %
+outliers; >= 10x faster than --exact on the 1 000-image block; peak memory <= 1.5x one
+adjustment; recall and false eliminations not worse than --exact.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import snoop  # noqa: E402
+from benchmarks.planar_blocks import shape_for  # noqa: E402
+from snoop.io.dgap import read_dgap_case  # noqa: E402
+from snoop.screening import ScreenSettings  # noqa: E402
+from snoop.synthetic.aerial import inject_image_blunders, make_aerial_block  # noqa: E402
+from snoop.synthetic.planar import inject_blunders, make_planar_block, score  # noqa: E402
+
+# name: (kind, size, blunders: a count or a share of the image points)
+BLOCKS = {
+    "aerial-1000": ("aerial", (20, 50), 20),
+    "aerial-300": ("aerial", (10, 30), 0.01),
+    "aerial-3000": ("aerial", (30, 100), 0.01),
+    "planar-2000": ("planar", 2000, 10),
+    "planar-10000": ("planar", 10000, 10),
+}
+EXACT_BY_DEFAULT = {"aerial-1000", "aerial-300", "planar-2000", "planar-10000"}
+
+
+def make(name: str, directory: Path):
+    kind, size, blunders = BLOCKS[name]
+    if kind == "aerial":
+        blk = make_aerial_block(*size, seed=1, directory=directory / name)
+        case = read_dgap_case(blk["cfg"])
+        count = blunders if isinstance(blunders, int) else int(round(blunders * len(case.image_points)))
+        case, truth = inject_image_blunders(case, count, seed=1)
+        return case, ("aerial", truth)
+    strips, per = shape_for(size)
+    block = make_planar_block(strips, per, seed=2)
+    bad = inject_blunders(block, blunders, 4.0, seed=2, control_share=0.2)      # 4 m: about 5 MDB
+    return bad.case, ("planar", bad.blunders)
+
+
+def recall(sr, truth) -> tuple[int, int, int]:
+    """(blunders, found, false eliminations)."""
+    kind, t = truth
+    if kind == "planar":
+        sc = score(sr, t)
+        return sc["blunders"], sc["found"], sc["false"]
+    found, false = set(), 0
+    for e in sr.kept_out:
+        keys = {(e.group, e.point)} | {(a["group"], a["point"]) for a in e.ambiguous_with}
+        if keys & t:
+            found |= keys & t
+        else:
+            false += 1
+    return len(t), len(found), false
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def peak(fn) -> float:
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 2 ** 20
+    finally:
+        tracemalloc.stop()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("blocks", nargs="*", default=list(BLOCKS), choices=list(BLOCKS))
+    ap.add_argument("--exact-all", action="store_true", help="run the exact loop on every block (hours on 3000 images)")
+    ap.add_argument("--no-memory", action="store_true")
+    ap.add_argument("--skip-10000", action="store_true", help="skip the 10 000-image adjustment")
+    args = ap.parse_args(argv)
+    tmp = Path(tempfile.mkdtemp(prefix="snoop-cost-"))
+    head = (f"{'block':<13} {'obs':>7} {'blund':>5} {'adjust s':>8} {'screen s':>8} {'ratio':>6} "
+            f"{'exact s':>8} {'x exact':>7} {'found/false':>11} {'exact f/f':>9} {'mem adj':>8} {'mem scr':>8} "
+            f"{'ratio':>5}")
+    print(head)
+    print("-" * len(head))
+    for name in args.blocks:
+        case, truth = make(name, tmp)
+        (model, res), t_adj = timed(lambda: snoop.adjust_case(case))
+        sr, t_scr = timed(lambda: snoop.screen(case))
+        n_bl, found, false = recall(sr, truth)
+        exact_txt, x_txt, exact_ff = "-", "-", "-"
+        if args.exact_all or name in EXACT_BY_DEFAULT:
+            sre, t_ex = timed(lambda: snoop.screen(case, ScreenSettings(exact=True)))
+            _, fe, fa = recall(sre, truth)
+            exact_txt, x_txt, exact_ff = f"{t_ex:8.1f}", f"{t_ex / t_scr:6.1f}x", f"{fe}/{fa}"
+        mem_a = mem_s = float("nan")
+        if not args.no_memory:
+            mem_a = peak(lambda: snoop.adjust_case(case))
+            mem_s = peak(lambda: snoop.screen(case))
+        print(f"{name:<13} {len(res.v):>7} {n_bl:>5} {t_adj:8.1f} {t_scr:8.1f} {t_scr / t_adj:5.1f}x "
+              f"{exact_txt:>8} {x_txt:>7} {f'{found}/{false}':>11} {exact_ff:>9} {mem_a:7.0f}M {mem_s:7.0f}M "
+              f"{mem_s / mem_a:4.2f}x", flush=True)
+    if not args.skip_10000:
+        (blk, t_gen) = timed(lambda: make_aerial_block(50, 200, seed=1, directory=tmp / "aerial-10000"))
+        case = read_dgap_case(blk["cfg"])
+        (model, res), t_adj = timed(lambda: snoop.adjust_case(case))
+        mem = float("nan") if args.no_memory else peak(lambda: snoop.adjust_case(case))
+        print(f"\n10 000 images: generated in {t_gen:.1f} s; {len(case.image_points)} image points, "
+              f"{len(res.v)} observations, {res.u} unknowns; build + adjust with all r_i {t_adj:.1f} s, "
+              f"peak {mem:.0f} MB; sum r_i - f = {res.redundancy_numbers[res.active].sum() - res.redundancy:.1e}")
+
+
+if __name__ == "__main__":
+    main()
