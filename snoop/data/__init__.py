@@ -1,0 +1,1 @@
+"""Plain input records (dataclasses) of the functional-model families."""
