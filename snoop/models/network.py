@@ -1,0 +1,870 @@
+"""Geodetic networks (1-D, 2-D, 3-D) as GNU Gama's gama-local defines them.
+
+Observations (rows of the ObservationTable, in input order; ``kind`` = Gama's name):
+
+===============  =========================================  ==========  =============
+kind             computed value f(x)                        component   unit
+===============  =========================================  ==========  =============
+height-diff      z_to - z_from                              dh          m
+distance         sqrt(dx^2 + dy^2)                          d           m
+s-distance       sqrt(dx^2 + dy^2 + dz^2)                   s           m
+direction        a(from, to) - omega_set                    dir         rad
+angle            a(from, fs) - a(from, bs)                  ang         rad
+z-angle          atan2(horizontal distance, dz)             zen         rad
+azimuth          a(from, to)                                az          rad
+vector           (x, y, z)_to - (x, y, z)_from              dx, dy, dz  m
+coordinate       x, y or z of the point                     x, y, z     m
+constraint       E'(x_S - x_S0), the free-network datum     c1, c2 ...  m
+===============  =========================================  ==========  =============
+
+Residuals v = f(x_hat) - l (computed minus observed). a(from, to) is the bearing in
+the sense of the network's ``angles``: with (dN, dE) the coordinate differences
+mapped to north/east by ``axes-xy`` (first letter: where x points, second: where y
+points), beta = atan2(dE, dN) is clockwise from north; a = beta for left-handed
+(clockwise) angles, a = -beta for right-handed ones. Directions of one ``<obs>`` share
+one orientation unknown omega (radians). Slope distances and zenith angles observed
+with instrument / target heights are reduced to the marks the way gama-local does it
+(with the approximate coordinates: l_marks = l + f_marks(x0) - f_instrument(x0)).
+
+Datum: fixed coordinates are no unknowns; adjusted ones are; in a network with a
+datum defect (a free network) the points whose ``adj`` is in capitals (XY, Z) carry
+the minimum-norm datum: constraint rows E'(x_S - x_S0) = 0, E the null space of the
+design restricted to those coordinates (translations, rotation, scale: whatever
+the observations leave free, determined numerically as Gama does), rows of kind
+``constraint`` with residual 0. Without a defect, capitals mean adjusted.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+import scipy.sparse as sp
+
+from snoop.data.network import ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind
+from snoop.errors import DatumDefect
+from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
+
+_AXIS = {"n": (1.0, 0.0), "s": (-1.0, 0.0), "e": (0.0, 1.0), "w": (0.0, -1.0)}
+#: coordinate components needed by each kind (of the points it involves)
+_NEEDS = {Kind.HEIGHT_DIFF: "z", Kind.DISTANCE: "xy", Kind.DIRECTION: "xy", Kind.ANGLE: "xy",
+          Kind.AZIMUTH: "xy", Kind.S_DISTANCE: "xyz", Kind.Z_ANGLE: "xyz", Kind.VECTOR: "xyz"}
+
+
+def _wrap(a):
+    """Angle to (-pi, pi]."""
+    return -((np.pi - np.asarray(a)) % (2 * np.pi) - np.pi)
+
+
+class Geometry:
+    """Axes orientation and angle sense: bearings and their derivatives."""
+
+    def __init__(self, axes_xy: str = "ne", angles: str = "left-handed"):
+        ux, uy = np.array(_AXIS[axes_xy[0]]), np.array(_AXIS[axes_xy[1]])
+        self.m = np.column_stack([ux, uy])        # (dN, dE) = m @ (dx, dy)
+        self.minv = np.linalg.inv(self.m)
+        self.h = -1.0 if angles == "right-handed" else 1.0
+
+    def bearing(self, dx, dy):
+        """a and its derivatives d a / d dx, d a / d dy (radians per metre)."""
+        dn = self.m[0, 0] * dx + self.m[0, 1] * dy
+        de = self.m[1, 0] * dx + self.m[1, 1] * dy
+        d2 = dn * dn + de * de
+        a = self.h * np.arctan2(de, dn)
+        g_n, g_e = -self.h * de / d2, self.h * dn / d2
+        return a, g_n * self.m[0, 0] + g_e * self.m[1, 0], g_n * self.m[0, 1] + g_e * self.m[1, 1]
+
+    def polar(self, a, d):
+        """(dx, dy) of a point at bearing a (angle sense) and horizontal distance d."""
+        beta = self.h * a
+        dn, de = d * np.cos(beta), d * np.sin(beta)
+        return self.minv @ np.array([dn, de])
+
+    def x_north(self) -> float:
+        """Gama's xNorthAngle (radians): converts orientations to Gama's printed ones."""
+        lh = {"e": 300, "n": 0, "s": 200, "w": 100}
+        ax = None
+        for k, v in _AXIS.items():
+            if np.allclose(self.m[:, 0], v):
+                ax = k
+        val = lh[ax]
+        if self.h < 0:
+            val = (400 - val) % 400
+        return val * GON
+
+
+class NetworkModel(FunctionalModel):
+    """The functional model of a gama-local network (see the module docstring).
+
+    Attributes besides the FunctionalModel contract:
+
+    * ``network``: the GamaNetwork read; ``geometry``: axes and angle sense;
+    * ``sigma0_apriori``: Gama's sigma-apr (pass it to ``adjust``);
+    * ``covariance_blocks``: [(row indices, covariance k x k in m^2 / rad^2)] of the
+      clusters with a ``<cov-mat>`` (``ObservationTable.sigma`` holds sqrt(diag));
+    * per-row metadata (arrays of length n): ``obs_from``, ``obs_to``, ``obs_left``,
+      ``obs_right``, ``obs_line`` (input line), ``obs_element`` (input element name),
+      ``obs_cluster`` (cluster index), ``obs_record`` (index into
+      ``network.observations``, -1 for constraint rows), ``raw_observed`` (before the
+      instrument-height reduction); ``row_metadata()`` returns them as a dict;
+    * ``point_parameters``: point id -> parameter indices of its adjusted coordinates
+      (one block per point); ``parameters.point_blocks`` lists those of the points
+      that share no observation with another adjusted point (the core's solver
+      eliminates only uncoupled point blocks);
+    * ``orientation_parameter``: cluster index -> parameter index of its orientation;
+    * ``constraint_rows``: indices of the datum rows; ``defect``: the datum defect
+      (number of constraint rows); ``defect_names``: what the defect is;
+    * ``approximate``: point id -> approximate (x, y, z), the linearisation start;
+    * ``removed``: [(record index, reason)] of observations Gama would set passive.
+    """
+
+    display_scale = (1000.0, "mm")
+
+    def __init__(self, network: GamaNetwork):
+        self.network = network
+        self.geometry = Geometry(network.axes_xy, network.angles)
+        self.sigma0_apriori = network.parameters.sigma_apr
+        self.removed: list = []
+        self.warnings: list = []
+        pts = network.points
+        self.point_ids = list(pts)
+        self.point_index = {p: i for i, p in enumerate(self.point_ids)}
+        usable = self._usable_records()
+        self.approximate = ApproximateCoordinates(self, usable).compute()
+        self._build_parameters(usable)
+        self._build_rows(usable)
+        self.linear = all(Kind(k) in LINEAR for k in self.observations.kind)
+        self.max_iterations = 25
+        tol = np.full(len(self.parameters), 1e-7)
+        tol[self._orientation_params] = 1e-9
+        self.convergence_tolerance = tol
+        self._datum()
+        self._check_rank()
+
+    # -- which observations take part ------------------------------------------------
+    def _coordinate_state(self, pid, comp):
+        """'adj', 'fix' or None (unusable) for one coordinate of a point."""
+        p = self.network.points[pid]
+        if comp in "xy":
+            if p.fixed_xy:
+                return "fix" if p.x is not None else None
+            return "adj" if p.adjusted_xy else None
+        if p.fixed_z:
+            return "fix" if p.z is not None else None
+        return "adj" if p.adjusted_z else None
+
+    def _usable_records(self):
+        net = self.network
+        usable = []
+        for k, o in enumerate(net.observations):
+            comps = _NEEDS.get(o.kind, "".join(o.components))
+            pids = [p for p in (o.from_id, o.to_id, o.left_id, o.right_id) if p is not None]
+            bad = [(p, c) for p in dict.fromkeys(pids) for c in comps if self._coordinate_state(p, c) is None]
+            if o.kind == Kind.COORDINATE:
+                bad = [(p, c) for p, c in bad]
+                # observed coordinates of a fixed point take no part (nothing to adjust)
+                if all(self._coordinate_state(o.from_id, c) == "fix" for c in o.components):
+                    bad = bad or [(o.from_id, "".join(o.components))]
+            if bad:
+                p, c = bad[0]
+                self.removed.append((k, f"point {p}: coordinate {c} neither fixed (with a value) nor adjusted"))
+                continue
+            usable.append(k)
+        # direction sets with fewer than two directions (to distinct targets) are passive
+        by_cluster = defaultdict(list)
+        for k in usable:
+            if net.observations[k].kind == Kind.DIRECTION:
+                by_cluster[net.observations[k].cluster].append(k)
+        drop = set()
+        for cl, ks in by_cluster.items():
+            if len({net.observations[k].to_id for k in ks}) < 2:
+                drop.update(ks)
+                for k in ks:
+                    self.removed.append((k, f"direction set {net.clusters[cl].label}: a single direction"))
+        return [k for k in usable if k not in drop]
+
+    # -- unknowns ----------------------------------------------------------------------
+    def _build_parameters(self, usable):
+        net = self.network
+        block, name, initial = [], [], []
+        self.point_parameters = {}
+        self.coordinate_parameter = np.full((len(self.point_ids), 3), -1, np.int64)
+        for i, pid in enumerate(self.point_ids):
+            p = net.points[pid]
+            idx = []
+            ax = self.approximate.get(pid)
+            for c, comp in enumerate("xyz"):
+                if self._coordinate_state(pid, comp) != "adj":
+                    continue
+                if ax is None or not np.isfinite(ax[c]):
+                    continue
+                self.coordinate_parameter[i, c] = len(initial)
+                idx.append(len(initial))
+                block.append(f"point {pid}")
+                name.append(comp)
+                initial.append(ax[c])
+            if idx:
+                self.point_parameters[pid] = np.array(idx)
+        self.orientation_parameter = {}
+        dirs = defaultdict(list)
+        for k in usable:
+            o = net.observations[k]
+            if o.kind == Kind.DIRECTION:
+                dirs[o.cluster].append(k)
+        for cl, ks in dirs.items():
+            self.orientation_parameter[cl] = len(initial)
+            block.append(f"station {net.clusters[cl].label}")
+            name.append("orientation")
+            initial.append(self._approximate_orientation(ks))
+        self._orientation_params = np.array(list(self.orientation_parameter.values()), np.int64)
+        self.base = np.array([self.approximate.get(pid, (np.nan,) * 3) for pid in self.point_ids], float)
+        self.parameters = ParameterTable(
+            block=np.array(block, dtype=object), name=np.array(name, dtype=object),
+            initial=np.array(initial, float), point_blocks=[])
+
+    def _approximate_orientation(self, ks):
+        net = self.network
+        diffs = []
+        for k in ks:
+            o = net.observations[k]
+            a = self._bearing0(o.from_id, o.to_id)
+            diffs.append(a - o.value[0])
+        return float(np.angle(np.mean(np.exp(1j * np.array(diffs)))))
+
+    def _bearing0(self, a, b):
+        pa, pb = self.approximate[a], self.approximate[b]
+        return float(self.geometry.bearing(pb[0] - pa[0], pb[1] - pa[1])[0])
+
+    # -- observation rows ----------------------------------------------------------------
+    def _build_rows(self, usable):
+        net = self.network
+        cols = defaultdict(list)
+        cov_rows = defaultdict(list)
+        unit = 0
+        for k in usable:
+            o = net.observations[k]
+            raw = o.value.copy()
+            val = self._reduce(o) if o.kind in (Kind.S_DISTANCE, Kind.Z_ANGLE) else raw
+            for c, comp in enumerate(o.components):
+                r = len(cols["kind"])
+                cols["kind"].append(o.kind.value)
+                cols["group"].append(net.clusters[o.cluster].label)
+                if o.kind == Kind.ANGLE:
+                    cols["point"].append(f"{o.left_id}-{o.right_id}")
+                else:
+                    cols["point"].append(o.to_id)
+                cols["component"].append(comp)
+                cols["observed"].append(val[c])
+                cols["raw"].append(raw[c])
+                cols["sigma"].append(o.sigma[c])
+                cols["unit"].append(unit)
+                cols["from"].append(o.from_id)
+                cols["to"].append(o.to_id)
+                cols["left"].append(o.left_id)
+                cols["right"].append(o.right_id)
+                cols["line"].append(o.line if o.line is not None else -1)
+                cols["element"].append(o.element)
+                cols["cluster"].append(o.cluster)
+                cols["record"].append(k)
+                cols["ci"].append(c)
+                if net.clusters[o.cluster].covariance is not None:
+                    cov_rows[o.cluster].append((r, self._cluster_position(o, k) + c))
+                if o.kind not in (Kind.VECTOR, Kind.COORDINATE):
+                    unit += 1
+            if o.kind in (Kind.VECTOR, Kind.COORDINATE):
+                unit += 1
+        self._cols = cols
+        self._finish_rows()
+        self.covariance_blocks = []
+        for cl, pairs in cov_rows.items():
+            rows = np.array([p[0] for p in pairs], np.int64)
+            pos = np.array([p[1] for p in pairs], np.int64)
+            cov = net.clusters[cl].covariance[np.ix_(pos, pos)]
+            self.covariance_blocks.append((rows, cov))
+
+    def _cluster_position(self, o, k):
+        cl = self.network.clusters[o.cluster]
+        pos = 0
+        for i in cl.observations:
+            if i == k:
+                return pos
+            pos += self.network.observations[i].size
+        raise AssertionError
+
+    def _finish_rows(self):
+        c = self._cols
+        obj = lambda key: np.array(c[key], dtype=object)  # noqa: E731
+        self.observations = ObservationTable(
+            kind=obj("kind"), group=obj("group"), point=obj("point"), component=obj("component"),
+            observed=np.array(c["observed"], float), sigma=np.array(c["sigma"], float),
+            active=np.ones(len(c["kind"]), bool), test_unit=np.array(c["unit"], np.int64))
+        self.raw_observed = np.array(c["raw"], float)
+        self.obs_from, self.obs_to = obj("from"), obj("to")
+        self.obs_left, self.obs_right = obj("left"), obj("right")
+        self.obs_line = np.array(c["line"], np.int64)
+        self.obs_element = obj("element")
+        self.obs_cluster = np.array(c["cluster"], np.int64)
+        self.obs_record = np.array(c["record"], np.int64)
+        self._prepare_evaluation()
+
+    def row_metadata(self) -> dict:
+        """Per-row metadata for writers: from, to, left, right, line, element, cluster, record."""
+        return {"from": self.obs_from, "to": self.obs_to, "left": self.obs_left, "right": self.obs_right,
+                "line": self.obs_line, "element": self.obs_element, "cluster": self.obs_cluster,
+                "record": self.obs_record}
+
+    def _reduce(self, o):
+        """Reduce a slope distance / zenith angle observed with instrument and target
+        heights to the marks, with the approximate coordinates (as gama-local does)."""
+        hi = o.from_dh or 0.0
+        ht = o.to_dh or 0.0
+        if hi == 0.0 and ht == 0.0:
+            return o.value.copy()
+        a, b = self.approximate[o.from_id], self.approximate[o.to_id]
+        d = math.hypot(b[0] - a[0], b[1] - a[1])
+        h = b[2] - a[2]
+        if o.kind == Kind.S_DISTANCE:
+            return o.value + (math.hypot(d, h) - math.hypot(d, h + ht - hi))
+        return o.value + (math.atan2(d, h) - math.atan2(d, h + ht - hi))
+
+    # -- evaluation ----------------------------------------------------------------------
+    def _prepare_evaluation(self):
+        c = self._cols
+        pi = self.point_index
+        n = len(c["kind"])
+        self._kind = np.array(c["kind"], dtype=object)
+        self._i_from = np.array([pi[f] if f is not None else -1 for f in c["from"]], np.int64)
+        self._i_to = np.array([pi[t] if t is not None else -1 for t in c["to"]], np.int64)
+        self._i_left = np.array([pi[t] if t is not None else -1 for t in c["left"]], np.int64)
+        self._i_right = np.array([pi[t] if t is not None else -1 for t in c["right"]], np.int64)
+        self._ci = np.array(c["ci"], np.int64)
+        self._ori = np.array([self.orientation_parameter.get(cl, -1) if k == Kind.DIRECTION.value else -1
+                              for k, cl in zip(c["kind"], c["cluster"])], np.int64)
+        self._constraint = None       # (rows, columns, E') set by _datum
+        self._angular = np.isin(self._kind, [k.value for k in ANGULAR])
+        self.n_real = n
+
+    def coordinates(self, x) -> np.ndarray:
+        """Point coordinates (npoints x 3, metres) for parameters x; fixed from input."""
+        xyz = self.base.copy()
+        m = self.coordinate_parameter >= 0
+        xyz[m] = x[self.coordinate_parameter[m]]
+        return xyz
+
+    def evaluate(self, x):
+        x = np.asarray(x, float)
+        xyz = self.coordinates(x)
+        n = len(self.observations)
+        f = np.zeros(n)
+        rows, pts, comps, vals = [], [], [], []   # derivatives wrt point coordinates
+        extra_r, extra_c, extra_v = [], [], []    # wrt other parameters (orientations, constraints)
+        kind = self._kind
+        ifr, ito = self._i_from, self._i_to
+
+        def add(r, p, comp, v):
+            rows.append(r)
+            pts.append(p)
+            comps.append(np.full(len(r), comp))
+            vals.append(v)
+
+        # height differences
+        r = np.flatnonzero(kind == Kind.HEIGHT_DIFF.value)
+        if len(r):
+            f[r] = xyz[ito[r], 2] - xyz[ifr[r], 2]
+            add(r, ito[r], 2, np.ones(len(r)))
+            add(r, ifr[r], 2, -np.ones(len(r)))
+        # horizontal and slope distances, zenith angles
+        for kd in (Kind.DISTANCE, Kind.S_DISTANCE, Kind.Z_ANGLE):
+            r = np.flatnonzero(kind == kd.value)
+            if not len(r):
+                continue
+            d = xyz[ito[r]] - xyz[ifr[r]]
+            dh = np.hypot(d[:, 0], d[:, 1])
+            if kd == Kind.DISTANCE:
+                f[r] = dh
+                g = [d[:, 0] / dh, d[:, 1] / dh]
+            elif kd == Kind.S_DISTANCE:
+                s = np.sqrt(dh ** 2 + d[:, 2] ** 2)
+                f[r] = s
+                g = [d[:, 0] / s, d[:, 1] / s, d[:, 2] / s]
+            else:
+                s2 = dh ** 2 + d[:, 2] ** 2
+                f[r] = np.arctan2(dh, d[:, 2])
+                gd = d[:, 2] / s2             # d zen / d dh
+                g = [gd * d[:, 0] / dh, gd * d[:, 1] / dh, -dh / s2]
+            for comp, gc in enumerate(g):
+                add(r, ito[r], comp, gc)
+                add(r, ifr[r], comp, -gc)
+        # directions and azimuths
+        for kd in (Kind.DIRECTION, Kind.AZIMUTH):
+            r = np.flatnonzero(kind == kd.value)
+            if not len(r):
+                continue
+            d = xyz[ito[r]] - xyz[ifr[r]]
+            a, gx, gy = self.geometry.bearing(d[:, 0], d[:, 1])
+            if kd == Kind.DIRECTION:
+                a = a - x[self._ori[r]]
+                extra_r.append(r)
+                extra_c.append(self._ori[r])
+                extra_v.append(-np.ones(len(r)))
+            f[r] = a
+            add(r, ito[r], 0, gx)
+            add(r, ito[r], 1, gy)
+            add(r, ifr[r], 0, -gx)
+            add(r, ifr[r], 1, -gy)
+        # angles: a(from, right) - a(from, left)
+        r = np.flatnonzero(kind == Kind.ANGLE.value)
+        if len(r):
+            il, ir = self._i_left[r], self._i_right[r]
+            dl = xyz[il] - xyz[ifr[r]]
+            dr = xyz[ir] - xyz[ifr[r]]
+            al, glx, gly = self.geometry.bearing(dl[:, 0], dl[:, 1])
+            ar, grx, gry = self.geometry.bearing(dr[:, 0], dr[:, 1])
+            f[r] = ar - al
+            add(r, ir, 0, grx)
+            add(r, ir, 1, gry)
+            add(r, il, 0, -glx)
+            add(r, il, 1, -gly)
+            add(r, ifr[r], 0, glx - grx)
+            add(r, ifr[r], 1, gly - gry)
+        # vectors and observed coordinates
+        r = np.flatnonzero(kind == Kind.VECTOR.value)
+        if len(r):
+            ci = self._ci[r]
+            f[r] = xyz[ito[r], ci] - xyz[ifr[r], ci]
+            for comp in range(3):
+                m = ci == comp
+                add(r[m], ito[r[m]], comp, np.ones(m.sum()))
+                add(r[m], ifr[r[m]], comp, -np.ones(m.sum()))
+        r = np.flatnonzero(kind == Kind.COORDINATE.value)
+        if len(r):
+            comp_of = {"x": 0, "y": 1, "z": 2}
+            ci = np.array([comp_of[c] for c in self.observations.component[r]], np.int64)
+            f[r] = xyz[ifr[r], ci]
+            for comp in range(3):
+                m = ci == comp
+                add(r[m], ifr[r[m]], comp, np.ones(m.sum()))
+        # datum constraints
+        if self._constraint is not None:
+            crow, ccol, e = self._constraint
+            f[crow] = e @ x[ccol]
+            extra_r.append(np.repeat(crow, len(ccol)))
+            extra_c.append(np.tile(ccol, len(crow)))
+            extra_v.append(e.ravel())
+        # angular rows: computed value next to the observed one
+        ang = self._angular
+        f[ang] = self.observations.observed[ang] + _wrap(f[ang] - self.observations.observed[ang])
+        rr = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        pp = np.concatenate(pts) if pts else np.zeros(0, np.int64)
+        cc = np.concatenate(comps) if comps else np.zeros(0, np.int64)
+        vv = np.concatenate(vals) if vals else np.zeros(0)
+        col = self.coordinate_parameter[pp, cc] if len(pp) else np.zeros(0, np.int64)
+        keep = col >= 0
+        rr = np.concatenate([rr[keep]] + extra_r)
+        col = np.concatenate([col[keep]] + extra_c)
+        vv = np.concatenate([vv[keep]] + extra_v)
+        jac = sp.csr_matrix((vv, (rr, col)), shape=(n, len(self.parameters)))
+        return f, jac
+
+    # -- datum -----------------------------------------------------------------------------
+    def _datum(self):
+        """Datum defect from the observations (numerically, over the candidate motions
+        translation x, y, z, rotation about z, horizontal and 3-D scale) and, for a
+        free network, the minimum-norm constraint rows over the constrained points."""
+        self.defect, self.defect_names = 0, []
+        self.constraint_rows = np.zeros(0, np.int64)
+        x0 = self.parameters.initial
+        _, jac = self.evaluate(x0)
+        jw = sp.diags(1.0 / self.observations.sigma) @ jac
+        jw = jw.toarray()
+        u = len(x0)
+        ori = self._orientation_params
+        coord = np.setdiff1d(np.arange(u), ori)
+        if not len(coord):
+            return
+        cand, names = [], []
+        xyz = self.coordinates(x0)
+        has = self.coordinate_parameter >= 0
+        centre = np.array([np.mean(xyz[has[:, c], c]) if has[:, c].any() else 0.0 for c in range(3)])
+        rel = xyz - centre
+        for label, motion in (("translation x", lambda p: (1, 0, 0)), ("translation y", lambda p: (0, 1, 0)),
+                              ("translation z", lambda p: (0, 0, 1)),
+                              ("rotation", lambda p: (-p[1], p[0], 0)),
+                              ("scale", lambda p: (p[0], p[1], 0)), ("scale 3-D", lambda p: tuple(p))):
+            e = np.zeros(u)
+            for i in range(len(self.point_ids)):
+                mv = motion(rel[i])
+                for c in range(3):
+                    j = self.coordinate_parameter[i, c]
+                    if j >= 0:
+                        e[j] = mv[c]
+            if np.linalg.norm(e) > 0:
+                cand.append(e / np.linalg.norm(e))
+                names.append(label)
+        if not cand:
+            return
+        e = np.array(cand).T                      # u x k
+        q, rr = np.linalg.qr(e)                   # drop candidates that repeat others
+        indep = np.abs(np.diag(rr)) > 1e-9
+        e, names = e[:, indep], [nm for nm, k in zip(names, indep) if k]
+        if len(ori):                              # orientations follow the motion
+            jo = jw[:, ori]
+            e[ori] = -np.linalg.lstsq(jo, jw[:, coord] @ e[coord], rcond=None)[0]
+        m = jw @ e
+        scale = np.median(np.linalg.norm(jw[:, coord], axis=0))
+        _, s, vt = np.linalg.svd(m, full_matrices=False)
+        null = vt[s < 1e-7 * scale].T             # k x d
+        d = null.shape[1]
+        if d == 0:
+            return
+        basis = e[coord] @ null                   # coordinate part of the null space
+        weights = np.abs(null).sum(axis=1)
+        self.defect_names = [nm for nm, w in zip(names, weights) if w > 1e-6]
+        sel = []
+        for i, pid in enumerate(self.point_ids):
+            p = self.network.points[pid]
+            for c in range(3):
+                j = self.coordinate_parameter[i, c]
+                if j >= 0 and ((c < 2 and p.constrained_xy) or (c == 2 and p.constrained_z)):
+                    sel.append(j)
+        sel = np.array(sel, np.int64)
+        what = f"datum defect {d} ({', '.join(self.defect_names)})"
+        if not len(sel):
+            raise DatumDefect(
+                f"free network: {what} and no constrained points; mark the datum points with capitals "
+                f"(adj=\"XY\" / \"Z\") or fix points", [self.parameters.label(j) for j in coord])
+        pos = {j: k for k, j in enumerate(coord)}
+        es = basis[[pos[j] for j in sel]]         # |S| x d
+        q, rr = np.linalg.qr(es)
+        if np.min(np.abs(np.diag(rr))) < 1e-8 * np.max(np.abs(np.diag(rr))):
+            names_s = sorted({self.parameters.block[j] for j in sel})
+            raise DatumDefect(f"{what}: the constrained points ({', '.join(names_s)}) do not fix it",
+                              [self.parameters.label(j) for j in sel])
+        self.defect = d
+        # constraint rows Q'(x_S - x_S0) = 0; sigma so that the weight is of the order of
+        # the coordinate normals (any positive weight gives the same solution)
+        ndiag = (jw[:, coord] ** 2).sum(axis=0)
+        sig_c = 1.0 / math.sqrt(float(np.median(ndiag)))
+        c = self._cols
+        n0 = len(c["kind"])
+        for k in range(d):
+            c["kind"].append(Kind.CONSTRAINT.value)
+            c["group"].append("datum")
+            c["point"].append("-")
+            c["component"].append(f"c{k + 1}")
+            c["observed"].append(float(q[:, k] @ x0[sel]))
+            c["raw"].append(float(q[:, k] @ x0[sel]))
+            c["sigma"].append(sig_c)
+            c["unit"].append(max(c["unit"], default=-1) + 1)
+            for key in ("from", "to", "left", "right"):
+                c[key].append(None)
+            c["line"].append(-1)
+            c["element"].append("constraint")
+            c["cluster"].append(-1)
+            c["record"].append(-1)
+            c["ci"].append(0)
+        self._finish_rows()
+        self.constraint_rows = np.arange(n0, n0 + d)
+        self._constraint = (self.constraint_rows, sel, q.T.copy())
+        self.n_real = n0
+
+    def _check_rank(self):
+        """Name the unknowns of a datum defect that is left (dense check, small networks);
+        then choose the point blocks that the core can eliminate."""
+        x0 = self.parameters.initial
+        _, jac = self.evaluate(x0)
+        u = len(x0)
+        if 0 < u <= 3000:
+            jw = (sp.diags(1.0 / self.observations.sigma) @ jac).toarray()
+            norms = np.linalg.norm(jw, axis=0)
+            dead = np.flatnonzero(norms == 0)
+            if len(dead):
+                names = [self.parameters.label(j) for j in dead]
+                raise DatumDefect(f"{', '.join(names[:8])}: not determined (no observation acts on it)", names)
+            _, s, vt = np.linalg.svd(jw / norms, full_matrices=False)
+            null = vt[s < 1e-9 * s[0]]
+            if len(null):
+                w = np.abs(null).max(axis=0)
+                inv = np.flatnonzero(w > 0.05 * w.max())
+                names = [self.parameters.label(j) for j in inv]
+                raise DatumDefect(f"{', '.join(names[:8])}{' ...' if len(names) > 8 else ''}: not determined "
+                                  f"(datum defect of rank {len(null)})", names)
+        # point blocks that share no observation (the core eliminates them first)
+        coupled = set()
+        jc = sp.csr_matrix(jac)
+        point_of = np.full(u, -1, np.int64)
+        for k, pid in enumerate(self.point_parameters):
+            point_of[self.point_parameters[pid]] = k
+        taken, blocks = set(), []
+        neighbours = defaultdict(set)
+        for r in range(jc.shape[0]):
+            ps = {point_of[j] for j in jc.indices[jc.indptr[r]:jc.indptr[r + 1]] if point_of[j] >= 0}
+            for a in ps:
+                neighbours[a].update(ps - {a})
+        for k, pid in enumerate(self.point_parameters):
+            if k in coupled or k in taken:
+                continue
+            blocks.append(self.point_parameters[pid])
+            taken.add(k)
+            coupled.update(neighbours[k])
+        self.parameters.point_blocks = blocks
+
+    # -- Gama's terms ----------------------------------------------------------------------
+    def gama_orientation(self, omega) -> float:
+        """An orientation unknown (radians) as gama-local prints it (gon, 0..400)."""
+        g = self.geometry
+        consistent = (g.h > 0) == (np.linalg.det(g.m) > 0)
+        s = 1.0 if consistent else -1.0
+        return float((s * (omega + g.x_north()) / GON) % 400.0)
+
+    def gama_units(self) -> np.ndarray:
+        """Factor from internal units to Gama's printed v / stdev units per row (mm or cc;
+        arc seconds are printed by Gama as cc too)."""
+        return np.where(self._angular, 1.0 / CC, 1000.0)
+
+
+class ApproximateCoordinates:
+    """Approximate coordinates where the input has none, from what is known, repeated
+    until nothing more can be placed: orientation of direction sets at placed
+    stations, polar points (direction + distance), intersections (directions from
+    two or more oriented stations), free stations (directions and distances to two or
+    more placed points, a similarity fit), resections (directions to three or more),
+    heights by levelling, trigonometric heights and vectors."""
+
+    def __init__(self, model: NetworkModel, usable):
+        self.model = model
+        self.net = model.network
+        self.obs = [self.net.observations[k] for k in usable]
+        self.g = model.geometry
+
+    def compute(self) -> dict:
+        net = self.net
+        xy, z = {}, {}
+        for pid, p in net.points.items():
+            if p.x is not None:
+                xy[pid] = np.array([p.x, p.y])
+            if p.z is not None:
+                z[pid] = p.z
+        self.xy, self.z = xy, z
+        for o in self.obs:                              # observed coordinates
+            if o.kind == Kind.COORDINATE:
+                comp = dict(zip(o.components, o.value))
+                if "x" in comp and o.from_id not in xy:
+                    xy[o.from_id] = np.array([comp["x"], comp["y"]])
+                if "z" in comp and o.from_id not in z:
+                    z[o.from_id] = comp["z"]
+        self.orient = {}
+        for _ in range(len(net.points) + 2):
+            before = (len(xy), len(z), len(self.orient))
+            self._heights()
+            self._vectors()
+            self._orientations()
+            self._polar()
+            self._intersections()
+            self._free_stations()
+            self._resections()
+            if (len(xy), len(z), len(self.orient)) == before:
+                break
+        missing = []
+        out = {}
+        for pid, p in net.points.items():
+            needs_xy = self.model._coordinate_state(pid, "x") == "adj"
+            needs_z = self.model._coordinate_state(pid, "z") == "adj"
+            if (needs_xy and pid not in xy) or (needs_z and pid not in z):
+                if self._observed(pid):
+                    missing.append(pid)
+            c = np.full(3, np.nan)
+            if pid in xy:
+                c[:2] = xy[pid]
+            if pid in z:
+                c[2] = z[pid]
+            out[pid] = c
+        if missing:
+            raise DatumDefect(f"point(s) {', '.join(missing)}: approximate coordinates cannot be computed "
+                              "from the observations (not determined)", [f"point {p}" for p in missing])
+        return out
+
+    def _observed(self, pid):
+        return any(pid in (o.from_id, o.to_id, o.left_id, o.right_id) for o in self.obs)
+
+    # horizontal distance between two points, from a distance or slope distance + zenith angle
+    def _hdist(self, a, b):
+        zen = {}
+        for o in self.obs:
+            if o.kind == Kind.Z_ANGLE and {o.from_id, o.to_id} == {a, b}:
+                zen[(o.from_id, o.to_id)] = o.value[0]
+        for o in self.obs:
+            if {o.from_id, o.to_id} != {a, b}:
+                continue
+            if o.kind == Kind.DISTANCE:
+                return o.value[0]
+            if o.kind == Kind.S_DISTANCE:
+                zk = zen.get((o.from_id, o.to_id))
+                if zk is not None:
+                    return o.value[0] * math.sin(zk)
+                if a in self.z and b in self.z:
+                    dz = self.z[b] - self.z[a]
+                    if o.value[0] > abs(dz):
+                        return math.sqrt(o.value[0] ** 2 - dz ** 2)
+        return None
+
+    def _heights(self):
+        z = self.z
+        for o in self.obs:
+            if o.kind == Kind.HEIGHT_DIFF:
+                if o.from_id in z and o.to_id not in z:
+                    z[o.to_id] = z[o.from_id] + o.value[0]
+                elif o.to_id in z and o.from_id not in z:
+                    z[o.from_id] = z[o.to_id] - o.value[0]
+            elif o.kind == Kind.Z_ANGLE:
+                a, b = o.from_id, o.to_id
+                if (a in z) == (b in z):
+                    continue
+                s = next((q.value[0] for q in self.obs if q.kind == Kind.S_DISTANCE
+                          and (q.from_id, q.to_id) == (a, b)), None)
+                d = None
+                if s is not None:
+                    dz = s * math.cos(o.value[0])
+                elif a in self.xy and b in self.xy:
+                    d = float(np.hypot(*(self.xy[b] - self.xy[a])))
+                    dz = d / math.tan(o.value[0])
+                else:
+                    continue
+                dz += (o.from_dh or 0.0) - (o.to_dh or 0.0)
+                if a in z:
+                    z[b] = z[a] + dz
+                else:
+                    z[a] = z[b] - dz
+
+    def _vectors(self):
+        for o in self.obs:
+            if o.kind != Kind.VECTOR:
+                continue
+            a, b = o.from_id, o.to_id
+            for src, dst, sign in ((a, b, 1.0), (b, a, -1.0)):
+                if src in self.xy and src in self.z and (dst not in self.xy or dst not in self.z):
+                    self.xy.setdefault(dst, self.xy[src] + sign * o.value[:2])
+                    self.z.setdefault(dst, self.z[src] + sign * o.value[2])
+
+    def _sets(self):
+        sets = defaultdict(list)
+        for o in self.obs:
+            if o.kind == Kind.DIRECTION:
+                sets[o.cluster].append(o)
+        return sets
+
+    def _orientations(self):
+        for cl, ds in self._sets().items():
+            if cl in self.orient:
+                continue
+            st = ds[0].from_id
+            if st not in self.xy:
+                continue
+            diffs = [self._bearing(st, o.to_id) - o.value[0] for o in ds if o.to_id in self.xy]
+            if diffs:
+                self.orient[cl] = float(np.angle(np.mean(np.exp(1j * np.array(diffs)))))
+
+    def _bearing(self, a, b):
+        d = self.xy[b] - self.xy[a]
+        return float(self.g.bearing(d[0], d[1])[0])
+
+    def _polar(self):
+        for cl, ds in self._sets().items():
+            if cl not in self.orient:
+                continue
+            for o in ds:
+                if o.to_id in self.xy:
+                    continue
+                d = self._hdist(o.from_id, o.to_id)
+                if d is not None:
+                    self.xy[o.to_id] = self.xy[o.from_id] + self.g.polar(o.value[0] + self.orient[cl], d)
+        for o in self.obs:               # azimuth + distance
+            if o.kind == Kind.AZIMUTH and o.from_id in self.xy and o.to_id not in self.xy:
+                d = self._hdist(o.from_id, o.to_id)
+                if d is not None:
+                    self.xy[o.to_id] = self.xy[o.from_id] + self.g.polar(o.value[0], d)
+
+    def _rays(self):
+        """Rays to unplaced points: target -> [(station xy, bearing)]."""
+        rays = defaultdict(list)
+        for cl, ds in self._sets().items():
+            if cl not in self.orient:
+                continue
+            for o in ds:
+                if o.to_id not in self.xy:
+                    rays[o.to_id].append((self.xy[o.from_id], o.value[0] + self.orient[cl]))
+        for o in self.obs:
+            if o.kind == Kind.AZIMUTH and o.from_id in self.xy and o.to_id not in self.xy:
+                rays[o.to_id].append((self.xy[o.from_id], o.value[0]))
+        return rays
+
+    def _intersections(self):
+        for pid, rays in self._rays().items():
+            if len(rays) < 2 or pid in self.xy:
+                continue
+            a = np.zeros((2, 2))
+            b = np.zeros(2)
+            for p0, brg in rays:
+                dv = self.g.polar(brg, 1.0)
+                nrm = np.array([-dv[1], dv[0]])
+                a += np.outer(nrm, nrm)
+                b += nrm * (nrm @ p0)
+            if np.linalg.cond(a) < 1e6:
+                self.xy[pid] = np.linalg.solve(a, b)
+
+    def _free_stations(self):
+        """Unplaced station with directions and distances to >= 2 placed points."""
+        for cl, ds in self._sets().items():
+            st = ds[0].from_id
+            if st in self.xy:
+                continue
+            local, world = [], []
+            for o in ds:
+                if o.to_id in self.xy:
+                    d = self._hdist(st, o.to_id)
+                    if d is not None:
+                        local.append(self.g.polar(o.value[0], d))
+                        world.append(self.xy[o.to_id])
+            if len(local) >= 2:
+                lc, wc = np.array(local), np.array(world)
+                ml, mw = lc.mean(0), wc.mean(0)
+                h = (lc - ml).T @ (wc - mw)
+                uu, _, vt = np.linalg.svd(h)
+                r = vt.T @ np.diag([1.0, np.sign(np.linalg.det(vt.T @ uu.T))]) @ uu.T
+                self.xy[st] = mw - r @ ml
+
+    def _resections(self):
+        """Unplaced station with directions to >= 3 placed points: Gauss-Newton from
+        several starts around the targets."""
+        for cl, ds in self._sets().items():
+            st = ds[0].from_id
+            if st in self.xy:
+                continue
+            tg = [(self.xy[o.to_id], o.value[0]) for o in ds if o.to_id in self.xy]
+            if len(tg) < 3:
+                continue
+            pts = np.array([t[0] for t in tg])
+            obs = np.array([t[1] for t in tg])
+            c = pts.mean(0)
+            rad = np.max(np.linalg.norm(pts - c, axis=1))
+            best = None
+            for k in range(9):
+                p = c + (0 if k == 0 else rad * np.array([math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)]))
+                w = 0.0
+                for _ in range(30):
+                    d = pts - p
+                    a, gx, gy = self.g.bearing(d[:, 0], d[:, 1])
+                    w = float(np.angle(np.mean(np.exp(1j * (a - obs)))))
+                    res = _wrap(a - w - obs)
+                    jm = np.column_stack([-gx, -gy, -np.ones(len(obs))])
+                    step = np.linalg.lstsq(jm, -res, rcond=None)[0]
+                    p = p + step[:2]
+                    if np.linalg.norm(step[:2]) < 1e-6:
+                        break
+                d = pts - p
+                a, _, _ = self.g.bearing(d[:, 0], d[:, 1])
+                err = float(np.sum(_wrap(a - w - obs) ** 2))
+                if np.all(np.isfinite(p)) and (best is None or err < best[0]):
+                    best = (err, p)
+            if best is not None and best[0] < 1e-6 * len(obs):
+                self.xy[st] = best[1]
