@@ -251,3 +251,19 @@ def test_levelling_is_linear_and_directions_are_not():
         cols = jac.tocsr()[r].indices
         assert len({owner[j] for j in cols if j in owner}) <= 1
     assert set(hor.point_parameters) == {f"{p}" for p in (403, 407, 409, 411, 413, 416, 418, 420, 422, 424)}
+
+
+def test_vector_antenna_heights_reduce_dz(tmp_path):
+    body = """
+<point id="A" x="0" y="0" z="0" fix="xyz" /> <point id="B" x="100" y="50" z="10" adj="xyz" />
+<vectors> <vec from="A" to="B" dx="100" dy="50" dz="10" from_dh="1.5" to_dh="1.2" />
+<cov-mat dim="3" band="0"> 4 4 9 </cov-mat> </vectors>
+"""
+    path = tmp_path / "vec.gkf"
+    path.write_text(gkf(body))
+    model = NetworkModel(read_gama(path))
+    np.testing.assert_allclose(model.raw_observed, [100, 50, 10])
+    # antennas 1.5 m above A, 1.2 m above B: the marks' dz is 0.3 m larger
+    np.testing.assert_allclose(model.observations.observed, [100, 50, 10.3])
+    res = adjust(model, model.sigma0_apriori)
+    np.testing.assert_allclose(model.coordinates(res.x)[1], [100, 50, 10.3], atol=1e-12)

@@ -60,6 +60,7 @@ class Geometry:
     """Axes orientation and angle sense: bearings and their derivatives."""
 
     def __init__(self, axes_xy: str = "ne", angles: str = "left-handed"):
+        self.axes_xy = axes_xy
         ux, uy = np.array(_AXIS[axes_xy[0]]), np.array(_AXIS[axes_xy[1]])
         self.m = np.column_stack([ux, uy])        # (dN, dE) = m @ (dx, dy)
         self.minv = np.linalg.inv(self.m)
@@ -82,12 +83,7 @@ class Geometry:
 
     def x_north(self) -> float:
         """Gama's xNorthAngle (radians): converts orientations to Gama's printed ones."""
-        lh = {"e": 300, "n": 0, "s": 200, "w": 100}
-        ax = None
-        for k, v in _AXIS.items():
-            if np.allclose(self.m[:, 0], v):
-                ax = k
-        val = lh[ax]
+        val = {"e": 300, "n": 0, "s": 200, "w": 100}[self.axes_xy[0]]
         if self.h < 0:
             val = (400 - val) % 400
         return val * GON
@@ -117,8 +113,6 @@ class NetworkModel(FunctionalModel):
     * ``approximate``: point id -> approximate (x, y, z), the linearisation start;
     * ``removed``: [(record index, reason)] of observations Gama would set passive.
     """
-
-    display_scale = (1000.0, "mm")
 
     def __init__(self, network: GamaNetwork):
         self.network = network
@@ -160,14 +154,13 @@ class NetworkModel(FunctionalModel):
             comps = _NEEDS.get(o.kind, "".join(o.components))
             pids = [p for p in (o.from_id, o.to_id, o.left_id, o.right_id) if p is not None]
             bad = [(p, c) for p in dict.fromkeys(pids) for c in comps if self._coordinate_state(p, c) is None]
-            if o.kind == Kind.COORDINATE:
-                bad = [(p, c) for p, c in bad]
-                # observed coordinates of a fixed point take no part (nothing to adjust)
-                if all(self._coordinate_state(o.from_id, c) == "fix" for c in o.components):
-                    bad = bad or [(o.from_id, "".join(o.components))]
             if bad:
                 p, c = bad[0]
                 self.removed.append((k, f"point {p}: coordinate {c} neither fixed (with a value) nor adjusted"))
+                continue
+            if o.kind == Kind.COORDINATE and all(self._coordinate_state(o.from_id, c) == "fix"
+                                                 for c in o.components):
+                self.removed.append((k, f"point {o.from_id}: observed coordinates of a fixed point"))
                 continue
             usable.append(k)
         # direction sets with fewer than two directions (to distinct targets) are passive
@@ -244,7 +237,7 @@ class NetworkModel(FunctionalModel):
         for k in usable:
             o = net.observations[k]
             raw = o.value.copy()
-            val = self._reduce(o) if o.kind in (Kind.S_DISTANCE, Kind.Z_ANGLE) else raw
+            val = self._reduce(o) if o.kind in (Kind.S_DISTANCE, Kind.Z_ANGLE, Kind.VECTOR) else raw
             for c, comp in enumerate(o.components):
                 r = len(cols["kind"])
                 cols["kind"].append(o.kind.value)
@@ -315,11 +308,14 @@ class NetworkModel(FunctionalModel):
 
     def _reduce(self, o):
         """Reduce a slope distance / zenith angle observed with instrument and target
-        heights to the marks, with the approximate coordinates (as gama-local does)."""
+        heights to the marks, with the approximate coordinates (as gama-local does);
+        a vector's dz by the antenna heights (z is the local vertical)."""
         hi = o.from_dh or 0.0
         ht = o.to_dh or 0.0
         if hi == 0.0 and ht == 0.0:
             return o.value.copy()
+        if o.kind == Kind.VECTOR:         # antenna heights along the local vertical z
+            return o.value + np.array([0.0, 0.0, hi - ht])
         a, b = self.approximate[o.from_id], self.approximate[o.to_id]
         d = math.hypot(b[0] - a[0], b[1] - a[1])
         h = b[2] - a[2]
