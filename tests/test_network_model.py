@@ -267,3 +267,74 @@ def test_vector_antenna_heights_reduce_dz(tmp_path):
     np.testing.assert_allclose(model.observations.observed, [100, 50, 10.3])
     res = adjust(model, model.sigma0_apriori)
     np.testing.assert_allclose(model.coordinates(res.x)[1], [100, 50, 10.3], atol=1e-12)
+
+
+def _exact_network(tmp_path):
+    """Points without coordinates placed by intersection (N1), free station (N2),
+    resection (N3), levelling and trigonometric heights; exact observations computed
+    here with the geodetic convention of axes ne / left-handed: bearing = atan2(dy, dx)."""
+    true = {"F1": (0.0, 0.0, 100.0), "F2": (1000.0, 0.0, 105.0), "F3": (500.0, 900.0, 110.0),
+            "N1": (600.0, 350.0, 112.0), "N2": (-300.0, 500.0, 98.0), "N3": (450.0, -400.0, 101.0)}
+
+    def brg(a, b):
+        return math.atan2(true[b][1] - true[a][1], true[b][0] - true[a][0]) / GON % 400
+
+    def dist(a, b):
+        return math.hypot(true[b][0] - true[a][0], true[b][1] - true[a][1])
+
+    lines = []
+    for p, (x, y, z) in true.items():
+        if p.startswith("F"):
+            lines.append(f'<point id="{p}" x="{x}" y="{y}" z="{z}" fix="xyz" />')
+        else:
+            lines.append(f'<point id="{p}" adj="xyz" />')
+
+    def dset(st, targets, omega=37.0):
+        return "".join(f'<direction to="{t}" val="{(brg(st, t) - omega) % 400:.12f}" />' for t in targets)
+
+    lines.append(f'<obs from="F1">{dset("F1", ["F2", "N1", "N3"])}</obs>')
+    lines.append(f'<obs from="F2">{dset("F2", ["F1", "N1", "F3"])}</obs>')
+    lines.append(f'<obs from="N2">{dset("N2", ["F1", "F3", "N1"])}'
+                 f'<distance to="F1" val="{dist("N2", "F1"):.12f}" /><distance to="F3" val="{dist("N2", "F3"):.12f}" />'
+                 '</obs>')
+    lines.append(f'<obs from="N3">{dset("N3", ["F1", "F2", "F3", "N1"])}</obs>')
+    dh = lambda a, b: true[b][2] - true[a][2]  # noqa: E731
+    lines.append(f'<height-differences><dh from="F1" to="N2" val="{dh("F1", "N2"):.12f}" dist="0.6" />'
+                 f'<dh from="N3" to="F2" val="{dh("N3", "F2"):.12f}" stdev="1" /></height-differences>')
+    s = math.hypot(dist("F3", "N1"), dh("F3", "N1"))
+    zen = math.atan2(dist("F3", "N1"), dh("F3", "N1") + 1.55 - 1.40) / GON
+    s_i = math.hypot(dist("F3", "N1"), dh("F3", "N1") + 1.55 - 1.40)
+    lines.append(f'<obs from="F3"><s-distance to="N1" val="{s_i:.12f}" from_dh="1.40" to_dh="1.55" />'
+                 f'<z-angle to="N1" val="{zen:.12f}" from_dh="1.40" to_dh="1.55" /></obs>')
+    path = tmp_path / "exact.gkf"
+    path.write_text(gkf("\n".join(lines), po_attrs='distance-stdev="2" direction-stdev="5" '
+                                                    'zenith-angle-stdev="10"'))
+    return path, true, s
+
+
+def test_approximate_coordinates_intersection_free_station_resection_heights(tmp_path):
+    path, true, s = _exact_network(tmp_path)
+    model = NetworkModel(read_gama(path))
+    for p, t in true.items():
+        np.testing.assert_allclose(model.approximate[p], t, atol=1e-6, err_msg=p)
+    res = adjust(model, model.sigma0_apriori)
+    assert res.converged and res.iterations <= 2
+    assert np.abs(res.v).max() < 1e-8
+    # the slope distance is reduced to the marks: exactly the true mark-to-mark value
+    assert model.observations.observed[model.observations.kind == "s-distance"][0] == pytest.approx(s, abs=1e-9)
+
+
+def test_unobserved_coordinates_get_no_unknowns(tmp_path):
+    body = """
+<point id="A" x="0" y="0" fix="xy" /> <point id="B" x="100" y="0" fix="xy" />
+<point id="C" x="50" y="80" z="10" adj="xyz" /> <point id="D" x="1" y="2" adj="xy" />
+<obs from="A"> <distance to="C" val="94.34" stdev="2" /> </obs>
+<obs from="B"> <distance to="C" val="94.34" stdev="2" /> </obs>
+"""
+    path = tmp_path / "unobs.gkf"
+    path.write_text(gkf(body))
+    model = NetworkModel(read_gama(path))
+    assert list(model.parameters.name) == ["x", "y"]
+    assert set(model.point_parameters) == {"C"}
+    assert any("point C: coordinate z" in w for w in model.warnings)
+    assert any("point D" in w for w in model.warnings)

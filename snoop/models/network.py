@@ -111,7 +111,8 @@ class NetworkModel(FunctionalModel):
     * ``constraint_rows``: indices of the datum rows; ``defect``: the datum defect
       (number of constraint rows); ``defect_names``: what the defect is;
     * ``approximate``: point id -> approximate (x, y, z), the linearisation start;
-    * ``removed``: [(record index, reason)] of observations Gama would set passive.
+    * ``removed``: [(record index, reason)] of observations Gama would set passive;
+      ``warnings``: adjusted coordinates that no observation uses (no unknowns).
     """
 
     def __init__(self, network: GamaNetwork):
@@ -124,6 +125,13 @@ class NetworkModel(FunctionalModel):
         self.point_ids = list(pts)
         self.point_index = {p: i for i, p in enumerate(self.point_ids)}
         usable = self._usable_records()
+        self._needed = set()     # (point, component) that some observation uses
+        for k in usable:
+            o = network.observations[k]
+            comps = _NEEDS.get(o.kind, "".join(o.components))
+            for pid in (o.from_id, o.to_id, o.left_id, o.right_id):
+                if pid is not None:
+                    self._needed.update((pid, c) for c in comps)
         self.approximate = ApproximateCoordinates(self, usable).compute()
         self._build_parameters(usable)
         self._build_rows(usable)
@@ -182,12 +190,15 @@ class NetworkModel(FunctionalModel):
         block, name, initial = [], [], []
         self.point_parameters = {}
         self.coordinate_parameter = np.full((len(self.point_ids), 3), -1, np.int64)
+        needed = self._needed
         for i, pid in enumerate(self.point_ids):
-            p = net.points[pid]
             idx = []
             ax = self.approximate.get(pid)
             for c, comp in enumerate("xyz"):
                 if self._coordinate_state(pid, comp) != "adj":
+                    continue
+                if (pid, comp) not in needed:
+                    self.warnings.append(f"point {pid}: coordinate {comp} is adjusted but not observed: left out")
                     continue
                 if ax is None or not np.isfinite(ax[c]):
                     continue
@@ -664,11 +675,11 @@ class ApproximateCoordinates:
         missing = []
         out = {}
         for pid, p in net.points.items():
-            needs_xy = self.model._coordinate_state(pid, "x") == "adj"
-            needs_z = self.model._coordinate_state(pid, "z") == "adj"
+            need = self.model._needed
+            needs_xy = self.model._coordinate_state(pid, "x") == "adj" and (pid, "x") in need
+            needs_z = self.model._coordinate_state(pid, "z") == "adj" and (pid, "z") in need
             if (needs_xy and pid not in xy) or (needs_z and pid not in z):
-                if self._observed(pid):
-                    missing.append(pid)
+                missing.append(pid)
             c = np.full(3, np.nan)
             if pid in xy:
                 c[:2] = xy[pid]
@@ -679,9 +690,6 @@ class ApproximateCoordinates:
             raise DatumDefect(f"point(s) {', '.join(missing)}: approximate coordinates cannot be computed "
                               "from the observations (not determined)", [f"point {p}" for p in missing])
         return out
-
-    def _observed(self, pid):
-        return any(pid in (o.from_id, o.to_id, o.left_id, o.right_id) for o in self.obs)
 
     # horizontal distance between two points, from a distance or slope distance + zenith angle
     def _hdist(self, a, b):
