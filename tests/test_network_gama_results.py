@@ -257,3 +257,15 @@ def test_textbook_redundancy_differs_from_whitened_for_strong_correlation():
     assert np.abs(r1 - d.r[rows]).max() > 1e-2                     # not the textbook r
     assert np.abs(r1 - r2).max() > 1e-2                            # order dependent
     assert d.r.sum() == pytest.approx(d.f, abs=1e-9)
+
+
+def test_correlated_model_runs_in_todays_core_as_uncorrelated():
+    """Until the core has block-diagonal P, adjust() sees sigma = sqrt(diag C): the same
+    as the dense reference without the covariances, and not the correlated solution."""
+    net, model, gama = load("ghilani-gnss")
+    res = adjust(model, model.sigma0_apriori)
+    d0 = dense_adjustment(model, correlated=False)
+    d1 = dense_adjustment(model)
+    assert res.sigma0 == pytest.approx(d0.sigma0, rel=1e-10)
+    np.testing.assert_allclose(res.x, d0.x, atol=1e-8)
+    assert abs(res.sigma0 - d1.sigma0) > 1e-4

@@ -445,6 +445,15 @@ def _read_cluster(ctx, el, net, defaults, counters):
             missing.append((obs, child))
     if not cl.observations:
         ctx.error(el, f"<{tag}> contains no observations")
+    if tag == "obs" and from_id is None and cl.from_id is not None:
+        # an <obs> without 'from' whose directions name their stand-point: label it by it
+        taken = {c.label for c in net.clusters[:-1]}
+        label = cl.from_id
+        j = 2
+        while label in taken:
+            label = f"{cl.from_id}#{j}"
+            j += 1
+        cl.label = label
     if cov_el is not None:
         what = f"<{tag}> at line {el.line}"
         cov, band = _read_cov(ctx, cov_el, len(scales), scales, what)
