@@ -22,7 +22,7 @@ GAMA_TAG = {"direction": "direction", "distance": "distance", "angle": "angle",
             "azimuth": "azimuth", "dx": "vector", "dy": "vector", "dz": "vector",
             "coordinate-x": "coordinate", "coordinate-y": "coordinate", "coordinate-z": "coordinate"}
 SUMMARY = {"distances": "distance", "directions": "direction", "angles": "angle", "h-diffs": "height-diff",
-           "z-angles": "z-angle", "s-dists": "s-distance", "azimuths": "azimuth"}
+           "z-angles": "z-angle", "s-dists": "s-distance", "azimuths": "azimuth", "xyz-coords": "coordinate"}
 
 _cache = {}
 
