@@ -482,8 +482,7 @@ class NetworkModel(FunctionalModel):
         self.constraint_rows = np.zeros(0, np.int64)
         x0 = self.parameters.initial
         _, jac = self.evaluate(x0)
-        jw = sp.diags(1.0 / self.observations.sigma) @ jac
-        jw = jw.toarray()
+        jw = (sp.diags(1.0 / self.observations.sigma) @ jac).tocsc()
         u = len(x0)
         ori = self._orientation_params
         coord = np.setdiff1d(np.arange(u), ori)
@@ -515,10 +514,12 @@ class NetworkModel(FunctionalModel):
         indep = np.abs(np.diag(rr)) > 1e-9
         e, names = e[:, indep], [nm for nm, k in zip(names, indep) if k]
         if len(ori):                              # orientations follow the motion
+            # each direction row has one orientation: jo'jo is diagonal
             jo = jw[:, ori]
-            e[ori] = -np.linalg.lstsq(jo, jw[:, coord] @ e[coord], rcond=None)[0]
+            e[ori] = -(jo.T @ (jw[:, coord] @ e[coord])) / np.asarray(jo.multiply(jo).sum(axis=0)).ravel()[:, None]
         m = jw @ e
-        scale = np.median(np.linalg.norm(jw[:, coord], axis=0))
+        ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
+        scale = np.median(np.sqrt(ndiag))
         _, s, vt = np.linalg.svd(m, full_matrices=False)
         null = vt[s < 1e-7 * scale].T             # k x d
         d = null.shape[1]
@@ -550,7 +551,6 @@ class NetworkModel(FunctionalModel):
         self.defect = d
         # constraint rows Q'(x_S - x_S0) = 0; sigma so that the weight is of the order of
         # the coordinate normals (any positive weight gives the same solution)
-        ndiag = (jw[:, coord] ** 2).sum(axis=0)
         sig_c = 1.0 / math.sqrt(float(np.median(ndiag)))
         c = self._cols
         n0 = len(c["kind"])
@@ -576,12 +576,13 @@ class NetworkModel(FunctionalModel):
         self.n_real = n0
 
     def _check_rank(self):
-        """Name the unknowns of a datum defect that is left (dense check, small networks);
+        """Name the unknowns of a datum defect that is left (a dense SVD for networks up to
+        1500 unknowns; beyond that the core's factorisation reports what is singular);
         then choose the point blocks that the core can eliminate."""
         x0 = self.parameters.initial
         _, jac = self.evaluate(x0)
         u = len(x0)
-        if 0 < u <= 3000:
+        if 0 < u <= 1500 and jac.shape[0] * u <= 4_000_000:
             jw = (sp.diags(1.0 / self.observations.sigma) @ jac).toarray()
             norms = np.linalg.norm(jw, axis=0)
             dead = np.flatnonzero(norms == 0)
