@@ -644,6 +644,14 @@ class ApproximateCoordinates:
         self.net = model.network
         self.obs = [self.net.observations[k] for k in usable]
         self.g = model.geometry
+        self._dist, self._sdist, self._zen = {}, {}, {}     # look-ups by point pair
+        for o in self.obs:
+            if o.kind == Kind.DISTANCE:
+                self._dist.setdefault(frozenset((o.from_id, o.to_id)), o.value[0])
+            elif o.kind == Kind.S_DISTANCE:
+                self._sdist.setdefault((o.from_id, o.to_id), o.value[0])
+            elif o.kind == Kind.Z_ANGLE:
+                self._zen.setdefault((o.from_id, o.to_id), o.value[0])
 
     def compute(self) -> dict:
         net = self.net
@@ -694,23 +702,18 @@ class ApproximateCoordinates:
 
     # horizontal distance between two points, from a distance or slope distance + zenith angle
     def _hdist(self, a, b):
-        zen = {}
-        for o in self.obs:
-            if o.kind == Kind.Z_ANGLE and {o.from_id, o.to_id} == {a, b}:
-                zen[(o.from_id, o.to_id)] = o.value[0]
-        for o in self.obs:
-            if {o.from_id, o.to_id} != {a, b}:
+        d = self._dist.get(frozenset((a, b)))
+        if d is not None:
+            return d
+        for p, q in ((a, b), (b, a)):
+            sd = self._sdist.get((p, q))
+            if sd is None:
                 continue
-            if o.kind == Kind.DISTANCE:
-                return o.value[0]
-            if o.kind == Kind.S_DISTANCE:
-                zk = zen.get((o.from_id, o.to_id))
-                if zk is not None:
-                    return o.value[0] * math.sin(zk)
-                if a in self.z and b in self.z:
-                    dz = self.z[b] - self.z[a]
-                    if o.value[0] > abs(dz):
-                        return math.sqrt(o.value[0] ** 2 - dz ** 2)
+            zk = self._zen.get((p, q))
+            if zk is not None:
+                return sd * math.sin(zk)
+            if a in self.z and b in self.z and sd > abs(self.z[b] - self.z[a]):
+                return math.sqrt(sd ** 2 - (self.z[b] - self.z[a]) ** 2)
         return None
 
     def _heights(self):
@@ -725,9 +728,7 @@ class ApproximateCoordinates:
                 a, b = o.from_id, o.to_id
                 if (a in z) == (b in z):
                     continue
-                s = next((q.value[0] for q in self.obs if q.kind == Kind.S_DISTANCE
-                          and (q.from_id, q.to_id) == (a, b)), None)
-                d = None
+                s = self._sdist.get((a, b))
                 if s is not None:
                     dz = s * math.cos(o.value[0])
                 elif a in self.xy and b in self.xy:
