@@ -259,13 +259,35 @@ def test_textbook_redundancy_differs_from_whitened_for_strong_correlation():
     assert d.r.sum() == pytest.approx(d.f, abs=1e-9)
 
 
-def test_correlated_model_runs_in_todays_core_as_uncorrelated():
-    """Until the core has block-diagonal P, adjust() sees sigma = sqrt(diag C): the same
-    as the dense reference without the covariances, and not the correlated solution."""
-    net, model, gama = load("ghilani-gnss")
-    res = adjust(model, model.sigma0_apriori)
-    d0 = dense_adjustment(model, correlated=False)
-    d1 = dense_adjustment(model)
-    assert res.sigma0 == pytest.approx(d0.sigma0, rel=1e-10)
-    np.testing.assert_allclose(res.x, d0.x, atol=1e-8)
-    assert abs(res.sigma0 - d1.sigma0) > 1e-4
+def test_correlated_gnss_through_adjust():
+    """The core's block-diagonal P: snoop's adjust() on the GNSS network equals the dense
+    full-weight reference (P = s0^2 C^-1): sigma0, coordinates, the textbook redundancy
+    numbers r_i = (Qvv P)_ii and w_i = (P v)_i / (s0 sqrt((P Qvv P)_ii)); it reproduces
+    Gama's n, f, sigma0 (3 digits), coordinates (0.1 mm) and f (r within 2e-4: the
+    correlations are about 1 %)."""
+    net, model, gama, res = solved("ghilani-gnss")
+    assert res.correlated and res.n == gama.equations and res.redundancy == gama.degrees_of_freedom
+    d = dense_adjustment(model)
+    assert res.sigma0 == pytest.approx(d.sigma0, rel=1e-10)
+    np.testing.assert_allclose(res.x, d.x, rtol=0, atol=1e-8)
+    assert float(f"{res.sigma0:.3g}") == float(f"{gama.sigma_aposteriori:.3g}")
+    xyz = model.coordinates(res.x)
+    for pid, comps in gama.adjusted.items():
+        for c, val in comps.items():
+            assert xyz[model.point_index[pid], "xyz".index(c)] == pytest.approx(val, abs=1e-4), (pid, c)
+    np.testing.assert_allclose(res.redundancy_numbers, d.r, atol=1e-10)
+    assert res.redundancy_numbers.sum() == pytest.approx(gama.degrees_of_freedom, abs=1e-9)
+    np.testing.assert_allclose(res.redundancy_numbers, [g.redundancy for g in gama.observations], atol=2e-4)
+    st = observation_statistics(res)
+    pqp = d.p @ d.qvv @ d.p
+    w_dense = (d.p @ d.v) / (model.sigma0_apriori * np.sqrt(np.diag(pqp)))
+    np.testing.assert_allclose(st.w, w_dense, atol=1e-6)
+    # the vector is one test unit: its group test u' G^-1 u with u = P v, G = P Qvv P
+    from snoop.screening import ScreenSettings, testing
+    tests = testing.test_all(model, res, ScreenSettings())
+    rows, _ = model.covariance_blocks[0]
+    u = d.p @ d.v
+    g = pqp[np.ix_(rows, rows)]
+    t = float(u[rows] @ np.linalg.solve(g, u[rows])) / model.sigma0_apriori ** 2 / 3
+    k = next(k for k in range(len(tests)) if set(tests.row(k).all_members) == set(rows.tolist()))
+    assert tests.statistic[k] == pytest.approx(np.sqrt(t), rel=1e-8)

@@ -1,17 +1,26 @@
-"""Plain input records of a geodetic network as gama-local describes it.
+"""The records of a geodetic network as gama-local describes it, its observation
+kinds, and the case record with the edits of screening.
 
 Internal units everywhere: metres and radians; standard deviations in metres and
 radians; covariances in m^2 / rad^2 (mixed for a cluster that mixes kinds). The a
 priori sigma of unit weight (``sigma-apr``) is dimensionless: Gama's weights are
 p = sigma_apr^2 / sigma^2 with sigma in mm or cc, and since v / sigma does not depend
 on the unit, the same p in metres and radians gives the same adjustment.
+
+A test unit is named by (kind, group, point): group the stand-point (``from``),
+point the target (``to``; an angle ``bs-fs``); a repeated observation of the same
+kind between the same points gets ``#2``, ``#3``, ... on its point
+(:func:`unit_keys`). A GNSS vector is one unit of three components, an observed
+point of ``<coordinates>`` one unit of its given components.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from enum import Enum
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
+
+from snoop.problem import Action, Elimination, ObservationKind
 
 #: one gon in radians, one cc (centicentigon, 1e-4 gon) and one arc second in radians
 GON = np.pi / 200.0
@@ -20,22 +29,45 @@ ARCSEC = np.pi / (180.0 * 3600.0)
 MM = 1e-3
 
 
-class Kind(str, Enum):
-    """Observation kinds (the row ``kind`` of the ObservationTable)."""
+class NetworkKind(ObservationKind):
+    """The observations of a geodetic network: Gama's element names (the JSON ``kind``),
+    the priority of ties between tests that cannot be told apart (observed coordinates
+    first, like control points; then distances and height differences; then angles),
+    and the label of one test unit."""
 
-    HEIGHT_DIFF = "height-diff"
-    DISTANCE = "distance"
-    DIRECTION = "direction"
-    ANGLE = "angle"
-    S_DISTANCE = "s-distance"
-    Z_ANGLE = "z-angle"
-    AZIMUTH = "azimuth"
-    VECTOR = "vector"
-    COORDINATE = "coordinate"
-    CONSTRAINT = "constraint"
+    COORDINATE = ("coordinate", 0, "coordinate {point} {component}")
+    HEIGHT_DIFF = ("height-diff", 1, "height-diff {group}-{point}")
+    DISTANCE = ("distance", 1, "distance {group}-{point}")
+    S_DISTANCE = ("s-distance", 1, "s-distance {group}-{point}")
+    VECTOR = ("vector", 1, "vector {group}-{point}")
+    DIRECTION = ("direction", 2, "direction {group}-{point}")
+    ANGLE = ("angle", 2, "angle {point} at {group}")
+    Z_ANGLE = ("z-angle", 2, "z-angle {group}-{point}")
+    AZIMUTH = ("azimuth", 2, "azimuth {group}-{point}")
+    # the minimum-norm datum of a free network: conditions, not measurements
+    CONSTRAINT = ("datum", 9, "datum condition {component}", True)
 
     def __str__(self):
         return self.value
+
+
+Kind = NetworkKind      # the short name used throughout the network modules
+
+#: the component of a scalar observation in the ObservationTable (the observed value);
+#: vectors and observed coordinates have x, y, z (one character each, as the loop's
+#: unit components are strings of components)
+SCALAR = "l"
+#: the component names of the JSON and of Gama: per kind, per table component
+GAMA_COMPONENT = {Kind.HEIGHT_DIFF: "dh", Kind.DISTANCE: "d", Kind.S_DISTANCE: "s", Kind.DIRECTION: "dir",
+                  Kind.ANGLE: "ang", Kind.Z_ANGLE: "zen", Kind.AZIMUTH: "az"}
+
+
+def json_component(kind, component: str) -> str:
+    """The component as the JSON shows it: ``dx``/``dy``/``dz`` of a vector, ``x``/``y``/
+    ``z`` of an observed coordinate, Gama's short name of a scalar (``d``, ``dir``, ...)."""
+    if kind == Kind.VECTOR:
+        return "d" + component
+    return GAMA_COMPONENT.get(Kind.lookup(kind), component)
 
 
 #: kinds whose value is an angle (radians internally, gon / d-m-s in the input)
@@ -174,3 +206,122 @@ class GamaNetwork:
     @property
     def right_handed_angles(self) -> bool:
         return self.angles == "right-handed"
+
+
+# -- test units and the case record ----------------------------------------------------
+def table_components(o: GamaObservation) -> tuple:
+    """The ObservationTable components of one record: ``l`` for a scalar, ``x y z`` for
+    a vector (its dx dy dz), the given components of an observed point."""
+    if o.kind == Kind.VECTOR:
+        return ("x", "y", "z")
+    if o.kind == Kind.COORDINATE:
+        return tuple(o.components)
+    return (SCALAR,)
+
+
+def unit_keys(network: GamaNetwork) -> list:
+    """(kind, group, point) of every observation record, in input order: group = the
+    stand-point, point = the target (angles ``bs-fs``); repeats get ``#2``, ``#3``."""
+    seen: dict = {}
+    out = []
+    for o in network.observations:
+        if o.kind == Kind.ANGLE:
+            point = f"{o.left_id}-{o.right_id}"
+        else:
+            point = o.to_id if o.to_id is not None else o.from_id
+        key = (o.kind.value, o.from_id, point)
+        k = seen.get(key, 0) + 1
+        seen[key] = k
+        out.append((o.kind.value, o.from_id, point if k == 1 else f"{point}#{k}"))
+    return out
+
+
+@dataclass
+class NetworkCase:
+    """A network to adjust and screen: the records read (``network``), where they came
+    from (``path``, ``source_format`` "gama" for gama-local XML or "csv" for the plain
+    case.toml format), and the eliminated components (``removed``: record index ->
+    table components taken out). Edits make new records; the network itself is shared
+    and never changed."""
+
+    name: str
+    network: GamaNetwork
+    path: Path
+    source_format: str = "gama"
+    removed: dict = field(default_factory=dict)
+    description: str = ""
+    toml_text: str = ""
+    model_type: str = "network"
+    warnings: list = field(default_factory=list)
+    _keys: list | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def sigma0(self) -> float:
+        """Gama's sigma-apr (dimensionless; sigmas in metres and radians give the same p)."""
+        return self.network.parameters.sigma_apr
+
+    @property
+    def keys(self) -> list:
+        if self._keys is None:
+            self._keys = unit_keys(self.network)
+        return self._keys
+
+    def records_of(self, kind, group, point) -> list:
+        """Indices of the records that make the unit (kind, group, point)."""
+        key = (str(kind), str(group), str(point))
+        return [k for k, kk in enumerate(self.keys) if kk == key]
+
+    def kept(self) -> np.ndarray:
+        """Mask over the records: True unless every component was eliminated."""
+        mask = np.ones(len(self.network.observations), bool)
+        for k, comps in self.removed.items():
+            if set(table_components(self.network.observations[k])) <= set(comps):
+                mask[k] = False
+        return mask
+
+    def _unit_components(self, k: int, component: str) -> str:
+        """What an elimination of ``component`` of record k takes out: a vector always
+        as a whole (Gama has no partial vector), an observed point's x and y together."""
+        o = self.network.observations[k]
+        comps = set(component) & set(table_components(o)) or set(table_components(o))
+        if o.kind == Kind.VECTOR:
+            comps = set("xyz")
+        elif o.kind == Kind.COORDINATE and comps & set("xy"):
+            comps |= set("xy") & set(o.components)
+        return "".join(c for c in table_components(o) if c in comps)
+
+    def apply(self, e: Elimination) -> tuple["NetworkCase", Elimination]:
+        """A new case with the unit of ``e`` taken out (its rows become weight-0 rows of
+        the next model: still listed with their discrepancies); returns it and ``e`` as
+        made (the components actually taken out)."""
+        ks = self.records_of(e.kind, e.group, e.point)
+        if not ks:
+            raise ValueError(f"no observation {e.label} in {self.name}")
+        removed = dict(self.removed)
+        made = e
+        for k in ks:
+            comps = self._unit_components(k, e.component)
+            removed[k] = "".join(sorted(set(removed.get(k, "")) | set(comps)))
+            if comps != e.component:
+                made = replace(e, component=comps)
+        return replace(self, removed=removed), made
+
+    def revert(self, e: Elimination) -> "NetworkCase":
+        """A new case with ``e`` undone (the observation is put back)."""
+        removed = dict(self.removed)
+        for k in self.records_of(e.kind, e.group, e.point):
+            left = set(removed.get(k, "")) - set(self._unit_components(k, e.component))
+            if left:
+                removed[k] = "".join(sorted(left))
+            else:
+                removed.pop(k, None)
+        return replace(self, removed=removed)
+
+    def action(self, kind) -> Action | None:
+        """How a unit of ``kind`` is eliminated: observed coordinates go to weight 0 (a
+        check value, like control points), observations are removed, datum conditions
+        cannot be."""
+        kind = Kind.lookup(kind)
+        if kind == Kind.CONSTRAINT:
+            return None
+        return Action.WEIGHT_0 if kind == Kind.COORDINATE else Action.REMOVE

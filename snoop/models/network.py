@@ -37,13 +37,15 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.data.network import ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind
+from snoop.data.network import (ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind, NetworkCase, table_components,
+                                 unit_keys)
 from snoop.errors import DatumDefect
-from snoop.problem import FunctionalModel, ObservationTable, ParameterTable
+from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
 _AXIS = {"n": (1.0, 0.0), "s": (-1.0, 0.0), "e": (0.0, 1.0), "w": (0.0, -1.0)}
 #: coordinate components needed by each kind (of the points it involves)
@@ -115,8 +117,13 @@ class NetworkModel(FunctionalModel):
       ``warnings``: adjusted coordinates that no observation uses (no unknowns).
     """
 
-    def __init__(self, network: GamaNetwork):
+    def __init__(self, network: GamaNetwork | NetworkCase):
+        if isinstance(network, NetworkCase):
+            self.case, network = network, network.network
+        else:
+            self.case = NetworkCase(Path(network.path).stem, network, Path(network.path))
         self.network = network
+        self.removed_components = self.case.removed
         self.geometry = Geometry(network.axes_xy, network.angles)
         self.sigma0_apriori = network.parameters.sigma_apr
         self.removed: list = []
@@ -140,6 +147,7 @@ class NetworkModel(FunctionalModel):
         tol = np.full(len(self.parameters), 1e-7)
         tol[self._orientation_params] = 1e-9
         self.convergence_tolerance = tol
+        self._check_active()
         self._datum()
         self._check_rank()
 
@@ -244,20 +252,22 @@ class NetworkModel(FunctionalModel):
         net = self.network
         cols = defaultdict(list)
         cov_rows = defaultdict(list)
+        keys = self.case.keys if self.case.network is net else unit_keys(net)
+        removed = self.removed_components
         unit = 0
         for k in usable:
             o = net.observations[k]
             raw = o.value.copy()
             val = self._reduce(o) if o.kind in (Kind.S_DISTANCE, Kind.Z_ANGLE, Kind.VECTOR) else raw
-            for c, comp in enumerate(o.components):
+            kind, group, point = keys[k]
+            out = removed.get(k, "")
+            for c, comp in enumerate(table_components(o)):
                 r = len(cols["kind"])
-                cols["kind"].append(o.kind.value)
-                cols["group"].append(net.clusters[o.cluster].label)
-                if o.kind == Kind.ANGLE:
-                    cols["point"].append(f"{o.left_id}-{o.right_id}")
-                else:
-                    cols["point"].append(o.to_id)
+                cols["kind"].append(o.kind)
+                cols["group"].append(group)
+                cols["point"].append(point)
                 cols["component"].append(comp)
+                cols["active"].append(comp not in out)
                 cols["observed"].append(val[c])
                 cols["raw"].append(raw[c])
                 cols["sigma"].append(o.sigma[c])
@@ -273,10 +283,7 @@ class NetworkModel(FunctionalModel):
                 cols["ci"].append(c)
                 if net.clusters[o.cluster].covariance is not None:
                     cov_rows[o.cluster].append((r, self._cluster_position(o, k) + c))
-                if o.kind not in (Kind.VECTOR, Kind.COORDINATE):
-                    unit += 1
-            if o.kind in (Kind.VECTOR, Kind.COORDINATE):
-                unit += 1
+            unit += 1          # one test unit per record: a vector, an observed point, a scalar
         self._cols = cols
         self._finish_rows()
         self.covariance_blocks = []
@@ -301,7 +308,7 @@ class NetworkModel(FunctionalModel):
         self.observations = ObservationTable(
             kind=obj("kind"), group=obj("group"), point=obj("point"), component=obj("component"),
             observed=np.array(c["observed"], float), sigma=np.array(c["sigma"], float),
-            active=np.ones(len(c["kind"]), bool), test_unit=np.array(c["unit"], np.int64))
+            active=np.array(c["active"], bool), test_unit=np.array(c["unit"], np.int64))
         self.raw_observed = np.array(c["raw"], float)
         self.obs_from, self.obs_to = obj("from"), obj("to")
         self.obs_left, self.obs_right = obj("left"), obj("right")
@@ -482,7 +489,8 @@ class NetworkModel(FunctionalModel):
         self.constraint_rows = np.zeros(0, np.int64)
         x0 = self.parameters.initial
         _, jac = self.evaluate(x0)
-        jw = (sp.diags(1.0 / self.observations.sigma) @ jac).tocsc()
+        jw_all = (sp.diags(1.0 / self.observations.sigma) @ jac).tocsc()
+        jw = (sp.diags(np.where(self.observations.active, 1.0 / self.observations.sigma, 0.0)) @ jac).tocsc()
         u = len(x0)
         ori = self._orientation_params
         coord = np.setdiff1d(np.arange(u), ori)
@@ -513,18 +521,38 @@ class NetworkModel(FunctionalModel):
         q, rr = np.linalg.qr(e)                   # drop candidates that repeat others
         indep = np.abs(np.diag(rr)) > 1e-9
         e, names = e[:, indep], [nm for nm, k in zip(names, indep) if k]
-        if len(ori):                              # orientations follow the motion
-            # each direction row has one orientation: jo'jo is diagonal
-            jo = jw[:, ori]
-            e[ori] = -(jo.T @ (jw[:, coord] @ e[coord])) / np.asarray(jo.multiply(jo).sum(axis=0)).ravel()[:, None]
-        m = jw @ e
-        ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
-        scale = np.median(np.sqrt(ndiag))
-        _, s, vt = np.linalg.svd(m, full_matrices=False)
-        null = vt[s < 1e-7 * scale].T             # k x d
+        def nullspace(jw):
+            """The motions (columns of e, orientations following) that leave every row
+            of ``jw`` unchanged: (e with its orientation rows, k x d null vectors)."""
+            ee = e.copy()
+            if len(ori):                          # orientations follow the motion
+                # each direction row has one orientation: jo'jo is diagonal
+                jo = jw[:, ori]
+                ee[ori] = -(jo.T @ (jw[:, coord] @ ee[coord])) / np.asarray(
+                    jo.multiply(jo).sum(axis=0)).ravel()[:, None]
+            m = jw @ ee
+            ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
+            scale = np.median(np.sqrt(ndiag))
+            _, sv, vt = np.linalg.svd(m, full_matrices=False)
+            return ee, vt[sv < 1e-7 * scale].T
+
+        active = self.observations.active
+        if not active.all():
+            # an elimination must not open a defect that the full network does not have
+            _, null_all = nullspace(jw_all)
+            e, null = nullspace(jw)
+            if null.shape[1] > null_all.shape[1]:
+                opened = [nm for nm, w in zip(names, np.abs(null).sum(axis=1) - np.abs(null_all).sum(axis=1)
+                                              if null_all.shape[1] else np.abs(null).sum(axis=1)) if w > 1e-6]
+                raise DatumDefect(f"without the eliminated observations the network has a datum defect "
+                                  f"{null.shape[1]} instead of {null_all.shape[1]} ({', '.join(opened)} not "
+                                  f"determined)", opened)
+        else:
+            e, null = nullspace(jw)
         d = null.shape[1]
         if d == 0:
             return
+        ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
         basis = e[coord] @ null                   # coordinate part of the null space
         weights = np.abs(null).sum(axis=1)
         self.defect_names = [nm for nm, w in zip(names, weights) if w > 1e-6]
@@ -555,7 +583,8 @@ class NetworkModel(FunctionalModel):
         c = self._cols
         n0 = len(c["kind"])
         for k in range(d):
-            c["kind"].append(Kind.CONSTRAINT.value)
+            c["kind"].append(Kind.CONSTRAINT)
+            c["active"].append(True)
             c["group"].append("datum")
             c["point"].append("-")
             c["component"].append(f"c{k + 1}")
@@ -575,6 +604,27 @@ class NetworkModel(FunctionalModel):
         self._constraint = (self.constraint_rows, sel, q.T.copy())
         self.n_real = n0
 
+    def _check_active(self):
+        """Every unknown needs an active observation: a direction set whose directions
+        were all eliminated leaves its orientation undetermined, a point whose
+        observations were all eliminated its coordinates (DatumDefect, which the
+        screening loop reports as a refused elimination)."""
+        act = self.observations.active
+        if act.all():
+            return
+        _, jac = self.evaluate(self.parameters.initial)
+        counts = np.asarray((sp.csr_matrix(jac)[np.flatnonzero(act)] != 0).sum(axis=0)).ravel()
+        dead = np.flatnonzero(counts == 0)
+        if not len(dead):
+            return
+        names = [self.parameters.label(j) for j in dead]
+        ori = set(self._orientation_params.tolist())
+        sets = [self.parameters.block[j].removeprefix("station ") for j in dead if j in ori]
+        if sets:
+            raise DatumDefect(f"direction set at {', '.join(sets)}: no direction left to determine its orientation",
+                              names)
+        raise DatumDefect(f"{', '.join(names[:8])}: not determined without the eliminated observations", names)
+
     def _check_rank(self):
         """Name the unknowns of a datum defect that is left (a dense SVD for networks up to
         1500 unknowns; beyond that the core's factorisation reports what is singular);
@@ -583,7 +633,8 @@ class NetworkModel(FunctionalModel):
         _, jac = self.evaluate(x0)
         u = len(x0)
         if 0 < u <= 1500 and jac.shape[0] * u <= 4_000_000:
-            jw = (sp.diags(1.0 / self.observations.sigma) @ jac).toarray()
+            wt = np.where(self.observations.active, 1.0 / self.observations.sigma, 0.0)
+            jw = (sp.diags(wt) @ jac).toarray()
             norms = np.linalg.norm(jw, axis=0)
             dead = np.flatnonzero(norms == 0)
             if len(dead):
@@ -616,6 +667,12 @@ class NetworkModel(FunctionalModel):
             taken.add(k)
             coupled.update(neighbours[k])
         self.parameters.point_blocks = blocks
+
+    # -- screening -------------------------------------------------------------------------
+    def elimination_action(self, kind, group, point, component) -> Action | None:
+        """Observations are removed, observed coordinates go to weight 0 (a check value,
+        as for control points), datum conditions are never eliminated."""
+        return self.case.action(kind)
 
     # -- Gama's terms ----------------------------------------------------------------------
     def gama_orientation(self, omega) -> float:
