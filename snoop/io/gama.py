@@ -564,11 +564,13 @@ class _Located:
 
 
 # -- the writer --------------------------------------------------------------------------
-def write_gama(network: GamaNetwork, path, keep=None) -> None:
+def write_gama(network: GamaNetwork, path, keep=None, dropped=None) -> None:
     """Write ``network`` as gama-local XML to ``path``, leaving out the observation
     records not in ``keep`` (None: all; a boolean mask over ``network.observations``; or
-    an iterable of record indices). Cov-mats are cut down to the kept rows; clusters
-    left empty are dropped. Values are written as they were read (no rounding)."""
+    an iterable of record indices). ``dropped``: record index -> coordinate components
+    (``x``, ``y``, ``z``) left out of a kept ``<point>`` of ``<coordinates>``. Cov-mats
+    are cut down to the kept rows; clusters left empty are dropped. Values are written
+    as they were read (no rounding)."""
     n = len(network.observations)
     if keep is None:
         mask = np.ones(n, bool)
@@ -582,7 +584,7 @@ def write_gama(network: GamaNetwork, path, keep=None) -> None:
             mask = np.zeros(n, bool)
             mask[arr.astype(int)] = True
     out = ['<?xml version="1.0" ?>\n']
-    _write_element(network, network.tree, mask, out, 0)
+    _write_element(network, network.tree, mask, out, 0, dropped or {})
     Path(path).write_text("".join(out), encoding="utf-8")
 
 
@@ -590,7 +592,7 @@ def _attr_text(attrs):
     return "".join(f" {k}={quoteattr(v)}" for k, v in attrs.items())
 
 
-def _write_element(net, el: Element, mask, out, depth):
+def _write_element(net, el: Element, mask, out, depth, dropped):
     ind = "" if depth <= 2 else "  " * (depth - 2)
     if el.tag in ("obs", "height-differences", "vectors", "coordinates"):
         kept = [c for c in el.children if c.tag != "cov-mat" and mask[c.record]]
@@ -598,7 +600,8 @@ def _write_element(net, el: Element, mask, out, depth):
             return
         out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)}>\n")
         for c in kept:
-            out.append(f"{ind}  <{c.tag}{_attr_text(c.attrs)} />\n")
+            attrs = {k: v for k, v in c.attrs.items() if k not in dropped.get(c.record, "")}
+            out.append(f"{ind}  <{c.tag}{_attr_text(attrs)} />\n")
         cov_el = el.find("cov-mat")
         if cov_el:
             cl = net.clusters[net.observations[kept[0].record].cluster]
@@ -606,7 +609,8 @@ def _write_element(net, el: Element, mask, out, depth):
             for i in cl.observations:
                 o = net.observations[i]
                 if mask[i]:
-                    rows.extend(range(pos, pos + o.size))
+                    gone = dropped.get(i, "")
+                    rows.extend(pos + j for j, comp in enumerate(o.components) if comp not in gone)
                 pos += o.size
             scale = np.concatenate([net.observations[i].unit_scale for i in cl.observations])
             cov = cl.covariance / np.outer(scale, scale)
@@ -628,7 +632,7 @@ def _write_element(net, el: Element, mask, out, depth):
         return
     out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)}>\n")
     for c in el.children:
-        _write_element(net, c, mask, out, depth + 1)
+        _write_element(net, c, mask, out, depth + 1, dropped)
     out.append(f"{ind}</{el.tag}>\n")
 
 
