@@ -123,7 +123,7 @@ def _add_test_options(p):
 def _add_screening_options(p):
     d = ScreenSettings()
     p.add_argument("paths", nargs="*", metavar="PATH",
-                   help=f"cases (a case directory, a case.toml or a DGAP project .cfg/.prj; default: the "
+                   help=f"cases (a case directory, a case.toml, a DGAP project .cfg/.prj or a gama-local .gkf; default: the "
                         f"bundled {DEFAULT_CASE})")
     p.add_argument("--strategy", choices=[s.value for s in Strategy], default=d.strategy.value,
                    help="iterative: one elimination per run (default); schneider: several uncorrelated "
@@ -168,11 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("adjust", help="adjust one case and print the test statistics")
     p.add_argument("path", nargs="?", default=str(DEFAULT_CASE),
-                   help=f"case directory, case.toml or DGAP .cfg/.prj (default {DEFAULT_CASE})")
+                   help=f"case directory, case.toml, DGAP .cfg/.prj or gama-local .gkf (default {DEFAULT_CASE})")
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1)")
     p.add_argument("--worst", type=_count, default=10, help="how many observations to list (default 10)")
     p.add_argument("--listing", action="store_true",
                    help="print the model's full listing (PAT-M 4 for planar blocks, DGAP for bundles)")
+    p.add_argument("--gama", action="store_true",
+                   help="networks: every observation in GNU Gama's conventions beside snoop's (f = 100 (1 - "
+                        "sqrt(1 - r)), |std-residual| with Gama's m0, err-obs), to check against gama-local")
     _add_reading_options(p)
     _add_test_options(p)
 
@@ -216,6 +219,12 @@ def cmd_adjust(args, console) -> int:
         text = presenter.listing(model, result)
         if text is None:
             console.print(f"(no listing for model type {case.model_type})")
+        else:
+            console.print(text, highlight=False, markup=False)
+    if args.gama:
+        text = presenter.gama_listing(model, result)
+        if text is None:
+            console.print(f"(no Gama listing for model type {case.model_type}: --gama is for networks)")
         else:
             console.print(text, highlight=False, markup=False)
     for item in adjustment_tables(result, BMethod(args.alpha0, args.power), args.worst, args.alpha_global):

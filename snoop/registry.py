@@ -18,17 +18,21 @@ from snoop.data.linear import LinearCase
 from snoop.errors import InputError, UsageError
 from snoop.io.case import CaseFile, locate_case
 from snoop.io.dgap import read_dgap_case, write_dgap_case
+from snoop.io.network import read_gama_case, read_network_case, write_network_case
 from snoop.io.planar import read_planar_case, write_planar_case
 from snoop.models.bundle import BundleBlockModel
 from snoop.models.linear import LinearModel
+from snoop.models.network import NetworkModel
 from snoop.models.planar import PlanarBlockModel
 from snoop.output.bundle import BundlePresenter
+from snoop.output.network import NetworkPresenter
 from snoop.output.planar import PlanarPresenter
 from snoop.output.presenter import Presenter
 from snoop.screening import ScreeningResult, ScreenSettings
 from snoop.screening import screen as screen_loop
 from snoop.synthetic.aerial import bundle_sample
 from snoop.synthetic.linear import linear_sample
+from snoop.synthetic.network import network_sample
 from snoop.synthetic.planar import planar_sample
 
 
@@ -73,6 +77,12 @@ def _read_bundle(cf: CaseFile, options: ReadOptions):
     return read_dgap_case(cf.directory / cfg, options.approximations)
 
 
+def _read_network(cf: CaseFile, options: ReadOptions):
+    if cf.is_project_file:
+        return read_gama_case(cf.path)
+    return read_network_case(cf.directory, cf.spec, cf.path, cf.text)
+
+
 def check_detach_format(fmt: str) -> None:
     """UsageError unless ``fmt`` makes distinct new numbers from {k} and {point}."""
     try:
@@ -90,6 +100,9 @@ PLUGINS = {p.model_type: p for p in (
                 BundlePresenter(), bundle_sample, project_suffixes=(".cfg", ".prj")),
     ModelPlugin("linear", "linear Gauss-Markov model l + v = A x (Python API)", None, LinearModel.from_case,
                 None, Presenter(), linear_sample),
+    ModelPlugin("network", "geodetic network: levelling, 2-D/3-D terrestrial, GNSS (GNU Gama's gama-local XML)",
+                _read_network, NetworkModel, write_network_case, NetworkPresenter(), network_sample,
+                project_suffixes=(".gkf",)),
 )}
 
 

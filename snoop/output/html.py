@@ -142,10 +142,7 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
         fig = presenter.overview(rec.model, rec.result, f"{sr.case_name}, {title}", view.flagged, marks)
         if fig is not None:
             f.blocks.append(Figure_(f"overview-run{rec.run}.png", figures.png_bytes(fig),
-                                    f"Block overview, {title}. Grey: model outlines (convex hull of each model's "
-                                    f"points); blue arrows: residuals to scale (PAT-M: adjusted = transformed + v); "
-                                    f"orange: CHV flags of this run; red circles: "
-                                    f"{'eliminated after this run' if rec is not fin else 'eliminated (kept out)'}."))
+                                    presenter.overview_caption(title, rec is fin)))
         if rec is fin:
             break
     if not f.blocks:

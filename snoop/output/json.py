@@ -43,8 +43,9 @@ def clean(value):
     return value
 
 
-def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None) -> list:
-    """One OBSERVATION record per observation, in the model's order."""
+def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None, extra=None) -> list:
+    """One OBSERVATION record per observation, in the model's order; ``extra``: per row
+    the model's own fields (its presenter's ``observation_fields``)."""
     obs = result.observations
     st = stats or observation_statistics(result, bmethod)
     out = []
@@ -60,6 +61,8 @@ def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status
                     "part": int(result.part_of_observation[i]) + 1,
                     "in_adjustment": bool(active[i]),
                     "poorly_controlled": bool(active[i] and st.redundancy_numbers[i] < POORLY_CONTROLLED)})
+        if extra is not None:
+            out[-1].update(extra[i])
     return out
 
 
@@ -81,7 +84,8 @@ def final_document(model, result, presenter, bmethod: BMethod = BMethod(), statu
     rec = {"sigma0": result.sigma0, "sigma0_prior": result.sigma0_prior,
            "redundancy": result.redundancy, "vtpv": result.vtpv, "iterations": result.iterations,
            "observations_count": result.n, "unknowns": result.u,
-           "observations": observation_records(result, bmethod=bmethod, status=status),
+           "observations": observation_records(result, bmethod=bmethod, status=status,
+                                               extra=presenter.observation_fields(model, result)),
            "points": {}, "stations": {}}
     rec.update(presenter.model_json(model, result))
     return rec
@@ -97,8 +101,9 @@ def adjust_document(case, model, result, settings: dict, presenter) -> dict:
                                           BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)))})
 
 
-def elimination_record(e: Elimination) -> dict:
-    """An ELIMINATION record (``docs/result-json.md``)."""
+def elimination_record(e: Elimination, extra: dict | None = None) -> dict:
+    """An ELIMINATION record (``docs/result-json.md``); ``extra``: the model's own fields
+    (its presenter's ``elimination_fields``)."""
     rec = {"kind": e.kind, "group": e.group, "point": e.point, "component": e.component,
            "statistic": e.statistic, "critical": e.critical, "ratio": e.ratio, "w": e.w, "tau": e.tau,
            "redundancy_number": e.redundancy_number, "nabla": e.nabla, "mdb": e.mdb,
@@ -108,6 +113,8 @@ def elimination_record(e: Elimination) -> dict:
         rec["new_point"] = e.new_point
     if e.reinstated_after_run is not None:
         rec["reinstated_after_run"] = e.reinstated_after_run
+    if extra:
+        rec.update(extra)
     return rec
 
 
@@ -137,6 +144,9 @@ def observation_status(sr) -> list:
 def screening_document(sr, presenter) -> dict:
     """The JSON of ``snoop screen``: every run, every elimination, the re-tests, the
     clean solution."""
+    def elim(e):
+        return elimination_record(e, presenter.elimination_fields(sr.final_model, e))
+
     runs = []
     for rec in sr.runs:
         runs.append({
@@ -147,7 +157,7 @@ def screening_document(sr, presenter) -> dict:
             "largest": None if rec.largest is None else {**rec.largest.describe(), "statistic": rec.largest.statistic,
                                                            "critical": rec.largest.critical,
                                                            "ratio": rec.largest.ratio},
-            "eliminated": [elimination_record(e) for e in rec.eliminated],
+            "eliminated": [elim(e) for e in rec.eliminated],
             "refused": [{"unit": a, "reason": b} for a, b in rec.refused],
             "not_checkable": [{**u.describe(), "redundancy_number": u.redundancy_number, "mdb": u.mdb}
                               for u in rec.not_checkable],
@@ -158,8 +168,8 @@ def screening_document(sr, presenter) -> dict:
                                        sr.final_result.redundancy, sr.settings.alpha_global)
     doc = {"schema": SCHEMA, "case": sr.case_name, "model": sr.model_type, "settings": asdict(sr.settings),
            "warnings": sr.warnings, "runs": runs,
-           "eliminations": [elimination_record(e) for e in sr.kept_out],
-           "reinstated": [elimination_record(e) for e in sr.eliminations if e.reinstated],
+           "eliminations": [elim(e) for e in sr.kept_out],
+           "reinstated": [elim(e) for e in sr.eliminations if e.reinstated],
            "retests": [retest_record(rt) for rt in sr.retests],
            "final": final, "exit_code": sr.exit_code}
     if sr.danish_weights is not None:

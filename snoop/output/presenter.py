@@ -27,9 +27,30 @@ class Presenter:
         """Keys added to the JSON's ``final`` (``points``, ``stations``, ...)."""
         return {}
 
+    def observation_fields(self, model, result) -> list | None:
+        """Per observation row, fields added to (or replacing) its JSON OBSERVATION
+        record (``from``, ``to``, ``line``, ...); None: nothing added."""
+        return None
+
+    def elimination_fields(self, model, elimination) -> dict:
+        """Fields added to the JSON ELIMINATION record of ``elimination`` (``model``: the
+        final functional model of the screening)."""
+        return {}
+
     def listing(self, model, result) -> str | None:
         """The model's full listing of one adjustment (``snoop adjust --listing``)."""
         return None
+
+    def gama_listing(self, model, result) -> str | None:
+        """The observations in GNU Gama's conventions beside snoop's (``snoop adjust
+        --gama``); None for models that do not come from Gama."""
+        return None
+
+    def overview_caption(self, title: str, clean: bool) -> str:
+        """The caption of the overview figure in reports."""
+        return (f"Block overview, {title}. Grey: model outlines (convex hull of each model's points); blue arrows: "
+                f"residuals to scale (PAT-M: adjusted = transformed + v); orange: CHV flags of this run; red circles: "
+                f"{'eliminated (kept out)' if clean else 'eliminated after this run'}.")
 
     def run_view(self, model, result, title: str) -> RunView:
         return RunView()
