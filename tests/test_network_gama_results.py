@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from network_reference import CASES, dense_adjustment, gama_linearisation_point, load
-from snoop.adjust import adjust
+from snoop.adjust import AdjustOptions, adjust
 from snoop.data.network import GON
 from snoop.statistics import observation_statistics
 
@@ -291,3 +291,23 @@ def test_correlated_gnss_through_adjust():
     t = float(u[rows] @ np.linalg.solve(g, u[rows])) / model.sigma0_apriori ** 2 / 3
     k = next(k for k in range(len(tests)) if set(tests.row(k).all_members) == set(rows.tolist()))
     assert tests.statistic[k] == pytest.approx(np.sqrt(t), rel=1e-8)
+
+
+@pytest.mark.parametrize("name", UNCORRELATED)
+def test_adjust_at_gamas_linearisation_point_reproduces_every_printed_digit(name):
+    """snoop's own adjust(), one Gauss-Newton step from gama-local's last approximate
+    coordinates: the linearised vtPv gives Gama's sigma0 to its 8 printed digits and its
+    f and coordinates (1e-8 m): the difference of the fully iterated solution is Gama's
+    linearisation, not a different model."""
+    net, model, gama = load(name)
+    res = adjust(model, model.sigma0_apriori, AdjustOptions(max_iterations=1),
+                 x0=gama_linearisation_point(model, gama))
+    assert res.n == gama.equations and res.redundancy == gama.degrees_of_freedom
+    lin = res.iteration_log[0].vtpv_linearised
+    s0 = np.sqrt(lin / res.redundancy) * gama.sigma_apriori / model.sigma0_apriori
+    assert float(f"{s0:.7e}") == pytest.approx(gama.sigma_aposteriori, rel=2e-8)
+    x = gama_linearisation_point(model, gama) + res.iteration_log[0].step
+    xyz = model.coordinates(x)
+    for pid, comps in gama.adjusted.items():
+        for c, val in comps.items():
+            assert xyz[model.point_index[pid], "xyz".index(c)] == pytest.approx(val, abs=1e-8), (pid, c)

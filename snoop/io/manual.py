@@ -52,7 +52,9 @@ reports it (seed 002; ``cases/schneider/manual.toml`` is that log)::
     residual = 4.811               # optional: that residual
     fraction = 0.27                # optional: share of the error in that residual (0..1)
 
-Point and model ids may be strings or integers. Unknown keys, missing required keys,
+Geodetic networks use Gama's element names as kinds (``distance``, ``direction``,
+``height-diff``, ...), ``point`` the target, ``model`` (optional) the stand-point and
+component ``l``. Point and model ids may be strings or integers. Unknown keys, missing required keys,
 wrong types and runs out of order are errors: ``InputError(path, line, message)``,
 one line ``file:line: message`` on the command line, exit 2.
 """
@@ -64,12 +66,15 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from snoop.data.network import NetworkKind
 from snoop.errors import InputError
 from snoop.io.text import read_text
 from snoop.problem import unit_label
 
-KINDS = ("model-point", "control")
-COMPONENTS = ("x", "y", "z", "xy", "xyz")
+# networks: Gama's element names, ``model`` the stand-point (from), component l (the value)
+NETWORK_KINDS = tuple(k.value for k in NetworkKind if not k.constraint)
+KINDS = ("model-point", "control") + NETWORK_KINDS
+COMPONENTS = ("x", "y", "z", "xy", "xyz", "l")
 JUDGED = ("error", "consequence", "suspect", "accepted")
 ACTIONS = ("weight-0", "detach", "remove", "correct")
 VERDICTS = ("gross errors", "clean")
@@ -217,6 +222,8 @@ def _choice(value, choices, path, line, what) -> str:
 def _kind_and_model(item: dict, path, lines, span, what: str):
     """The item's kind (default model-point) and, for a model point, its model id."""
     kind = _choice(item.get("kind", "model-point"), KINDS, path, lines.key("kind", span), f"{what}: kind")
+    if kind in NETWORK_KINDS and "model" in item:
+        return kind, _id(item["model"], path, lines.key("model", span), f"{what}: model (the stand-point)")
     if kind != "model-point":
         return kind, None
     if "model" not in item:

@@ -727,17 +727,9 @@ class ApproximateCoordinates:
                 if "z" in comp and o.from_id not in z:
                     z[o.from_id] = comp["z"]
         self.orient = {}
-        for _ in range(len(net.points) + 2):
-            before = (len(xy), len(z), len(self.orient))
-            self._heights()
-            self._vectors()
-            self._orientations()
-            self._polar()
-            self._intersections()
-            self._free_stations()
-            self._resections()
-            if (len(xy), len(z), len(self.orient)) == before:
-                break
+        self._propagate()
+        while self._local_frames():
+            self._propagate()
         missing = []
         out = {}
         for pid, p in net.points.items():
@@ -756,6 +748,63 @@ class ApproximateCoordinates:
             raise DatumDefect(f"point(s) {', '.join(missing)}: approximate coordinates cannot be computed "
                               "from the observations (not determined)", [f"point {p}" for p in missing])
         return out
+
+    def _propagate(self):
+        """Place what can be placed from what is placed, until nothing changes."""
+        for _ in range(len(self.net.points) + 2):
+            before = (len(self.xy), len(self.z), len(self.orient))
+            self._heights()
+            self._vectors()
+            self._orientations()
+            self._polar()
+            self._intersections()
+            self._free_stations()
+            self._resections()
+            if (len(self.xy), len(self.z), len(self.orient)) == before:
+                break
+
+    def _local_frames(self) -> bool:
+        """When nothing more can be placed (no station sees two placed points): build the
+        network in a local frame from one station with directions and distances (its
+        set's orientation 0) and move it onto the placed points by a similarity
+        transformation fitted to the points both frames know (at least two). Gama does
+        the same. True when points were placed."""
+        unplaced = [o for o in self.obs if o.kind in (Kind.DIRECTION, Kind.DISTANCE) and
+                    (o.from_id not in self.xy or o.to_id not in self.xy)]
+        if not unplaced or len(self.xy) < 2:
+            return False
+        tried = set()
+        for o in unplaced:
+            st = o.from_id
+            if st in tried:
+                continue
+            tried.add(st)
+            local = ApproximateCoordinates.__new__(ApproximateCoordinates)
+            local.__dict__.update(self.__dict__)
+            local.xy, local.z, local.orient = {st: np.zeros(2)}, {}, {}
+            first = next((k for k, ds in self._sets().items() if ds[0].from_id == st), None)
+            if first is None:
+                continue
+            local.orient[first] = 0.0
+            local._propagate()
+            common = [p for p in local.xy if p in self.xy]
+            new = [p for p in local.xy if p not in self.xy]
+            if len(common) < 2 or not new:
+                continue
+            src = np.array([local.xy[p] for p in common])
+            dst = np.array([self.xy[p] for p in common])
+            ms, md = src.mean(0), dst.mean(0)
+            h = (src - ms).T @ (dst - md)
+            uu, sv, vt = np.linalg.svd(h)
+            d = np.sign(np.linalg.det(vt.T @ uu.T))
+            rot = vt.T @ np.diag([1.0, d]) @ uu.T
+            scale = float(np.sum(sv * np.array([1.0, d])) / max(np.sum((src - ms) ** 2), 1e-300))
+            if not 0.5 < scale < 2.0:
+                continue
+            for p in new:
+                self.xy[p] = md + scale * rot @ (local.xy[p] - ms)
+            return True
+        return False
 
     # horizontal distance between two points, from a distance or slope distance + zenith angle
     def _hdist(self, a, b):

@@ -117,6 +117,8 @@ class NetworkPresenter(Presenter):
                    "component": json_component(obs.kind[i], obs.component[i])}
             if obs.constraint[i]:
                 rec["component"] = obs.component[i]
+            elif not result.active[i]:
+                rec["gama"] = None         # Gama would not list an observation left out
             else:
                 rec["gama"] = {"f": g["f"][i], "std_residual": g["std_residual"][i], "err_obs": g["err_obs"][i]}
             out.append(rec)
