@@ -47,6 +47,9 @@ from snoop.data.network import (ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind, Net
 from snoop.errors import DatumDefect
 from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
+#: networks up to this many unknowns get a dense rank check that names what a defect leaves
+#: undetermined; larger ones rely on the core's factorisation (DatumDefect naming the pivots)
+DENSE_RANK_CHECK = 400
 _AXIS = {"n": (1.0, 0.0), "s": (-1.0, 0.0), "e": (0.0, 1.0), "w": (0.0, -1.0)}
 #: coordinate components needed by each kind (of the points it involves)
 _NEEDS = {Kind.HEIGHT_DIFF: "z", Kind.DISTANCE: "xy", Kind.DIRECTION: "xy", Kind.ANGLE: "xy",
@@ -627,12 +630,12 @@ class NetworkModel(FunctionalModel):
 
     def _check_rank(self):
         """Name the unknowns of a datum defect that is left (a dense SVD for networks up to
-        1500 unknowns; beyond that the core's factorisation reports what is singular);
+        400 unknowns; beyond that the core's factorisation reports what is singular);
         then choose the point blocks that the core can eliminate."""
         x0 = self.parameters.initial
         _, jac = self.evaluate(x0)
         u = len(x0)
-        if 0 < u <= 1500 and jac.shape[0] * u <= 4_000_000:
+        if 0 < u <= DENSE_RANK_CHECK and jac.shape[0] * u <= 400 * DENSE_RANK_CHECK:
             wt = np.where(self.observations.active, 1.0 / self.observations.sigma, 0.0)
             jw = (sp.diags(wt) @ jac).toarray()
             norms = np.linalg.norm(jw, axis=0)
@@ -750,17 +753,21 @@ class ApproximateCoordinates:
         return out
 
     def _propagate(self):
-        """Place what can be placed from what is placed, until nothing changes."""
-        for _ in range(len(self.net.points) + 2):
-            before = (len(self.xy), len(self.z), len(self.orient))
-            self._heights()
-            self._vectors()
-            self._orientations()
-            self._polar()
-            self._intersections()
-            self._free_stations()
-            self._resections()
-            if (len(self.xy), len(self.z), len(self.orient)) == before:
+        """Place what can be placed from what is placed, until nothing changes. The
+        methods are tried in the order of their accuracy (heights and vectors, oriented
+        sets, polar points, free stations, intersections, resections), and a less
+        accurate one only when the ones before it place nothing: in a large network
+        errors then grow as little as the observations allow."""
+        methods = (self._heights, self._vectors, self._orientations, self._polar, self._free_stations,
+                   self._intersections, self._resections)
+        state = lambda: (len(self.xy), len(self.z), len(self.orient))  # noqa: E731
+        for _ in range(4 * len(self.net.points) + 8):
+            before = state()
+            for method in methods:
+                method()
+                if state() != before:
+                    break
+            else:
                 break
 
     def _local_frames(self) -> bool:
@@ -859,11 +866,14 @@ class ApproximateCoordinates:
                     self.z.setdefault(dst, self.z[src] + sign * o.value[2])
 
     def _sets(self):
-        sets = defaultdict(list)
-        for o in self.obs:
-            if o.kind == Kind.DIRECTION:
-                sets[o.cluster].append(o)
-        return sets
+        """Direction sets: cluster -> its directions (computed once)."""
+        if getattr(self, "_set_cache", None) is None:
+            sets = defaultdict(list)
+            for o in self.obs:
+                if o.kind == Kind.DIRECTION:
+                    sets[o.cluster].append(o)
+            self._set_cache = dict(sets)
+        return self._set_cache
 
     def _orientations(self):
         for cl, ds in self._sets().items():
@@ -921,7 +931,7 @@ class ApproximateCoordinates:
                 nrm = np.array([-dv[1], dv[0]])
                 a += np.outer(nrm, nrm)
                 b += nrm * (nrm @ p0)
-            if np.linalg.cond(a) < 1e6:
+            if np.linalg.cond(a) < 50.0:      # rays that cross at 16 gon or more
                 self.xy[pid] = np.linalg.solve(a, b)
 
     def _free_stations(self):
