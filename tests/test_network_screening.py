@@ -232,25 +232,30 @@ def test_cli_json_rows_in_input_order_with_gama_fields(tmp_path):
     assert all(r["kind"] == "vector" for r in rows) and rows[0]["line"] == rows[2]["line"]
 
 
-def test_gama_listing_prints_gamas_f_std_residual_and_err_obs(capsys):
-    """``snoop adjust --gama`` on gama-local.gkf: every observation's f, |std-residual|
-    (Gama's a posteriori m0) and err-obs agree with gama-local's own output."""
-    gkf, _ = case_paths("gama-local")
+@pytest.mark.parametrize("name,tol", [("gama-local", 2e-3), ("wolf-free", 2e-3), ("baumann-3d", 2e-3),
+                                      ("ghilani16-1-traverse", 2e-3), ("ghilani-gnss", 8e-3)])
+def test_gama_listing_prints_gamas_f_std_residual_and_err_obs(capsys, name, tol):
+    """``snoop adjust --gama``: every observation's f, |std-residual| (with the m0 Gama
+    used) and err-obs agree with gama-local's own output (the GNSS network: r within
+    2e-4, std-residual within 8e-3: Gama's own v there differ from its printed vtPv by 0.04 mm)."""
+    gkf, _ = case_paths(name)
     assert main(["adjust", str(gkf), "--gama"]) == 0
     text = capsys.readouterr().out
-    _, model, gama = load("gama-local")
-    rows = [ln for ln in text.splitlines() if re.match(r"^\s+\d+\s+\d+\s+(direction|distance|angle)\s", ln)]
+    _, model, gama = load(name)
+    kinds = {"direction", "distance", "angle", "s-distance", "z-angle", "vector", "height-diff", "azimuth"}
+    rows = [ln.split() for ln in text.splitlines() if len(ln.split()) > 3 and ln.split()[0].isdigit()
+            and ln.split()[2] in kinds]
     assert len(rows) == len(gama.observations)
-    for ln, g in zip(rows, gama.observations):
-        parts = ln.split()
-        f, std_res, err_obs = (float(x) if x != "-" else None for x in parts[-3:]) if parts[-1] not in (
-            "weak", "critical", "uncontrolled") else (None, None, None)
-        if f is None:
-            continue
-        assert f == pytest.approx(g.f, abs=0.02)
-        assert std_res == pytest.approx(g.std_residual, abs=2e-3)
-        if g.err_obs is not None and err_obs is not None:
-            assert err_obs == pytest.approx(g.err_obs, abs=2e-3 + 1e-3 * abs(g.err_obs))
+    flags = {"eliminated", "weak", "uncontrolled", "critical"}
+    for parts, g in zip(rows, gama.observations):
+        while parts[-1] in flags:
+            parts = parts[:-1]
+        f, std_res, err_obs = (None if x == "-" else float(x) for x in parts[-3:])
+        assert f == pytest.approx(g.f, abs=0.02), parts
+        if g.std_residual is not None:
+            assert std_res == pytest.approx(g.std_residual, abs=tol), parts
+        if g.err_obs is not None and err_obs is not None and name != "ghilani-gnss":
+            assert err_obs == pytest.approx(g.err_obs, abs=2e-3 + 1e-3 * abs(g.err_obs)), parts
 
 
 def test_report_and_compare_for_a_network(tmp_path):

@@ -57,7 +57,9 @@ def gama_numbers(model, result, st=None) -> dict:
     f = 100.0 * (1.0 - np.sqrt(1.0 - r))
     m0, which = gama_m0(model, result)
     with np.errstate(invalid="ignore", divide="ignore"):
-        std_res = np.abs(st.w) * result.sigma0_prior / m0
+        # |v| / (m0 sqrt(qvv)): for uncorrelated observations |w| s0 / m0 (Gama's definition
+        # for correlated ones too; its whitened values differ by the correlations)
+        std_res = np.abs(result.v) / (m0 * np.sqrt(result.qvv))
         err_obs = np.where(r > 1e-9, -st.nabla * model.gama_units(), np.nan)
     std_res = np.where(f < GAMA_UNCONTROLLED, np.nan, std_res)
     crit = gama_critical(model, result)
@@ -212,7 +214,8 @@ def gama_listing(model, result, st=None) -> str:
                "(Gama's sign, v = adj - obs); snoop: r, w = v / (s0 sqrt(qvv)), nabla = -v / r")
     if result.correlated:
         out.append("correlated clusters: snoop's r = (Qvv P)_ii and w = (Pv)_i / (s0 sqrt((PQvvP)_ii)); Gama whitens "
-                   "each cluster by Cholesky, so its f and std-residual there differ (docs/networks.md)")
+                   "each cluster by Cholesky, so its f, std-residual and err-obs there differ by the correlations "
+                   "(docs/networks.md)")
     out.append("")
     out.append(f"{'i':>4} {'line':>5} {'kind':<11} {'from':>8} {'to':<15} {'observed':>15} {'v':>10} "
                f"{'r':>7} {'w':>8} {'f[%]':>7} {'std-res':>8} {'err-obs':>9}  status")
