@@ -300,3 +300,31 @@ verdict = "clean"
     cmp = compare(sr, read_manual_log(manual), registry.presenter_for("network"))
     assert cmp.agree == ["422"] and not cmp.manual_only and not cmp.auto_only
     assert cmp.flagged[0]["outcome"].startswith("eliminated") and cmp.flagged[0]["agrees"]
+
+
+def test_rebuilt_models_keep_the_approximations(tmp_path):
+    """The loop compares runs: the model rebuilt after an elimination starts from the same
+    approximate coordinates and reduces the same observations (here a polar point whose
+    distance is eliminated keeps its approximation)."""
+    net = direction_distance_network(3, 3, seed=3, blunders=[Blunder("distance", "P5", "P6", 0.05)])
+    case = read_gama_case(net.write(tmp_path / "g.gkf"))
+    first = registry.build_model(case)
+    edited, made = case.apply(_elim("distance", "P5", "P6"))
+    again = registry.build_model(edited)
+    assert made.component == "l" and edited.removed and not case.removed
+    for p in first.approximate:
+        np.testing.assert_array_equal(first.approximate[p], again.approximate[p])
+    np.testing.assert_array_equal(first.parameters.initial, again.parameters.initial)
+    np.testing.assert_array_equal(first.observations.observed, again.observations.observed)
+    assert (~again.observations.active).sum() == 1
+    assert registry.build_model(edited.revert(made)).observations.active.all()
+
+
+def test_free_network_without_datum_points_exits_3_naming_the_defect(tmp_path, capsys):
+    text = direction_distance_network(3, 3, seed=4).text.replace('fix="xy"', 'adj="xy"')
+    path = tmp_path / "free.gkf"
+    path.write_text(text)
+    assert main(["adjust", str(path)]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "datum defect 3 (translation x, translation y, rotation)" in err[0]
+    assert "capitals" in err[0]

@@ -146,6 +146,8 @@ class NetworkModel(FunctionalModel):
         self._build_parameters(usable)
         self._build_rows(usable)
         self.linear = all(Kind(k) in LINEAR for k in self.observations.kind)
+        # terminal tables of snoop adjust: lengths in mm, angles in mrad (the listings: mm and cc)
+        self.display_scale = (1000.0, "mm|mrad" if self._angular.any() else "mm")
         self.max_iterations = 25
         tol = np.full(len(self.parameters), 1e-7)
         tol[self._orientation_params] = 1e-9
