@@ -365,8 +365,9 @@ def _correlated_statistics(weighting: Weights, rne, v, qvv, r, active):
     """Redundancy numbers r_i = (Qvv P)_ii, P v and diag(P Qvv P) with correlated
     clusters: Qvv P = I - A Qxx A' P, P Qvv P = P - P (A Qxx A') P within each cluster."""
     r = r.copy()
-    pv = np.where(active, weighting.times(v), v / qvv)
-    g = np.where(active, weighting.diagonal * r, 1.0 / qvv)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pv = np.where(active, weighting.times(v), v / qvv)
+        g = np.where(active, weighting.diagonal * r, 1.0 / qvv)
     for c in weighting.clusters:
         if c.weight is None:
             continue
