@@ -38,11 +38,11 @@ def assert_same(exact, fast):
     assert len(fast.runs) == len(exact.runs)
     ra, rb = exact.final_result, fast.final_result
     assert rb.sigma0 == pytest.approx(ra.sigma0, rel=TOL)
-    la = [ra.observations.label(i) for i in range(len(ra.v))]
-    lb = {rb.observations.label(i): i for i in range(len(rb.v))}
-    assert set(la) == set(lb)
+    la, lb = _row_keys(ra), _row_keys(rb)
+    assert sorted(la) == sorted(lb)
+    where = {key: i for i, key in enumerate(lb)}
     ia = np.arange(len(la))
-    ib = np.array([lb[label] for label in la])
+    ib = np.array([where[key] for key in la])
     sa, sb = observation_statistics(ra), observation_statistics(rb)
     np.testing.assert_allclose(sb.redundancy_numbers[ib], sa.redundancy_numbers[ia], rtol=0, atol=TOL)
     ok = sa.redundancy_numbers[ia] >= 1e-3
@@ -52,6 +52,19 @@ def assert_same(exact, fast):
         assert np.array_equal(fin, np.isfinite(y))
         err = np.abs(x[fin] - y[fin]) / np.maximum(np.abs(x[fin]), floor[ok][fin])
         assert err.max(initial=0.0) <= TOL, (name, err.max())
+
+
+def _row_keys(result) -> list:
+    """One key per observation row: its label, component and occurrence (a model
+    rebuilt from the edited case may list its rows in another order)."""
+    seen = collections.Counter()
+    keys = []
+    obs = result.observations
+    for i in range(len(result.v)):
+        key = (obs.label(i), str(obs.component[i]))
+        keys.append(key + (seen[key],))
+        seen[key] += 1
+    return keys
 
 
 @pytest.fixture(scope="module")
@@ -126,3 +139,23 @@ def test_the_fast_engine_edits_in_place(completed):
         FastEngine.__init__ = original
     assert len(sr.kept_out) == 3
     assert engines[0].refactorisations == 2          # the first adjustment and the clean solution
+
+
+def test_networks_with_several_blunders_and_correlated_vectors(tmp_path):
+    """A direction/distance network with a distance and a direction error, and a GNSS
+    network (full 3 x 3 covariances: block P) with two vector errors."""
+    import re
+    from snoop.data.network import GON
+    from snoop.io.network import read_gama_case
+    from snoop.synthetic.network import Blunder, direction_distance_network, gnss_network
+
+    net = direction_distance_network(5, 4, seed=2, blunders=[Blunder("distance", "P7", "P8", 0.05),
+                                                             Blunder("direction", "P12", "P13", 20e-4 * GON)])
+    assert_same(*_both(read_gama_case(net.write(tmp_path / "dd.gkf"))))
+    probe = gnss_network(12, seed=1)
+    vecs = re.findall(r'<vec from="(G\d+)" to="(G\d+)"', probe.text)
+    gnss = gnss_network(12, seed=1, blunders=[Blunder("vector", *vecs[3], (0.03, -0.025, 0.04)),
+                                              Blunder("vector", *vecs[9], (-0.04, 0.03, 0.02))])
+    exact, fast = _both(read_gama_case(gnss.write(tmp_path / "gnss.gkf")))
+    assert fast.final_result.correlated and len(fast.kept_out) >= 2
+    assert_same(exact, fast)

@@ -679,6 +679,22 @@ class NetworkModel(FunctionalModel):
         as for control points), datum conditions are never eliminated."""
         return self.case.action(kind)
 
+    def apply_edit(self, case, e, undo=False):
+        """Weight edits in place (see FunctionalModel.apply_edit): an eliminated unit's
+        rows stay in the model as weight-0 rows, so making or undoing an elimination only
+        sets their ``active`` flags from the case's removed components."""
+        if case.network is not self.case.network:
+            return None
+        rows = np.flatnonzero(np.isin(self.obs_record, case.records_of(e.kind, e.group, e.point)))
+        if not len(rows):
+            return None
+        obs = self.observations
+        for r in rows:
+            obs.active[r] = obs.component[r] not in case.removed.get(int(self.obs_record[r]), "")
+        self.case = case
+        self.removed_components = case.removed
+        return rows
+
     # -- Gama's terms ----------------------------------------------------------------------
     def gama_orientation(self, omega) -> float:
         """An orientation unknown (radians) as gama-local prints it (gon, 0..400)."""
