@@ -1,0 +1,423 @@
+"""Close-range projects (DBAT, PhotoModeler): records, the case file, the conversion to
+snoop's bundle case, and the writer of cleaned projects.
+
+The readers (:mod:`snoop.io.photomodeler`, :mod:`snoop.io.dbat`) return a
+:class:`CloseRangeProject`. Conventions of the records (those of the files, DBAT's):
+
+* image measurements in **pixels**: column ``col`` to the right, ``row`` downwards,
+  origin at the top-left of the image (DBAT: x = col * s, y = row * s in mm before the
+  y axis is turned up, see :mod:`snoop.geometry.brown`); their sigmas in pixels;
+* the camera as DBAT prints it: camera constant ``cc``, principal point ``px``, ``py``
+  in mm from the top-left corner (``py`` downwards), K1..K3 (mm^-2, mm^-4, mm^-6),
+  P1, P2 (mm^-1), ``aspect`` (DBAT's "as": the pixel width is s (1 + as)), ``skew``;
+  the pixel size ``s`` is square, from the sensor height: s = height_mm / height_px;
+* object coordinates in metres; exterior orientation X0, Y0, Z0 in metres and omega,
+  phi, kappa in radians with R = Rx(omega) Ry(phi) Rz(kappa) (DGAP's
+  ``ext-ori-opk-rot``); (u, v, w) = R' (X - X0), camera looking along -w;
+* sigmas: 0 means fixed, None means free (no observation).
+
+:func:`to_bundle_case` turns a project into :class:`snoop.io.dgap.BundleCase` (metres,
+DGAP's CCD image system), :func:`write_cleaned` writes a project in its own format with
+the observations that screening eliminated left out, :func:`read_closerange_case` reads
+a ``case.toml`` whose ``[files]`` table names a close-range project (docs/closerange.md).
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from snoop.errors import InputError
+
+#: DBAT's camera parameter names (report and XML) -> :data:`snoop.geometry.brown.PARAMETERS`
+DBAT_PARAMETERS = {"cc": "c", "px": "xp", "py": "yp", "K1": "K1", "K2": "K2", "K3": "K3", "P1": "P1",
+                   "P2": "P2", "as": "aspect", "sk": "skew"}
+FIXED, FREE = 1e-31, 1e31      # DGAP sigmas of a fixed / free parameter (below smin, above smax)
+
+
+# -- records --------------------------------------------------------------------------------
+@dataclass
+class CRCamera:
+    """A camera: DBAT's interior orientation (see the module docstring) and which of its
+    parameters the adjustment estimates (``estimate``: a set of DBAT names, cc px py as
+    sk K1 K2 K3 P1 P2)."""
+
+    id: str
+    name: str
+    image_size: tuple             # (width, height) in pixels
+    pixel_size: float             # s in mm (square; x scaled by 1 + aspect)
+    cc: float
+    px: float
+    py: float
+    K: tuple = (0.0, 0.0, 0.0)
+    P: tuple = (0.0, 0.0)
+    aspect: float = 0.0
+    skew: float = 0.0
+    estimate: set = field(default_factory=set)
+    focal: float | None = None    # nominal (EXIF) focal length, mm: DBAT's default cc
+    unit: str = "mm"
+    file: str = ""
+    line: int | None = None
+
+    def brown(self):
+        """The camera as a :class:`snoop.geometry.brown.BrownCamera` (mm, image system
+        x right / y up: yp = -py)."""
+        from snoop.geometry.brown import dbat_camera
+        return dbat_camera(self.cc, self.px, self.py, self.K, self.P, self.aspect, self.skew)
+
+    def values(self) -> dict:
+        return {"cc": self.cc, "px": self.px, "py": self.py, "K1": self.K[0], "K2": self.K[1], "K3": self.K[2],
+                "P1": self.P[0], "P2": self.P[1], "as": self.aspect, "sk": self.skew}
+
+
+@dataclass
+class CRPhoto:
+    """An image: its camera, file name and, when the project gives one, the initial
+    exterior orientation ``eo`` = (X0, Y0, Z0 in m, omega, phi, kappa in rad).
+    ``fixed``: the six flags of the datum (True = not estimated)."""
+
+    id: str
+    camera: str
+    path: str = ""
+    eo: np.ndarray | None = None
+    fixed: tuple = (False,) * 6
+    file: str = ""
+    line: int | None = None
+
+
+@dataclass
+class CRMark:
+    """One image measurement: ``col``, ``row`` and the sigmas ``sx``, ``sy`` in pixels."""
+
+    image: str
+    point: str
+    col: float
+    row: float
+    sx: float
+    sy: float
+    file: str = ""
+    line: int | None = None
+
+
+@dataclass
+class CRPoint:
+    """An object point: coordinates (m), sigmas (m; 0 = fixed coordinate, None = no
+    observation: a new point, or a check point), ``label``, ``check`` (compared only)."""
+
+    id: str
+    xyz: np.ndarray
+    sigma: tuple | None = None
+    label: str = ""
+    check: bool = False
+    file: str = ""
+    line: int | None = None
+
+    @property
+    def is_control(self) -> bool:
+        return self.sigma is not None and not self.check
+
+
+@dataclass
+class CloseRangeProject:
+    """A close-range project as read from its files (see the module docstring).
+
+    ``points``: control and check points (from the control files) and the object
+    points the project gives approximations for (``approximations``); ``marks``: all
+    image measurements. ``source``: what the writer needs to write the project back in
+    its own format."""
+
+    name: str
+    format: str                     # "photomodeler" or "dbat"
+    cameras: dict
+    photos: dict
+    marks: list
+    control: dict                   # id -> CRPoint (control and check points)
+    approximations: dict = field(default_factory=dict)    # id -> xyz (m), approximate
+    min_rays: int = 2
+    sigma0_prior: float = 1.0       # a priori sigma of unit weight, relative to the given sigmas (DBAT: 1)
+    warnings: list = field(default_factory=list)
+    source: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)             # paths read
+
+    @property
+    def control_points(self) -> dict:
+        return {k: p for k, p in self.control.items() if not p.check}
+
+    @property
+    def check_points(self) -> dict:
+        return {k: p for k, p in self.control.items() if p.check}
+
+    def rays(self) -> dict:
+        """Number of images that measure each point."""
+        out: dict = {}
+        for m in self.marks:
+            out[m.point] = out.get(m.point, 0) + 1
+        return out
+
+
+# -- small text-table helpers ------------------------------------------------------------
+def read_text(path) -> list[str]:
+    """The lines of a UTF-8 text file (with or without BOM); InputError when it is
+    missing or not UTF-8."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, None, "file not found")
+    if path.is_dir():
+        raise InputError(path, None, "is a directory, want a file")
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(path, line, f"not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
+    return text.splitlines()
+
+
+def number(path, line: int, what: str, text: str) -> float:
+    """A finite float from ``text``, or InputError naming the field."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(path, line, f"{what}: '{text}' is not a number") from None
+    if not math.isfinite(v):
+        raise InputError(path, line, f"{what}: '{text}' is not a finite number")
+    return v
+
+
+def point_id(path, line: int, what: str, text: str) -> str:
+    """A point or image id: an integer in DBAT's files (kept as its string, '07' -> '7')."""
+    t = text.strip()
+    if not t:
+        raise InputError(path, line, f"{what}: missing")
+    try:
+        v = float(t)
+    except ValueError:
+        raise InputError(path, line, f"{what}: '{t}' is not an integer id") from None
+    if not math.isfinite(v) or v != int(v) or v < 0:
+        raise InputError(path, line, f"{what}: '{t}' is not a non-negative integer id")
+    return str(int(v))
+
+
+# -- conversion to snoop's bundle case -------------------------------------------------------
+def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None = None):
+    """The project as :class:`snoop.io.dgap.BundleCase` (metres, radians), for snoop's
+    current bundle model. Conventions:
+
+    * each camera becomes a CCD camera with square pixels s (the DBAT pixel size) and
+      nc x nr pixels; a measurement (col, row) becomes the DGAP image coordinates
+      x = (col - (nc-1)/2) s, y = ((nr-1)/2 - row) s (origin at the image centre, y up)
+      with sigmas sx s, sy s; the principal point xp = px - (nc-1)/2 s,
+      yp = (nr-1)/2 s - py; the camera constant is cc;
+    * the lens model becomes DGAP's ``australis`` AP set with DBAT's K and P negated
+      and in metre units (K1 mm^-2 -> m^-2: x 1e6), b1 = -aspect, dxp, dyp, dc = 0 (the
+      camera file carries cc, px, py); estimated parameters get sigma 1e31, the others
+      1e-31. **Approximation**: DGAP evaluates the distortion around the camera file's
+      principal point, DBAT around the estimated one, and DGAP's dc and b1 act on the
+      measured coordinates (see docs/closerange.md); the same model when cc, px, py
+      and the aspect are neither estimated nor, for the aspect, non-zero;
+    * stations = images (``ext-ori-opk-rot``), free unless fixed by the datum; images
+      without initial EO are left to snoop's automatic approximations;
+    * control points are object points with their sigmas (0 -> fixed), check points
+      get control support ``ch``; object points with approximations are free points;
+    * sigma0 a priori = ``sigma0_prior`` pixels (of the first camera) in metres, the
+      image sigmas sx s, sy s: snoop's sigma0 / sigma0 a priori is then DBAT's sigma0
+      (for ``sigma0_prior`` 1, DBAT's a priori value).
+    """
+    from snoop.io.dgap import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
+                               ObjectPoint, PrOptions, Station)
+    directory = Path(directory) if directory is not None else Path(project.source.get("directory", "."))
+    cams, aps = {}, []
+    for c in project.cameras.values():
+        nc, nr = c.image_size
+        s = c.pixel_size * 1e-3
+        cam = Camera(c.id, re.sub(r"\s+", "_", c.name) or c.id, "ccd", c.cc * 1e-3,
+                     (c.px - (nc - 1) / 2.0 * c.pixel_size) * 1e-3, ((nr - 1) / 2.0 * c.pixel_size - c.py) * 1e-3,
+                     pixels=(nc, nr), pixel_size=(s, s), format=(nc * s, nr * s), line=c.line)
+        cams[c.id] = cam
+        est = c.estimate
+        vals = [0.0, 0.0, 0.0, -c.K[0] * 1e6, -c.K[1] * 1e12, -c.K[2] * 1e18, -c.P[0] * 1e3, -c.P[1] * 1e3,
+                -c.aspect, -c.skew]
+        flags = ["px" in est, "py" in est, "cc" in est, "K1" in est, "K2" in est, "K3" in est, "P1" in est,
+                 "P2" in est, "as" in est, "sk" in est]
+        if any(flags) or any(v != 0 for v in vals):
+            aps.append(APSet("australis", f"cam{c.id}-aps", c.id, np.array(vals, float),
+                             np.array([FREE if f else FIXED for f in flags])))
+    first = next(iter(project.cameras.values()))
+    # convergence on object points, projection centres (m) and angles (rad); not on the APs
+    lsp = LspOptions(sigma0=project.sigma0_prior * first.pixel_size * 1e-3, max_iter=20, unit_angle="deg",
+                     ap_derivs="image-coords", check=(True, True, True, False), conv=(1e-7, 1e-7, 1e-7, 1e-8))
+    images, stations = {}, {}
+    for p in project.photos.values():
+        images[p.id] = Image(p.id, p.id, p.camera)
+        if p.eo is not None:
+            sig = np.array([FIXED if f else FREE for f in p.fixed], float)
+            stations[p.id] = Station(p.id, "ext-ori-opk-rot", "deg", np.array(p.eo[:3], float), sig[:3].copy(),
+                                     np.array(p.eo[3:], float), sig[3:].copy(), s_angles_file=sig[3:].copy())
+    ips = []
+    for m in project.marks:
+        c = cams[project.photos[m.image].camera]
+        x, y = c.to_metric(m.col, m.row)
+        ips.append(ImagePoint(m.image, m.point, x, y, m.sx * c.pixel_size[0], m.sy * c.pixel_size[1],
+                              (m.col, m.row, m.sx, m.sy), 1.0, Path(m.file).name, m.line))
+    points, cs = {}, []
+    for pid, xyz in project.approximations.items():
+        points[pid] = ObjectPoint(pid, np.array(xyz, float), np.full(3, FREE))
+    for p in project.control.values():
+        if p.check:
+            points[p.id] = ObjectPoint(p.id, np.array(p.xyz, float), np.full(3, FREE), Path(p.file).name, p.line)
+            cs.append(ControlSupport(p.id, "ch", "xyz", line=p.line))
+        elif p.sigma is not None:
+            s = np.array([FIXED if v == 0 else v for v in p.sigma], float)
+            points[p.id] = ObjectPoint(p.id, np.array(p.xyz, float), s, Path(p.file).name, p.line)
+    case_name = name or project.name
+    missing = [p for p in project.photos.values() if p.eo is None]
+    # DBAT keeps control points measured in one image (check_ray_count counts object points)
+    case = BundleCase(name=case_name, directory=directory, cfg_path=directory / f"{_stem(case_name)}.cfg",
+                      files=[], pr=PrOptions(single_ray=True), lsp=lsp, cameras=cams, images=images, image_points=ips,
+                      stations=stations, points=points, control_support=cs, ap_sets=aps,
+                      approximations="auto" if missing else "given", warnings=list(project.warnings))
+    if any("px" in c.estimate or "py" in c.estimate for c in project.cameras.values()) and aps:
+        case.warnings.append("lens distortion as DGAP's australis set: its centre stays at the camera file's "
+                             "principal point while DBAT moves it with the estimated one (results differ slightly)")
+    return case
+
+
+def _stem(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "project"
+
+
+# -- cleaned output ------------------------------------------------------------------------------
+def eliminated(case) -> tuple[set, set]:
+    """What screening eliminated in a :class:`BundleCase` made by :func:`to_bundle_case`:
+    (removed image measurements as (image, point) pairs, control points turned into
+    check points)."""
+    removed = {(ip.image, ip.point) for ip in case.image_points if ip.removed}
+    checks = set(case.check_components)
+    return removed, checks
+
+
+def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()) -> Path:
+    """Write ``project`` in its own format into ``directory``, leaving out the image
+    measurements ``removed`` ((image, point) pairs) and turning the control points
+    ``to_check`` into check points. Returns the main file written (the PhotoModeler
+    export, or the DBAT XML). Refuses to write into a directory an input file is in."""
+    out = Path(directory)
+    for f in project.files:
+        if out.exists() and Path(f).resolve().parent == out.resolve():
+            raise ValueError(f"{out}: will not write into the directory of the input file {f} "
+                             "(input files are never modified)")
+    out.mkdir(parents=True, exist_ok=True)
+    removed = {(str(i), str(p)) for i, p in removed}
+    to_check = {str(p) for p in to_check}
+    unknown = to_check - set(project.control)
+    if unknown:
+        raise ValueError(f"not control points of the project: {', '.join(sorted(unknown))}")
+    if project.format == "photomodeler":
+        from snoop.io.photomodeler import write_photomodeler
+        return write_photomodeler(project, out, removed, to_check)
+    if project.format == "dbat":
+        from snoop.io.dbat import write_dbat
+        return write_dbat(project, out, removed, to_check)
+    raise ValueError(f"no writer for format {project.format!r}")
+
+
+# -- case.toml --------------------------------------------------------------------------------------
+FORMATS = ("photomodeler", "dbat")
+
+
+def read_closerange_case(path) -> CloseRangeProject:
+    """Read a case directory or ``case.toml`` whose ``[files]`` table has ``format =
+    "photomodeler"`` or ``"dbat"`` (keys in docs/closerange.md) and return the project."""
+    path = Path(path)
+    toml_path = path / "case.toml" if path.is_dir() else path
+    lines = read_text(toml_path)
+    text = "\n".join(lines)
+    try:
+        spec = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        found = re.search(r"\(at line (\d+)", str(exc))
+        raise InputError(toml_path, int(found.group(1)) if found else None,
+                         f"TOML: {str(exc).split(' (at line')[0]}") from None
+    files = spec.get("files")
+    if not isinstance(files, dict):
+        raise InputError(toml_path, None, "missing table [files]")
+    fmt = files.get("format")
+    if fmt not in FORMATS:
+        raise InputError(toml_path, _line_of(lines, "format"),
+                         f"[files] format: want one of {', '.join(FORMATS)}, got {fmt!r}")
+    case = spec.get("case", {})
+    if not isinstance(case, dict):
+        raise InputError(toml_path, _line_of(lines, "[case]"), "[case] must be a table")
+    name = str(case.get("name", toml_path.parent.name))
+    base = toml_path.parent
+
+    def file_key(key, required=True):
+        v = files.get(key)
+        if v is None:
+            if required:
+                raise InputError(toml_path, None, f"[files] needs '{key}' for format '{fmt}'")
+            return None
+        if not isinstance(v, str) or not v:
+            raise InputError(toml_path, _line_of(lines, key), f"[files] {key}: want a file name (string)")
+        return base / v
+
+    camera = spec.get("camera", {})
+    if not isinstance(camera, dict):
+        raise InputError(toml_path, _line_of(lines, "[camera]"), "[camera] must be a table")
+    estimate = camera.get("estimate")
+    if estimate is not None:
+        if not isinstance(estimate, list) or not all(isinstance(e, str) for e in estimate):
+            raise InputError(toml_path, _line_of(lines, "estimate"), "[camera] estimate: want a list of names")
+        bad = [e for e in estimate if e not in DBAT_PARAMETERS]
+        if bad:
+            raise InputError(toml_path, _line_of(lines, "estimate"),
+                             f"[camera] estimate: unknown parameter(s) {', '.join(bad)} "
+                             f"(known: {', '.join(DBAT_PARAMETERS)})")
+    if fmt == "photomodeler":
+        from snoop.io.photomodeler import read_photomodeler
+        control_format = files.get("control_format", "id,label,x,y,z")
+        if not isinstance(control_format, str):
+            raise InputError(toml_path, _line_of(lines, "control_format"), "[files] control_format: want a string")
+        project = read_photomodeler(file_key("export"), control=file_key("control", False),
+                                    control_format=control_format, check=file_key("check", False),
+                                    estimate=set(estimate) if estimate is not None else None)
+    else:
+        from snoop.io.dbat import read_dbat
+        paths = files.get("paths", {})
+        if not isinstance(paths, dict) or not all(isinstance(v, str) for v in paths.values()):
+            raise InputError(toml_path, _line_of(lines, "[files.paths]"),
+                             "[files.paths]: want a table of file names (XML path = file)")
+        project = read_dbat(file_key("project"), paths={k: base / v for k, v in paths.items()})
+        if estimate is not None:
+            for c in project.cameras.values():
+                c.estimate = set(estimate)
+    project.name = name
+    project.source["case_toml"] = str(toml_path)
+    stoch = spec.get("stochastic", {})
+    if not isinstance(stoch, dict):
+        raise InputError(toml_path, _line_of(lines, "[stochastic]"), "[stochastic] must be a table")
+    if "sigma0" in stoch:
+        s0 = stoch["sigma0"]
+        if not isinstance(s0, (int, float)) or isinstance(s0, bool) or not s0 > 0:
+            raise InputError(toml_path, _line_of(lines, "sigma0"), "[stochastic] sigma0: want a positive number")
+        project.sigma0_prior = float(s0)
+    if "image_sigma_px" in stoch:
+        s = stoch["image_sigma_px"]
+        if not isinstance(s, (int, float)) or isinstance(s, bool) or not s > 0:
+            raise InputError(toml_path, _line_of(lines, "image_sigma_px"),
+                             "[stochastic] image_sigma_px: want a positive number")
+        for m in project.marks:
+            m.sx = m.sy = float(s)
+    return project
+
+
+def _line_of(lines, key: str):
+    for i, line in enumerate(lines, 1):
+        t = line.strip()
+        if t.startswith(key) and (key.startswith("[") or "=" in t):
+            return i
+    return None

@@ -1,0 +1,300 @@
+"""Readers of DBAT's and PhotoModeler's formats (snoop.io.dbat, snoop.io.photomodeler),
+the case files, the conversion to snoop's bundle case and the writer of cleaned
+projects. The data are DBAT's demo projects in ../shared/cases/real (BSD licence,
+never copied into the repository); the tests skip when they are absent."""
+import hashlib
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from snoop.errors import InputError
+from snoop.io.closerange import (eliminated, read_closerange_case, to_bundle_case, write_cleaned)
+from snoop.io.dbat import read_dbat
+from snoop.io.photomodeler import read_photomodeler
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "cases" / "real"
+CASES = ROOT / "cases" / "real"
+need_data = pytest.mark.skipif(not (DATA / "dbat-sxb" / "raw" / "sxb.xml").exists(),
+                               reason=f"DBAT's demo data not found in {DATA} (../shared/cases/real)")
+CAMCAL = DATA / "dbat-camcal" / "raw"
+SXB = DATA / "dbat-sxb" / "raw"
+ROMA = DATA / "dbat-roma" / "raw"
+
+
+def camcal(control="camcal-fixed.txt", fmt="id,label,x,y,z"):
+    return read_photomodeler(CAMCAL / "camcal-pmexport.txt", control=CAMCAL / control, control_format=fmt)
+
+
+def digest(folder):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(Path(folder).iterdir()) if p.is_file()}
+
+
+# -- PhotoModeler ----------------------------------------------------------------------------------
+@need_data
+def test_photomodeler_export():
+    p = camcal()
+    assert (len(p.photos), len(p.marks), len(p.approximations)) == (21, 2074, 100)
+    cam = p.cameras["1"]
+    # line 2 (image size) and line 4 (camera) of the export
+    assert cam.image_size == (2272, 1704)
+    assert (cam.cc, cam.px, cam.py, cam.K, cam.P) == (7.4653, 3.6173, 2.6128, (0.00498, -0.0001, 0.0),
+                                                       (-0.00006, -0.00004))
+    assert cam.pixel_size == pytest.approx(5.43764 / 1704)        # DBAT: "Pixel height 0.0031911"
+    assert cam.aspect == pytest.approx((7.25319 / 2272) / (5.43764 / 1704) - 1)
+    # photo block 0: "0 0.455 1.794 1.468 -179.839 -1.181 -39.420" (X Y Z kappa phi omega)
+    eo = p.photos["1"].eo
+    np.testing.assert_allclose(eo[:3], [0.455, 1.794, 1.468])
+    np.testing.assert_allclose(np.degrees(eo[3:]), [-39.420, -1.181, -179.839])
+    assert p.photos["21"].path.endswith("P8250041.JPG")
+    assert all(m.sx == m.sy == 0.1 for m in p.marks)
+    assert set(p.control) == {"1001", "1002", "1003", "1004"}
+    assert all(c.sigma == (0, 0, 0) for c in p.control.values())
+    np.testing.assert_allclose(p.control["1001"].xyz, [0, 1, 0])
+    weighted = camcal("camcal-1mm.txt", "id,label,x,y,z,sxyz")
+    assert weighted.control["1004"].sigma == (1e-3, 1e-3, 1e-3)
+
+
+@need_data
+def test_photomodeler_photo_numbers_are_dbats_image_ids():
+    """DBAT's top residual list names image 5 for point 1003 at (1901.09, 1200.42):
+    the export's zero-based photo 4."""
+    marks = {(m.image, m.point): (m.col, m.row) for m in camcal().marks}
+    for line in (CAMCAL / "top_residuals.txt").read_text().splitlines():
+        if line.startswith("#"):
+            continue
+        pid, img, x, y = (t.strip() for t in line.split(",")[:4])
+        col, row = marks[(img, pid)]
+        assert (round(col, 2), round(row, 2)) == pytest.approx((float(x), float(y)), abs=0.006)
+
+
+# -- DBAT -------------------------------------------------------------------------------------------
+@need_data
+def test_dbat_sxb():
+    p = read_dbat(SXB / "sxb.xml")
+    assert (len(p.photos), len(p.marks)) == (5, 1196)
+    # sxy="0.5" for markpts.txt, sxy="1.0" for smartpts.txt
+    assert sum(m.sx == 0.5 for m in p.marks) == 47 and sum(m.sx == 1.0 for m in p.marks) == 1149
+    assert set(p.check_points) == {"351", "410"} and len(p.control_points) == 14
+    assert p.control["317"].sigma == (0.02, 0.02, 0.04) and p.control["317"].label == "B2.16"
+    cam = p.cameras["1"]
+    assert (cam.cc, cam.px, cam.py, cam.pixel_size, cam.image_size) == (123.9392, 26.577, 38.811, 0.006, (8858, 12996))
+    assert cam.estimate == set()                               # <io>false</io>
+    assert all(ph.eo is None for ph in p.photos.values())      # no prior EO: resection
+    assert p.min_rays == 2
+
+
+def _report_fixed_eo(report):
+    """(photo, parameter) pairs that DBAT's report prints without a deviation."""
+    fixed, photo, param = set(), None, None
+    lines = Path(report).read_text().splitlines()
+    for i, ln in enumerate(lines):
+        t = ln.strip()
+        if t.startswith("Photo ") and ":" in t and t.split()[1].rstrip(":").isdigit():
+            photo = t.split()[1].rstrip(":")
+        elif t == "Quality":
+            photo = None
+        elif photo and t.rstrip(":") in ("Omega", "Phi", "Kappa", "Xc", "Yc", "Zc"):
+            param = t.rstrip(":")
+            if not lines[i + 2].strip().startswith("Deviation"):
+                fixed.add((photo, param))
+    return fixed
+
+
+@need_data
+def test_dbat_roma_camera_and_datum():
+    p = read_dbat(ROMA / "romabundledemo.xml")
+    assert (len(p.photos), len(p.marks), len(p.control)) == (60, 90561, 0)
+    cam = p.cameras["1"]
+    assert (cam.cc, cam.px, cam.py, cam.K) == (24.3581, 18.1143, 12.0, (2.174e-4, -1.518e-7, 0.0))
+    assert cam.pixel_size == pytest.approx(24 / 3744)
+    # DBAT's report: "Calibration: yes (cc px py K1 K2)"
+    assert cam.estimate == {"cc", "px", "py", "K1", "K2"}
+    np.testing.assert_allclose(p.photos["19"].eo, [3.48, 19.89, -11.75] + list(np.radians([-64.14, 9.70, -15.46])))
+    names = ("Xc", "Yc", "Zc", "Omega", "Phi", "Kappa")
+    fixed = {(k, names[j]) for k, ph in p.photos.items() for j, f in enumerate(ph.fixed) if f}
+    assert fixed == _report_fixed_eo(ROMA / "report.txt")      # photo 1 and photo 19's Yc
+
+
+# -- malformed input ----------------------------------------------------------------------------------
+@pytest.fixture
+def sxb_copy(tmp_path):
+    if not SXB.exists():
+        pytest.skip(f"DBAT's demo data not found in {DATA}")
+    d = tmp_path / "sxb"
+    shutil.copytree(SXB, d)
+    return d
+
+
+def edit(path, lineno, new):
+    lines = path.read_text(encoding="utf-8").splitlines()
+    lines[lineno - 1] = new
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+@pytest.mark.parametrize("lineno, text, message", [
+    (3, "333, 1, 2158.2500,  x", "y: 'x' is not a number"),
+    (3, "333, 1, 2158.2500", "3 field(s), want 4 (id,im,x,y)"),
+    (3, "333, 9, 2158.2500, 1135.5", "im: image 9 is not in the image list"),
+    (3, "33.5, 1, 2158.2500, 1135.5", "id: '33.5' is not a non-negative integer id"),
+    (3, "333, 1, 2158.2500, nan", "y: 'nan' is not a finite number"),
+    (3, "317, 1, 2158.2500, 1135.5", "id: point 317 measured twice in image 1"),
+])
+def test_bad_table_lines(sxb_copy, lineno, text, message):
+    edit(sxb_copy / "markpts.txt", lineno, text)
+    with pytest.raises(InputError) as e:
+        read_dbat(sxb_copy / "sxb.xml")
+    assert Path(e.value.path).name == "markpts.txt" and e.value.line == lineno
+    assert message in e.value.message
+
+
+@pytest.mark.parametrize("file, lineno, text, message", [
+    ("sxb.xml", 51, '      <file format="id,label,x,y,q">reference/sxb-control.txt</file>', "unknown field 'q'"),
+    ("sxb.xml", 51, '      <file format="id,label,x,y,z">reference/nothere.txt</file>', "file 'reference/nothere.txt' not found"),
+    ("sxb.xml", 51, '      <file format="id,label,x,y,z">reference/sxb-control.txt</fil>', "XML: mismatched tag"),
+    ("sxb.xml", 74, "        <sensor>53.14800</sensor>", "<sensor>: want 'width,height'"),
+    ("sxb.xml", 81, "        <model>2</model>", "lens model 2 not supported"),
+    ("sxb-control.txt", 2, "317, B2.16, 999604.580, 112344.443, 139.453, 0.02, -0.02, 0.04", "sy: a standard deviation must not be negative"),
+    ("images.txt", 3, "1, data/prague2016/sxb/images/8936.jpg", "id: image 1 given twice"),
+])
+def test_bad_project_files(sxb_copy, file, lineno, text, message):
+    edit(sxb_copy / file, lineno, text)
+    with pytest.raises(InputError) as e:
+        read_dbat(sxb_copy / "sxb.xml")
+    assert Path(e.value.path).name == file and e.value.line == lineno, str(e.value)
+    assert message in e.value.message
+
+
+def test_bom_and_encoding(sxb_copy):
+    ref = read_dbat(sxb_copy / "sxb.xml")
+    for f in ("sxb.xml", "markpts.txt", "sxb-control.txt"):
+        p = sxb_copy / f
+        p.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())
+    with_bom = read_dbat(sxb_copy / "sxb.xml")
+    assert [(m.point, m.col, m.row) for m in with_bom.marks] == [(m.point, m.col, m.row) for m in ref.marks]
+    assert set(with_bom.control) == set(ref.control)
+    (sxb_copy / "smartpts.txt").write_bytes(b"# id, image, x, y\n65257, 1, 3025.6\xe9, 749.5\n")
+    with pytest.raises(InputError) as e:
+        read_dbat(sxb_copy / "sxb.xml")
+    assert e.value.line == 2 and "not UTF-8" in e.value.message
+
+
+@need_data
+@pytest.mark.parametrize("lineno, text, message", [
+    (2, " 0.000500 20", "the image width and height in pixels are missing"),
+    (4, " 7.4653  3.6173  2.6128 7.25319 5.43764 0.00498 -0.00010 0.00000 -0.00006", "9 field(s), want 10"),
+    (7, "   0    0.455    1.794    1.468 -179.839   -1.181", "6 field(s), want 7"),
+    (13, "   2    0.470    2.027    1.640  -90.124   -1.818  -39.740", "photo number 2, want 1"),
+    (12, "   7 data/dbat/images/cam/P8250022.JPG", None),
+    (236, "   0        3 1217.8557 1456.1798  0.10000", "marked point: 5 field(s), want 6"),
+    (236, "   0        3 1217.8557 1456.1798  0.10000 -1", "must not be negative"),
+    (236, "  25        3 1217.8557 1456.1798  0.10000 0.1", "photo 25 has no photo block"),
+    (236, "   0        2 1217.8557 1456.1798  0.10000 0.1", "point 2 marked twice on photo 0"),
+    (141, "       8    0.85697    1.14312    0.00019   0.000043   0.000041   0.000073", "point 8 given twice"),
+])
+def test_bad_photomodeler_lines(tmp_path, lineno, text, message):
+    src = CAMCAL / "camcal-pmexport.txt"
+    p = tmp_path / src.name
+    shutil.copy(src, p)
+    edit(p, lineno, text)
+    with pytest.raises(InputError) as e:
+        read_photomodeler(p)
+    assert Path(e.value.path) == p and e.value.line is not None
+    if message:
+        assert message in e.value.message and e.value.line == lineno
+
+
+# -- the case files -----------------------------------------------------------------------------------
+@need_data
+@pytest.mark.parametrize("name, n_marks, estimate", [
+    ("dbat-camcal", 2074, {"cc", "px", "py", "as", "K1", "K2", "K3", "P1", "P2"}),
+    ("dbat-sxb", 1196, set()), ("dbat-roma", 90561, {"cc", "px", "py", "K1", "K2"})])
+def test_case_files(name, n_marks, estimate):
+    p = read_closerange_case(CASES / name)
+    assert p.name == name and len(p.marks) == n_marks and p.cameras["1"].estimate == estimate
+    assert p.sigma0_prior == 1.0
+
+
+def test_case_file_errors(tmp_path):
+    t = tmp_path / "case.toml"
+    t.write_text('[case]\nname = "x"\nmodel = "bundle"\n[files]\nformat = "australis"\n')
+    with pytest.raises(InputError) as e:
+        read_closerange_case(tmp_path)
+    assert e.value.line == 5 and "format" in e.value.message
+    t.write_text('[case]\nmodel = "bundle"\n[files]\nformat = "photomodeler"\n')
+    with pytest.raises(InputError) as e:
+        read_closerange_case(tmp_path)
+    assert "needs 'export'" in e.value.message
+    t.write_text('[files]\nformat = "photomodeler"\nexport = "x.txt"\n[camera]\nestimate = ["cc", "K9"]\n')
+    with pytest.raises(InputError) as e:
+        read_closerange_case(tmp_path)
+    assert e.value.line == 5 and "K9" in e.value.message
+
+
+# -- conversion to snoop's bundle case ---------------------------------------------------------------------
+@need_data
+def test_to_bundle_case_reproduces_dbat_sxb_with_snoops_bundle_model():
+    """sxb has no lens distortion to estimate: snoop's current bundle model on the
+    converted case gives DBAT's published sigma0 1.1786 and redundancy 1261."""
+    from snoop.adjust import adjust
+    from snoop.models import build_model
+    case = to_bundle_case(read_closerange_case(CASES / "dbat-sxb"))
+    cam = case.cameras["1"]
+    assert cam.type == "ccd" and cam.pixels == (8858, 12996) and cam.pixel_size == (6e-6, 6e-6)
+    assert cam.xp == pytest.approx((26.577 - 8857 / 2 * 0.006) * 1e-3)
+    assert cam.yp == pytest.approx((12995 / 2 * 0.006 - 38.811) * 1e-3)
+    ip = case.image_points[0]                       # markpts.txt: 317, 1, 5007.6667, 7275.6667
+    assert (ip.image, ip.point) == ("1", "317")
+    assert (ip.x, ip.y, ip.sx) == pytest.approx(((5007.6667 - 8857 / 2) * 6e-6, (12995 / 2 - 7275.6667) * 6e-6, 3e-6))
+    res = adjust(build_model(case), case.sigma0)
+    assert (res.n, res.u, res.redundancy) == (2434, 1173, 1261)
+    assert round(res.sigma0 / case.sigma0, 4) == 1.1786
+
+
+@need_data
+def test_to_bundle_case_camcal_lens_as_dgap_aps():
+    case = to_bundle_case(camcal())
+    (aps,) = case.ap_sets
+    assert aps.type == "australis"
+    # DBAT's K, P negated in metre units (K1 mm^-2 x 1e6, P1 mm^-1 x 1e3); nothing estimated
+    # without [camera] estimate
+    np.testing.assert_allclose(aps.values[3:8], [-4980.0, 1e8, 0.0, 0.06, 0.04])
+    assert np.all(aps.sigmas < 1e-30)
+    assert case.lsp.sigma0 == pytest.approx(5.43764 / 1704 * 1e-3)
+
+
+# -- writing cleaned projects ------------------------------------------------------------------------------
+@need_data
+def test_write_cleaned_dbat(tmp_path):
+    before = digest(SXB)
+    p = read_closerange_case(CASES / "dbat-sxb")
+    removed = {("5", "552"), ("1", "65257")}
+    xml = write_cleaned(p, tmp_path / "out", removed=removed, to_check={"492"})
+    assert digest(SXB) == before                     # input files are never modified
+    q = read_dbat(xml)
+    assert len(q.marks) == len(p.marks) - 2
+    assert {(m.image, m.point) for m in q.marks} == {(m.image, m.point) for m in p.marks} - removed
+    assert set(q.check_points) == {"351", "410", "492"} and len(q.control_points) == 13
+    assert q.control["317"].sigma == (0.02, 0.02, 0.04)
+    assert {m.sx for m in q.marks} == {0.5, 1.0}
+    with pytest.raises(ValueError, match="never modified"):
+        write_cleaned(p, SXB)
+
+
+@need_data
+def test_write_cleaned_from_bundle_case(tmp_path):
+    p = camcal()
+    p.cameras["1"].estimate = {"cc", "px", "py"}
+    case = to_bundle_case(p)
+    case = case.apply({"kind": "image-point", "group": "5", "point": "1003", "action": "remove"})
+    case = case.apply({"kind": "control", "group": "control", "point": "1004", "component": "xyz"})
+    removed, checks = eliminated(case)
+    assert removed == {("5", "1003")} and checks == {"1004"}
+    export = write_cleaned(p, tmp_path, removed, checks)
+    q = read_closerange_case(tmp_path)
+    assert len(q.marks) == 2073 and ("5", "1003") not in {(m.image, m.point) for m in q.marks}
+    assert set(q.check_points) == {"1004"} and set(q.control_points) == {"1001", "1002", "1003"}
+    assert q.cameras["1"].estimate == {"cc", "px", "py"}
+    assert export.name == "camcal-pmexport.txt"
