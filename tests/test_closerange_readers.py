@@ -298,3 +298,74 @@ def test_write_cleaned_from_bundle_case(tmp_path):
     assert set(q.check_points) == {"1004"} and set(q.control_points) == {"1001", "1002", "1003"}
     assert q.cameras["1"].estimate == {"cc", "px", "py"}
     assert export.name == "camcal-pmexport.txt"
+
+
+# -- a small synthetic DBAT project (no shared data needed) -------------------------------------------
+SCRIPT = """<?xml version="1.0" encoding="UTF-8"?>
+<document dbat_script_version="1.0">
+  <c>a comment block</c>
+  <input base_dir="$HERE">
+    <ctrl_pts><file format="id,x,y,z,sxyz">ref/ctrl.txt</file></ctrl_pts>
+    <images><file format="id,path">images.txt</file></images>
+    <prior_eo><file format="id,x,y,z,omega,phi,kappa" units="radians">eo.txt</file></prior_eo>
+    <image_pts><file format="im,id,x,y,sxy">pts.txt</file></image_pts>
+    <cameras>
+      <camera>
+        <id>7</id><unit>mm</unit><sensor>36,auto</sensor><image>6000,4000</image>
+        <focal>35</focal><cc>35.2</cc><pp>18.1,12.05</pp><K>1e-4</K><nK>2</nK><nP>0</nP>
+      </camera>
+    </cameras>
+  </input>
+  <operations>
+    <operation>
+      <set_initial_values><io><aspect>1.001</aspect></io></set_initial_values>
+    </operation>
+    <operation><set_bundle_estimate_params><io>true</io></set_bundle_estimate_params></operation>
+    <operation><set_datum ref_cam="1" ref_base="3">depend</set_datum></operation>
+  </operations>
+</document>
+"""
+
+
+def synthetic(tmp_path):
+    (tmp_path / "ref").mkdir()
+    (tmp_path / "ref" / "ctrl.txt").write_text("# id,x,y,z,s\n5, 1, 2, 3, 0.01\n", encoding="utf-8")
+    (tmp_path / "images.txt").write_text("1, a.jpg\n2, b.jpg\n3, c.jpg\n", encoding="utf-8")
+    (tmp_path / "eo.txt").write_text("1 0 0 10 0 0 0\n2 1 0 10 0 0 0.1\n3 2 -5 10 0 0 0.2\n", encoding="utf-8")
+    (tmp_path / "pts.txt").write_text("1,5,100.5,200.25,0.3\n2,5,110,210,0.3\n3,5,120,220,0.4\n", encoding="utf-8")
+    (tmp_path / "s.xml").write_text(SCRIPT, encoding="utf-8")
+    return read_dbat(tmp_path / "s.xml")
+
+
+def test_synthetic_dbat_script(tmp_path):
+    p = synthetic(tmp_path)
+    cam = p.cameras["7"]
+    assert cam.pixel_size == pytest.approx(36 / 6000)                 # width given, height auto
+    assert (cam.cc, cam.px, cam.py, cam.K, cam.focal) == (35.2, 18.1, 12.05, (1e-4, 0.0, 0.0), 35.0)
+    assert cam.aspect == pytest.approx(0.001)                          # <aspect> 1.001 -> as
+    assert cam.estimate == {"cc", "px", "py", "as", "sk", "K1", "K2"}  # <io>true</io>, nK 2, nP 0
+    assert all(ph.camera == "7" for ph in p.photos.values())
+    np.testing.assert_allclose(p.photos["3"].eo, [2, -5, 10, 0, 0, 0.2])
+    assert p.photos["1"].fixed == (True,) * 6
+    assert p.photos["3"].fixed == (False, True, False, False, False, False)   # |dY| 5 > |dX| 2
+    assert [(m.image, m.point, m.col, m.row, m.sx) for m in p.marks][0] == ("1", "5", 100.5, 200.25, 0.3)
+    assert p.control["5"].sigma == (0.01, 0.01, 0.01)
+
+
+def test_case_file_settings(tmp_path):
+    synthetic(tmp_path)
+    (tmp_path / "case.toml").write_text('[case]\nname = "syn"\nmodel = "bundle"\n[files]\nformat = "dbat"\n'
+                                        'project = "s.xml"\n[files.paths]\n"ref/ctrl.txt" = "other.txt"\n'
+                                        '[camera]\nestimate = ["cc"]\n[stochastic]\nsigma0 = 2.0\n'
+                                        'image_sigma_px = 0.25\n', encoding="utf-8")
+    with pytest.raises(InputError) as e:          # [files.paths] wins over the XML's path
+        read_closerange_case(tmp_path)
+    assert Path(e.value.path).name == "other.txt" and "not found" in e.value.message
+    shutil.copy(tmp_path / "ref" / "ctrl.txt", tmp_path / "other.txt")
+    p = read_closerange_case(tmp_path)
+    assert p.cameras["7"].estimate == {"cc"} and p.sigma0_prior == 2.0
+    assert {m.sx for m in p.marks} == {0.25}
+    case = to_bundle_case(p)
+    assert case.lsp.sigma0 == pytest.approx(2.0 * 36 / 6000 * 1e-3)
+    st = case.stations["3"]
+    assert st.sX0[1] < 1e-30 and st.sX0[0] > 1e30                     # Yc fixed by the datum

@@ -377,14 +377,26 @@ def read_closerange_case(path) -> CloseRangeProject:
             raise InputError(toml_path, _line_of(lines, "estimate"),
                              f"[camera] estimate: unknown parameter(s) {', '.join(bad)} "
                              f"(known: {', '.join(DBAT_PARAMETERS)})")
+    stoch = spec.get("stochastic", {})
+    if not isinstance(stoch, dict):
+        raise InputError(toml_path, _line_of(lines, "[stochastic]"), "[stochastic] must be a table")
+    image_sigma = stoch.get("image_sigma_px")
+    if image_sigma is not None and (not isinstance(image_sigma, (int, float)) or isinstance(image_sigma, bool)
+                                    or not image_sigma > 0):
+        raise InputError(toml_path, _line_of(lines, "image_sigma_px"),
+                         "[stochastic] image_sigma_px: want a positive number")
     if fmt == "photomodeler":
         from snoop.io.photomodeler import read_photomodeler
-        control_format = files.get("control_format", "id,label,x,y,z")
-        if not isinstance(control_format, str):
-            raise InputError(toml_path, _line_of(lines, "control_format"), "[files] control_format: want a string")
+        formats = {}
+        for key in ("control_format", "check_format"):
+            formats[key] = files.get(key, formats.get("control_format", "id,label,x,y,z"))
+            if not isinstance(formats[key], str):
+                raise InputError(toml_path, _line_of(lines, key), f"[files] {key}: want a string")
         project = read_photomodeler(file_key("export"), control=file_key("control", False),
-                                    control_format=control_format, check=file_key("check", False),
-                                    estimate=set(estimate) if estimate is not None else None)
+                                    control_format=formats["control_format"], check=file_key("check", False),
+                                    check_format=formats["check_format"],
+                                    estimate=set(estimate) if estimate is not None else None,
+                                    image_sigma_px=image_sigma)
     else:
         from snoop.io.dbat import read_dbat
         paths = files.get("paths", {})
@@ -397,21 +409,14 @@ def read_closerange_case(path) -> CloseRangeProject:
                 c.estimate = set(estimate)
     project.name = name
     project.source["case_toml"] = str(toml_path)
-    stoch = spec.get("stochastic", {})
-    if not isinstance(stoch, dict):
-        raise InputError(toml_path, _line_of(lines, "[stochastic]"), "[stochastic] must be a table")
     if "sigma0" in stoch:
         s0 = stoch["sigma0"]
         if not isinstance(s0, (int, float)) or isinstance(s0, bool) or not s0 > 0:
             raise InputError(toml_path, _line_of(lines, "sigma0"), "[stochastic] sigma0: want a positive number")
         project.sigma0_prior = float(s0)
-    if "image_sigma_px" in stoch:
-        s = stoch["image_sigma_px"]
-        if not isinstance(s, (int, float)) or isinstance(s, bool) or not s > 0:
-            raise InputError(toml_path, _line_of(lines, "image_sigma_px"),
-                             "[stochastic] image_sigma_px: want a positive number")
+    if image_sigma is not None:
         for m in project.marks:
-            m.sx = m.sy = float(s)
+            m.sx = m.sy = float(image_sigma)
     return project
 
 

@@ -509,7 +509,7 @@ def _estimate_io(doc, io, project, kp):
         est = set()
         if not kids:
             if _flag(doc, io):
-                est = set(_io_names(doc, ET.Element("all"), nk, np_)) - {"sk"}
+                est = set(_io_names(doc, ET.Element("all"), nk, np_))
         for c in kids:
             names = set(_io_names(doc, c, nk, np_))
             if _flag(doc, c):
