@@ -48,6 +48,11 @@ from snoop.io.closerange import (CloseRangeProject, CRCamera, CRMark, CRPhoto, C
 TABLE_FIELDS = ("id", "im", "x", "y", "z", "sx", "sy", "sz", "sxy", "sxyz", "label", "path", "omega", "phi",
                 "kappa", "cam")
 IO_NAMES = ("cc", "px", "py", "as", "sk", "K1", "K2", "K3", "P1", "P2")
+INPUT_SECTIONS = ("ctrl_pts", "check_pts", "images", "prior_eo", "image_pts", "cameras")
+# operations that change what is adjusted; the others (resection, intersection, the
+# bundle itself) only compute initial values or run it
+OPERATIONS = ("check_ray_count", "set_initial_values", "set_bundle_estimate_params", "set_datum",
+              "spatial_resection", "forward_intersection", "bundle_adjustment")
 # XML element names of single IO parameters -> DBAT names (pp, K and P expand below)
 IO_ALIASES = {"cc": ("cc",), "f": ("cc",), "pp": ("px", "py"), "px": ("px",), "py": ("py",), "aspect": ("as",),
               "as": ("as",), "skew": ("sk",), "sk": ("sk",), "K1": ("K1",), "K2": ("K2",), "K3": ("K3",),
@@ -288,6 +293,9 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
     inp = root.find("input")
     if inp is None:
         raise doc.error(root, "no <input> section")
+    for c in _children(inp):
+        if c.tag not in INPUT_SECTIONS:
+            raise doc.error(c, f"<input>: <{c.tag}> is not supported (known: {', '.join(INPUT_SECTIONS)})")
     resolve = _Resolver(doc, inp.get("base_dir"), paths or {})
     files = [str(doc.path)]
     source = {"xml": str(doc.path), "directory": str(doc.path.parent), "image_pts": [], "images": [],
@@ -444,6 +452,8 @@ def _operations(doc: XmlDoc, root, project: CloseRangeProject, kp: dict) -> None
         kids = _children(op)
         name = kids[0].tag if kids else _text(op)
         project.source["operations"].append(name)
+        if name not in OPERATIONS:
+            project.warnings.append(f"{doc.path.name}:{doc.line(op)}: operation '{name}' not interpreted")
         if name == "check_ray_count":
             project.min_rays = int(number(doc.path, doc.line(op), "min_rays", op.get("min_rays", "2")))
         elif name == "set_initial_values":
