@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from snoop.errors import InputError
+from snoop.problem import Action, Elimination
 from snoop.io.closerange import (eliminated, read_closerange_case, to_bundle_case, write_cleaned)
 from snoop.io.dbat import read_dbat
 from snoop.io.photomodeler import read_photomodeler
@@ -239,7 +240,7 @@ def test_to_bundle_case_reproduces_dbat_sxb_with_snoops_bundle_model():
     """sxb has no lens distortion to estimate: snoop's current bundle model on the
     converted case gives DBAT's published sigma0 1.1786 and redundancy 1261."""
     from snoop.adjust import adjust
-    from snoop.models import build_model
+    from snoop.registry import build_model
     case = to_bundle_case(read_closerange_case(CASES / "dbat-sxb"))
     cam = case.cameras["1"]
     assert cam.type == "ccd" and cam.pixels == (8858, 12996) and cam.pixel_size == (6e-6, 6e-6)
@@ -288,8 +289,8 @@ def test_write_cleaned_from_bundle_case(tmp_path):
     p = camcal()
     p.cameras["1"].estimate = {"cc", "px", "py"}
     case = to_bundle_case(p)
-    case = case.apply({"kind": "image-point", "group": "5", "point": "1003", "action": "remove"})
-    case = case.apply({"kind": "control", "group": "control", "point": "1004", "component": "xyz"})
+    case, _ = case.apply(Elimination("image-point", "5", "1003", "xy", Action.REMOVE))
+    case, _ = case.apply(Elimination("control", "control", "1004", "XYZ", Action.WEIGHT_0))
     removed, checks = eliminated(case)
     assert removed == {("5", "1003")} and checks == {"1004"}
     export = write_cleaned(p, tmp_path, removed, checks)

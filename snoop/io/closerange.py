@@ -1,210 +1,37 @@
-"""Close-range projects (DBAT, PhotoModeler): records, the case file, the conversion to
-snoop's bundle case, and the writer of cleaned projects.
+"""Close-range projects (DBAT, PhotoModeler): the case file, the conversion to snoop's
+bundle case, and the writer of cleaned projects.
 
 The readers (:mod:`snoop.io.photomodeler`, :mod:`snoop.io.dbat`) return a
-:class:`CloseRangeProject`. Conventions of the records (those of the files, DBAT's):
-
-* image measurements in **pixels**: column ``col`` to the right, ``row`` downwards,
-  origin at the top-left of the image (DBAT: x = col * s, y = row * s in mm before the
-  y axis is turned up, see :mod:`snoop.geometry.brown`); their sigmas in pixels;
-* the camera as DBAT prints it: camera constant ``cc``, principal point ``px``, ``py``
-  in mm from the top-left corner (``py`` downwards), K1..K3 (mm^-2, mm^-4, mm^-6),
-  P1, P2 (mm^-1), ``aspect`` (DBAT's "as": the pixel width is s (1 + as)), ``skew``;
-  the pixel size ``s`` is square, from the sensor height: s = height_mm / height_px;
-* object coordinates in metres; exterior orientation X0, Y0, Z0 in metres and omega,
-  phi, kappa in radians with R = Rx(omega) Ry(phi) Rz(kappa) (DGAP's
-  ``ext-ori-opk-rot``); (u, v, w) = R' (X - X0), camera looking along -w;
-* sigmas: 0 means fixed, None means free (no observation).
-
-:func:`to_bundle_case` turns a project into :class:`snoop.io.dgap.BundleCase` (metres,
-DGAP's CCD image system), :func:`write_cleaned` writes a project in its own format with
-the observations that screening eliminated left out, :func:`read_closerange_case` reads
-a ``case.toml`` whose ``[files]`` table names a close-range project (docs/closerange.md).
+:class:`snoop.data.closerange.CloseRangeProject` (its conventions: that module).
+:func:`to_bundle_case` turns a project into a :class:`snoop.data.bundle.BundleCase`
+(metres, DGAP's CCD image system), :func:`write_cleaned` writes a project in its own
+format with the observations that screening eliminated left out,
+:func:`read_closerange_case` reads a ``case.toml`` whose ``[files]`` table names a
+close-range project (docs/closerange.md).
 """
 from __future__ import annotations
 
-import math
 import re
 import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
+                               ObjectPoint, PrOptions, Station)
+from snoop.data.closerange import (DBAT_PARAMETERS, CloseRangeProject, CRCamera, CRMark, CRPhoto,  # noqa: F401
+                                   CRPoint)
 from snoop.errors import InputError
+from snoop.io.dbat import read_dbat, write_dbat
+from snoop.io.fields import number, point_id, read_text  # noqa: F401
+from snoop.io.photomodeler import read_photomodeler, write_photomodeler
 
-#: DBAT's camera parameter names (report and XML) -> :data:`snoop.geometry.brown.PARAMETERS`
-DBAT_PARAMETERS = {"cc": "c", "px": "xp", "py": "yp", "K1": "K1", "K2": "K2", "K3": "K3", "P1": "P1",
-                   "P2": "P2", "as": "aspect", "sk": "skew"}
 FIXED, FREE = 1e-31, 1e31      # DGAP sigmas of a fixed / free parameter (below smin, above smax)
-
-
-# -- records --------------------------------------------------------------------------------
-@dataclass
-class CRCamera:
-    """A camera: DBAT's interior orientation (see the module docstring) and which of its
-    parameters the adjustment estimates (``estimate``: a set of DBAT names, cc px py as
-    sk K1 K2 K3 P1 P2)."""
-
-    id: str
-    name: str
-    image_size: tuple             # (width, height) in pixels
-    pixel_size: float             # s in mm (square; x scaled by 1 + aspect)
-    cc: float
-    px: float
-    py: float
-    K: tuple = (0.0, 0.0, 0.0)
-    P: tuple = (0.0, 0.0)
-    aspect: float = 0.0
-    skew: float = 0.0
-    estimate: set = field(default_factory=set)
-    focal: float | None = None    # nominal (EXIF) focal length, mm: DBAT's default cc
-    unit: str = "mm"
-    file: str = ""
-    line: int | None = None
-
-    def brown(self):
-        """The camera as a :class:`snoop.geometry.brown.BrownCamera` (mm, image system
-        x right / y up: yp = -py)."""
-        from snoop.geometry.brown import dbat_camera
-        return dbat_camera(self.cc, self.px, self.py, self.K, self.P, self.aspect, self.skew)
-
-    def values(self) -> dict:
-        return {"cc": self.cc, "px": self.px, "py": self.py, "K1": self.K[0], "K2": self.K[1], "K3": self.K[2],
-                "P1": self.P[0], "P2": self.P[1], "as": self.aspect, "sk": self.skew}
-
-
-@dataclass
-class CRPhoto:
-    """An image: its camera, file name and, when the project gives one, the initial
-    exterior orientation ``eo`` = (X0, Y0, Z0 in m, omega, phi, kappa in rad).
-    ``fixed``: the six flags of the datum (True = not estimated)."""
-
-    id: str
-    camera: str
-    path: str = ""
-    eo: np.ndarray | None = None
-    fixed: tuple = (False,) * 6
-    file: str = ""
-    line: int | None = None
-
-
-@dataclass
-class CRMark:
-    """One image measurement: ``col``, ``row`` and the sigmas ``sx``, ``sy`` in pixels."""
-
-    image: str
-    point: str
-    col: float
-    row: float
-    sx: float
-    sy: float
-    file: str = ""
-    line: int | None = None
-
-
-@dataclass
-class CRPoint:
-    """An object point: coordinates (m), sigmas (m; 0 = fixed coordinate, None = no
-    observation: a new point, or a check point), ``label``, ``check`` (compared only)."""
-
-    id: str
-    xyz: np.ndarray
-    sigma: tuple | None = None
-    label: str = ""
-    check: bool = False
-    file: str = ""
-    line: int | None = None
-
-    @property
-    def is_control(self) -> bool:
-        return self.sigma is not None and not self.check
-
-
-@dataclass
-class CloseRangeProject:
-    """A close-range project as read from its files (see the module docstring).
-
-    ``points``: control and check points (from the control files) and the object
-    points the project gives approximations for (``approximations``); ``marks``: all
-    image measurements. ``source``: what the writer needs to write the project back in
-    its own format."""
-
-    name: str
-    format: str                     # "photomodeler" or "dbat"
-    cameras: dict
-    photos: dict
-    marks: list
-    control: dict                   # id -> CRPoint (control and check points)
-    approximations: dict = field(default_factory=dict)    # id -> xyz (m), approximate
-    min_rays: int = 2
-    sigma0_prior: float = 1.0       # a priori sigma of unit weight, relative to the given sigmas (DBAT: 1)
-    warnings: list = field(default_factory=list)
-    source: dict = field(default_factory=dict)
-    files: list = field(default_factory=list)             # paths read
-
-    @property
-    def control_points(self) -> dict:
-        return {k: p for k, p in self.control.items() if not p.check}
-
-    @property
-    def check_points(self) -> dict:
-        return {k: p for k, p in self.control.items() if p.check}
-
-    def rays(self) -> dict:
-        """Number of images that measure each point."""
-        out: dict = {}
-        for m in self.marks:
-            out[m.point] = out.get(m.point, 0) + 1
-        return out
-
-
-# -- small text-table helpers ------------------------------------------------------------
-def read_text(path) -> list[str]:
-    """The lines of a UTF-8 text file (with or without BOM); InputError when it is
-    missing or not UTF-8."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, None, "file not found")
-    if path.is_dir():
-        raise InputError(path, None, "is a directory, want a file")
-    data = path.read_bytes()
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(path, line, f"not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
-    return text.splitlines()
-
-
-def number(path, line: int, what: str, text: str) -> float:
-    """A finite float from ``text``, or InputError naming the field."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(path, line, f"{what}: '{text}' is not a number") from None
-    if not math.isfinite(v):
-        raise InputError(path, line, f"{what}: '{text}' is not a finite number")
-    return v
-
-
-def point_id(path, line: int, what: str, text: str) -> str:
-    """A point or image id: an integer in DBAT's files (kept as its string, '07' -> '7')."""
-    t = text.strip()
-    if not t:
-        raise InputError(path, line, f"{what}: missing")
-    try:
-        v = float(t)
-    except ValueError:
-        raise InputError(path, line, f"{what}: '{t}' is not an integer id") from None
-    if not math.isfinite(v) or v != int(v) or v < 0:
-        raise InputError(path, line, f"{what}: '{t}' is not a non-negative integer id")
-    return str(int(v))
 
 
 # -- conversion to snoop's bundle case -------------------------------------------------------
 def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None = None):
-    """The project as :class:`snoop.io.dgap.BundleCase` (metres, radians), for snoop's
+    """The project as :class:`snoop.data.bundle.BundleCase` (metres, radians), for snoop's
     current bundle model. Conventions:
 
     * each camera becomes a CCD camera with square pixels s (the DBAT pixel size) and
@@ -227,8 +54,6 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
       image sigmas sx s, sy s: snoop's sigma0 / sigma0 a priori is then DBAT's sigma0
       (for ``sigma0_prior`` 1, DBAT's a priori value).
     """
-    from snoop.io.dgap import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
-                               ObjectPoint, PrOptions, Station)
     directory = Path(directory) if directory is not None else Path(project.source.get("directory", "."))
     cams, aps = {}, []
     for c in project.cameras.values():
@@ -317,10 +142,8 @@ def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()
     if unknown:
         raise ValueError(f"not control points of the project: {', '.join(sorted(unknown))}")
     if project.format == "photomodeler":
-        from snoop.io.photomodeler import write_photomodeler
         return write_photomodeler(project, out, removed, to_check)
     if project.format == "dbat":
-        from snoop.io.dbat import write_dbat
         return write_dbat(project, out, removed, to_check)
     raise ValueError(f"no writer for format {project.format!r}")
 
@@ -386,7 +209,6 @@ def read_closerange_case(path) -> CloseRangeProject:
         raise InputError(toml_path, _line_of(lines, "image_sigma_px"),
                          "[stochastic] image_sigma_px: want a positive number")
     if fmt == "photomodeler":
-        from snoop.io.photomodeler import read_photomodeler
         formats = {}
         for key in ("control_format", "check_format"):
             formats[key] = files.get(key, formats.get("control_format", "id,label,x,y,z"))
@@ -398,7 +220,6 @@ def read_closerange_case(path) -> CloseRangeProject:
                                     estimate=set(estimate) if estimate is not None else None,
                                     image_sigma_px=image_sigma)
     else:
-        from snoop.io.dbat import read_dbat
         paths = files.get("paths", {})
         if not isinstance(paths, dict) or not all(isinstance(v, str) for v in paths.values()):
             raise InputError(toml_path, _line_of(lines, "[files.paths]"),

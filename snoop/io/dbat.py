@@ -2,7 +2,7 @@
 
 ``read_dbat(xml_path)`` reads a DBAT script (``<document dbat_script_version=..>``, as
 in DBAT's demos ``sxb.xml`` and ``romabundledemo.xml``) and every table it names, and
-returns a :class:`snoop.io.closerange.CloseRangeProject`. What is read:
+returns a :class:`snoop.data.closerange.CloseRangeProject`. What is read:
 
 * ``input/ctrl_pts``, ``input/check_pts``: ``<file format="id,label,x,y,z,sx,sy,sz">``
   (format fields below) with ``<filter id="351,410">remove|keep</filter>``; a control
@@ -41,9 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
+from snoop.data.closerange import CloseRangeProject, CRCamera, CRMark, CRPhoto, CRPoint
 from snoop.errors import InputError
-from snoop.io.closerange import (CloseRangeProject, CRCamera, CRMark, CRPhoto, CRPoint, number, point_id,
-                                 read_text)
+from snoop.io.fields import number, point_id, read_text
 
 TABLE_FIELDS = ("id", "im", "x", "y", "z", "sx", "sy", "sz", "sxy", "sxyz", "label", "path", "omega", "phi",
                 "kappa", "cam")

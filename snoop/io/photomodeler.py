@@ -40,8 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
+from snoop.data.closerange import CloseRangeProject, CRCamera, CRMark, CRPhoto, CRPoint
 from snoop.errors import InputError
-from snoop.io.closerange import CloseRangeProject, CRCamera, CRMark, CRPhoto, CRPoint, number, point_id, read_text
+from snoop.io.dbat import read_points_table
+from snoop.io.fields import number, point_id, read_text
 
 ALL_IO = {"cc", "px", "py", "as", "K1", "K2", "K3", "P1", "P2"}
 
@@ -80,7 +82,6 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
     (and check) point tables. ``estimate``: the DBAT names of the camera parameters the
     adjustment estimates (default: none, the camera is fixed); ``image_sigma_px``
     replaces marked-point sigmas that are 0 (smart points)."""
-    from snoop.io.dbat import read_points_table
     t = _Lines(path)
     p = t.path
     _, title = t.next("title")
