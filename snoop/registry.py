@@ -17,7 +17,8 @@ from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
 from snoop.data.linear import LinearCase
 from snoop.errors import InputError, UsageError
 from snoop.io.case import CaseFile, locate_case
-from snoop.io.dgap import read_dgap_case, write_dgap_case
+from snoop.io.closerange import read_closerange_bundle, write_bundle_case
+from snoop.io.dgap import read_dgap_case
 from snoop.io.network import read_gama_case, read_network_case, write_network_case
 from snoop.io.planar import read_planar_case, write_planar_case
 from snoop.models.bundle import BundleBlockModel
@@ -71,9 +72,12 @@ def _read_planar(cf: CaseFile, options: ReadOptions):
 def _read_bundle(cf: CaseFile, options: ReadOptions):
     if cf.is_project_file:
         return read_dgap_case(cf.path, options.approximations)
+    if isinstance(cf.spec.get("files"), dict) and "format" in cf.spec["files"]:    # PhotoModeler, DBAT
+        return read_closerange_bundle(cf.path, options.approximations)
     cfg = cf.spec.get("files", {}).get("cfg") if isinstance(cf.spec.get("files"), dict) else None
     if not cfg or not isinstance(cfg, str):
-        raise InputError(cf.path, None, "[files] needs 'cfg' (the DGAP project file) for model 'bundle'")
+        raise InputError(cf.path, None, "[files] needs 'cfg' (the DGAP project file) or 'format' "
+                                        "(photomodeler, dbat) for model 'bundle'")
     return read_dgap_case(cf.directory / cfg, options.approximations)
 
 
@@ -96,7 +100,7 @@ def check_detach_format(fmt: str) -> None:
 PLUGINS = {p.model_type: p for p in (
     ModelPlugin("planar-block", "planar independent-model block (PAT-M 4)", _read_planar, PlanarBlockModel,
                 write_planar_case, PlanarPresenter(), planar_sample),
-    ModelPlugin("bundle", "bundle block (DGAP / PAT-B)", _read_bundle, BundleBlockModel, write_dgap_case,
+    ModelPlugin("bundle", "bundle block (DGAP / PAT-B)", _read_bundle, BundleBlockModel, write_bundle_case,
                 BundlePresenter(), bundle_sample, project_suffixes=(".cfg", ".prj")),
     ModelPlugin("linear", "linear Gauss-Markov model l + v = A x (Python API)", None, LinearModel.from_case,
                 None, Presenter(), linear_sample),

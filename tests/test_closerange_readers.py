@@ -237,8 +237,8 @@ def test_case_file_errors(tmp_path):
 # -- conversion to snoop's bundle case ---------------------------------------------------------------------
 @need_data
 def test_to_bundle_case_reproduces_dbat_sxb_with_snoops_bundle_model():
-    """sxb has no lens distortion to estimate: snoop's current bundle model on the
-    converted case gives DBAT's published sigma0 1.1786 and redundancy 1261."""
+    """The conversion's conventions (pixel size, image system, principal point), and
+    snoop's bundle model on it gives DBAT's published sigma0 1.1786 and redundancy 1261."""
     from snoop.adjust import adjust
     from snoop.registry import build_model
     case = to_bundle_case(read_closerange_case(CASES / "dbat-sxb"))
@@ -255,15 +255,18 @@ def test_to_bundle_case_reproduces_dbat_sxb_with_snoops_bundle_model():
 
 
 @need_data
-def test_to_bundle_case_camcal_lens_as_dgap_aps():
+def test_to_bundle_case_camcal_lens_as_a_brown_set():
     case = to_bundle_case(camcal())
     (aps,) = case.ap_sets
-    assert aps.type == "australis"
-    # DBAT's K, P negated in metre units (K1 mm^-2 x 1e6, P1 mm^-1 x 1e3); nothing estimated
-    # without [camera] estimate
-    np.testing.assert_allclose(aps.values[3:8], [-4980.0, 1e8, 0.0, 0.06, 0.04])
+    assert aps.type == "brown" and aps.names == ("dxp", "dyp", "dc", "K1", "K2", "K3", "P1", "P2", "aspect", "skew")
+    # DBAT's K, P with their sign in metre units (K1 mm^-2 x 1e6, K2 mm^-4 x 1e12, P1 mm^-1 x 1e3),
+    # the aspect from the format width; nothing estimated without [camera] estimate
+    np.testing.assert_allclose(aps.values[:8], [0, 0, 0, 4980.0, -1e8, 0.0, -0.06, -0.04])
+    assert aps.values[8] == pytest.approx((7.25319 / 2272) / (5.43764 / 1704) - 1)
     assert np.all(aps.sigmas < 1e-30)
     assert case.lsp.sigma0 == pytest.approx(5.43764 / 1704 * 1e-3)
+    est = to_bundle_case(read_closerange_case(CASES / "dbat-roma")).ap_sets[0]
+    assert [n for n, s in zip(est.names, est.sigmas) if s > 1e30] == ["dxp", "dyp", "dc", "K1", "K2"]
 
 
 # -- writing cleaned projects ------------------------------------------------------------------------------
@@ -280,7 +283,7 @@ def test_write_cleaned_dbat(tmp_path):
     assert set(q.check_points) == {"351", "410", "492"} and len(q.control_points) == 13
     assert q.control["317"].sigma == (0.02, 0.02, 0.04)
     assert {m.sx for m in q.marks} == {0.5, 1.0}
-    with pytest.raises(ValueError, match="never modified"):
+    with pytest.raises(InputError, match="never modified"):
         write_cleaned(p, SXB)
 
 

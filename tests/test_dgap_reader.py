@@ -171,7 +171,7 @@ def test_ap_sets_all_types(project):
     assert [s.type for s in case.ap_sets] == list(AP_TYPES)
     counts = {s.type: len(s.values) for s in case.ap_sets}
     assert counts == {"inner-or": 3, "radial-dist": 3, "decentering-dist": 2, "in-plane": 12, "out-of-plane": 3,
-                      "p12": 12, "p44": 44, "gap": 10, "australis": 10}
+                      "p12": 12, "p44": 44, "gap": 10, "australis": 10, "brown": 10}
     p12 = next(s for s in case.ap_sets if s.type == "p12")
     assert p12.base == pytest.approx(0.092) and p12.sigmas[0] == 1e-31
 

@@ -232,6 +232,9 @@ class BundleCase:
     model_type: str = "bundle"
     # sigmas of observed EO / AP parameters freed by screening: (kind, group, name) -> sigmas
     original_sigmas: dict = field(default_factory=dict)
+    # the project this case was converted from when it is not a DGAP project (a
+    # snoop.data.closerange.CloseRangeProject): cleaned cases are written in its format
+    origin: object = None
 
     @property
     def sigma0(self) -> float:

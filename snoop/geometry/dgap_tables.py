@@ -26,6 +26,11 @@ AP_TYPES = {
     "p44": tuple(f"a{k}" for k in range(1, 45)),
     "gap": ("dxp", "dyp", "dc", "sx", "a", "K1", "K2", "K3", "P1", "P2"),
     "australis": ("dxp", "dyp", "dc", "K1", "K2", "K3", "P1", "P2", "b1", "b2"),
+    # snoop's extension: the Brown camera as DBAT, Australis and PhotoModeler use it
+    # (docs/closerange.md): corrections dxp, dyp, dc of the camera file's interior
+    # orientation (m) and the lens terms with Brown's sign, corrected = measured + terms,
+    # around the estimated principal point (K1 m^-2, K2 m^-4, K3 m^-6, P1 P2 m^-1)
+    "brown": ("dxp", "dyp", "dc", "K1", "K2", "K3", "P1", "P2", "aspect", "skew"),
 }
 AP_WITH_BASE = ("p12", "p44")
 AP_DERIVS = ("image-coords", "image-coords-plus-aps", "collinear-equation")

@@ -12,7 +12,8 @@ import numpy as np
 def ap_basis(ap_type: str, xb, yb, zb, base=None):
     """Partial derivatives (fx, fy), each (m, n_par), of dx, dy w.r.t. the parameters of
     one AP set at reduced image coordinates xb, yb, zb = -c (metres); dx = fx @ values."""
-    xb, yb, zb = np.asarray(xb, float), np.asarray(yb, float), np.asarray(zb, float)
+    dtype = np.result_type(xb, yb, zb, float)          # complex for ap_gradient's complex step
+    xb, yb, zb = np.asarray(xb, dtype), np.asarray(yb, dtype), np.asarray(zb, dtype)
     one, zero = np.ones_like(xb), np.zeros_like(xb)
     r2 = xb * xb + yb * yb
     sx, sy = xb / zb, yb / zb
@@ -50,6 +51,21 @@ def ap_basis(ap_type: str, xb, yb, zb, base=None):
     fx = np.stack([c[0] for c in cols], axis=-1)
     fy = np.stack([c[1] for c in cols], axis=-1)
     return fx, fy
+
+
+def ap_gradient(ap_type: str, xb, yb, zb, base, values) -> np.ndarray:
+    """(m, 2, 2) derivatives d(dx, dy) / d(xb, yb) of one AP set's corrections with the
+    parameter ``values`` at reduced coordinates xb, yb, zb (metres), by complex steps
+    (exact to rounding: every basis is a rational function of xb, yb)."""
+    xb, yb, zb = np.asarray(xb, float), np.asarray(yb, float), np.asarray(zb, float)
+    values = np.asarray(values, float)
+    h = 1e-30 * max(1.0, float(np.max(np.abs(np.concatenate([xb.ravel(), yb.ravel()])), initial=0.0)))
+    out = np.empty(xb.shape + (2, 2))
+    for k, (xs, ys) in enumerate(((xb + 1j * h, yb), (xb, yb + 1j * h))):
+        fx, fy = ap_basis(ap_type, xs, ys, zb, base)
+        out[..., 0, k] = (fx @ values).imag / h
+        out[..., 1, k] = (fy @ values).imag / h
+    return out
 
 
 def _p44(x, y, b, one, zero):

@@ -22,30 +22,35 @@ from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Image,
 from snoop.data.closerange import (DBAT_PARAMETERS, CloseRangeProject, CRCamera, CRMark, CRPhoto,  # noqa: F401
                                    CRPoint)
 from snoop.errors import InputError
+from snoop.geometry.dgap_tables import AP_TYPES
 from snoop.io.dbat import read_dbat, write_dbat
+from snoop.io.dgap import write_dgap_case
 from snoop.io.fields import number, point_id, read_text  # noqa: F401
 from snoop.io.photomodeler import read_photomodeler, write_photomodeler
 
 FIXED, FREE = 1e-31, 1e31      # DGAP sigmas of a fixed / free parameter (below smin, above smax)
+#: the parameters of a ``brown`` AP set -> DBAT's names
+BROWN_FROM_DBAT = {"dxp": "px", "dyp": "py", "dc": "cc", "K1": "K1", "K2": "K2", "K3": "K3", "P1": "P1",
+                   "P2": "P2", "aspect": "as", "skew": "sk"}
 
 
 # -- conversion to snoop's bundle case -------------------------------------------------------
 def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None = None):
     """The project as :class:`snoop.data.bundle.BundleCase` (metres, radians), for snoop's
-    current bundle model. Conventions:
+    bundle model. Conventions:
 
     * each camera becomes a CCD camera with square pixels s (the DBAT pixel size) and
       nc x nr pixels; a measurement (col, row) becomes the DGAP image coordinates
       x = (col - (nc-1)/2) s, y = ((nr-1)/2 - row) s (origin at the image centre, y up)
       with sigmas sx s, sy s; the principal point xp = px - (nc-1)/2 s,
       yp = (nr-1)/2 s - py; the camera constant is cc;
-    * the lens model becomes DGAP's ``australis`` AP set with DBAT's K and P negated
-      and in metre units (K1 mm^-2 -> m^-2: x 1e6), b1 = -aspect, dxp, dyp, dc = 0 (the
-      camera file carries cc, px, py); estimated parameters get sigma 1e31, the others
-      1e-31. **Approximation**: DGAP evaluates the distortion around the camera file's
-      principal point, DBAT around the estimated one, and DGAP's dc and b1 act on the
-      measured coordinates (see docs/closerange.md); the same model when cc, px, py
-      and the aspect are neither estimated nor, for the aspect, non-zero;
+    * the lens model becomes a ``brown`` AP set (DBAT's model exactly: the correction of
+      the measured coordinates around the estimated principal point, c acting on the
+      projection, the residual in the corrected frame): dxp, dyp, dc = 0 (the camera
+      file carries cc, px, py), K1..K3, P1, P2 in metre units (K1 mm^-2 -> m^-2: x 1e6,
+      K2 x 1e12, K3 x 1e18, P x 1e3), aspect and skew as they are; the parameters the
+      project estimates get sigma 1e31 (free), the others 1e-31 (fixed); a camera that
+      estimates nothing and has no lens terms gets no set;
     * stations = images (``ext-ori-opk-rot``), free unless fixed by the datum; images
       without initial EO are left to snoop's automatic approximations;
     * control points are object points with their sigmas (0 -> fixed), check points
@@ -63,18 +68,16 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
                      (c.px - (nc - 1) / 2.0 * c.pixel_size) * 1e-3, ((nr - 1) / 2.0 * c.pixel_size - c.py) * 1e-3,
                      pixels=(nc, nr), pixel_size=(s, s), format=(nc * s, nr * s), line=c.line)
         cams[c.id] = cam
-        est = c.estimate
-        vals = [0.0, 0.0, 0.0, -c.K[0] * 1e6, -c.K[1] * 1e12, -c.K[2] * 1e18, -c.P[0] * 1e3, -c.P[1] * 1e3,
-                -c.aspect, -c.skew]
-        flags = ["px" in est, "py" in est, "cc" in est, "K1" in est, "K2" in est, "K3" in est, "P1" in est,
-                 "P2" in est, "as" in est, "sk" in est]
-        if any(flags) or any(v != 0 for v in vals):
-            aps.append(APSet("australis", f"cam{c.id}-aps", c.id, np.array(vals, float),
-                             np.array([FREE if f else FIXED for f in flags])))
+        vals = [0.0, 0.0, 0.0, c.K[0] * 1e6, c.K[1] * 1e12, c.K[2] * 1e18, c.P[0] * 1e3, c.P[1] * 1e3,
+                c.aspect, c.skew]
+        free = [BROWN_FROM_DBAT[n] in c.estimate for n in AP_TYPES["brown"]]
+        if any(free) or any(v != 0 for v in vals):
+            aps.append(APSet("brown", f"cam{c.id}-brown", c.id, np.array(vals, float),
+                             np.array([FREE if f else FIXED for f in free])))
     first = next(iter(project.cameras.values()))
     # convergence on object points, projection centres (m) and angles (rad); not on the APs
     lsp = LspOptions(sigma0=project.sigma0_prior * first.pixel_size * 1e-3, max_iter=20, unit_angle="deg",
-                     ap_derivs="image-coords", check=(True, True, True, False), conv=(1e-7, 1e-7, 1e-7, 1e-8))
+                     check=(True, True, True, False), conv=(1e-7, 1e-7, 1e-7, 1e-8))
     images, stations = {}, {}
     for p in project.photos.values():
         images[p.id] = Image(p.id, p.id, p.camera)
@@ -104,10 +107,8 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
     case = BundleCase(name=case_name, directory=directory, cfg_path=directory / f"{_stem(case_name)}.cfg",
                       files=[], pr=PrOptions(single_ray=True), lsp=lsp, cameras=cams, images=images, image_points=ips,
                       stations=stations, points=points, control_support=cs, ap_sets=aps,
-                      approximations="auto" if missing else "given", warnings=list(project.warnings))
-    if any("px" in c.estimate or "py" in c.estimate for c in project.cameras.values()) and aps:
-        case.warnings.append("lens distortion as DGAP's australis set: its centre stays at the camera file's "
-                             "principal point while DBAT moves it with the estimated one (results differ slightly)")
+                      approximations="auto" if missing else "given", warnings=list(project.warnings),
+                      origin=project)
     return case
 
 
@@ -133,8 +134,8 @@ def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()
     out = Path(directory)
     for f in project.files:
         if out.exists() and Path(f).resolve().parent == out.resolve():
-            raise ValueError(f"{out}: will not write into the directory of the input file {f} "
-                             "(input files are never modified)")
+            raise InputError(out, None, f"will not write into the directory of the input file {Path(f).name} "
+                                        "(input files are never modified): choose another directory")
     out.mkdir(parents=True, exist_ok=True)
     removed = {(str(i), str(p)) for i, p in removed}
     to_check = {str(p) for p in to_check}
@@ -146,6 +147,51 @@ def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()
     if project.format == "dbat":
         return write_dbat(project, out, removed, to_check)
     raise ValueError(f"no writer for format {project.format!r}")
+
+
+def write_bundle_case(case: BundleCase, directory) -> Path:
+    """Write a screened bundle case in its input's own format (``--clean-out``): a
+    close-range project (``case.origin``) as its PhotoModeler export or DBAT script
+    with the removed image measurements left out and the eliminated control points as
+    check points, plus a ``case.toml`` that reads it back with the same settings;
+    a DGAP project as DGAP files (:func:`snoop.io.dgap.write_dgap_case`). Returns the
+    case.toml or the .cfg."""
+    project = getattr(case, "origin", None)
+    if not isinstance(project, CloseRangeProject):
+        return write_dgap_case(case, directory)
+    out = Path(directory)
+    removed, checks = eliminated(case)
+    main = write_cleaned(project, out, removed, checks)
+    key = "export" if project.format == "photomodeler" else "project"
+    lines = ["# written by snoop --clean-out: the cleaned project in its own format", "[case]",
+             f"name = {_toml_string(project.name + '-cleaned')}", 'model = "bundle"', "", "[files]",
+             f'format = "{project.format}"', f"{key} = {_toml_string(main.name)}"]
+    if project.format == "photomodeler":
+        lines += ['control = "control.txt"', 'control_format = "id,label,x,y,z,sx,sy,sz"', 'check = "check.txt"']
+    estimates = {frozenset(c.estimate) for c in project.cameras.values()}
+    if len(estimates) == 1:
+        lines += ["", "[camera]", "estimate = [" + ", ".join(f'"{n}"' for n in sorted(next(iter(estimates)))) + "]"]
+    lines += ["", "[stochastic]", f"sigma0 = {project.sigma0_prior!r}"]
+    if project.source.get("image_sigma_px") is not None:
+        lines.append(f"image_sigma_px = {float(project.source['image_sigma_px'])!r}")
+    toml = out / "case.toml"
+    toml.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return toml
+
+
+def _toml_string(text: str) -> str:
+    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def read_closerange_bundle(path, approximations: str | None = None) -> BundleCase:
+    """A case.toml naming a PhotoModeler or DBAT project (:func:`read_closerange_case`)
+    as the bundle case that snoop adjusts (:func:`to_bundle_case`); ``approximations``
+    "auto" asks for PAT-B's automatic EO approximations instead of the project's."""
+    project = read_closerange_case(path)
+    case = to_bundle_case(project)
+    if approximations is not None:
+        case.approximations = approximations
+    return case
 
 
 # -- case.toml --------------------------------------------------------------------------------------
@@ -236,6 +282,7 @@ def read_closerange_case(path) -> CloseRangeProject:
             raise InputError(toml_path, _line_of(lines, "sigma0"), "[stochastic] sigma0: want a positive number")
         project.sigma0_prior = float(s0)
     if image_sigma is not None:
+        project.source["image_sigma_px"] = float(image_sigma)
         for m in project.marks:
             m.sx = m.sy = float(image_sigma)
     return project

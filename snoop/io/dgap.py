@@ -398,6 +398,8 @@ def read_ap_sets(path, out: list, cameras: dict) -> None:
             raise InputError(t.path, lc, f"camera_id: camera {cam} of AP set {sid} is not defined")
         if any(s.id == sid for s in out):
             raise InputError(t.path, line, f"ap_set_id: AP set {sid} defined twice")
+        if typ == "brown" and any(s.type == "brown" and s.camera == cam for s in out):
+            raise InputError(t.path, line, f"ap_set_type: camera {cam} has a brown set already (one per camera)")
         base = None
         if typ in AP_WITH_BASE:
             lb = t.line()

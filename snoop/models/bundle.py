@@ -31,13 +31,19 @@ import scipy.sparse as sp
 from snoop.adjust import adjust
 from snoop.data.bundle import BundleCase, BundleKind, Station
 from snoop.errors import AdjustmentError, DatumDefect
-from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES
-from snoop.geometry.distortion import ap_basis
+from snoop.geometry.brown import PARAMETERS as BROWN_MODEL_PARAMETERS
+from snoop.geometry.brown import BrownCamera, correct
+from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, EO_TYPES
+from snoop.geometry.distortion import ap_basis, ap_gradient
 from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_derivatives, rotation_matrix
 from snoop.models.linear import LinearModel
 from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
 PARALLEL_RAYS = 1e-10    # smallest relative eigenvalue of an intersection's normal matrix
+# a brown AP set's parameters (dgap_tables.AP_TYPES) -> columns of snoop.geometry.brown's derivatives
+BROWN_PARAMETERS = [BROWN_MODEL_PARAMETERS.index({"dxp": "xp", "dyp": "yp", "dc": "c"}.get(n, n))
+                    for n in AP_TYPES["brown"]]
+BROWN_DC = AP_TYPES["brown"].index("dc")
 
 class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
@@ -271,12 +277,22 @@ class BundleBlockModel(FunctionalModel):
         yb = np.array([ip.y - c.yp for ip, c in zip(ips, cams)])
         zb = np.array([-c.c for c in cams])
         aps = self.full_aps(x)
-        for a, vals in zip(self.ap_sets, aps):
-            sel = np.array([c.id == a.camera for c in cams])
-            if sel.any():
-                fx, fy = ap_basis(a.type, xb[sel], yb[sel], zb[sel], a.base)
-                xb[sel] -= fx @ vals
-                yb[sel] -= fy @ vals
+        order = sorted(range(len(aps)), key=lambda k: self.ap_sets[k].type != "brown")   # Brown first
+        for k in order:
+            a, vals = self.ap_sets[k], aps[k]
+            sel = np.array([c.id == a.camera for c in cams], bool)
+            if not sel.any():
+                continue
+            if a.type == "brown":             # the corrected image vector (xc, yc, -c)
+                xs = np.array([ip.x for ip in ips])[sel]
+                ys = np.array([ip.y for ip in ips])[sel]
+                bc = self.brown_camera(k, vals)
+                cor = correct(xs, ys, bc)
+                xb[sel], yb[sel], zb[sel] = cor.x, cor.y, -bc.c
+                continue
+            fx, fy = ap_basis(a.type, xb[sel], yb[sel], zb[sel], a.base)
+            xb[sel] -= fx @ vals
+            yb[sel] -= fy @ vals
         return np.column_stack([xb, yb, zb])
 
     def intersect(self, points, x):
@@ -474,6 +490,7 @@ class BundleBlockModel(FunctionalModel):
         self._xobs = np.array([ip.x for ip in ips])
         self._yobs = np.array([ip.y for ip in ips])
         self._ap_rows = [np.flatnonzero(np.array([c.id == a.camera for c in cams], bool)) for a in self.ap_sets]
+        self._brown_sets = [k for k, a in enumerate(self.ap_sets) if a.type == "brown"]
 
     # -- functional model --------------------------------------------------------------------
     def _rotations(self, x):
@@ -504,40 +521,18 @@ class BundleBlockModel(FunctionalModel):
             d = pts[pj] - x0[st]                         # (m,3)
             p = np.einsum("mji,mj->mi", r, d)            # R' d
             uu, vv, ww = p[:, 0], p[:, 1], p[:, 2]
-            c = self._c
+            aps = self.full_aps(x) if self.ap_sets else []
+            c = self._row_c(aps)                         # camera constant per row (a brown set's dc added)
             fx = self._xp - c * uu / ww
             fy = self._yp - c * vv / ww
             gx = np.column_stack([-c / ww, np.zeros(m), c * uu / ww ** 2])   # d fx / d p
             gy = np.column_stack([np.zeros(m), -c / ww, c * vv / ww ** 2])
-            dxd = np.einsum("mij,mj->mi", r, gx)         # d fx / d X (point)
-            dyd = np.einsum("mij,mj->mi", r, gy)
             ra = np.arange(m)
             rx, ry = 2 * ra, 2 * ra + 1
-            # AP corrections
-            if self.ap_sets:
-                aps = self.full_aps(x)
-                xb, yb = self._xobs - self._xp, self._yobs - self._yp
-                zb = -c
-                mode = self.lsp.ap_derivs
-                if mode == "collinear-equation":
-                    xb, yb = -c * uu / ww, -c * vv / ww
-                elif mode == "image-coords-plus-aps":     # eq. 11.18: corrected by the current APs
-                    xb, yb = xb.copy(), yb.copy()
-                    x00, y00 = xb.copy(), yb.copy()
-                    for a, vals_a, sel in zip(self.ap_sets, aps, self._ap_rows):
-                        if len(sel):
-                            bx, by = ap_basis(a.type, x00[sel], y00[sel], zb[sel], a.base)
-                            xb[sel] -= bx @ vals_a
-                            yb[sel] -= by @ vals_a
-                for a, vals_a, idx, sel in zip(self.ap_sets, aps, self.ap_index, self._ap_rows):
-                    if not len(sel):
-                        continue
-                    bx, by = ap_basis(a.type, xb[sel], yb[sel], zb[sel], a.base)
-                    fx[sel] += bx @ vals_a
-                    fy[sel] += by @ vals_a
-                    for k in np.flatnonzero(idx >= 0):
-                        rows.append(rx[sel]); cols.append(np.full(len(sel), idx[k])); vals.append(bx[:, k])
-                        rows.append(ry[sel]); cols.append(np.full(len(sel), idx[k])); vals.append(by[:, k])
+            if self.ap_sets:                             # lens corrections (fx, fy, AP columns in place)
+                gx, gy = self._ap_terms(aps, uu, vv, ww, c, fx, fy, gx, gy, rx, ry, rows, cols, vals)
+            dxd = np.einsum("mij,mj->mi", r, gx)         # d fx / d X (point)
+            dyd = np.einsum("mij,mj->mi", r, gy)
             comp[0:2 * m:2] = fx
             comp[1:2 * m:2] = fy
             # point unknowns
@@ -580,6 +575,83 @@ class BundleBlockModel(FunctionalModel):
             sel = idx >= 0
             rows.append(np.full(sel.sum(), row)); cols.append(idx[sel]); vals.append(2 * q[sel])
         return comp, self._assemble(rows, cols, vals, n, u)
+
+    def _row_c(self, aps) -> np.ndarray:
+        """The camera constant of every image row: the camera file's, plus the ``dc`` of
+        a brown set (the Brown model's c acts on the projection)."""
+        if not self._brown_sets:
+            return self._c
+        c = self._c.copy()
+        for k in self._brown_sets:
+            c[self._ap_rows[k]] += aps[k][BROWN_DC]
+        return c
+
+    def brown_camera(self, k: int, values) -> BrownCamera:
+        """The Brown camera of AP set ``k`` (a ``brown`` set) with the set's ``values``:
+        metres, in the camera's image system (DGAP's; CCD: centred, y up)."""
+        a = self.ap_sets[k]
+        cam = self.case.cameras[a.camera]
+        v = np.asarray(values, float)
+        return BrownCamera(cam.c + v[2], cam.xp + v[0], cam.yp + v[1], tuple(v[3:6]), tuple(v[6:8]), v[8], v[9])
+
+    def _ap_terms(self, aps, uu, vv, ww, c, fx, fy, gx, gy, rx, ry, rows, cols, vals):
+        """Add the lens corrections of the AP sets to ``fx``, ``fy`` (in place) and their
+        columns to the Jacobian pieces; returns d(fx, fy)/d(u, v, w).
+
+        DGAP's linear sets are evaluated at reduced coordinates chosen by ``ap_derivs``
+        (seed 000 eq. 11.17-11.19); in ``collinear-equation`` mode those are the
+        projection -c u/w, -c v/w, so the corrections depend on the orientation and the
+        points too: d(fx, fy)/d(u, v, w) = (I + d(dx, dy)/d(xb, yb)) d(xb, yb)/d(u, v, w)
+        (exact). A ``brown`` set replaces xp - c u/w by x + (-c u/w - xc(x)): DBAT's
+        residual in the corrected frame, the correction at the measured x, y around the
+        current principal point (its Jacobian is exact in every mode)."""
+        linear = [k for k, a in enumerate(self.ap_sets) if a.type != "brown" and len(self._ap_rows[k])]
+        chain = None
+        if linear:
+            xb, yb = self._xobs - self._xp, self._yobs - self._yp
+            zb = -self._c
+            mode = self.lsp.ap_derivs
+            if mode == "collinear-equation":
+                xb, yb = -c * uu / ww, -c * vv / ww
+                chain = np.zeros((len(uu), 2, 2))        # d(dx, dy) / d(xb, yb)
+            elif mode == "image-coords-plus-aps":         # eq. 11.18: corrected by the current APs
+                xb, yb = xb.copy(), yb.copy()
+                x00, y00 = xb.copy(), yb.copy()
+                for k in linear:
+                    a, sel = self.ap_sets[k], self._ap_rows[k]
+                    bx, by = ap_basis(a.type, x00[sel], y00[sel], zb[sel], a.base)
+                    xb[sel] -= bx @ aps[k]
+                    yb[sel] -= by @ aps[k]
+            for k in linear:
+                a, v, idx, sel = self.ap_sets[k], aps[k], self.ap_index[k], self._ap_rows[k]
+                bx, by = ap_basis(a.type, xb[sel], yb[sel], zb[sel], a.base)
+                fx[sel] += bx @ v
+                fy[sel] += by @ v
+                if chain is not None:
+                    chain[sel] += ap_gradient(a.type, xb[sel], yb[sel], zb[sel], a.base, v)
+                for j in np.flatnonzero(idx >= 0):
+                    rows.append(rx[sel]); cols.append(np.full(len(sel), idx[j])); vals.append(bx[:, j])
+                    rows.append(ry[sel]); cols.append(np.full(len(sel), idx[j])); vals.append(by[:, j])
+            if chain is not None:
+                gx, gy = ((1.0 + chain[:, 0, 0, None]) * gx + chain[:, 0, 1, None] * gy,
+                          chain[:, 1, 0, None] * gx + (1.0 + chain[:, 1, 1, None]) * gy)
+        for k in self._brown_sets:
+            idx, sel = self.ap_index[k], self._ap_rows[k]
+            cor = correct(self._xobs[sel], self._yobs[sel], self.brown_camera(k, aps[k]))
+            fx[sel] += self._xobs[sel] - cor.x - self._xp[sel]
+            fy[sel] += self._yobs[sel] - cor.y - self._yp[sel]
+            for j in np.flatnonzero(idx >= 0):
+                if j == BROWN_DC:                        # d/dc of -c u/w (and of the projection's lens terms)
+                    du, dv = -uu[sel] / ww[sel], -vv[sel] / ww[sel]
+                    if chain is not None:
+                        ch = chain[sel]
+                        du, dv = (1 + ch[:, 0, 0]) * du + ch[:, 0, 1] * dv, ch[:, 1, 0] * du + (1 + ch[:, 1, 1]) * dv
+                else:
+                    q = BROWN_PARAMETERS[j]
+                    du, dv = -cor.d_params[:, 0, q], -cor.d_params[:, 1, q]
+                rows.append(rx[sel]); cols.append(np.full(len(sel), idx[j])); vals.append(du)
+                rows.append(ry[sel]); cols.append(np.full(len(sel), idx[j])); vals.append(dv)
+        return gx, gy
 
     def _assemble(self, rows, cols, vals, n, u) -> sp.csr_matrix:
         """The sparse Jacobian from its (row, col, value) pieces. The pattern is the same
