@@ -51,8 +51,9 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
       K2 x 1e12, K3 x 1e18, P x 1e3), aspect and skew as they are; the parameters the
       project estimates get sigma 1e31 (free), the others 1e-31 (fixed); a camera that
       estimates nothing and has no lens terms gets no set;
-    * stations = images (``ext-ori-opk-rot``), free unless fixed by the datum; images
-      without initial EO are left to snoop's automatic approximations;
+    * stations = images (``ext-ori-opk-rot``), free unless fixed by the datum; when an
+      image has no initial EO, all get snoop's automatic approximations (PAT-B's, from
+      the control points);
     * control points are object points with their sigmas (0 -> fixed), check points
       get control support ``ch``; object points with approximations are free points;
     * sigma0 a priori = ``sigma0_prior`` pixels (of the first camera) in metres, the
@@ -81,10 +82,12 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
     images, stations = {}, {}
     for p in project.photos.values():
         images[p.id] = Image(p.id, p.id, p.camera)
-        if p.eo is not None:
-            sig = np.array([FIXED if f else FREE for f in p.fixed], float)
-            stations[p.id] = Station(p.id, "ext-ori-opk-rot", "deg", np.array(p.eo[:3], float), sig[:3].copy(),
-                                     np.array(p.eo[3:], float), sig[3:].copy(), s_angles_file=sig[3:].copy())
+        # omega-phi-kappa stations also without an initial EO: the automatic
+        # approximations then fill in DBAT's parameterisation
+        eo = np.zeros(6) if p.eo is None else np.asarray(p.eo, float)
+        sig = np.array([FIXED if f and p.eo is not None else FREE for f in p.fixed], float)
+        stations[p.id] = Station(p.id, "ext-ori-opk-rot", "deg", eo[:3].copy(), sig[:3].copy(), eo[3:].copy(),
+                                 sig[3:].copy(), s_angles_file=sig[3:].copy())
     ips = []
     for m in project.marks:
         c = cams[project.photos[m.image].camera]

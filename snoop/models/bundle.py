@@ -490,7 +490,7 @@ class BundleBlockModel(FunctionalModel):
         self._xobs = np.array([ip.x for ip in ips])
         self._yobs = np.array([ip.y for ip in ips])
         self._ap_rows = [np.flatnonzero(np.array([c.id == a.camera for c in cams], bool)) for a in self.ap_sets]
-        self._brown_sets = [k for k, a in enumerate(self.ap_sets) if a.type == "brown"]
+        self.brown_sets = [k for k, a in enumerate(self.ap_sets) if a.type == "brown"]
 
     # -- functional model --------------------------------------------------------------------
     def _rotations(self, x):
@@ -579,10 +579,10 @@ class BundleBlockModel(FunctionalModel):
     def _row_c(self, aps) -> np.ndarray:
         """The camera constant of every image row: the camera file's, plus the ``dc`` of
         a brown set (the Brown model's c acts on the projection)."""
-        if not self._brown_sets:
+        if not self.brown_sets:
             return self._c
         c = self._c.copy()
-        for k in self._brown_sets:
+        for k in self.brown_sets:
             c[self._ap_rows[k]] += aps[k][BROWN_DC]
         return c
 
@@ -635,7 +635,7 @@ class BundleBlockModel(FunctionalModel):
             if chain is not None:
                 gx, gy = ((1.0 + chain[:, 0, 0, None]) * gx + chain[:, 0, 1, None] * gy,
                           chain[:, 1, 0, None] * gx + (1.0 + chain[:, 1, 1, None]) * gy)
-        for k in self._brown_sets:
+        for k in self.brown_sets:
             idx, sel = self.ap_index[k], self._ap_rows[k]
             cor = correct(self._xobs[sel], self._yobs[sel], self.brown_camera(k, aps[k]))
             fx[sel] += self._xobs[sel] - cor.x - self._xp[sel]

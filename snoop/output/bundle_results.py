@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from snoop.geometry.brown import PARAMETERS as BROWN_NAMES
+from snoop.geometry.brown import UNIT_POWER
 from snoop.geometry.rotations import QUAT, rotation_matrix
+from snoop.models.bundle import BROWN_PARAMETERS as BROWN_COLUMNS
 
 
 def station_results(model, result) -> dict:
@@ -105,6 +108,52 @@ def additional_parameters(model, result) -> list:
                 rec.update(sigma=s, t=t, state="significant" if abs(t) > model.lsp.t_quantile
                            else "not significant")
             out.append(rec)
+    return out
+
+
+DBAT_NAMES = {"c": "cc", "xp": "px", "yp": "py", "K1": "K1", "K2": "K2", "K3": "K3", "P1": "P1", "P2": "P2",
+              "aspect": "as", "skew": "sk"}
+
+
+def brown_cameras(model, result) -> list:
+    """The Brown cameras (``brown`` AP sets) at the solution, one record per set: ``set``,
+    ``camera``; ``values`` and a posteriori ``sigmas`` by parameter name
+    (:data:`snoop.geometry.brown.PARAMETERS`) in metres in the camera's image system
+    (c, xp, yp = the camera file's plus the set's dc, dxp, dyp; K1 m^-2, K2 m^-4,
+    K3 m^-6, P1 P2 m^-1; sigmas only of the estimated ones); ``estimated`` (names, in
+    that order) and their ``correlations`` (matrix, rows and columns in that order);
+    for CCD cameras the same as DBAT prints them, ``dbat`` and ``dbat_sigmas``: cc, px,
+    py in mm with px, py from the top-left corner of the sensor and py downwards, K1
+    mm^-2, K2 mm^-4, K3 mm^-6, P1 P2 mm^-1, as, sk."""
+    out = []
+    if not getattr(model, "brown_sets", None):
+        return out
+    sig = result.parameter_sigmas()
+    aps = model.full_aps(result.x)
+    for k in model.brown_sets:
+        a, idx = model.ap_sets[k], model.ap_index[k]
+        cam = model.brown_camera(k, aps[k])
+        values = dict(zip(BROWN_NAMES, cam.vector()))
+        by_name = {BROWN_NAMES[q]: j for j, q in enumerate(BROWN_COLUMNS)}      # parameter -> set position
+        estimated = [n for n in BROWN_NAMES if idx[by_name[n]] >= 0]
+        cols = np.array([idx[by_name[n]] for n in estimated], np.int64)
+        sigmas = {n: float(sig[c]) for n, c in zip(estimated, cols)}
+        corr = np.zeros((0, 0))
+        if len(cols):
+            q = result.qxx_block(cols)
+            d = np.sqrt(np.maximum(np.diag(q), 1e-300))
+            corr = q / np.outer(d, d)
+        rec = {"set": a.id, "camera": a.camera, "values": values, "sigmas": sigmas, "estimated": estimated,
+               "correlations": corr}
+        dcam = model.case.cameras[a.camera]
+        if dcam.type == "ccd":
+            (nc, nr), (sc, sr) = dcam.pixels, dcam.pixel_size
+            mm = {n: v * 1e3 ** UNIT_POWER[n] for n, v in values.items()}
+            mm["xp"] += (nc - 1) / 2.0 * sc * 1e3
+            mm["yp"] = (nr - 1) / 2.0 * sr * 1e3 - mm["yp"]
+            rec["dbat"] = {DBAT_NAMES[n]: v for n, v in mm.items()}
+            rec["dbat_sigmas"] = {DBAT_NAMES[n]: s * 1e3 ** UNIT_POWER[n] for n, s in sigmas.items()}
+        out.append(rec)
     return out
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from snoop.data.bundle import APSet
 from snoop.geometry.rotations import rotation_matrix
 from snoop.io.dgap import read_dgap_case
 from snoop.synthetic import Sample
@@ -176,7 +177,7 @@ def make_aerial_block(strips: int, images_per_strip: int, seed: int = 0, directo
 
 def bundle_sample(directory: Path, seed: int = 2) -> Sample:
     """A 2 x 5 image aerial block (sigma 5 um) with a 20-sigma error on an image point
-    seen in three or more images."""
+    seen in three or more images, and a Brown camera whose parameters are observed."""
     blk = make_aerial_block(2, 5, seed=seed, directory=Path(directory) / "aerial")
     case = read_dgap_case(blk["cfg"])
     rays = collections.Counter(ip.point for ip in case.image_points)
@@ -185,7 +186,13 @@ def bundle_sample(directory: Path, seed: int = 2) -> Sample:
     ip = ips[k]
     dx = 20 * ip.sx
     ips[k] = dataclasses.replace(ip, x=ip.x + dx, raw=(ip.raw[0] + dx / ip.scale,) + tuple(ip.raw[1:]))
-    return Sample(dataclasses.replace(case, image_points=ips), {("image-point", ip.image, ip.point)})
+    # a Brown camera with observed parameters (the contract tests then check its
+    # Jacobian, its AP rows and the cleaned case's AP file too); the image points are
+    # simulated without distortion, so the observed values 0 agree with them
+    brown = APSet("brown", "brown-101", "101", np.zeros(10),
+                  np.array([1e-5, 1e-5, 1e-5, 1e-2, 1e-31, 1e-31, 1e-4, 1e-4, 1e-5, 1e-5]))
+    return Sample(dataclasses.replace(case, image_points=ips, ap_sets=list(case.ap_sets) + [brown]),
+                  {("image-point", ip.image, ip.point)})
 
 
 def inject_image_blunders(case, count: int, seed: int = 0, lo: float = 8.0, hi: float = 12.0,
