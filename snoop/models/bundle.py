@@ -33,7 +33,7 @@ from snoop.data.bundle import BundleCase, BundleKind, Station
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.geometry.brown import PARAMETERS as BROWN_MODEL_PARAMETERS
 from snoop.geometry.brown import BrownCamera, correct
-from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, EO_TYPES
+from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, EO_TYPES, LENGTH_UNITS
 from snoop.geometry.distortion import ap_basis, ap_gradient
 from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_derivatives, rotation_matrix
 from snoop.models.linear import LinearModel
@@ -49,7 +49,8 @@ class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
 
     linear = False
-    # terminal tables show residuals, estimated errors and MDBs in micrometres
+    # outputs show residuals, estimated errors and MDBs of image points in micrometres
+    # (pixel projects: pixels) and those of other kinds per kind: _display_scales
     display_scale = (1e6, "um")
 
     def __init__(self, case):
@@ -64,8 +65,26 @@ class BundleBlockModel(FunctionalModel):
         self._build_parameters()
         self._approximations()
         self._build_observations()
+        self.display_scales = self._display_scales()
+        self.display_scale = self.display_scales[BundleKind.IMAGE_POINT]
 
     # -- set-up ---------------------------------------------------------------------
+    def _display_scales(self) -> dict:
+        """(factor, unit) per kind in which the outputs show v, nabla and MDB: image points
+        in pixels when every camera of the block is a CCD camera with the same square
+        pixels (PhotoModeler, DBAT, DGAP camera-ccd projects), else in micrometres;
+        control coordinates in the .lsp object unit; EO and AP parameters as they are."""
+        cams = [self.case.cameras[c] for c in self.camera_ids]
+        sizes = {tuple(c.pixel_size) for c in cams}
+        image = (1e6, "um")
+        if cams and all(c.type == "ccd" for c in cams) and len(sizes) == 1:
+            sc, sr = next(iter(sizes))
+            if sc > 0 and abs(sc - sr) <= 1e-12 * sc:
+                image = (1.0 / sc, "px")
+        lu = self.lsp.unit_objc
+        return {BundleKind.IMAGE_POINT: image, BundleKind.CONTROL: (1.0 / LENGTH_UNITS[lu], lu),
+                BundleKind.EO: (1.0, ""), BundleKind.AP: (1.0, ""), BundleKind.CONSTRAINT: (1.0, "")}
+
     def _setup_points(self):
         case, lsp = self.case, self.lsp
         sig = case.point_sigmas()

@@ -15,3 +15,39 @@ def fmt(x, digits: int = 3) -> str:
         return str(x)
     text = f"{x:.{digits}f}"
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text      # no "-0.000"
+
+
+def display_scale_of(model, kind) -> tuple:
+    """(factor, unit) in which outputs show lengths of observations of ``kind`` (v,
+    nabla, MDB): the model's ``display_scales`` for that kind, else its
+    ``display_scale``. Bundle blocks: image points in pixels for pixel projects (DBAT,
+    PhotoModeler, DGAP CCD cameras) or micrometres, control coordinates in the object
+    unit (m)."""
+    scales = getattr(model, "display_scales", None) or {}
+    found = scales.get(kind)
+    if found is None:
+        found = {str(k): v for k, v in scales.items()}.get(str(kind))
+    return found if found is not None else getattr(model, "display_scale", (1.0, ""))
+
+
+class UnitColumns:
+    """Length columns of a table whose rows may be of different kinds: the unit all rows
+    share goes into the header ("MDB [px]"), otherwise every value carries its own
+    ("0.512 m", "1.230 px"). ``escape`` for rich tables, which read "[px]" as markup."""
+
+    def __init__(self, model, kinds, escape: bool = True):
+        self.model = model
+        self.scales = {str(k): display_scale_of(model, k) for k in kinds}
+        units = {unit for _, unit in self.scales.values()}
+        self.shared = units.pop() if len(units) == 1 else None
+        self.escape = escape
+
+    def header(self, column: str) -> str:
+        if not self.shared:
+            return column
+        return f"{column} \\[{self.shared}]" if self.escape else f"{column} [{self.shared}]"
+
+    def value(self, kind, x, digits: int = 3) -> str:
+        factor, unit = self.scales.get(str(kind)) or display_scale_of(self.model, kind)
+        text = fmt(None if x is None else factor * x, digits)
+        return text if self.shared is not None or not unit or text == "-" else f"{text} {unit}"

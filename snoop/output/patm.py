@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from snoop.data.planar import PlanarKind
+from snoop.output.format import display_scale_of
 from snoop.output.format import fmt as _f
 from snoop.statistics import POORLY_CONTROLLED, BMethod, normal_critical, observation_statistics
 
@@ -316,8 +317,10 @@ def modern_rows(result, bmethod: BMethod = BMethod(), alpha: float | None = None
             flags.append("w!")
         if (obs.kind[i], str(obs.group[i]), str(obs.point[i]), obs.component[i]) in elim:
             flags.append("ELIM")
+        factor, unit = display_scale_of(result.model, obs.kind[i])
         rows.append({"index": i, "kind": obs.kind[i], "group": str(obs.group[i]), "point": str(obs.point[i]),
                      "component": obs.component[i], "label": obs.label(i), "v": float(result.v[i]),
+                     "scale": factor, "unit": unit,
                      "r": float(st.redundancy_numbers[i]), "w": w, "tau": float(st.tau[i]),
                      "nabla": float(st.nabla[i]), "mdb": float(st.mdb[i]), "active": bool(active[i]),
                      "flag": " ".join(flags)})
@@ -329,11 +332,21 @@ def modern_rows(result, bmethod: BMethod = BMethod(), alpha: float | None = None
 
 
 def modern_listing(rows: list, critical: float | None = None) -> str:
-    head = f"{'observation':<30}{'v':>11}{'r':>7}{'w':>9}{'tau':>9}{'nabla':>11}{'MDB':>9}  flag"
+    """The rows of :func:`modern_rows` as text; v, nabla and MDB in the display unit of
+    their kind (:func:`snoop.output.format.display_scale_of`): in the header when all
+    rows share it, else in a unit column."""
+    units = {r.get("unit", "") for r in rows}
+    shared = units.pop() if len(units) == 1 else None
+    tag = f" [{shared}]" if shared else ""
+    unit_col = shared is None
+    head = (f"{'observation':<30}{'v' + tag:>11}{'r':>7}{'w':>9}{'tau':>9}{'nabla' + tag:>11}{'MDB' + tag:>9}"
+            + (f"  {'unit':<4}" if unit_col else "") + "  flag")
     out = [head, "-" * len(head)]
     for r in rows:
-        out.append(f"{r['label']:<30}{_f(r['v']):>11}{_f(r['r'], 2):>7}{_f(r['w'], 2):>9}{_f(r['tau'], 2):>9}"
-                   f"{_f(r['nabla']):>11}{_f(r['mdb']):>9}  {r['flag']}".rstrip())
+        k = r.get("scale", 1.0)
+        out.append(f"{r['label']:<30}{_f(k * r['v']):>11}{_f(r['r'], 2):>7}{_f(r['w'], 2):>9}{_f(r['tau'], 2):>9}"
+                   f"{_f(k * r['nabla']):>11}{_f(k * r['mdb']):>9}" + (f"  {r.get('unit', ''):<4}" if unit_col else "")
+                   + f"  {r['flag']}".rstrip())
     if critical is not None:
         out.append(f"(w! : |w| > {critical:.2f}; r< : redundancy number below the minimum, not checkable; "
                    f"wt0 : weight 0, v is the discrepancy; ELIM : eliminated after this run)")
