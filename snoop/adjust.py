@@ -305,6 +305,7 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
                 f"adjustment diverges: RMS of the weighted residuals grew from "
                 f"{rms_history[-2]:.6g} to {rms_history[-1]:.6g} in iteration {it}")
         jac = sp.csr_matrix(jac)
+        rne = None                       # the previous factorisation goes first (peak memory)
         rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
         ordering = rne.ordering
         dx = rne.solve(jac.T @ weighting.times(dl))
@@ -326,6 +327,7 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
             converged = True
             break
     if not model.linear:
+        rne = None
         rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
     v = computed - obs.observed
     vtpv = weighting.quadratic(v)

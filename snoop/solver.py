@@ -38,6 +38,7 @@ def _potrs(lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matrix
 NULL_SPACE = 1e-8         # eigenvalues below this share of the largest span a datum defect
 MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
+DENSE_INVERSE = 1000      # reduced systems up to this size also keep their dense inverse
 
 
 def _bfs_levels(sub: sp.csr_matrix, sources) -> np.ndarray:
@@ -258,12 +259,28 @@ class BlockTridiagonalFactor:
         self._g_diag, self._g_up = g_diag, g_up
         return g_diag, g_up
 
+    def dense_inverse(self) -> np.ndarray | None:
+        """M^-1 as a dense matrix when M is small (at most DENSE_INVERSE unknowns: the
+        reduced system of a close-range block, a few hundred orientation and camera
+        unknowns), else None. Gathering entries from it is much cheaper than locating
+        them in the selected inverse's blocks."""
+        if self.n > DENSE_INVERSE:
+            return None
+        if not hasattr(self, "_dense_inverse"):
+            with threadpool_limits(1, user_api="blas"):
+                inv = self.solve(np.eye(self.n))
+            self._dense_inverse = 0.5 * (inv + inv.T)
+        return self._dense_inverse
+
     def inverse_entries(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Entries (rows[t], cols[t]) of M^-1; each pair must lie on the block-tridiagonal
         pattern (levels at most one apart), which holds for every pair coupled in M."""
-        g_diag, g_up = self.selected_inverse()
         rows = np.asarray(rows, np.int64)
         cols = np.asarray(cols, np.int64)
+        dense = self.dense_inverse()
+        if dense is not None:
+            return dense[rows, cols]
+        g_diag, g_up = self.selected_inverse()
         out = np.empty(len(rows))
         bi, bj = self.block_of[rows], self.block_of[cols]
         if np.any(np.abs(bi - bj) > 1):
@@ -288,6 +305,12 @@ class BlockTridiagonalFactor:
         return out * self.scale[rows] * self.scale[cols]
 
 
+def _scale_rows(a: sp.csr_matrix, p: np.ndarray) -> sp.csr_matrix:
+    """diag(p) A for a CSR matrix A, without a matrix product."""
+    return sp.csr_matrix((a.data * np.repeat(np.asarray(p, float), np.diff(a.indptr)), a.indices, a.indptr),
+                         shape=a.shape)
+
+
 def block_diagonal_inverse(matrix: sp.csr_matrix, blocks: list, labels=None) -> sp.csr_matrix:
     """Inverse of a block-diagonal SPD matrix given by index blocks, as a sparse matrix.
 
@@ -299,23 +322,44 @@ def block_diagonal_inverse(matrix: sp.csr_matrix, blocks: list, labels=None) -> 
     by_size: dict[int, list] = {}
     for blk in blocks:
         by_size.setdefault(len(blk), []).append(blk)
-    matrix = sp.csr_matrix(matrix)
+    coo = sp.coo_matrix(matrix)
+    coo.sum_duplicates()
     for size, group in by_size.items():
         idx = np.array(group, dtype=np.int64)           # (m, size)
         r = np.repeat(idx, size, axis=1).reshape(-1)
         c = np.tile(idx, (1, size)).reshape(-1)
-        dense = np.asarray(matrix[r, c]).reshape(len(group), size, size)
+        # the blocks' entries, placed by (block, position) of row and column (entries
+        # outside the blocks are not read: the caller checks that there are none)
+        which = np.full(n, -1, np.int64)
+        where = np.zeros(n, np.int64)
+        which[idx.ravel()] = np.repeat(np.arange(len(group)), size)
+        where[idx.ravel()] = np.tile(np.arange(size), len(group))
+        keep = (which[coo.row] >= 0) & (which[coo.row] == which[coo.col])
+        dense = np.zeros((len(group), size, size))
+        dense[which[coo.row[keep]], where[coo.row[keep]], where[coo.col[keep]]] = coo.data[keep]
         scale = np.sqrt(np.abs(np.einsum("kii->ki", dense)))
         with np.errstate(divide="ignore", invalid="ignore"):
             scaled = dense / scale[:, :, None] / scale[:, None, :]
         scaled = np.nan_to_num(scaled)
-        eig = np.linalg.eigvalsh(scaled)
-        bad = np.flatnonzero(~(eig.min(axis=1) > PIVOT_TOLERANCE))
-        if len(bad):
-            names = [labels[group[b][0]] if labels is not None else f"unknown {group[b][0]}" for b in bad]
-            shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
-            raise DatumDefect(f"{shown}: point not determined (too few observations)", names)
-        inv = np.linalg.inv(scaled) / scale[:, :, None] / scale[:, None, :]
+        # smallest eigenvalue > PIVOT_TOLERANCE: 1 / trace(inverse) is a lower bound of
+        # it, so only the blocks that fail the bound need their eigenvalues
+        try:
+            inv = np.linalg.inv(scaled)
+            d = np.einsum("kii->ki", inv)
+            low = np.where(np.all(d > 0, axis=1), 1.0 / d.sum(axis=1), 0.0)   # (a normal matrix is never indefinite)
+        except np.linalg.LinAlgError:
+            inv, low = None, np.zeros(len(group))
+        unsure = np.flatnonzero(~(low > PIVOT_TOLERANCE))
+        if len(unsure):
+            eig = np.linalg.eigvalsh(scaled[unsure])
+            bad = unsure[~(eig.min(axis=1) > PIVOT_TOLERANCE)]
+            if len(bad):
+                names = [labels[group[b][0]] if labels is not None else f"unknown {group[b][0]}" for b in bad]
+                shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+                raise DatumDefect(f"{shown}: point not determined (too few observations)", names)
+            if inv is None:
+                inv = np.linalg.inv(scaled)
+        inv = inv / scale[:, :, None] / scale[:, None, :]
         rows.append(r)
         cols.append(c)
         vals.append(inv.reshape(-1))
@@ -350,40 +394,74 @@ class ReducedNormalEquations:
         pos[self.r] = np.arange(len(self.r))
         self.a_e = a[:, self.e].tocsr()
         self.a_r = a[:, self.r].tocsr()
-        pw = weights if sp.issparse(weights) else sp.diags(weights)
-        n_ee = (self.a_e.T @ pw @ self.a_e).tocsr()
-        n_er = (self.a_e.T @ pw @ self.a_r).tocsr()
-        n_rr = (self.a_r.T @ pw @ self.a_r).tocsr()
+        if sp.issparse(weights):                  # correlated clusters: P is a sparse matrix
+            pa_e, pa_r = (weights @ self.a_e).tocsr(), (weights @ self.a_r).tocsr()
+        else:                                     # diagonal P: scale the rows (no product with diag(p))
+            pa_e, pa_r = _scale_rows(self.a_e, weights), _scale_rows(self.a_r, weights)
+        n_ee = (pa_e.T @ self.a_e).tocsr()
+        n_er = (pa_e.T @ self.a_r).tocsr()
+        n_rr = (pa_r.T @ self.a_r).tocsr()
         lab_e = None if labels is None else [labels[j] for j in self.e]
         lab_r = None if labels is None else [labels[j] for j in self.r]
         blocks_local = [pos[np.asarray(b, np.int64)] for b in point_blocks]
-        self._check_point_blocks(n_ee, blocks_local)
+        if ordering is None:                      # a property of the pattern: checked once
+            self._check_point_blocks(n_ee, blocks_local)
         self.n_ee_inv = block_diagonal_inverse(n_ee, blocks_local, lab_e)
         self.n_er = n_er
         self.m = (self.n_ee_inv @ n_er).tocsr()               # N_ee^-1 N_er
         schur = (n_rr - n_er.T @ self.m).tocsr()
         self.schur = schur
-        # T = A_r - A_e N_ee^-1 N_er: the rows' reduced "effective" Jacobian.
-        self.t = (self.a_r - self.a_e @ self.m).tocsr()
-        self.t.eliminate_zeros()
-        structure = abs(self.t).T @ abs(self.t) if len(self.r) and ordering is None else None
-        self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure,
-                                             ordering=ordering) if len(self.r) else None
-        self.ordering = self.factor.ordering if self.factor is not None else None
-        self._e_rows = (self.a_e @ self.n_ee_inv).tocsr()      # A_e N_ee^-1
         # rows grouped by the point block they observe: all rows of one group (and the
         # rows of M for that block's unknowns) live on one small set of reduced unknowns
         block_of_e = np.full(len(self.e), -1, np.int64)
-        for k, b in enumerate(blocks_local):
-            block_of_e[b] = k
+        if blocks_local:
+            sizes = np.array([len(b) for b in blocks_local], np.int64)
+            block_of_e[np.concatenate(blocks_local)] = np.repeat(np.arange(len(blocks_local)), sizes)
         first_e = np.full(n, -1, np.int64)
-        ae = self.a_e.tocsr()
+        ae = self.a_e
         has = np.diff(ae.indptr) > 0
         first_e[has] = block_of_e[ae.indices[ae.indptr[:-1][has]]]
         self._row_group = np.where(first_e >= 0, first_e, len(blocks_local) + np.arange(n))
         self._m_group = block_of_e
         self._n_groups = len(blocks_local) + n
-        self._groups_cache = None
+        self._groups_cache = self._t = self._e_rows_cache = self._support = None
+        # the selected inverse must cover every row's reduced support, inactive rows too:
+        # the union of the groups' supports (the pattern of T'T, T below)
+        structure = self.group_support.T @ self.group_support if len(self.r) and ordering is None else None
+        self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure,
+                                             ordering=ordering) if len(self.r) else None
+        self.ordering = self.factor.ordering if self.factor is not None else None
+
+    @property
+    def t(self) -> sp.csr_matrix:
+        """T = A_r - A_e N_ee^-1 N_er: the rows' reduced "effective" Jacobian (built on
+        the first request: the iterations only solve)."""
+        if self._t is None:
+            self._t = (self.a_r - self.a_e @ self.m).tocsr()
+            self._t.eliminate_zeros()
+        return self._t
+
+    @property
+    def _e_rows(self) -> sp.csr_matrix:
+        """A_e N_ee^-1 (on request)."""
+        if self._e_rows_cache is None:
+            self._e_rows_cache = (self.a_e @ self.n_ee_inv).tocsr()
+        return self._e_rows_cache
+
+    @property
+    def group_support(self) -> sp.csr_matrix:
+        """(groups x reduced unknowns) pattern, sorted: the reduced unknowns that the rows
+        of each group touch in A_r, active or not. Every row of T and every row of M of
+        a group's point block lies in it (M's rows couple through A_e' P A_r)."""
+        if self._support is None:
+            ar = self.a_r.tocoo()
+            sup = sp.csr_matrix((np.ones(len(ar.row), np.float64), (self._row_group[ar.row], ar.col)),
+                                shape=(self._n_groups, len(self.r)))
+            sup.sum_duplicates()
+            sup.sort_indices()
+            sup.data[:] = 1.0
+            self._support = sup
+        return self._support
 
     @property
     def _groups(self):
@@ -524,32 +602,30 @@ class _Groups:
     def __init__(self, rne: "ReducedNormalEquations", n_groups: int):
         ur = len(rne.r)
         self.ur = ur
-        t = rne.t.tocoo()
-        m = rne.m.tocoo()
-        mg = rne._m_group[m.row]
-        keep = mg >= 0
-        keys = np.concatenate([rne._row_group[t.row] * ur + t.col, mg[keep] * ur + m.col[keep]])
-        keys = np.unique(keys)
-        self.keys = keys
-        grp = keys // ur
-        self.start = np.searchsorted(grp, np.arange(n_groups + 1))
+        sup = rne.group_support
+        grp = np.repeat(np.arange(n_groups, dtype=np.int64), np.diff(sup.indptr))
+        cols = sup.indices.astype(np.int64)
+        self.keys = grp * ur + cols                       # sorted: by group, then column
+        self.start = sup.indptr.astype(np.int64)
         self.size = np.diff(self.start)
-        cols = keys % ur
-        # Q blocks, batched by size
+        self.cols = cols
+        # small reduced systems (a close-range block: a few hundred orientation and camera
+        # unknowns) keep the dense Qrr and gather each group's block when it is used;
+        # large ones store the blocks, taken from the selected inverse once
+        self.dense = rne.factor.dense_inverse()
         self.q_offset = np.zeros(n_groups + 1, np.int64)
         self.q_offset[1:] = np.cumsum(self.size ** 2)
-        self.q = np.empty(int(self.q_offset[-1]))
-        for s in np.unique(self.size):
+        self.q = None if self.dense is not None else np.empty(int(self.q_offset[-1]))
+        for s in np.unique(self.size) if self.q is not None else ():
             if s == 0:
                 continue
             g = np.flatnonzero(self.size == s)
             idx = self.start[g][:, None] + np.arange(s)[None, :]          # (G, s)
             c = cols[idx]
+            pos = (self.q_offset[g][:, None] + np.arange(s * s)[None, :]).reshape(-1)
             ii = np.repeat(c, s, axis=1).reshape(-1)
             jj = np.tile(c, (1, s)).reshape(-1)
-            vals = rne.factor.inverse_entries(ii, jj)
-            pos = (self.q_offset[g][:, None] + np.arange(s * s)[None, :]).reshape(-1)
-            self.q[pos] = vals
+            self.q[pos] = rne.factor.inverse_entries(ii, jj)
 
     def _dense(self, mat: sp.csr_matrix, rows: np.ndarray, groups: np.ndarray, s: int) -> np.ndarray:
         """Rows of ``mat`` in the coordinates of their group's support (len(rows) x s)."""
@@ -581,7 +657,11 @@ class _Groups:
             d1 = self._dense(mat1, rows1[k], g, s)
             d2 = d1 if same else self._dense(mat2, rows2[k], g, s)
             uniq, first, count = np.unique(g, return_index=True, return_counts=True)
-            q = self.q[self.q_offset[uniq][:, None] + np.arange(s * s)[None, :]].reshape(len(uniq), s, s)
+            if self.dense is not None:
+                c = self.cols[self.start[uniq][:, None] + np.arange(s)[None, :]]
+                q = self.dense[c[:, :, None], c[:, None, :]]
+            else:
+                q = self.q[self.q_offset[uniq][:, None] + np.arange(s * s)[None, :]].reshape(len(uniq), s, s)
             for r in np.unique(count):
                 sel = np.flatnonzero(count == r)
                 idx = first[sel][:, None] + np.arange(r)[None, :]          # (G_r, r) rows of k
