@@ -78,7 +78,7 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
     first = next(iter(project.cameras.values()))
     # convergence on object points, projection centres (m) and angles (rad); not on the APs
     lsp = LspOptions(sigma0=project.sigma0_prior * first.pixel_size * 1e-3, max_iter=20, unit_angle="deg",
-                     check=(True, True, True, False), conv=(1e-7, 1e-7, 1e-7, 1e-8))
+                     check=(True, True, True, False), conv=convergence_limits(project))
     images, stations = {}, {}
     for p in project.photos.values():
         images[p.id] = Image(p.id, p.id, p.camera)
@@ -88,12 +88,15 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
         sig = np.array([FIXED if f and p.eo is not None else FREE for f in p.fixed], float)
         stations[p.id] = Station(p.id, "ext-ori-opk-rot", "deg", eo[:3].copy(), sig[:3].copy(), eo[3:].copy(),
                                  sig[3:].copy(), s_angles_file=sig[3:].copy())
-    ips = []
+    ips, names = [], {}
     for m in project.marks:
         c = cams[project.photos[m.image].camera]
         x, y = c.to_metric(m.col, m.row)
+        name = names.get(m.file)
+        if name is None:
+            name = names[m.file] = Path(m.file).name
         ips.append(ImagePoint(m.image, m.point, x, y, m.sx * c.pixel_size[0], m.sy * c.pixel_size[1],
-                              (m.col, m.row, m.sx, m.sy), 1.0, Path(m.file).name, m.line))
+                              (m.col, m.row, m.sx, m.sy), 1.0, name, m.line))
     points, cs = {}, []
     for pid, xyz in project.approximations.items():
         points[pid] = ObjectPoint(pid, np.array(xyz, float), np.full(3, FREE))
@@ -113,6 +116,32 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
                       approximations="auto" if missing else "given", warnings=list(project.warnings),
                       origin=project)
     return case
+
+
+CONVERGENCE = 2e-3     # a step is negligible when it moves no image point by more than this share of its sigma
+
+
+def convergence_limits(project: CloseRangeProject) -> tuple:
+    """DGAP's convergence limits (objects, centres, angles, APs) for a project: the
+    steps that move an image point by CONVERGENCE of the smallest image sigma. Angles:
+    CONVERGENCE sigma / c (rad); coordinates: that times a typical object distance D,
+    the median distance of the initial projection centres from the centroid of the
+    known points, or without one of them the largest extent of the other (metres; at
+    least 1 m). The APs follow from these and are not checked."""
+    sigma = min((m.sx * project.cameras[project.photos[m.image].camera].pixel_size * 1e-3
+                 for m in project.marks), default=1e-6)
+    c = min(cam.cc for cam in project.cameras.values()) * 1e-3
+    centres = np.array([p.eo[:3] for p in project.photos.values() if p.eo is not None]).reshape(-1, 3)
+    known = np.array([p.xyz for p in project.control.values()] + list(project.approximations.values()),
+                     float).reshape(-1, 3)
+    if len(centres) and len(known):
+        dist = float(np.median(np.linalg.norm(centres - known.mean(axis=0), axis=1)))
+    else:
+        pts = centres if len(centres) else known
+        dist = float(np.ptp(pts, axis=0).max()) if len(pts) > 1 else 1.0
+    angle = CONVERGENCE * sigma / c
+    xyz = angle * max(dist, 1.0)
+    return (xyz, xyz, angle, 1e-8)
 
 
 def _stem(name: str) -> str:

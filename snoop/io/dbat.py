@@ -384,9 +384,10 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
         elif not any(c in cols for c in ("sxy", "sx")):
             warnings.append(f"{p.name}: no sigma for the image points, 1 pixel assumed")
         source["image_pts"].append((str(p), ",".join(cols), sxy))
+        ps, known = str(p), {}                  # ids repeat: each text is checked once
         for line, row in read_table(p, cols):
-            iid = point_id(p, line, "im", row["im"])
-            pid = point_id(p, line, "id", row["id"])
+            iid = known.get(row["im"]) or known.setdefault(row["im"], point_id(p, line, "im", row["im"]))
+            pid = known.get(row["id"]) or known.setdefault(row["id"], point_id(p, line, "id", row["id"]))
             if iid not in photos:
                 raise InputError(p, line, f"im: image {iid} is not in the image list")
             col, rw = number(p, line, "x", row["x"]), number(p, line, "y", row["y"])
@@ -403,7 +404,7 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
             if (iid, pid) in seen:
                 raise InputError(p, line, f"id: point {pid} measured twice in image {iid}")
             seen.add((iid, pid))
-            marks.append(CRMark(iid, pid, col, rw, sx, sy, str(p), line))
+            marks.append(CRMark(iid, pid, col, rw, sx, sy, ps, line))
     if not marks:
         raise doc.error(ip_el, "no image points")
     # control and check points

@@ -40,6 +40,8 @@ def number(path, line: int, what: str, text: str) -> float:
 def point_id(path, line: int, what: str, text: str) -> str:
     """A point or image id: an integer in DBAT's files (kept as its string, '07' -> '7')."""
     t = text.strip()
+    if t.isdigit() and t.isascii():              # the common case, without float()
+        return str(int(t))
     if not t:
         raise InputError(path, line, f"{what}: missing")
     try:

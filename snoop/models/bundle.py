@@ -88,30 +88,53 @@ class BundleBlockModel(FunctionalModel):
     def _setup_points(self):
         case, lsp = self.case, self.lsp
         sig = case.point_sigmas()
-        rays = defaultdict(list)
-        for k, ip in enumerate(case.image_points):
-            rays[ip.point].append(k)
+        ips = case.image_points
+        # rays per point in the order of first appearance (as the files list them)
+        names = np.array([ip.point for ip in ips], dtype=object)
+        if len(ips):
+            uniq, first, inv = np.unique(names.astype(str), return_index=True, return_inverse=True)
+        else:
+            uniq, first, inv = np.zeros(0, str), np.zeros(0, np.int64), np.zeros(0, np.int64)
+        order = np.argsort(first, kind="stable")
+        rank = np.empty(len(uniq), np.int64)
+        rank[order] = np.arange(len(uniq))
+        pid = rank[inv.ravel()]                                     # point number of every image point
+        point_names = [ips[k].point for k in first[order]]
+        removed = np.array([ip.removed for ip in ips], bool)
+        n_active = np.bincount(pid[~removed], minlength=len(point_names))
+        rows_by_point = np.argsort(pid, kind="stable")
+        starts = np.searchsorted(pid[rows_by_point], np.arange(len(point_names) + 1))
+        rays = {p: rows_by_point[starts[j]:starts[j + 1]].tolist() for j, p in enumerate(point_names)}
         self.removed_points = [p for p in case.points if p not in rays]
         used, self.unused_rays = [], []
         self.point_state, self.point_sigma, self.point_checks, self.point_given = {}, {}, {}, {}
-        for p, ks in rays.items():
+        free_states = ["unknown"] * 3
+        for j, p in enumerate(point_names):
+            na = int(n_active[j])
             if p in case.points:
                 s, checks = sig[p]
                 given = case.points[p].xyz.copy()
+                states = [lsp.state(v) for v in s]
+            elif na >= 2:                     # a new point (the common case)
+                used.append(p)
+                self.point_state[p] = list(free_states)
+                self.point_sigma[p] = np.full(3, lsp.smax_u)
+                self.point_checks[p] = set()
+                self.point_given[p] = None
+                continue
             else:
                 s, checks, given = np.full(3, lsp.smax_u), set(), None
-            states = [lsp.state(v) for v in s]
-            active = [k for k in ks if not case.image_points[k].removed]
+                states = list(free_states)
             control = any(st != "unknown" for st in states)
-            ok = len(active) >= 2 or (len(active) >= 1 and case.pr.single_ray and control)
+            ok = na >= 2 or (na >= 1 and case.pr.single_ray and control)
             if not ok:
-                why = (f"point {p}: {len(active)} ray(s)"
+                why = (f"point {p}: {na} ray(s)"
                        + ("" if case.pr.single_ray and control else " (needs 2, or 1 for a control point "
                                                                     "with the single ray option)"))
-                for k in ks:
+                for k in rays[p]:
                     self.unused_rays.append((k, why))
                 if checks:
-                    self.warnings.append(f"check point {p} is not determined ({len(active)} ray(s)): not analysed")
+                    self.warnings.append(f"check point {p} is not determined ({na} ray(s)): not analysed")
                 continue
             used.append(p)
             self.point_state[p] = states
@@ -200,19 +223,24 @@ class BundleBlockModel(FunctionalModel):
                 if lsp.state(sg) != "fixed":
                     idx[k] = add(f"ap-set {a.id}", n, v, lim[3], "ap")
             self.ap_index.append(idx)
-        self.pt_index = np.full((len(self.point_ids), 3), -1, np.int64)
-        self.pt_values = np.zeros((len(self.point_ids), 3))
-        blocks = []
+        # object points: the unknowns of every point's non-fixed coordinates, in order
+        npts = len(self.point_ids)
+        self.pt_values = np.full((npts, 3), np.nan)
         for j, p in enumerate(self.point_ids):
-            g = self.point_given[p]
-            self.pt_values[j] = g if g is not None else np.nan
-            b = []
-            for k in range(3):
-                if self.point_state[p][k] != "fixed":
-                    self.pt_index[j, k] = add(f"point {p}", "XYZ"[k], 0.0 if g is None else g[k], lim[0], "point")
-                    b.append(self.pt_index[j, k])
-            if b:
-                blocks.append(np.array(b, np.int64))
+            if self.point_given[p] is not None:
+                self.pt_values[j] = self.point_given[p]
+        free = (np.array([self.point_state[p] for p in self.point_ids], dtype=object).reshape(npts, 3)
+                != "fixed")
+        self.pt_index = np.full((npts, 3), -1, np.int64)
+        self.pt_index[free] = len(init) + np.arange(int(free.sum()))
+        jj, kk = np.nonzero(free)
+        block += [f"point {self.point_ids[j]}" for j in jj]
+        name += ["XYZ"[k] for k in kk]
+        init += np.nan_to_num(self.pt_values[jj, kk], nan=0.0).tolist()
+        tol += [lim[0]] * len(jj)
+        kinds += ["point"] * len(jj)
+        counts = free.sum(axis=1)
+        blocks = np.split(self.pt_index[free], np.cumsum(counts[counts > 0])[:-1]) if len(jj) else []
         self.parameters = ParameterTable(block=np.array(block, dtype=object), name=np.array(name, dtype=object),
                                          initial=np.array(init, float), point_blocks=blocks)
         self.param_kind = np.array(kinds, dtype=object)
@@ -288,25 +316,28 @@ class BundleBlockModel(FunctionalModel):
 
     def _image_vectors(self, rows, x):
         """Reduced image vectors (x - xp - dx, y - yp - dy, -c) of image point rows at the
-        approximations x (the APs at their current values)."""
+        approximations x (the APs at their current values; a Brown camera's corrected
+        coordinates)."""
         case = self.case
         ips = [case.image_points[k] for k in rows]
-        cams = [case.cameras[case.images[ip.image].camera] for ip in ips]
-        xb = np.array([ip.x - c.xp for ip, c in zip(ips, cams)])
-        yb = np.array([ip.y - c.yp for ip, c in zip(ips, cams)])
-        zb = np.array([-c.c for c in cams])
+        cam_of = [case.images[ip.image].camera for ip in ips]
+        cams = {c: case.cameras[c] for c in set(cam_of)}
+        xs = np.array([ip.x for ip in ips], float)
+        ys = np.array([ip.y for ip in ips], float)
+        xb = xs - np.array([cams[c].xp for c in cam_of])
+        yb = ys - np.array([cams[c].yp for c in cam_of])
+        zb = -np.array([cams[c].c for c in cam_of], float)
+        cam_arr = np.array(cam_of, dtype=object)
         aps = self.full_aps(x)
         order = sorted(range(len(aps)), key=lambda k: self.ap_sets[k].type != "brown")   # Brown first
         for k in order:
             a, vals = self.ap_sets[k], aps[k]
-            sel = np.array([c.id == a.camera for c in cams], bool)
+            sel = cam_arr == a.camera
             if not sel.any():
                 continue
             if a.type == "brown":             # the corrected image vector (xc, yc, -c)
-                xs = np.array([ip.x for ip in ips])[sel]
-                ys = np.array([ip.y for ip in ips])[sel]
                 bc = self.brown_camera(k, vals)
-                cor = correct(xs, ys, bc)
+                cor = correct(xs[sel], ys[sel], bc)
                 xb[sel], yb[sel], zb[sel] = cor.x, cor.y, -bc.c
                 continue
             fx, fy = ap_basis(a.type, xb[sel], yb[sel], zb[sel], a.base)
@@ -319,25 +350,30 @@ class BundleBlockModel(FunctionalModel):
         x. Returns coordinates (k, 3) and the RMS distance of the rays (k,) in metres.
         Vectorised: the normal matrices of all points are accumulated at once."""
         case = self.case
-        eo = self.full_eo(x)
         where = {p: i for i, p in enumerate(points)}
-        rows = [k for k in self.obs_rows if case.image_points[k].point in where and
-                not case.image_points[k].removed]
+        ips = case.image_points
+        rows = [k for k in self.obs_rows if ips[k].point in where and not ips[k].removed]
         vec = self._image_vectors(rows, x)
-        stations = [case.images[case.image_points[k].image].station for k in rows]
-        rot = {}
-        for s in set(stations):
-            rot[s] = rotation_matrix(self.stations[s].eo_type, eo[s][3:])
-        r = np.array([rot[s] for s in stations]).reshape(-1, 3, 3)
-        o = np.array([eo[s][:3] for s in stations]).reshape(-1, 3)
+        eo = self.full_eo_matrix(x)
+        st = np.array([self.station_index[case.images[ips[k].image].station] for k in rows], np.int64)
+        rot = np.zeros((len(self.station_ids), 3, 3))
+        for j in np.unique(st):
+            s = self.station_ids[j]
+            n = EO_TYPES[self.stations[s].eo_type][0]
+            rot[j] = rotation_matrix(self.stations[s].eo_type, eo[j, 3:3 + n])
+        r, o = rot[st], eo[st, :3]
         d = np.einsum("mij,mj->mi", r, vec)
         d /= np.linalg.norm(d, axis=1)[:, None]
         proj = np.eye(3)[None] - d[:, :, None] * d[:, None, :]
-        pi = np.array([where[case.image_points[k].point] for k in rows], np.int64)
-        nmat = np.zeros((len(points), 3, 3))
+        pi = np.array([where[ips[k].point] for k in rows], np.int64)
+        nmat = np.zeros((len(points), 9))
         rhs = np.zeros((len(points), 3))
-        np.add.at(nmat, pi, proj)
-        np.add.at(rhs, pi, np.einsum("mij,mj->mi", proj, o))
+        for c in range(9):
+            nmat[:, c] = np.bincount(pi, proj.reshape(-1, 9)[:, c], len(points))
+        po = np.einsum("mij,mj->mi", proj, o)
+        for c in range(3):
+            rhs[:, c] = np.bincount(pi, po[:, c], len(points))
+        nmat = nmat.reshape(-1, 3, 3)
         ev = np.linalg.eigvalsh(nmat)
         bad = np.flatnonzero(~(ev[:, 0] >= PARALLEL_RAYS * np.maximum(ev[:, -1], 1e-300)))
         if len(bad):
@@ -429,15 +465,17 @@ class BundleBlockModel(FunctionalModel):
     # -- observations -------------------------------------------------------------------
     def _build_observations(self):
         case, lsp = self.case, self.lsp
-        kind, group, point, comp, obs, sig, act, unit = [], [], [], [], [], [], [], []
-        u_id = 0
-        # image points: two rows each
-        for k in self.obs_rows:
-            ip = case.image_points[k]
-            for c, l, s in (("x", ip.x, ip.sx), ("y", ip.y, ip.sy)):
-                kind.append(BundleKind.IMAGE_POINT); group.append(ip.image); point.append(ip.point); comp.append(c)
-                obs.append(l); sig.append(s); act.append(not ip.removed); unit.append(u_id)
-            u_id += 1
+        # image points: two rows each (x, y), one test unit
+        ips = [case.image_points[k] for k in self.obs_rows]
+        kind = [BundleKind.IMAGE_POINT] * (2 * len(ips))
+        group = [ip.image for ip in ips for _ in "xy"]
+        point = [ip.point for ip in ips for _ in "xy"]
+        comp = ["x", "y"] * len(ips)
+        obs = [v for ip in ips for v in (ip.x, ip.y)]
+        sig = [v for ip in ips for v in (ip.sx, ip.sy)]
+        act = [not ip.removed for ip in ips for _ in "xy"]
+        unit = np.repeat(np.arange(len(ips)), 2).tolist()
+        u_id = len(ips)
         self.n_image_rows = len(kind)
         # object coordinates: observed control and check coordinates
         self.coord_rows = []           # (row, point index, component, unknown index)
@@ -677,17 +715,20 @@ class BundleBlockModel(FunctionalModel):
         at every x: its CSR structure is computed once and only the values are filled in."""
         if not rows:
             return sp.csr_matrix((n, u))
-        r = np.concatenate(rows).astype(np.int64)
-        c = np.concatenate(cols).astype(np.int64)
+        # the pieces' lengths and ends identify the pattern of this model's Jacobian (its
+        # index tables do not change after set-up); the full pattern is built once
+        signature = (n, u) + tuple((len(r), int(r[0]), int(r[-1]), int(c[0]), int(c[-1]))
+                                   for r, c in zip(rows, cols) if len(r))
         v = np.concatenate(vals)
         cached = getattr(self, "_pattern", None)
-        if cached is None or cached[0].shape != r.shape or not (np.array_equal(cached[0], r)
-                                                               and np.array_equal(cached[1], c)):
-            keys, inverse = np.unique(r * u + c, return_inverse=True)
+        if cached is None or cached[0] != signature:
+            flat = np.concatenate(rows).astype(np.int64) * u + np.concatenate(cols)
+            keys, inverse = np.unique(flat, return_inverse=True)
             indptr = np.searchsorted(keys // u, np.arange(n + 1)).astype(np.int64)
-            cached = (r, c, inverse.ravel(), (keys % u).astype(np.int64), indptr)
+            index_type = np.int32 if len(keys) < 2 ** 31 else np.int64
+            cached = (signature, inverse.ravel().astype(index_type), (keys % u).astype(np.int64), indptr)
             self._pattern = cached
-        _, _, inverse, indices, indptr = cached
+        _, inverse, indices, indptr = cached
         data = np.bincount(inverse, weights=v, minlength=len(indices))
         return sp.csr_matrix((data, indices, indptr), shape=(n, u))
 
