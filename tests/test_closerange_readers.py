@@ -216,6 +216,8 @@ def test_case_files(name, n_marks, estimate):
     p = read_closerange_case(CASES / name)
     assert p.name == name and len(p.marks) == n_marks and p.cameras["1"].estimate == estimate
     assert p.sigma0_prior == 1.0
+    case = to_bundle_case(p)                       # the bundle case keeps the case's name
+    assert case.name == name and case.origin is p and len(case.image_points) == n_marks
 
 
 def test_case_file_errors(tmp_path):

@@ -92,11 +92,11 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
     for m in project.marks:
         c = cams[project.photos[m.image].camera]
         x, y = c.to_metric(m.col, m.row)
-        name = names.get(m.file)
-        if name is None:
-            name = names[m.file] = Path(m.file).name
+        file_name = names.get(m.file)
+        if file_name is None:
+            file_name = names[m.file] = Path(m.file).name
         ips.append(ImagePoint(m.image, m.point, x, y, m.sx * c.pixel_size[0], m.sy * c.pixel_size[1],
-                              (m.col, m.row, m.sx, m.sy), 1.0, name, m.line))
+                              (m.col, m.row, m.sx, m.sy), 1.0, file_name, m.line))
     points, cs = {}, []
     for pid, xyz in project.approximations.items():
         points[pid] = ObjectPoint(pid, np.array(xyz, float), np.full(3, FREE))
