@@ -253,6 +253,7 @@ def model_json(model, result) -> dict:
         "check_point_analysis": _jsonable_summary(check_point_analysis(model, result)),
         "control_point_residuals": _jsonable_summary(control_residuals(model, result)),
         "additional_parameters": additional_parameters(model, result),
+        "brown_cameras": brown_cameras(model, result),
         "iteration_history": iteration_history(model, result),
         "image_residuals_rms": {img: {"n": r["n"], "rms_x": r["rms"][0], "rms_y": r["rms"][1],
                                       "mean_x": r["mean"][0], "mean_y": r["mean"][1]}

@@ -22,7 +22,7 @@ from __future__ import annotations
 import base64
 import html
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
 from rich.text import Text
@@ -154,6 +154,16 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
                             "final run, and run 1's, against N(0, 1); dashed: the final run's critical value."))
     sections.append(f)
 
+    # the model's own sections (a bundle block: the images with their residuals, the camera)
+    for ms in presenter.report_sections(sr):
+        sections.append(Section(ms.title, [_model_block(b) for b in ms.blocks], ms.anchor))
+
+    # [LEAD] error hypotheses beyond single observations: the records of
+    # ScreeningResult.hypotheses (when the screening provides them), listed as they come
+    hyp = hypotheses_section(sr)
+    if hyp is not None:
+        sections.append(hyp)
+
     # history
     h = Section("Elimination history", anchor="history")
     h.blocks.append(tab_from_rich(history_table(sr)))
@@ -204,6 +214,48 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
         li.blocks.append(("details", head, blocks, rec.run == 1))
     sections.append(li)
     return sections, "\n\n".join(text_all), cmp
+
+
+def _model_block(b):
+    """A presenter's block (snoop.output.presenter.ReportSection) as a report block."""
+    if isinstance(b, tuple) and b and b[0] == "table":
+        return Tab(b[1], list(b[2]), [[str(c) for c in row] for row in b[3]])
+    if isinstance(b, tuple) and b and b[0] == "figure":
+        return Figure_(b[1], b[2], b[3])
+    return b
+
+
+def _record_fields(rec) -> dict:
+    if is_dataclass(rec) and not isinstance(rec, type):
+        return {f.name: getattr(rec, f.name) for f in fields(rec)}
+    if isinstance(rec, dict):
+        return dict(rec)
+    return {"hypothesis": str(rec)}
+
+
+def hypotheses_section(sr) -> Section | None:
+    """[LEAD] hook: the error hypotheses that the screening tested beyond single
+    observations (a control point as a whole, a shift of an image or of one class of
+    marks in an image, ...), from ``sr.hypotheses`` when that attribute exists: one row
+    per record with its fields; the chosen one (a true ``chosen`` or ``selected``
+    field) is named first. None when there are no records."""
+    records = list(getattr(sr, "hypotheses", None) or [])
+    if not records:
+        return None
+    rows = [_record_fields(r) for r in records]
+    keys = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    chosen = [r for r in rows if r.get("chosen") or r.get("selected")]
+    sec = Section("Error hypotheses", anchor="hypotheses")
+    if chosen:
+        c = chosen[0]
+        sec.blocks.append(("verdict", "chosen: " + str(c.get("label") or c.get("description") or c.get("hypothesis")
+                                                       or c), True))
+    sec.blocks.append(Tab("hypotheses tested beyond single observations", keys,
+                          [[_fmt(r.get(k, "")) if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys]
+                           for r in rows]))
+    return sec
 
 
 # -- rendering ---------------------------------------------------------------------------

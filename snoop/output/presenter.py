@@ -10,6 +10,17 @@ from dataclasses import dataclass, field
 
 
 @dataclass
+class ReportSection:
+    """A section of the report that only the model knows how to show: ``blocks`` are
+    paragraphs (str), tables ``("table", title, headers, rows)`` and figures
+    ``("figure", file name, PNG bytes, caption)``."""
+
+    title: str
+    anchor: str
+    blocks: list = field(default_factory=list)
+
+
+@dataclass
 class RunView:
     """What a report shows of one run in the model's own terms, built once per run:
     the listing text (None: the model has none per run), the units its listing flags
@@ -58,3 +69,8 @@ class Presenter:
     def overview(self, model, result, title: str, flagged=(), eliminated=()):
         """A matplotlib Figure of the run (residuals to scale), or None."""
         return None
+
+    def report_sections(self, sr) -> list:
+        """The model's own sections of the report of screening ``sr`` (its clean run):
+        :class:`ReportSection` records, after the figures; none by default."""
+        return []
