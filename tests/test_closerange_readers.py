@@ -375,3 +375,61 @@ def test_case_file_settings(tmp_path):
     assert case.lsp.sigma0 == pytest.approx(2.0 * 36 / 6000 * 1e-3)
     st = case.stations["3"]
     assert st.sX0[1] < 1e-30 and st.sX0[0] > 1e30                     # Yc fixed by the datum
+
+
+# -- through the command line: one line naming file, line and field, exit 2 ---------------------------
+def _dbat_case(d: Path, extra: str = "") -> Path:
+    (d / "case.toml").write_text('[case]\nname = "x"\nmodel = "bundle"\n[files]\nformat = "dbat"\n'
+                                 f'project = "sxb.xml"\n{extra}', encoding="utf-8")
+    return d
+
+
+@pytest.mark.parametrize("file, lineno, text, where, message", [
+    ("markpts.txt", 3, "333, 1, 2158.2500,  x", "markpts.txt:3", "y: 'x' is not a number"),
+    ("sxb.xml", 81, "        <model>2</model>", "sxb.xml:81", "lens model 2 not supported"),
+    ("case.toml", 5, 'format = "australis"', "case.toml:5", "[files] format: want one of photomodeler, dbat"),
+    ("case.toml", 6, 'project = "nothere.xml"', "nothere.xml", "file not found"),
+    ("case.toml", 6, 'project = "sxb.xml"\n[camera]\nestimate = ["cc", "K9"]', "case.toml:8", "unknown parameter(s) K9"),
+    ("case.toml", 6, 'project = "sxb.xml"\n[stochastic]\nimage_sigma_px = -1', "case.toml:8", "image_sigma_px"),
+])
+def test_bad_close_range_input_through_the_cli(sxb_copy, capsys, file, lineno, text, where, message):
+    from snoop.cli import main
+    _dbat_case(sxb_copy)
+    before = digest(sxb_copy)
+    edit(sxb_copy / file, lineno, text)
+    code = main(["adjust", str(sxb_copy)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert where in err and message in err, err
+    edited = digest(sxb_copy)
+    assert {k for k in before if before[k] != edited[k]} <= {file}           # nothing else written
+
+
+def test_clean_out_never_writes_into_the_input(sxb_copy, capsys):
+    from snoop.cli import main
+    _dbat_case(sxb_copy)
+    before = digest(sxb_copy)
+    code = main(["screen", str(sxb_copy), "--max-eliminations", "1", "--quiet", "--clean-out", str(sxb_copy)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "never modified" in err and len(err.splitlines()) == 1, err
+    assert digest(sxb_copy) == before
+
+
+def test_clean_out_in_the_projects_format_reads_back(sxb_copy, tmp_path, capsys):
+    """--clean-out writes the DBAT project with the removed marks left out and a
+    case.toml; reading it gives the cleaned adjustment."""
+    from snoop.cli import main
+    _dbat_case(sxb_copy, '[stochastic]\nsigma0 = 1.0\n')
+    out = tmp_path / "clean"
+    code = main(["screen", str(sxb_copy), "--max-eliminations", "2", "--quiet", "--clean-out", str(out)])
+    assert code == 1
+    case = registry_read(out)
+    assert case.origin.format == "dbat" and (out / "sxb.xml").exists()
+    removed = {(m.image, m.point) for m in read_dbat(sxb_copy / "sxb.xml").marks} - \
+        {(m.image, m.point) for m in case.origin.marks}
+    assert removed == {("5", "552"), ("5", "563")}
+
+
+def registry_read(path):
+    from snoop import registry
+    return registry.read_case(path)
