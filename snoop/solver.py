@@ -641,7 +641,12 @@ class _Groups:
         """t1_k Qrr t2_k' for row pairs (rows1[k] of mat1, rows2[k] of mat2) that both
         belong to group groups[k]. Rows are sorted by group so that each group's Qrr
         block is gathered once; groups with the same support size and row count are
-        evaluated together as batched matrix products."""
+        evaluated together as batched matrix products (one BLAS thread: the products
+        are small, and threads spinning on a busy machine made them 10 times slower)."""
+        with threadpool_limits(1, user_api="blas"):
+            return self._quadratic(mat1, rows1, groups, mat2, rows2)
+
+    def _quadratic(self, mat1, rows1, groups, mat2, rows2) -> np.ndarray:
         rows1 = np.asarray(rows1, np.int64)
         rows2 = np.asarray(rows2, np.int64)
         groups = np.asarray(groups, np.int64)

@@ -373,3 +373,31 @@ def test_roma_through_read_case():
     for k, v in (("cc", float(xml.find("cc").text)), ("px", px), ("py", py), ("K1", k1), ("K2", k2)):
         assert abs(cam["dbat"][k] - v) <= 1e-4 * cam["dbat_sigmas"][k], (k, cam["dbat"][k], v)
     check_eo(rep, model, res)
+
+
+# -- the fast engine's weight edits with a Brown camera ---------------------------------------------------
+def test_fast_engine_agrees_with_the_exact_loop_with_a_brown_camera(tmp_path):
+    """Eliminations as weight edits on one model with Brown unknowns (some observed,
+    some free) give the exact loop's eliminations and numbers to 1e-9."""
+    from test_fast_engine import _both, assert_same
+
+    from snoop.synthetic.aerial import inject_image_blunders
+    case = read_dgap_case(make_aerial_block(3, 6, seed=3, directory=tmp_path)["cfg"])
+    sig = np.array([1e-5, 1e-5, 1e-5, FREE, FIXED, FIXED, 1e-4, 1e-4, 1e-5, FIXED])
+    case = dataclasses.replace(case, ap_sets=[brown_set(np.zeros(10), sig)])
+    bad, planted = inject_image_blunders(case, 3, seed=1)
+    exact, fast = _both(bad)
+    assert len(fast.kept_out) >= 2 and fast.final_model.brown_sets == [0]
+    assert_same(exact, fast)
+
+
+@need_data
+@pytest.mark.parametrize("name, n", [("sxb", 6), ("camcal", 3)])
+def test_fast_engine_agrees_with_the_exact_loop_on_dbats_projects(name, n, monkeypatch):
+    """The same on DBAT's projects. sxb's object coordinates are ~1e6 m (UTM): the two
+    clean solutions differ by the rounding of x (1e-11 m, eps |X|), which shows at
+    1.4e-9 in the nabla of a poorly controlled image point (r 0.16): 1e-8 here."""
+    import test_fast_engine
+    monkeypatch.setattr(test_fast_engine, "TOL", 1e-8)
+    case = registry.read_case(CASES / f"dbat-{name}")
+    test_fast_engine.assert_same(*test_fast_engine._both(case, max_eliminations=n))
