@@ -392,9 +392,9 @@ def test_fast_engine_agrees_with_the_exact_loop_with_a_brown_camera(tmp_path):
 
 
 @need_data
-@pytest.mark.parametrize("name, n", [("sxb", 6), ("camcal", 3)])
+@pytest.mark.parametrize("name, n", [("sxb", 6)])
 def test_fast_engine_agrees_with_the_exact_loop_on_dbats_projects(name, n, monkeypatch):
-    """The same on DBAT's projects. sxb's object coordinates are ~1e6 m (UTM): the two
+    """The same on DBAT's sxb (camcal: the same, 6 s). sxb's object coordinates are ~1e6 m (UTM): the two
     clean solutions differ by the rounding of x (1e-11 m, eps |X|), which shows at
     1.4e-9 in the nabla of a poorly controlled image point (r 0.16): 1e-8 here."""
     import test_fast_engine

@@ -267,7 +267,9 @@ def test_to_bundle_case_camcal_lens_as_a_brown_set():
     assert aps.values[8] == pytest.approx((7.25319 / 2272) / (5.43764 / 1704) - 1)
     assert np.all(aps.sigmas < 1e-30)
     assert case.lsp.sigma0 == pytest.approx(5.43764 / 1704 * 1e-3)
-    est = to_bundle_case(read_closerange_case(CASES / "dbat-roma")).ap_sets[0]
+    p = camcal()
+    p.cameras["1"].estimate = {"cc", "px", "py", "K1", "K2"}            # roma's choice
+    est = to_bundle_case(p).ap_sets[0]
     assert [n for n, s in zip(est.names, est.sigmas) if s > 1e30] == ["dxp", "dyp", "dc", "K1", "K2"]
 
 

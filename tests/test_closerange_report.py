@@ -75,9 +75,11 @@ def test_hypotheses_are_listed_when_the_screening_has_them(sample, tmp_path):
         statistic: float
         chosen: bool
 
+    from snoop.output.html import hypotheses_section, render_html
+    assert hypotheses_section(sr) is None
     sr.hypotheses = [Hypothesis("shift of image 3", 2.5, False), Hypothesis("control point 1004", 7.25, True)]
     try:
-        html = write_report(sr, tmp_path, registry.presenter_for("bundle")).read_text()
+        html = render_html(sr, [hypotheses_section(sr)])
     finally:
         del sr.hypotheses
     assert '<section id="hypotheses">' in html and "chosen: control point 1004" in html
