@@ -258,7 +258,7 @@ def _dense_weights(weighting: Weights, rows: np.ndarray) -> np.ndarray:
 
 
 def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions | None = None,
-           x0: np.ndarray | None = None, ordering=None) -> AdjustmentResult:
+           x0: np.ndarray | None = None, ordering=None, sigma_scale: np.ndarray | None = None) -> AdjustmentResult:
     """Adjust ``model`` by least squares; ``sigma0`` is the a priori sigma of unit weight
     in the units of the observations' sigmas (weights p = sigma0^2 / sigma^2).
 
@@ -269,7 +269,9 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     between iterations, the adjustment is stopped as diverging (PAT-B's rule).
     The solver orders the unknowns once (``ordering``: reuse an earlier adjustment's,
     whose sparsity pattern covers this one) and computes the selected inverse only for
-    the final statistics. Raises AdjustmentError / DatumDefect (exit code 3).
+    the final statistics. ``sigma_scale``: factors on the a priori sigmas, one per
+    observation (a correlated cluster's covariance scales with them; variance
+    components). Raises AdjustmentError / DatumDefect (exit code 3).
     """
     options = options or AdjustOptions()
     obs = model.observations
@@ -278,7 +280,13 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         bad = int(np.flatnonzero(~(obs.sigma > 0) | ~np.isfinite(obs.sigma))[0])
         raise AdjustmentError(f"{obs.label(bad)}: a priori sigma must be positive and finite")
     active = obs.active.copy()
-    weighting = Weights(obs.sigma, active, sigma0, model.covariance_blocks)
+    sigma, blocks = obs.sigma, model.covariance_blocks
+    if sigma_scale is not None:
+        scale = np.asarray(sigma_scale, float)
+        sigma = sigma * scale
+        blocks = tuple((idx, np.asarray(cov, float) * np.outer(scale[np.asarray(idx)], scale[np.asarray(idx)]))
+                       for idx, cov in blocks)
+    weighting = Weights(sigma, active, sigma0, blocks)
     nominal = weighting.nominal
     p = weighting.diagonal
     pmat = weighting.matrix()

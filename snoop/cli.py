@@ -30,8 +30,10 @@ from snoop.output.compare import compare, print_comparison
 from snoop.output.history import print_batch_table, print_screening
 from snoop.output.json import adjust_document, batch_document, screening_document, write_json
 from snoop.output.text import adjustment_tables
+from snoop.output.variance import variance_table
 from snoop.screening import ScreenSettings, Strategy, Unit
 from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
+from snoop.variance import estimate_variance_components
 
 EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT, EXIT_INTERNAL = 0, 1, 2, 3, 4
 SCREENING_VERBS = ("screen", "report", "compare")
@@ -120,6 +122,13 @@ def _add_test_options(p):
                    help=f"level of the global test (default {d.alpha_global:g})")
 
 
+def _add_variance_option(p):
+    p.add_argument("--variance-components", action="store_true",
+                   help="estimate a variance factor per observation group (kind; image points by mark class: "
+                        "Foerstner's estimator, iterated) and print it with its sigma; screen: in the clean "
+                        "solution")
+
+
 def _add_screening_options(p):
     d = ScreenSettings()
     p.add_argument("paths", nargs="*", metavar="PATH",
@@ -148,6 +157,10 @@ def _add_screening_options(p):
     p.add_argument("--exact", action="store_true",
                    help="the reference loop: rebuild the model and adjust it from scratch after every "
                         "elimination (slow; the default makes eliminations as low-rank weight edits)")
+    p.add_argument("--no-hypotheses", action="store_true",
+                   help="test single observations and points only, no systematic errors (image and marks "
+                        "shifts, control points as a whole, deformed models)")
+    _add_variance_option(p)
     _add_reading_options(p)
     _add_test_options(p)
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1; "
@@ -179,6 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gama", action="store_true",
                    help="networks: every observation in GNU Gama's conventions beside snoop's (f = 100 (1 - "
                         "sqrt(1 - r)), |std-residual| with Gama's m0, err-obs), to check against gama-local")
+    _add_variance_option(p)
     _add_reading_options(p)
     _add_test_options(p)
 
@@ -201,7 +215,8 @@ def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
                           min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
                           correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
                           reinstate=not args.keep_out, alpha_global=args.alpha_global,
-                          keep_runs=keep_runs, exact=args.exact).validate()
+                          keep_runs=keep_runs, exact=args.exact, hypotheses=not args.no_hypotheses,
+                          variance_components=args.variance_components).validate()
 
 
 def read_options_from_args(args) -> registry.ReadOptions:
@@ -232,9 +247,13 @@ def cmd_adjust(args, console) -> int:
             console.print(text, highlight=False, markup=False)
     for item in adjustment_tables(result, BMethod(args.alpha0, args.power), args.worst, args.alpha_global):
         console.print(item)
+    variance = None
+    if args.variance_components:
+        variance = estimate_variance_components(model, case.sigma0, x0=result.x)
+        console.print(variance_table(variance))
     if args.json:
         settings = {"alpha0": args.alpha0, "power": args.power, "alpha_global": args.alpha_global}
-        write_json(adjust_document(case, model, result, settings, presenter), args.json)
+        write_json(adjust_document(case, model, result, settings, presenter, variance), args.json)
     return EXIT_OK
 
 
@@ -298,7 +317,7 @@ def cmd_screening(args, console) -> int:
         codes.append(sr.exit_code)
         rows.append({"path": job.path, "result": sr, "exit_code": sr.exit_code})
         if args.clean_out:
-            out = registry.write_case(sr.final_case, _output_dir(Path(args.clean_out), job.path, several))
+            out = registry.write_case(sr.cleaned_case, _output_dir(Path(args.clean_out), job.path, several))
             console.print(f"cleaned case written to {out}", highlight=False)
         if report_dir:
             from snoop.output.html import write_report    # matplotlib: the optional extra "report"

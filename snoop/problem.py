@@ -73,6 +73,7 @@ class Action(StrEnum):
     WEIGHT_0 = "weight-0"     # a control point (or observed parameter) goes to weight 0: a check value
     DETACH = "detach"         # a tie measurement becomes a single point (PAT-M renumbering)
     REMOVE = "remove"         # the observation leaves the adjustment, still listed with its discrepancy
+    ACCOMMODATE = "accommodate"   # a systematic error (Hypothesis): its parameters join the model
 
 
 KIND_PRIORITY_UNKNOWN = 9     # priority of a kind given as a plain string
@@ -124,6 +125,7 @@ class Elimination:
     code: str | None = None
     reinstated_after_run: int | None = None
     final: bool = False
+    hypothesis: dict | None = None     # kind "hypothesis": type, members, estimate, sigma, rivals
 
     @property
     def label(self) -> str:
@@ -136,6 +138,42 @@ class Elimination:
 
     def same_unit(self, kind, group, point) -> bool:
         return (self.kind, self.group, self.point) == (kind, group, point)
+
+
+class HypothesisKind(ObservationKind):
+    """What the history calls an accepted systematic error (its label: the hypothesis'
+    own, then its kind: ``image 12 (image-shift)``)."""
+
+    HYPOTHESIS = ("hypothesis", 8, "{point} ({group})")
+
+
+@dataclass
+class Hypothesis:
+    """A systematic error the data may show, beyond one observation or one point: a
+    bias C nabla on the computed values, b parameters. ``key`` names it for good
+    (kind, label); ``rows`` are the observations it touches; ``columns`` is C (n x b,
+    units of the observations per unit of the parameter); ``names`` the parameters
+    (``dx``, ``dy``; ``X``, ``Y``, ``Z``; ``affinity``, ``shear``) and ``unit`` theirs
+    (SI: m, or 1 for a scale); ``display`` how listings print them.
+    Accepting it adds the b parameters to the model (the error is accommodated, not
+    removed observation by observation)."""
+
+    kind: str                    # "image-shift", "marks-shift", "control-point", "model-deformation", ...
+    label: str                   # "image 12", "manual marks of image 12", "control point 1004", "model 35"
+    rows: np.ndarray
+    columns: sp.csr_matrix
+    names: tuple
+    unit: str = ""
+    display: tuple = (1.0, "")   # (factor, label) for listings: the estimate times factor, in label
+    subject: str = ""            # what it concerns in the case: the image, point or model id
+
+    @property
+    def key(self) -> tuple:
+        return (self.kind, self.label)
+
+    @property
+    def dimension(self) -> int:
+        return self.columns.shape[1]
 
 
 # -- tables ---------------------------------------------------------------------------
@@ -240,6 +278,24 @@ class FunctionalModel:
     def elimination_action(self, kind, group, point, component) -> Action | None:
         """How a unit (its kind, group, point and tested components) is eliminated, or
         None when it cannot be (a constraint, an observation the model cannot drop)."""
+        return None
+
+    def hypotheses(self, x: np.ndarray) -> list:
+        """The systematic errors this model can test at x (:class:`Hypothesis`), beyond
+        single observations and points; the default: none."""
+        return []
+
+    def variance_groups(self) -> np.ndarray:
+        """The observation group of every row for variance component estimation (a
+        string; "" for rows that belong to none: constraints). The default: the kind."""
+        obs = self.observations
+        return np.where(obs.constraint, "", np.array([str(k) for k in obs.kind], dtype=object))
+
+    def corrected_case(self, case, hypothesis: Hypothesis, estimate: np.ndarray):
+        """``case`` (this model's case, or one made from it) with the accommodated
+        systematic error ``hypothesis`` taken out of its data (``estimate``: the
+        hypothesis' parameters in the clean solution): the cleaned data a user adjusts
+        next. None when the case cannot express the correction."""
         return None
 
     def apply_edit(self, case, elimination: Elimination, undo: bool = False):

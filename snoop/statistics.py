@@ -252,6 +252,23 @@ def correlation_column_correlated(result, j: int) -> np.ndarray:
 
 
 # -- groups (test units) -----------------------------------------------------------
+def discrepancy_cofactor(result, rows) -> np.ndarray:
+    """Cofactor of the discrepancies of the eliminated (weight 0) observations ``rows``
+    against the solution: K = Q_ll + A_rows Qxx A_rows' (m x m, one solve with m
+    right-hand sides; rows in any part of the block). Their joint test is
+    T = d' K^-1 d / (m sigma0^2) with d their discrepancies (``result.v``)."""
+    rows = np.asarray(rows, np.int64)
+    z = result.normal_equations.solve_rows(rows, result.jacobian)
+    h = np.asarray(result.jacobian[rows] @ z)
+    ii, jj = np.meshgrid(rows, rows, indexing="ij")
+    if result.correlated:
+        q = result.weighting.cofactor_pairs(ii.ravel(), jj.ravel()).reshape(len(rows), len(rows))
+    else:
+        q = np.diag(1.0 / result.nominal_weights[rows])
+    k = q + h
+    return 0.5 * (k + k.T)
+
+
 @dataclass
 class UnitTests:
     """Tests of groups of observations (a point's coordinates), one row per unit."""

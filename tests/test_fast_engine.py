@@ -159,3 +159,38 @@ def test_networks_with_several_blunders_and_correlated_vectors(tmp_path):
     exact, fast = _both(read_gama_case(gnss.write(tmp_path / "gnss.gkf")))
     assert fast.final_result.correlated and len(fast.kept_out) >= 2
     assert_same(exact, fast)
+
+
+def test_an_edit_whose_refactorisation_fails_is_undone(tmp_path, monkeypatch):
+    """When the refactorisation after an edit fails (a diverging Gauss-Newton, a datum
+    defect the low-rank step did not see), the edit is undone: the engine is as before
+    (its case, weights and solution), the loop records a refusal, and the next edit works."""
+    from snoop.errors import AdjustmentError
+    from snoop.problem import Elimination
+    from snoop.registry import build_model
+    case = _aerial(1, tmp_path)
+    engine = FastEngine(case, build_model, None)
+    computed0, active0 = engine.computed.copy(), engine.model.observations.active.copy()
+    ip = case.image_points[10]
+    original = FastEngine._after_edit
+
+    def failing(self):
+        raise AdjustmentError("adjustment diverges (planted)")
+
+    monkeypatch.setattr(FastEngine, "_after_edit", failing)
+    with pytest.raises(AdjustmentError):
+        engine.eliminate(Elimination("image-point", ip.image, ip.point, "xy", "remove"))
+    assert engine.case is case and np.array_equal(engine.model.observations.active, active0)
+    sigma = engine.model.observations.sigma
+    assert np.max(np.abs(engine.computed - computed0) / sigma) < 1e-3 and engine.base is not None   # re-converged
+    monkeypatch.setattr(FastEngine, "_after_edit", original)
+    engine.eliminate(Elimination("image-point", ip.image, ip.point, "xy", "remove"))
+    assert engine.model.observations.active.sum() == active0.sum() - 2
+    from snoop.screening.eliminate import try_eliminate  # the loop's view: a refusal, not a crash
+    monkeypatch.setattr(FastEngine, "_after_edit", failing)
+    from snoop.screening.testing import test_all
+    settings = ScreenSettings().validate()
+    tests = test_all(engine.model, engine.result, settings)
+    unit = next(u for u in tests.active_significant() or [tests.row(0)])
+    made, why = try_eliminate(engine, engine.result, tests, unit, 1, settings)
+    assert made is None and "adjustment fails without it" in why

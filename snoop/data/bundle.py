@@ -137,6 +137,7 @@ class ImagePoint:
     file: str = ""
     line: int | None = None
     removed: bool = False    # eliminated by screening: listed, not an observation
+    mark_class: str = ""     # how it was measured, where the reader knows ("manual", "automatic", ...)
 
 
 @dataclass
@@ -276,6 +277,34 @@ class BundleCase:
     def revert(self, e: Elimination) -> "BundleCase":
         """A new case with ``e`` undone."""
         return self._change(e, undo=True)
+
+    def shifted(self, indices, dx: float, dy: float) -> "BundleCase":
+        """A new case with the image points ``indices`` (into ``image_points``) corrected
+        by (-dx, -dy) metres of metric image coordinates, in their file's numbers too
+        (``raw``: the file's scale, and for CCD cameras its pixels and row direction):
+        a systematic offset of the measurements taken out of the data."""
+        new = copy.copy(self)
+        pts = list(self.image_points)
+        for k in indices:
+            ip = pts[k]
+            cam = self.cameras[self.images[ip.image].camera]
+            if cam.type == "ccd":
+                dcol, drow = dx / (ip.scale * cam.pixel_size[0]), -dy / (ip.scale * cam.pixel_size[1])
+            else:
+                dcol, drow = dx / ip.scale, dy / ip.scale
+            raw = (ip.raw[0] - dcol, ip.raw[1] - drow) + tuple(ip.raw[2:])
+            pts[k] = replace(ip, x=ip.x - dx, y=ip.y - dy, raw=raw)
+        new.image_points = pts
+        return new
+
+    def freed(self, point: str) -> "BundleCase":
+        """A new case in which control point ``point`` is a check point (its given
+        coordinates are kept and compared, not used): its coordinates are estimated."""
+        new = copy.copy(self)
+        checks = {p: set(c) for p, c in self.check_components.items()}
+        checks[point] = set(range(3))
+        new.check_components = checks
+        return new
 
     def _change(self, e: Elimination, undo: bool) -> "BundleCase":
         new = copy.copy(self)

@@ -642,6 +642,94 @@ class BundleBlockModel(FunctionalModel):
         self.case = case
         return rows
 
+    def hypotheses(self, x):
+        """A shift (dx, dy) of every image, and of every class of its marks (the reader's
+        mark classes, control points, check points) that is not the whole image; a fixed
+        control point seen in three or more images, freed (bias on its fixed coordinates,
+        C = df/dX)."""
+        from snoop.problem import Hypothesis
+        obs = self.observations
+        m = len(self.obs_rows)
+        n = len(obs)
+        out = []
+        if not m:
+            return out
+        ips = [self.case.image_points[k] for k in self.obs_rows]
+        by_image = defaultdict(list)
+        for t, ip in enumerate(ips):
+            by_image[ip.image].append(t)
+        classes = [ip.mark_class or "" for ip in ips]
+        types = [self.point_type(ip.point) for ip in ips]
+
+        def shift(ts, kind, label, image):
+            ts = np.asarray(ts, np.int64)
+            k = len(ts)
+            rows = np.concatenate([2 * ts, 2 * ts + 1])
+            c = sp.csr_matrix((np.ones(2 * k), (rows, np.repeat([0, 1], k))), shape=(n, 2))
+            return Hypothesis(kind, label, rows, c, ("dx", "dy"), "m", tuple(self.display_scale), image)
+
+        for img, ts in by_image.items():
+            if len(ts) < 3:
+                continue
+            out.append(shift(ts, "image-shift", f"image {img}", img))
+            groups = defaultdict(list)
+            for t in ts:
+                if classes[t]:
+                    groups[f"{classes[t]} marks"].append(t)
+                if types[t] == "co":
+                    groups["control points"].append(t)
+                elif types[t] == "ch":
+                    groups["check points"].append(t)
+            for cls, sub in groups.items():
+                if 2 <= len(sub) < len(ts):
+                    out.append(shift(sub, "marks-shift", f"{cls} in image {img}", img))
+        rr, _, x0, _ = self._rotations(x)
+        pts = self.full_points(x)
+        for p in self.point_ids:
+            fixed = [k for k in range(3) if self.point_state[p][k] == "fixed"]
+            j = self.point_index[p]
+            ts = np.flatnonzero(self._img_point == j)
+            if not fixed or len(ts) < 3:
+                continue
+            st = self._img_station[ts]
+            r = rr[st]
+            d = pts[j] - x0[st]
+            q = np.einsum("mji,mj->mi", r, d)
+            c = self._c[ts]
+            gx = np.column_stack([-c / q[:, 2], np.zeros(len(ts)), c * q[:, 0] / q[:, 2] ** 2])
+            gy = np.column_stack([np.zeros(len(ts)), -c / q[:, 2], c * q[:, 1] / q[:, 2] ** 2])
+            dxd = np.einsum("mij,mj->mi", r, gx)[:, fixed]
+            dyd = np.einsum("mij,mj->mi", r, gy)[:, fixed]
+            rows = np.concatenate([2 * ts, 2 * ts + 1])
+            cols = np.tile(np.arange(len(fixed)), 2 * len(ts))
+            vals = np.concatenate([dxd.ravel(), dyd.ravel()])
+            rr_rows = np.repeat(rows, len(fixed))
+            cmat = sp.csr_matrix((vals, (rr_rows, cols)), shape=(n, len(fixed)))
+            out.append(Hypothesis("control-point", f"control point {p}", rows, cmat,
+                                  tuple("XYZ"[k] for k in fixed), "m", (1.0, "m"), p))
+        return out
+
+    def variance_groups(self):
+        """Image points by their mark class where the reader knows it ("image-point
+        manual", "image-point automatic"), else by kind."""
+        groups = super().variance_groups()
+        for t, k in enumerate(self.obs_rows):
+            cls = self.case.image_points[k].mark_class
+            if cls:
+                groups[2 * t] = groups[2 * t + 1] = f"{BundleKind.IMAGE_POINT} {cls}"
+        return groups
+
+    def corrected_case(self, case, hypothesis, estimate):
+        """Shifts: the member image points corrected by the estimated offset; a freed
+        control point: a check point."""
+        if hypothesis.kind in ("image-shift", "marks-shift"):
+            rows = np.asarray(hypothesis.rows, np.int64)
+            indices = sorted({self.obs_rows[int(t)] for t in rows // 2})
+            return case.shifted(indices, float(estimate[0]), float(estimate[1]))
+        if hypothesis.kind == "control-point":
+            return case.freed(hypothesis.subject)
+        return None
+
     def snapshot(self):
         new = super().snapshot()
         new.point_state, new.point_sigma = dict(self.point_state), dict(self.point_sigma)

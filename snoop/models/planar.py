@@ -25,6 +25,7 @@ everything reported is in the input's coordinates.
 from __future__ import annotations
 
 from collections import Counter, defaultdict
+from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -186,6 +187,45 @@ class PlanarBlockModel(FunctionalModel):
         new = super().snapshot()
         new.control = dict(self.control)
         return new
+
+    def hypotheses(self, x):
+        """Every model with three or more points, deformed beyond its similarity: an
+        affinity e1 (dx = e1 x, dy = -e1 y) and a shear e2 (dx = e2 y, dy = e2 x) of its
+        reduced model coordinates, mapped through the model's similarity at x."""
+        from snoop.problem import Hypothesis
+        n = len(self.observations)
+        rows_x = self.observation_of_measurement[:, 0]
+        out = []
+        for k, mid in enumerate(self.model_ids):
+            meas = np.flatnonzero((self.measurement_model == k) & (rows_x >= 0))
+            if len(meas) < 3:
+                continue
+            a, b = x[4 * k], x[4 * k + 1]
+            xr, yr = self.reduced_xy[meas, 0], self.reduced_xy[meas, 1]
+            rx, ry = rows_x[meas], rows_x[meas] + 1
+            # the computed values move with the model coordinates (seed 002's observation
+            # equations): nabla is the deformation of the measured model coordinates
+            vals = np.concatenate([a * xr + b * yr, b * xr - a * yr,       # affinity
+                                   a * yr - b * xr, b * yr + a * xr])      # shear
+            rows = np.concatenate([rx, ry, rx, ry])
+            cols = np.repeat([0, 0, 1, 1], len(meas))
+            c = sp.csr_matrix((vals, (rows, cols)), shape=(n, 2))
+            out.append(Hypothesis("model-deformation", f"model {mid}", np.concatenate([rx, ry]), c,
+                                  ("affinity", "shear"), "1", (1e6, "ppm"), mid))
+        return out
+
+    def corrected_case(self, case, hypothesis, estimate):
+        """A deformed model: its measured coordinates corrected by the estimated affinity
+        e1 and shear e2 about the model's centroid (dx = e1 x + e2 y, dy = -e1 y + e2 x
+        taken off)."""
+        if hypothesis.kind != "model-deformation":
+            return None
+        e1, e2 = float(estimate[0]), float(estimate[1])
+        k = self.model_ids.index(hypothesis.subject)
+        cx, cy = self.model_centroid[k]
+        ms = [replace(m, x=m.x - (e1 * (m.x - cx) + e2 * (m.y - cy)), y=m.y - (-e1 * (m.y - cy) + e2 * (m.x - cx)))
+              if m.model == hypothesis.subject else m for m in case.measurements]
+        return case.copy(measurements=ms)
 
     def elimination_action(self, kind, group, point, component):
         """Seed 002: a control point goes to weight group 2 (weight 0), a tie point

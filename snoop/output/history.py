@@ -61,7 +61,35 @@ def retest_table(sr) -> Table:
                   "-" if u is None else ("yes" if u.significant else "no"),
                   f"{_f(None if u is None else k * u.nabla)} ({'' if u is None else u.dominant})",
                   _f(None if u is None else u.redundancy_number, 2),
-                  "put back" if e.reinstated else "kept out")
+                  "put back" if e.reinstated else
+                  ("kept out" if rt.joint is None else
+                   f"kept out: jointly significant with {len(rt.joint['members']) - 1} dependent "
+                   f"({rt.joint['statistic']:.2f}/{rt.joint['critical']:.2f})"))
+    return t
+
+
+def hypothesis_table(sr) -> Table | None:
+    """The systematic errors accommodated: estimate and sigma in the clean solution,
+    their re-test there, their rivals."""
+    rows = [(e, rt) for e in sr.kept_out if e.hypothesis is not None
+            for rt in [next((r for r in sr.retests if r.elimination is e), None)]]
+    if not rows:
+        return None
+    t = Table(title="systematic errors accommodated (hypotheses; estimates in the clean solution)")
+    for col in ("run", "hypothesis", "observations", "estimate +- sigma", "stat/crit", "clean re-test",
+                "cannot be told apart from"):
+        t.add_column(col, justify="left" if col in ("hypothesis", "estimate +- sigma",
+                                                    "cannot be told apart from") else "right")
+    for e, rt in rows:
+        h = e.hypothesis
+        k, unit = h.get("display", (1.0, h["unit"]))
+        est = ", ".join(f"{n} {_f(k * v, 2)} +- {_f(k * s, 2)}"
+                        for n, v, s in zip(h["parameters"], h["estimate"], h["sigma"]))
+        u = None if rt is None else rt.unit
+        re = "-" if u is None else f"{u.statistic:.2f}/{u.critical:.2f} " + ("yes" if u.significant else "no")
+        t.add_row(str(e.run), f"{h['label']} ({h['type']})", str(h["observations"]), f"{est} {unit}",
+                  f"{e.statistic:.2f}/{e.critical:.2f}", re,
+                  ", ".join(f"{r['label']} (rho {r['rho']:.2f})" for r in h.get("rivals", [])) or "-")
     return t
 
 
@@ -100,6 +128,12 @@ def print_screening(sr, console) -> None:
         console.print(elimination_table(sr))
     if sr.retests:
         console.print(retest_table(sr))
+    t = hypothesis_table(sr)
+    if t is not None:
+        console.print(t)
+    if sr.variance_components is not None:
+        from snoop.output.variance import variance_table
+        console.print(variance_table(sr.variance_components, "variance components of the clean solution"))
     for line in ambiguity_lines(sr):
         console.print(f"[yellow]ambiguous:[/yellow] {line}")
     t = not_checkable_table(sr)

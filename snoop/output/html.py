@@ -29,8 +29,8 @@ from rich.text import Text
 
 from snoop.io.manual import ManualLog, read_manual_log
 from snoop.output.compare import Comparison, Tab, compare, comparison_tables, run_views
-from snoop.output.history import (ambiguity_lines, elimination_table, history_table, not_checkable_table,
-                                  retest_table)
+from snoop.output.history import (ambiguity_lines, elimination_table, history_table, hypothesis_table,
+                                  not_checkable_table, retest_table)
 from snoop.output.json import screening_document, write_json
 from snoop.output.patm import modern_listing, modern_rows
 from snoop.output.presenter import Presenter
@@ -163,6 +163,12 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
         h.blocks.append("After the loop every eliminated observation is tested again against the clean "
                         "solution (leave one out); its estimated error is the discrepancy.")
         h.blocks.append(tab_from_rich(retest_table(sr)))
+    ht = hypothesis_table(sr)
+    if ht is not None:
+        h.blocks.append("Systematic errors: a hypothesis that explains more than any single observation "
+                        "(its test against its dimension's critical value) is accommodated: its parameters "
+                        "join the model instead of its observations being removed one by one.")
+        h.blocks.append(tab_from_rich(ht))
     for line in ambiguity_lines(sr):
         h.blocks.append(f"ambiguous: {line}")
     nc = not_checkable_table(sr)

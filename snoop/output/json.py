@@ -91,14 +91,17 @@ def final_document(model, result, presenter, bmethod: BMethod = BMethod(), statu
     return rec
 
 
-def adjust_document(case, model, result, settings: dict, presenter) -> dict:
-    """The JSON of ``snoop adjust``: one run, no eliminations."""
+def adjust_document(case, model, result, settings: dict, presenter, variance=None) -> dict:
+    """The JSON of ``snoop adjust``: one run, no eliminations (``variance``: the
+    variance components, when estimated)."""
+    final = final_document(model, result, presenter, BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)))
+    if variance is not None:
+        from snoop.output.variance import variance_record
+        final["variance_components"] = variance_record(variance)
     return clean({"schema": SCHEMA, "case": case.name, "model": case.model_type,
                   "settings": settings, "warnings": list(model.warnings),
                   "runs": [run_document(1, result, settings.get("alpha_global", 0.05))],
-                  "eliminations": [],
-                  "final": final_document(model, result, presenter,
-                                          BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)))})
+                  "eliminations": [], "final": final})
 
 
 def elimination_record(e: Elimination, extra: dict | None = None) -> dict:
@@ -113,6 +116,8 @@ def elimination_record(e: Elimination, extra: dict | None = None) -> dict:
         rec["new_point"] = e.new_point
     if e.reinstated_after_run is not None:
         rec["reinstated_after_run"] = e.reinstated_after_run
+    if e.hypothesis is not None:
+        rec["hypothesis"] = {k: v for k, v in e.hypothesis.items() if k != "display"}
     if extra:
         rec.update(extra)
     return rec
@@ -124,10 +129,35 @@ def retest_record(rt) -> dict:
         return {"kind": e.kind, "group": e.group, "point": e.point, "component": e.component,
                 "statistic": None, "critical": None, "significant": None, "nabla": None,
                 "note": "not testable in the clean solution", "reinstated": rt.reinstated}
-    return {"kind": e.kind, "group": e.group, "point": e.point, "listed_as": u.point, "component": e.component,
-            "statistic": u.statistic, "critical": u.critical, "significant": bool(u.significant), "w": u.w,
-            "nabla": u.nabla, "dominant_component": u.dominant, "redundancy_number": u.redundancy_number,
-            "alpha": rt.alpha, "reinstated": rt.reinstated}
+    rec = {"kind": e.kind, "group": e.group, "point": e.point, "listed_as": u.point, "component": e.component,
+           "statistic": u.statistic, "critical": u.critical, "significant": bool(u.significant), "w": u.w,
+           "nabla": u.nabla, "dominant_component": u.dominant, "redundancy_number": u.redundancy_number,
+           "alpha": rt.alpha, "reinstated": rt.reinstated}
+    if u.estimate is not None:
+        rec["estimate"], rec["sigma"] = list(u.estimate), list(u.estimate_sigma)
+    if rt.joint is not None:
+        rec["joint"] = rt.joint
+    return rec
+
+
+def hypothesis_records(sr) -> list:
+    """The systematic errors accommodated in the clean solution: their estimates and
+    sigmas there, and their re-test."""
+    retest = {id(rt.elimination): rt for rt in sr.retests}
+    out = []
+    for e in sr.kept_out:
+        if e.hypothesis is None:
+            continue
+        h = e.hypothesis
+        rt = retest.get(id(e))
+        u = None if rt is None else rt.unit
+        out.append({"type": h["type"], "label": h["label"], "parameters": h["parameters"], "unit": h["unit"],
+                    "estimate": h["estimate"], "sigma": h["sigma"], "observations": h["observations"],
+                    "run": e.run, "statistic": None if u is None else u.statistic,
+                    "critical": None if u is None else u.critical,
+                    "significant": None if u is None else bool(u.significant),
+                    "rivals": [r["label"] for r in h.get("rivals", [])]})
+    return out
 
 
 def observation_status(sr) -> list:
@@ -161,11 +191,16 @@ def screening_document(sr, presenter) -> dict:
             "refused": [{"unit": a, "reason": b} for a, b in rec.refused],
             "not_checkable": [{**u.describe(), "redundancy_number": u.redundancy_number, "mdb": u.mdb}
                               for u in rec.not_checkable],
-            "waiting": rec.waiting, "reinstated": rec.reinstated, "parts": rec.parts})
+            "waiting": rec.waiting, "reinstated": rec.reinstated, "parts": rec.parts,
+            "hypotheses": rec.hypotheses})
     final = final_document(sr.final_model, sr.final_result, presenter, sr.settings.bmethod(),
                            status=observation_status(sr))
     final["global_test"] = global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
                                        sr.final_result.redundancy, sr.settings.alpha_global)
+    final["hypotheses"] = hypothesis_records(sr)
+    if sr.variance_components is not None:
+        from snoop.output.variance import variance_record
+        final["variance_components"] = variance_record(sr.variance_components)
     doc = {"schema": SCHEMA, "case": sr.case_name, "model": sr.model_type, "settings": asdict(sr.settings),
            "warnings": sr.warnings, "runs": runs,
            "eliminations": [elim(e) for e in sr.kept_out],

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from snoop.errors import DatumDefect
+from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
@@ -55,3 +55,5 @@ def try_eliminate(engine, result, tests: RunTests, unit: UnitResult, run: int, s
         return engine.eliminate(elim), None
     except DatumDefect as exc:
         return None, f"would leave the block undetermined: {exc}"
+    except AdjustmentError as exc:
+        return None, f"the adjustment fails without it: {exc}"

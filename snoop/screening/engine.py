@@ -29,11 +29,29 @@ class ExactEngine:
         self.build_model = build_model
         self.options = options
         self.case = case
+        self.accepted = []               # keys of accommodated hypotheses
         self.model, self.result = self._adjust(case)
 
-    def _adjust(self, case):
+    def _adjust(self, case, accepted=None):
         model = self.build_model(case)
+        keys = self.accepted if accepted is None else accepted
+        if keys:
+            from snoop.screening.hypotheses import AugmentedModel
+            available = {h.key: h for h in model.hypotheses(model.parameters.initial)}
+            model = AugmentedModel(model, [available[k] for k in keys if k in available])
         return model, adjust(model, case.sigma0, self.options)
+
+    def accommodate(self, hypothesis) -> None:
+        """Add the parameters of ``hypothesis`` to the model (AdjustmentError: nothing changes)."""
+        keys = self.accepted + [hypothesis.key]
+        self.model, self.result = self._adjust(self.case, keys)
+        self.accepted = keys
+
+    def release(self, hypothesis) -> None:
+        """Take the parameters of an accommodated ``hypothesis`` out of the model again."""
+        keys = [k for k in self.accepted if k != hypothesis.key]
+        self.model, self.result = self._adjust(self.case, keys)
+        self.accepted = keys
 
     def eliminate(self, elimination: Elimination) -> Elimination:
         """Make ``elimination``; returns it as made (a detached point's new number).

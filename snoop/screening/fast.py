@@ -309,7 +309,7 @@ class FastEngine:
     def _edit(self, case, elimination: Elimination, undo: bool) -> None:
         """Make an edit in place with a low-rank step, or rebuild when the structure
         changes; DatumDefect (state unchanged) when it would leave the block undetermined."""
-        old_case = self.case
+        old_case, x_old = self.case, self.x.copy()
         p_old = self._weights()
         rows = self.model.apply_edit(case, elimination, undo)
         if rows is None:
@@ -322,12 +322,25 @@ class FastEngine:
             self._rebuild(case)        # the exact path decides: a new structure, or a datum defect
             return
         self.case = case
-        self._after_edit()
+        try:
+            self._after_edit()
+        except AdjustmentError:
+            # the refactorisation found what the low-rank step did not (a datum defect, a
+            # diverging Gauss-Newton): undo, as before the edit
+            self.model.apply_edit(old_case, elimination, not undo)
+            self.case = old_case
+            self._refactor(x_old)
+            raise
 
     def _rebuild(self, case) -> None:
         """Build the model again from ``case``, warm-started from the current solution
         (unknowns matched by their labels)."""
         model = self.build_model(case)
+        from snoop.screening.hypotheses import AugmentedModel
+        if isinstance(self.model, AugmentedModel):        # accommodated hypotheses stay
+            keys = [h.key for h in self.model.accepted]
+            available = {h.key: h for h in model.hypotheses(model.parameters.initial)}
+            model = AugmentedModel(model, [available[k] for k in keys if k in available])
         labels = {self.model.parameters.label(j): j for j in range(len(self.model.parameters))}
         x0 = np.asarray(model.parameters.initial, float).copy()
         for j in range(len(model.parameters)):
@@ -340,7 +353,40 @@ class FastEngine:
             self._refactor(x0)
         except AdjustmentError:
             self.model, self.case, self.ordering = old
+            self._refactor(self.x)       # the failed attempt freed the base: make it again, as before the edit
             raise
+
+    def accommodate(self, hypothesis) -> None:
+        """Add the parameters of ``hypothesis`` to the model (a structure change: the
+        model is wrapped anew and refactorised, warm; AdjustmentError: nothing changes)."""
+        from snoop.screening.hypotheses import AugmentedModel
+        base = self.model.base if isinstance(self.model, AugmentedModel) else self.model
+        accepted = (self.model.accepted if isinstance(self.model, AugmentedModel) else []) + [hypothesis]
+        old = (self.model, self.ordering, self.x)
+        x0 = np.concatenate([self.x, np.zeros(hypothesis.dimension)])
+        self.model, self.ordering = AugmentedModel(base, accepted), None
+        try:
+            self._refactor(x0)
+        except AdjustmentError:
+            self.model, self.ordering, self.x = old
+            self._refactor(self.x)
+            raise
+
+    def release(self, hypothesis) -> None:
+        """Take the parameters of an accommodated ``hypothesis`` out of the model again
+        (a structure change: refactorised, warm from the current solution)."""
+        from snoop.screening.hypotheses import AugmentedModel
+        model = self.model
+        keep, x0, k = [], [self.x[:model.u_base]], model.u_base
+        for h in model.accepted:
+            b = h.dimension
+            if h.key != hypothesis.key:
+                keep.append(h)
+                x0.append(self.x[k:k + b])
+            k += b
+        self.model = AugmentedModel(model.base, keep) if keep else model.base
+        self.ordering = None
+        self._refactor(np.concatenate(x0))
 
     def eliminate(self, elimination: Elimination) -> Elimination:
         case, made = self.case.apply(elimination)

@@ -37,15 +37,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from snoop.adjust import AdjustOptions
-from snoop.problem import Elimination
+from snoop.errors import AdjustmentError
+from snoop.problem import Action, Elimination, HypothesisKind
 from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
+from snoop.screening.hypotheses import retest_accommodated, rivals, test_hypotheses
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
-from snoop.statistics import UNCONTROLLED, correlation_column, global_test, normal_critical
+from snoop.statistics import (UNCONTROLLED, CriticalValues, Statistic, correlation_column, discrepancy_cofactor,
+                              global_test, normal_critical, observation_statistics)
+from snoop.variance import estimate_variance_components
 
 
 def screen(case, settings: ScreenSettings | None = None, *, build_model,
@@ -71,10 +75,18 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
     _loop(state, settings, Strategy.SCHNEIDER if settings.strategy == Strategy.SCHNEIDER else Strategy.ITERATIVE)
     engine.finalize()
     retests = _retest_and_reinstate(state, settings) if state.eliminations else []
+    variance = None
+    if settings.variance_components:
+        variance = estimate_variance_components(engine.model, engine.case.sigma0, options=options,
+                                                x0=engine.result.x)
     return ScreeningResult(case_name=case.name, model_type=case.model_type, settings=settings, runs=state.runs,
                            eliminations=state.eliminations, retests=retests, final_case=engine.case,
                            final_model=engine.model, final_result=engine.result, initial_case=case,
-                           danish_weights=danish_weights, warnings=warnings)
+                           danish_weights=danish_weights, warnings=warnings,
+                           cleaned_case=_cleaned_case(engine, state, warnings), variance_components=variance)
+
+
+JOINT_TEST_ENTRIES = 20_000_000   # re-test: the correlations of the units put back, while u x m stays below
 
 
 @dataclass
@@ -122,6 +134,13 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
         if limit_left is not None and limit_left <= 0:
             break
         candidates = ranked(tests.active_significant())
+        hypothesis = _best_hypothesis(engine, tests, settings, rec, candidates)
+        if hypothesis is not None:
+            elim = _accommodate(engine, hypothesis, rec.run)
+            if elim is not None:
+                rec.eliminated = [elim]
+                state.eliminations.append(elim)
+                continue
         if not candidates:
             break
         if strategy == Strategy.SCHNEIDER:
@@ -145,6 +164,47 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
             break
         rec.eliminated = made
         state.eliminations.extend(made)
+
+
+def _best_hypothesis(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list):
+    """The tested hypothesis that explains more than any single unit (its ratio the
+    largest and above 1), or None. The run records every hypothesis tested."""
+    if not settings.hypotheses:
+        return None
+    stats = observation_statistics(engine.result, settings.bmethod())
+    to_beat = candidates[0].ratio if candidates else 0.0
+    tested = test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat)
+    rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
+                       "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio} for t in tested]
+    if not tested or not tested[0].significant:
+        return None
+    best = tested[0]
+    if candidates and candidates[0].ratio >= best.ratio:
+        return None                       # a single unit explains as much: it goes first
+    best.rivals = rivals(best, tested)
+    return best
+
+
+def _accommodate(engine, test, run: int) -> Elimination | None:
+    """Accept a hypothesis: its parameters join the model; the record of the history."""
+    h = test.hypothesis
+    obs = engine.model.observations
+    members = sorted({obs.label(int(i)) for i in h.rows if obs.active[int(i)]})
+    try:
+        engine.accommodate(h)
+    except AdjustmentError:
+        return None
+    return Elimination(kind=HypothesisKind.HYPOTHESIS, group=h.kind, point=h.label, component="+".join(h.names),
+                       action=Action.ACCOMMODATE, statistic=test.statistic, critical=test.critical,
+                       ratio=test.ratio, run=run,
+                       ambiguous_with=[{"kind": "hypothesis", "group": r["kind"], "point": r["label"],
+                                        "component": "", "rho": r["rho"]} for r in test.rivals],
+                       hypothesis={"type": h.kind, "label": h.label, "parameters": list(h.names), "unit": h.unit,
+                                   "display": list(h.display),
+                                   "estimate": test.estimate.tolist(), "sigma": test.sigma.tolist(),
+                                   "estimate_when_accepted": test.estimate.tolist(),
+                                   "sigma_when_accepted": test.sigma.tolist(),
+                                   "observations": len(members), "members": members, "rivals": test.rivals})
 
 
 def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float) -> tuple[list, list]:
@@ -198,29 +258,82 @@ def _find_unit(units: list, e: Elimination) -> UnitResult | None:
     return None
 
 
+def _cleaned_case(engine, state: _State, warnings: list):
+    """The final case with the accommodated systematic errors taken out of its data
+    (the model's ``corrected_case``): what ``--clean-out`` writes."""
+    case = engine.case
+    accepted = {h.key: h for h in getattr(engine.model, "accepted", [])}
+    for e in state.eliminations:
+        if e.reinstated or e.kind != HypothesisKind.HYPOTHESIS:
+            continue
+        h = accepted.get(_hypothesis_key(e))
+        corrected = None if h is None else engine.model.corrected_case(case, h, np.asarray(e.hypothesis["estimate"]))
+        if corrected is None:
+            warnings.append(f"cleaned case: {e.hypothesis['label']} ({e.hypothesis['type']}) cannot be written "
+                            f"into the data; the cleaned case still contains it")
+            continue
+        case = corrected
+    return case
+
+
+def _hypothesis_key(e: Elimination) -> tuple:
+    return (e.hypothesis["type"], e.hypothesis["label"])
+
+
 def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
     """Re-test every eliminated unit against the clean solution (leave one out: its
-    discrepancy with the cofactor P^-1 + A Qxx A'), then put back what the clean
-    solution no longer rejects, or cannot test, and screen again one at a time: a unit
-    that masked a smaller error elsewhere (too many eliminations in one run) comes back
-    and the error it hid is found. Units eliminated again stay out for good. Returns
-    the re-tests of the first clean solution."""
+    discrepancy with the cofactor P^-1 + A Qxx A'), and every accommodated hypothesis
+    (its estimate against its cofactor); then put back what the clean solution no
+    longer rejects, or cannot test, and screen again: a unit that masked a smaller error
+    elsewhere (too many eliminations in one run) comes back and the error it hid is
+    found. Units that depend on each other (their discrepancies correlated, or the rays
+    of one point) are put back only as a group whose joint test passes: rays that are
+    each unremarkable but together wrong (a bad control point) stay out, instead of
+    coming back together and leaving again one by one. Units eliminated again stay out
+    for good. Returns the re-tests of the first clean solution."""
     engine = state.engine
 
     def retest_all():
         tests = test_all(engine.model, engine.result, settings, include_inactive=True)
         inactive = tests.inactive()
-        return [(e, _find_unit(inactive, e)) for e in state.eliminations if not e.reinstated], tests.alpha
+        hyp = retest_accommodated(engine.model, engine.result, settings, tests.tested)
+        found = []
+        for e in state.eliminations:
+            if e.reinstated:
+                continue
+            if e.kind == HypothesisKind.HYPOTHESIS:
+                u = hyp.get(_hypothesis_key(e))
+                if u is not None:
+                    e.hypothesis["estimate"] = u.estimate.tolist()
+                    e.hypothesis["sigma"] = u.estimate_sigma.tolist()
+                found.append((e, u))
+            else:
+                found.append((e, _find_unit(inactive, e)))
+        return found, tests
 
-    found, alpha = retest_all()
-    retests = [Retest(e, u, alpha) for e, u in found]
+    found, tests = retest_all()
+    retests = [Retest(e, u, tests.alpha) for e, u in found]
+    by_elimination = {id(rt.elimination): rt for rt in retests}
     if not settings.reinstate:
         return retests
     for _ in range(REINSTATEMENT_ROUNDS):
-        back = [e for e, u in found if not e.final and (u is None or not np.isfinite(u.ratio) or u.ratio <= 1.0)]
+        back = [(e, u) for e, u in found if not e.final and (u is None or not np.isfinite(u.ratio) or u.ratio <= 1.0)]
         if not back:
             break
-        put_back = engine.reinstate(back)
+        released = []
+        for e, _u in back:
+            if e.kind == HypothesisKind.HYPOTHESIS:
+                h = next(h for h in engine.model.accepted if h.key == _hypothesis_key(e))
+                engine.release(h)
+                released.append(e)
+        singles, held = _dependent_groups(engine.result, [(e, u) for e, u in back
+                                                          if e.kind != HypothesisKind.HYPOTHESIS],
+                                          settings, tests.tested)
+        for group, joint in held:
+            for e in group:
+                if id(e) in by_elimination and by_elimination[id(e)].joint is None:
+                    by_elimination[id(e)].joint = joint
+        put_back = released + (engine.reinstate(singles) if singles else [])
         if not put_back:
             break
         for e in put_back:
@@ -231,7 +344,90 @@ def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
         engine.finalize()
         for e in state.eliminations[before:]:
             e.final = True           # eliminated again, or newly found: stays out
-        found, alpha = retest_all()
+        found, tests = retest_all()
     for rt in retests:
         rt.reinstated = rt.elimination.reinstated
     return retests
+
+
+def _dependent_groups(result, back: list, settings: ScreenSettings, tested: int) -> tuple[list, list]:
+    """Split the units the clean solution no longer rejects (``back``: (elimination,
+    UnitResult or None)) into those put back and the groups held out. Two units depend
+    on each other when they are the same point (rays of one point in several images)
+    or their discrepancies correlate by at least ``correlation_limit``; a group of
+    dependent units is tested as a whole (T = d' K^-1 d / (m sigma0^2), K the cofactor
+    of its m discrepancies, at the run's family-wise level for dimension m) and put
+    back only when that test passes. Units the clean solution cannot test come back
+    one point at a time. Returns (eliminations to put back, [(group, joint-test
+    record)] held out)."""
+    testable = [(e, u) for e, u in back if u is not None and len(u.members)]
+    # units the clean solution cannot test (a point left with too few rays): the rays
+    # of one point come back together, one point per round
+    untestable = [e for e, u in back if not (u is not None and len(u.members))]
+    out = [e for e in untestable if e.listed_point == untestable[0].listed_point] if untestable else []
+    if len(testable) < 2:
+        return out + [e for e, _ in testable], []
+    rows = np.concatenate([np.asarray(u.members, np.int64) for _, u in testable])
+    owner = np.concatenate([np.full(len(u.members), k) for k, (_, u) in enumerate(testable)])
+    parent = list(range(len(testable)))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    by_point = {}
+    for k, (e, _u) in enumerate(testable):
+        by_point.setdefault(e.listed_point, []).append(k)
+    for ks in by_point.values():
+        for k in ks[1:]:
+            parent[find(k)] = find(ks[0])
+    cofactor = None
+    if len(rows) * result.u <= JOINT_TEST_ENTRIES:
+        cofactor = discrepancy_cofactor(result, rows)
+        d = np.sqrt(np.diag(cofactor))
+        rho = np.abs(cofactor / np.outer(d, d))
+        a, b = np.nonzero(np.triu(rho >= settings.correlation_limit, 1))
+        for i, j in zip(owner[a], owner[b]):
+            if i != j:
+                parent[find(int(i))] = find(int(j))
+    groups = {}
+    for k in range(len(testable)):
+        groups.setdefault(find(k), []).append(k)
+    levels = CriticalValues(settings.bmethod(), settings.familywise, tested)
+    held = []
+    for ks in groups.values():
+        if len(ks) == 1:
+            out.append(testable[ks[0]][0])
+            continue
+        sel = np.flatnonzero(np.isin(owner, ks))
+        k_g = cofactor[np.ix_(sel, sel)] if cofactor is not None else discrepancy_cofactor(result, rows[sel])
+        joint = _joint_test(result, rows[sel], k_g, settings, levels)
+        members = [testable[k][0] for k in ks]
+        if joint is not None and joint["significant"]:
+            joint["members"] = [e.label for e in members]
+            held.append((members, joint))
+        else:
+            out.extend(members)
+    return out, held
+
+
+def _joint_test(result, rows, cofactor, settings: ScreenSettings, levels) -> dict | None:
+    """The joint leave-out test of the discrepancies ``rows`` (cofactor ``cofactor``)."""
+    m = len(rows)
+    d = result.v[rows]
+    try:
+        quad = float(d @ np.linalg.solve(cofactor, d))
+    except np.linalg.LinAlgError:
+        return None
+    if settings.test == Statistic.W:
+        stat, crit = np.sqrt(max(quad / (m * result.sigma0_prior ** 2), 0.0)), levels.critical_w(m)
+    else:
+        s2 = float(result.sigma0_of_observation()[rows[0]]) ** 2
+        f = int(result.redundancy_of_observation()[rows[0]])
+        if not (np.isfinite(s2) and s2 > 0 and f > 0):
+            return None
+        stat, crit = np.sqrt(max(quad / m / s2, 0.0)), levels.critical_f(m, f)
+    return {"observations": m, "statistic": float(stat), "critical": float(crit), "ratio": float(stat / crit),
+            "significant": bool(stat > crit)}

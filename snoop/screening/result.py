@@ -36,6 +36,7 @@ class RunRecord:
     not_checkable: object = field(default_factory=list)  # units below the minimum redundancy (RunTests)
     waiting: list = field(default_factory=list)        # schneider: significant, left for the next run
     reinstated: list = field(default_factory=list)     # labels put back before this run
+    hypotheses: list = field(default_factory=list)     # the systematic errors tested in this run
     parts: list = field(default_factory=list)
     # with ScreenSettings.keep_runs: the run's functional model and adjustment (not in the JSON)
     model: object = field(default=None, repr=False, compare=False)
@@ -52,6 +53,7 @@ class Retest:
     unit: UnitResult | None
     alpha: float
     reinstated: bool = False
+    joint: dict | None = None     # individually passed, but held out with its dependent group (joint test)
 
     @property
     def significant(self) -> bool | None:
@@ -76,6 +78,12 @@ class ScreeningResult:
     initial_case: object
     danish_weights: list | None = None
     warnings: list = field(default_factory=list)
+    cleaned_case: object = None   # final_case with the accommodated systematic errors corrected in its data
+    variance_components: object = None   # snoop.variance.VarianceComponents of the clean solution, on request
+
+    def __post_init__(self):
+        if self.cleaned_case is None:
+            self.cleaned_case = self.final_case
 
     @property
     def kept_out(self) -> list:

@@ -24,7 +24,7 @@ AMBIGUITY_LIMIT = 0.95          # |rho| from which two tests cannot be told apar
 TIE_TOLERANCE = 1e-6            # ratios this close (relative) are the same test seen twice
 SCHNEIDER_CANDIDATES = 40       # schneider: the largest significant units considered per run (each
                                 # costs a correlation column, one solve); the rest wait
-REINSTATEMENT_ROUNDS = 3        # put back and screen again at most this often
+REINSTATEMENT_ROUNDS = 5        # put back and screen again at most this often
 DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustments
 DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
 DANISH_MIN_FACTOR = 1e-8        # smallest weight factor (keeps the weights finite)
@@ -55,6 +55,8 @@ class ScreenSettings:
     max_runs: int = MAX_RUNS
     keep_runs: bool = False               # keep each run's (model, result) on its RunRecord (reports)
     exact: bool = False                   # the reference loop: rebuild and re-adjust after every edit
+    hypotheses: bool = True               # test systematic errors (image shifts, control points, ...) too
+    variance_components: bool = False     # estimate a variance factor per observation group in the clean solution
 
     def __post_init__(self):
         self.strategy = _choice(Strategy, self.strategy, "strategy")

@@ -47,6 +47,8 @@ class UnitResult:
     dominant_index: int           # its observation index
     order: int                    # position in the model's observation order
     active: bool = True
+    estimate: object = None       # a hypothesis' re-test: its parameters' estimates (units of the parameters)
+    estimate_sigma: object = None  # ... and their standard deviations
 
     def describe(self) -> dict:
         return {"kind": self.kind, "group": self.group, "point": self.point, "component": self.component}

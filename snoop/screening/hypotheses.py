@@ -1,0 +1,340 @@
+"""*Test* and *decide*, beyond single observations: systematic errors as hypotheses.
+
+A model offers :class:`snoop.problem.Hypothesis` records (``FunctionalModel.hypotheses``):
+a bias C nabla on the computed values of a group of observations: a shift of one image,
+or of one class of its marks; a fixed control point that is wrong as a whole (freed, as
+if it were a new point); a planar model deformed beyond its similarity. Baarda's test of
+such a bias (Teunissen's generalised w-test):
+
+    u = C'P v,   G = C'P Qvv P C = C'PC - (A'PC)' Qxx (A'PC),   T = u' G^-1 u / (b sigma0^2)
+
+with estimate nabla = -G^-1 u (units of the parameters), T ~ chi2(b)/b under H0; with
+the tau test the external version F(b, f - b). The statistic on the |w| scale sqrt(T)
+is compared with the critical value of dimension b (the B-method level capped by the
+family-wise level over the run's unit tests and tested hypotheses), so that a
+hypothesis of many parameters must explain correspondingly more.
+
+Cost: b solves per hypothesis. A hypothesis is tested only when its observations
+suggest it and it could win: at least two of its test units have |w| above
+SUSPICIOUS_W, and its proxy ratio sqrt(T~) / critical (T~ the test as if its columns
+were uncorrelated with the rest: the coherent part of its residuals) reaches
+PROXY_MARGIN of the run's largest single ratio; of those, the MAX_TESTED with the
+largest proxy are tested exactly.
+Blocks without systematic errors cost almost nothing extra and their results do not
+change (a single blunder's own test beats every group containing it).
+
+Accepting a hypothesis *accommodates* it: :class:`AugmentedModel` adds its b
+parameters to the functional model (their columns are C), instead of removing
+observation after observation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from snoop.problem import FunctionalModel, Hypothesis, ObservationTable, ParameterTable
+from snoop.screening.settings import ScreenSettings
+from snoop.statistics import CriticalValues, Statistic
+
+SUSPICIOUS_W = 2.0          # |w| from which a unit counts as suspicious for the candidate filter
+PROXY_MARGIN = 0.8          # a candidate is tested when its proxy ratio reaches this share of the ratio to beat
+MAX_TESTED = 8              # hypotheses tested exactly per run (the largest proxy ratios)
+HYPOTHESIS_AMBIGUITY = 0.9  # canonical correlation from which two hypothesis tests cannot be told apart
+
+
+@dataclass
+class HypothesisTest:
+    """The test of one hypothesis in one run."""
+
+    hypothesis: Hypothesis
+    statistic: float              # sqrt(T) (w test) or sqrt(T_ext) (tau test): the |w| scale
+    critical: float
+    ratio: float
+    estimate: np.ndarray          # nabla, units of the parameters
+    sigma: np.ndarray             # a posteriori standard deviations of nabla
+    _g: np.ndarray = field(repr=False, default=None)
+    _cp: np.ndarray = field(repr=False, default=None)     # P C (n x b)
+    _z: np.ndarray = field(repr=False, default=None)      # Qxx A'PC (u x b)
+    _atpc: np.ndarray = field(repr=False, default=None)   # A'PC (u x b)
+    rivals: list = field(default_factory=list)            # the hypotheses it cannot be told apart from
+
+    @property
+    def significant(self) -> bool:
+        return bool(np.isfinite(self.ratio) and self.ratio > 1.0)
+
+    @property
+    def label(self) -> str:
+        return self.hypothesis.label
+
+
+def candidates(hyps: list, result, stats, tests) -> list:
+    """The hypotheses whose observations suggest them (module doc), each with its
+    proxy statistic T~ = sum over its columns c of (c'Pv)^2 / (sum c_i^2 (PQvvP)_ii)
+    / (b sigma0^2): the test as if its columns were uncorrelated with the rest (the
+    coherent part of the residuals: a shift needs residuals of one sign, a whole image
+    of noise scores nothing)."""
+    if not hyps:
+        return []
+    w = np.nan_to_num(stats.w, nan=0.0)
+    act = result.active
+    if result.test_vector is not None:
+        pv, q = result.test_vector, result.test_cofactor
+    else:
+        pv, q = result.weights * result.v, result.weights * result.redundancy_numbers
+    pv = np.where(act, np.nan_to_num(pv), 0.0)
+    q = np.where(act, np.nan_to_num(q), 0.0)
+    unit_of = np.full(len(w), -1, np.int64)
+    unit_of[tests._members.flat] = tests._members.group_of_flat
+    suspicious = act & (np.abs(w) > SUSPICIOUS_W)
+    s02 = result.sigma0_prior ** 2
+    out = []
+    for h in hyps:
+        rows = np.asarray(h.rows, np.int64)
+        if len(np.unique(unit_of[rows[suspicious[rows]]])) < 2:
+            continue
+        c = sp.csc_matrix(h.columns)
+        num = np.asarray(c.T @ pv).ravel() ** 2
+        den = np.asarray(c.multiply(c).T @ q).ravel()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(den > 0, num / den, 0.0)
+        out.append((h, float(t.sum() / (h.dimension * s02))))
+    return out
+
+
+def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_beat: float = 0.0) -> list:
+    """Test the candidate hypotheses of ``model`` in ``result`` that could beat the
+    single ratio ``to_beat`` (see the module doc); HypothesisTest records, largest ratio
+    first."""
+    cands = candidates(model.hypotheses(result.x), result, stats, tests)
+    if not cands:
+        return []
+    levels = CriticalValues(settings.bmethod(), settings.familywise, tests.tested + len(cands))
+    f = max(int(result.redundancy), 1)
+    ranked_cands = []
+    for h, t_proxy in cands:
+        b = h.dimension
+        crit = levels.critical_w(b) if settings.test == Statistic.W else levels.critical_f(b, max(f - b, 1))
+        proxy = np.sqrt(t_proxy) / crit
+        if proxy > PROXY_MARGIN * max(to_beat, 1.0):
+            ranked_cands.append((proxy, h, crit))
+    ranked_cands.sort(key=lambda t: -t[0])
+    out = [_test(h, result, settings, crit) for _, h, crit in ranked_cands[:MAX_TESTED]]
+    out.sort(key=lambda t: -t.ratio if np.isfinite(t.ratio) else np.inf)
+    return out
+
+
+def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> HypothesisTest:
+    c = sp.csr_matrix(h.columns)
+    b = c.shape[1]
+    cd = c.toarray()
+    cp = np.column_stack([result.weighting.times(cd[:, k]) if result.weighting is not None
+                          else result.weights * cd[:, k] for k in range(b)])
+    u = cp.T @ result.v
+    atpc = np.asarray(result.jacobian.T @ cp)
+    z = result.normal_equations.solve(atpc)
+    g = cd.T @ cp - atpc.T @ z
+    g = 0.5 * (g + g.T)
+    try:
+        ginv_u = np.linalg.solve(g, u)
+        ginv = np.linalg.inv(g)
+    except np.linalg.LinAlgError:
+        return HypothesisTest(h, np.nan, crit, np.nan, np.full(b, np.nan), np.full(b, np.nan), g, cp, z, atpc)
+    quad = float(u @ ginv_u)
+    if settings.test == Statistic.W:
+        stat = np.sqrt(max(quad / (b * result.sigma0_prior ** 2), 0.0))
+    else:
+        f = result.redundancy
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ext = (quad / b) / ((result.vtpv - quad) / (f - b))
+        stat = np.sqrt(max(ext, 0.0)) if np.isfinite(ext) else np.nan
+    s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+    sigma = s0 * np.sqrt(np.maximum(np.diag(ginv), 0.0))
+    return HypothesisTest(h, float(stat), crit, float(stat / crit) if crit > 0 else np.nan, -ginv_u, sigma, g, cp, z,
+                          atpc)
+
+
+def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUITY) -> list:
+    """The other tested hypotheses that cannot be told apart from ``best``: their tests'
+    canonical correlation (the largest singular value of G1^-1/2 K12 G2^-1/2, with
+    K12 = C1'P Qvv P C2 = C1'P C2 - (A'P C1)' Qxx (A'P C2)) reaches ``limit``."""
+    out = []
+    try:
+        l1 = np.linalg.cholesky(best._g)
+    except np.linalg.LinAlgError:
+        return out
+    c1 = best.hypothesis.columns
+    for o in others:
+        if o is best or o._g is None:
+            continue
+        try:
+            l2 = np.linalg.cholesky(o._g)
+        except np.linalg.LinAlgError:
+            continue
+        k12 = np.asarray(c1.T @ o._cp) - best._atpc.T @ o._z
+        m = np.linalg.solve(l1, k12) @ np.linalg.inv(l2).T
+        rho = float(np.linalg.svd(m, compute_uv=False).max()) if m.size else 0.0
+        if rho >= limit:
+            out.append({"kind": o.hypothesis.kind, "label": o.label, "ratio": o.ratio, "rho": min(rho, 1.0)})
+    return out
+
+
+# -- accommodating hypotheses ----------------------------------------------------------
+class AugmentedModel(FunctionalModel):
+    """A functional model with the parameters of accepted hypotheses added: f(x) + C nabla.
+
+    The columns C are fixed when the hypothesis is accepted (exact for shifts and
+    deformations; for a freed control point the derivatives at the solution of the
+    time). Everything else is the base model's (attributes are delegated), so the
+    presenters and the in-place edits work on it as on the base model; per-parameter
+    arrays of the base (``param_kind``, ``convergence_tolerance``) are extended."""
+
+    def __init__(self, base: FunctionalModel, hypotheses: list):
+        self.__dict__["base"] = base
+        self.__dict__["accepted"] = list(hypotheses)
+        cols = [sp.csr_matrix(h.columns) for h in hypotheses]
+        self.__dict__["_extra"] = sp.hstack(cols).tocsr() if cols else sp.csr_matrix((len(base.observations), 0))
+        par = base.parameters
+        blocks = [f"hypothesis {h.label}" for h in hypotheses for _ in h.names]
+        names = [n for h in hypotheses for n in h.names]
+        self.__dict__["parameters"] = ParameterTable(
+            block=np.concatenate([par.block, np.array(blocks, dtype=object)]),
+            name=np.concatenate([par.name, np.array(names, dtype=object)]),
+            initial=np.concatenate([np.asarray(par.initial, float), np.zeros(len(names))]),
+            point_blocks=par.point_blocks)
+        self.__dict__["u_base"] = len(par)
+
+    # attributes of the base model (its tables, its bookkeeping) ---------------------
+    def __getattr__(self, name):
+        return getattr(self.__dict__["base"], name)
+
+    def __setattr__(self, name, value):
+        if name in ("base", "accepted", "_extra", "parameters", "u_base"):
+            self.__dict__[name] = value
+        else:
+            setattr(self.__dict__["base"], name, value)
+
+    @property
+    def observations(self) -> ObservationTable:
+        return self.base.observations
+
+    @property
+    def linear(self):
+        return self.base.linear
+
+    @property
+    def covariance_blocks(self):
+        return self.base.covariance_blocks
+
+    @property
+    def warnings(self):
+        return self.base.warnings
+
+    @property
+    def display_scale(self):
+        return self.base.display_scale
+
+    @property
+    def max_iterations(self):
+        return self.base.max_iterations
+
+    @property
+    def convergence_tolerance(self):
+        tol = self.base.convergence_tolerance
+        if tol is None:
+            return None
+        return np.concatenate([tol, np.full(self._extra.shape[1], np.inf)])
+
+    @property
+    def param_kind(self):
+        return np.concatenate([np.asarray(self.base.param_kind, dtype=object),
+                               np.array(["hypothesis"] * self._extra.shape[1], dtype=object)])
+
+    def evaluate(self, x):
+        u0 = self.u_base
+        f, jac = self.base.evaluate(x[:u0])
+        return f + self._extra @ x[u0:], sp.hstack([sp.csr_matrix(jac), self._extra]).tocsr()
+
+    def update(self, x, dx):
+        u0 = self.u_base
+        return np.concatenate([self.base.update(x[:u0], dx[:u0]), x[u0:] + dx[u0:]])
+
+    def elimination_action(self, kind, group, point, component):
+        return self.base.elimination_action(kind, group, point, component)
+
+    def apply_edit(self, case, elimination, undo=False):
+        return self.base.apply_edit(case, elimination, undo)
+
+    def corrected_case(self, case, hypothesis, estimate):
+        return self.base.corrected_case(case, hypothesis, estimate)
+
+    def variance_groups(self):
+        return self.base.variance_groups()
+
+    def hypotheses(self, x):
+        accepted = {h.key for h in self.accepted}
+        return [h for h in self.base.hypotheses(x[:self.u_base]) if h.key not in accepted]
+
+    def snapshot(self):
+        return AugmentedModel(self.base.snapshot(), self.accepted)
+
+    def hypothesis_estimates(self, result) -> list:
+        """[(hypothesis, estimate, sigma)] of the accepted hypotheses in ``result``."""
+        sig = result.parameter_sigmas()
+        out, k = [], self.u_base
+        for h in self.accepted:
+            b = h.dimension
+            out.append((h, result.x[k:k + b].copy(), sig[k:k + b].copy()))
+            k += b
+        return out
+
+
+# -- the clean solution -----------------------------------------------------------------
+def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> dict:
+    """The accommodated hypotheses tested again in the clean solution: their estimate
+    nabla with its cofactor block Q (of Qxx), T = nabla' Q^-1 nabla / (b sigma0^2) (the
+    tau test: over the a posteriori sigma0^2, F(b, f)); the same statistic as the test
+    that accepted it, now with every other decision of the loop made. ``tests``: the
+    number of unit tests of the run (the family-wise cap). Returns {key: UnitResult}
+    (kind ``hypothesis``; ``nabla`` and ``mdb`` are vectors there: see ``estimate``)."""
+    from snoop.screening.testing import UnitResult
+    if not isinstance(model, AugmentedModel) or not model.accepted:
+        return {}
+    levels = CriticalValues(settings.bmethod(), settings.familywise, tests + len(model.accepted))
+    out, k = {}, model.u_base
+    u = len(model.parameters)
+    f = result.redundancy
+    for h in model.accepted:
+        b = h.dimension
+        idx = np.arange(k, k + b)
+        k += b
+        e = np.zeros((u, b))
+        e[idx, np.arange(b)] = 1.0
+        q = result.normal_equations.solve(e)[idx]
+        q = 0.5 * (q + q.T)
+        est = result.x[idx]
+        try:
+            quad = float(est @ np.linalg.solve(q, est))
+        except np.linalg.LinAlgError:
+            quad = np.nan
+        if settings.test == Statistic.W:
+            stat = np.sqrt(max(quad / (b * result.sigma0_prior ** 2), 0.0)) if np.isfinite(quad) else np.nan
+            crit = levels.critical_w(b)
+        else:
+            s2 = result.vtpv / f if f > 0 else np.nan
+            stat = np.sqrt(max(quad / b / s2, 0.0)) if np.isfinite(quad) and s2 > 0 else np.nan
+            crit = levels.critical_f(b, max(int(f), 1))
+        ratio = stat / crit if np.isfinite(stat) else np.nan
+        s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+        sigma = s0 * np.sqrt(np.maximum(np.diag(q), 0.0))
+        dominant = int(np.argmax(np.abs(est) / np.where(sigma > 0, sigma, np.inf))) if b else 0
+        rows = [int(i) for i in h.rows]
+        out[h.key] = UnitResult(unit=-1, members=rows, all_members=rows, kind="hypothesis", group=h.kind,
+                                point=h.label, component="+".join(h.names), statistic=float(stat),
+                                critical=float(crit), ratio=float(ratio),
+                                significant=bool(np.isfinite(ratio) and ratio > 1.0), checkable=bool(np.isfinite(ratio)),
+                                w=float(stat), tau=np.nan, redundancy_number=np.nan, nabla=np.nan, mdb=np.nan,
+                                dominant=h.names[dominant] if b else "", dominant_index=-1, order=-1,
+                                estimate=est.copy(), estimate_sigma=sigma)
+    return out
