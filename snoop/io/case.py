@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from snoop.errors import InputError
-from snoop.io.text import read_text
+from snoop.io.text import file_name_problem, read_text
 
 CASE_FILE = "case.toml"
 # the bundled default case, relative to the project root (the working directory)
@@ -39,6 +39,9 @@ def locate_case(path, model_types, project_suffixes: dict) -> CaseFile:
     """``model_types``: the known model types; ``project_suffixes``: file suffix ->
     model type of project files that are cases on their own (".cfg": "bundle")."""
     path = Path(path)
+    problem = file_name_problem(path)
+    if problem:
+        raise InputError(path, None, f"not a usable case path ({problem})")
     suffix = path.suffix.lower()
     if suffix in project_suffixes and not path.is_dir():
         if not path.exists():

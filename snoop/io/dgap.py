@@ -24,7 +24,9 @@ from snoop.errors import InputError
 from snoop.geometry.dgap_tables import (ANGLE_UNITS, AP_DERIVS, AP_TYPES, AP_WITH_BASE, CS_TYPES, EO_TYPES,
                                         LENGTH_UNITS)
 from snoop.geometry.rotations import angles_from_matrix, rotation_matrix
-from snoop.io.text import read_text
+from snoop.io import limits
+from snoop.io.limits import check_length
+from snoop.io.text import file_name_problem, read_text, split_lines
 
 STOP = "stop-dep"
 CFG_KEYWORDS = ("params", "ls-params", "camera", "image", "ext-ori", "image-crds", "obj-crds",
@@ -37,19 +39,23 @@ class Tokens:
 
     ``stop-dep`` is returned as a token; the rest of its line is dropped. With
     ``comments`` a line whose first character is ``#`` is skipped (control support).
+    Numbers can be checked against a plausible range (:mod:`snoop.io.limits`).
     """
 
     def __init__(self, path: Path, comments: bool = False):
         self.path = Path(path)
         text = read_text(self.path)
         self.items: list[tuple[str, int]] = []
+        self.by_line: dict[int, list[str]] = {}
         self.n_lines = 0
-        for lineno, line in enumerate(text.splitlines(), 1):
+        for lineno, line in enumerate(split_lines(text), 1):
             self.n_lines = lineno
             if comments and line.startswith("#"):
                 continue
             for tok in line.split():
+                check_length(self.path, lineno, "token", tok)
                 self.items.append((tok, lineno))
+                self.by_line.setdefault(lineno, []).append(tok)
                 if tok == STOP:
                     break
         self.pos = 0
@@ -83,7 +89,10 @@ class Tokens:
         self.pos += 1
         return tok, line
 
-    def number(self, what: str) -> float:
+    def number(self, what: str, plausible: limits.Range | None = None, factor: float = 1.0,
+               unit: str | None = None, hint: str = "") -> float:
+        """The next field as a finite number, in the ``plausible`` range if one is given
+        (its limits times ``factor``: the file's unit ``unit``)."""
         tok, line = self.string(what)
         try:
             value = float(tok)
@@ -91,14 +100,48 @@ class Tokens:
             raise InputError(self.path, line, f"{what}: '{tok}' is not a number") from None
         if not math.isfinite(value):
             raise InputError(self.path, line, f"{what}: '{tok}' is not a finite number")
+        if plausible is not None:
+            plausible.check(self.path, line, what, value, factor, unit, hint)
         return value
 
-    def sigma(self, what: str) -> float:
+    def sigma(self, what: str, plausible: limits.Range | None = None, unit: str | None = None) -> float:
         line = self.line()
         value = self.number(what)
         if value <= 0:
             raise InputError(self.path, line, f"{what}: a standard deviation must be positive, got {value:g}")
+        if plausible is not None:
+            plausible.check(self.path, line, what, value, unit=unit)
         return value
+
+    def state_sigma(self, what: str, lsp: LspOptions, unit: str = "") -> float:
+        """A parameter's sigma, which is also its state (seed 000 ch. 8): below smin
+        fixed, above smax free, in between observed, and then a standard deviation in
+        the plausible range."""
+        line = self.line()
+        value = self.sigma(what)
+        if lsp.state(value) == "observed" and not limits.SIGMA.contains(value):
+            limits.SIGMA.check(self.path, line, what, value, unit=unit,
+                               hint=f"; it is between smin {lsp.smin:g} and smax {lsp.smax:g} of the .lsp, "
+                                    f"so an observation: a sigma below smin fixes the value, above smax frees it")
+        return value
+
+    def record(self, fields: str, terminators=(STOP,)) -> None:
+        """The record starting at the next field must be on one line with exactly the
+        fields ``fields`` names (a terminator such as ``stop-dep`` at its end not counted): a
+        missing or an extra field is reported on its own line, before the numbers are
+        read."""
+        line = self.line()
+        found = list(self.by_line.get(line, []))
+        names = fields.split()
+        if found and found[-1] == STOP:
+            found.pop()
+        if len(found) > len(names) and found[-1] in terminators:
+            found.pop()
+        if len(found) != len(names):
+            what = (f"missing: {' '.join(names[len(found):])}" if len(found) < len(names) else
+                    f"extra: {' '.join(tok[:20] for tok in found[len(names):][:3])}")
+            raise InputError(self.path, line, f"record '{fields}': {len(found)} field(s) on this line, want "
+                                              f"{len(names)} ({what})")
 
     def integer(self, what: str) -> int:
         tok, line = self.string(what)
@@ -118,13 +161,6 @@ class Tokens:
         if tok not in choices:
             raise InputError(self.path, line, f"{what}: unknown keyword '{tok}' (known: {', '.join(choices)})")
         return tok
-
-    def one_line(self, start_line: int, fields: str):
-        """A point record must be on one line (catches a missing field early)."""
-        if self._previous_line() != start_line:
-            n = sum(1 for tok, ln in self.items if ln == start_line)
-            raise InputError(self.path, start_line, f"record '{fields}': {n} field(s) on this line, want "
-                                                    f"{len(fields.split())}")
 
     def end_of_data(self) -> bool:
         """True at end of file or at ``stop-dep`` (consumed)."""
@@ -173,6 +209,7 @@ def read_lsp(path) -> LspOptions:
     o.sigma0 = t.number("sigma0")
     if o.sigma0 <= 0:
         raise InputError(t.path, line, f"sigma0: must be positive, got {o.sigma0:g}")
+    limits.SIGMA0.check(t.path, line, "sigma0", o.sigma0, unit="m")
     line = t.line()
     o.max_iter = t.integer("max_iter")
     if o.max_iter < 1:
@@ -195,7 +232,7 @@ def read_lsp(path) -> LspOptions:
     if not (o.smin_u < o.smin and o.smax_u > o.smax):
         raise InputError(t.path, line, f"smin_u/smax_u: want smin_u < smin and smax_u > smax, got "
                                        f"{o.smin_u:g} {o.smax_u:g}")
-    o.unksup_wt, o.constr_wt = t.sigma("unksup_wt"), t.sigma("constr_wt")
+    o.unksup_wt, o.constr_wt = t.sigma("unksup_wt", limits.WEIGHT), t.sigma("constr_wt", limits.WEIGHT)
     o.ccoef_lim = t.number("ccoef_lim")
     o.incr_crd, o.incr_rot = t.number("incr_crd"), t.number("incr_rot")
     line = t.line()
@@ -226,20 +263,26 @@ def read_cameras(path, cameras: dict) -> None:
         c = t.number("focal_len (mm)")
         if c == 0:
             raise InputError(t.path, lc, "focal_len: the camera constant must not be 0")
-        xp, yp = t.number("xp (mm)"), t.number("yp (mm)")
+        limits.CAMERA_CONSTANT.check(t.path, lc, "focal_len (mm)", c)
+        xp, yp = t.number("xp (mm)", limits.PRINCIPAL_POINT), t.number("yp (mm)", limits.PRINCIPAL_POINT)
         cam = Camera(cid, name, "frame" if typ == "camera-frame" else "ccd", c * 1e-3, xp * 1e-3, yp * 1e-3,
                      line=line)
         if typ == "camera-frame":
-            cam.format = (t.number("sx (image format, mm)") * 1e-3, t.number("sy (image format, mm)") * 1e-3)
+            cam.format = (t.number("sx (image format, mm)", limits.PRINCIPAL_POINT) * 1e-3,
+                          t.number("sy (image format, mm)", limits.PRINCIPAL_POINT) * 1e-3)
         else:
             ln = t.line()
             nc, nr = t.integer("nc (columns)"), t.integer("nr (rows)")
             if nc <= 0 or nr <= 0:
                 raise InputError(t.path, ln, f"nc/nr: number of pixels must be positive, got {nc} {nr}")
+            limits.PIXEL_COUNT.check(t.path, ln, "nc (columns)", nc)
+            limits.PIXEL_COUNT.check(t.path, ln, "nr (rows)", nr)
             ln = t.line()
             sc, sr = t.number("sc (pixel size, um)"), t.number("sr (pixel size, um)")
             if sc <= 0 or sr <= 0:
                 raise InputError(t.path, ln, f"sc/sr: pixel size must be positive, got {sc:g} {sr:g}")
+            limits.PIXEL_SIZE.check(t.path, ln, "sc (pixel size, um)", sc)
+            limits.PIXEL_SIZE.check(t.path, ln, "sr (pixel size, um)", sr)
             cam.pixels = (nc, nr)
             cam.pixel_size = (sc * 1e-6, sr * 1e-6)
             cam.format = (nc * sc * 1e-6, nr * sr * 1e-6)
@@ -275,16 +318,24 @@ def read_image_coords(path, images: dict, cameras: dict, out: list) -> None:
         scale = t.number("scale")
         if scale <= 0:
             raise InputError(t.path, ls, f"scale: must be positive, got {scale:g}")
+        limits.SCALE_FACTOR.check(t.path, ls, "scale", scale)
+        if cam.type == "ccd":
+            plausible, unit = limits.PIXEL_COORDINATE, "px"
+        else:
+            plausible, unit = limits.IMAGE_COORDINATE, "m"
+        shown_unit = unit if scale == 1 else f"x scale {scale:g} = {plausible.high:g} {unit}"
+        hint = "; is the scale factor right?"
         while True:
             if t.at_end():
                 break
             if t.peek() == STOP or t.peek() == "-1":
                 t.pos += 1
                 break
+            t.record("point_id x y sx sy", (STOP, "-1"))
             pid, lp = t.string("point_id")
-            x, y = t.number("x"), t.number("y")
-            sx, sy = t.sigma("sx"), t.sigma("sy")
-            t.one_line(lp, "point_id x y sx sy")
+            x = t.number("x", plausible, 1.0 / scale, shown_unit, hint)
+            y = t.number("y", plausible, 1.0 / scale, shown_unit, hint)
+            sx, sy = t.sigma("sx", limits.SIGMA), t.sigma("sy", limits.SIGMA)
             if (iid, pid) in seen:
                 raise InputError(t.path, lp, f"point_id: point {pid} measured twice in image {iid}")
             seen.add((iid, pid))
@@ -301,12 +352,18 @@ def _rotation_params(t: Tokens, eo_type: str, unit: str, matrix_flag: bool, what
     n = EO_TYPES[eo_type][0]
     if matrix_flag:
         line = t.line()
-        r = np.array([t.number(f"r{i + 1}{j + 1}") for i in range(3) for j in range(3)]).reshape(3, 3)
+        r = np.array([t.number(f"r{i + 1}{j + 1}", limits.ROTATION_ELEMENT)
+                      for i in range(3) for j in range(3)]).reshape(3, 3)
         if np.abs(r @ r.T - np.eye(3)).max() > 1e-5 or np.linalg.det(r) < 0:
             raise InputError(t.path, line, "rotation matrix: not a proper orthogonal matrix")
         return angles_from_matrix(eo_type, r)
     line = t.line()
-    vals = np.array([t.number(f"a{k + 1} ({EO_TYPES[eo_type][1][k]})") for k in range(n)])
+    if eo_type == "ext-ori-quaternion":
+        plausible, factor = limits.QUATERNION, 1.0
+    else:
+        plausible, factor = limits.ANGLE, ANGLE_UNITS["gon"] / ANGLE_UNITS[unit]
+    vals = np.array([t.number(f"a{k + 1} ({EO_TYPES[eo_type][1][k]})", plausible, factor,
+                              None if eo_type == "ext-ori-quaternion" else unit) for k in range(n)])
     if eo_type == "ext-ori-quaternion":
         norm = np.linalg.norm(vals)
         if norm == 0:
@@ -315,13 +372,25 @@ def _rotation_params(t: Tokens, eo_type: str, unit: str, matrix_flag: bool, what
     return vals * ANGLE_UNITS[unit]
 
 
-def _angle_sigmas(t: Tokens, eo_type: str, unit: str) -> np.ndarray:
+def _angle_sigmas(t: Tokens, eo_type: str, unit: str, lsp: LspOptions) -> np.ndarray:
     n = EO_TYPES[eo_type][0]
-    s = np.array([t.sigma(f"sa{k + 1}") for k in range(n)])
-    return s if eo_type == "ext-ori-quaternion" else s * ANGLE_UNITS[unit]
+    quaternion = eo_type == "ext-ori-quaternion"
+    s = np.array([t.state_sigma(f"sa{k + 1}", lsp, "" if quaternion else unit) for k in range(n)])
+    return s if quaternion else s * ANGLE_UNITS[unit]
 
 
-def read_ext_ori(path, stations: dict) -> None:
+def _position(t: Tokens, names, lsp: LspOptions) -> np.ndarray:
+    """Three coordinates (object point, projection centre) in the .lsp's length unit."""
+    factor = 1.0 / LENGTH_UNITS[lsp.unit_objc]
+    return np.array([t.number(n, limits.COORDINATE, factor, lsp.unit_objc) for n in names])
+
+
+def _position_sigmas(t: Tokens, names, lsp: LspOptions) -> np.ndarray:
+    return np.array([t.state_sigma(n, lsp, lsp.unit_objc) for n in names])
+
+
+def read_ext_ori(path, stations: dict, lsp: LspOptions | None = None) -> None:
+    lsp = lsp or LspOptions()
     t = Tokens(path)
     if t.end_of_data():
         return
@@ -337,42 +406,43 @@ def read_ext_ori(path, stations: dict) -> None:
             if sid in stations:
                 raise InputError(t.path, line, f"station_id: station {sid} given twice")
             time = t.number("time") if time_flag else None
-            x0 = np.array([t.number("Xo"), t.number("Yo"), t.number("Zo")])
-            sx0 = np.array([t.sigma("sXo"), t.sigma("sYo"), t.sigma("sZo")])
+            x0 = _position(t, ("Xo", "Yo", "Zo"), lsp)
+            sx0 = _position_sigmas(t, ("sXo", "sYo", "sZo"), lsp)
             ang = _rotation_params(t, eo_type, unit, matrix_flag)
-            sang = _angle_sigmas(t, eo_type, unit)
+            sang = _angle_sigmas(t, eo_type, unit, lsp)
             stations[sid] = Station(sid, eo_type, unit, x0, sx0, ang, sang, time, matrix_flag, t.path.name, line)
     else:
         eo_type = t.keyword("eo_type", tuple(EO_TYPES))
         unit = t.keyword("unit_angle", tuple(ANGLE_UNITS))
         time_flag = t.flag("time_flag")
         matrix_flag = t.flag("matrix_flag")
-        sx0 = np.array([t.sigma("sXo"), t.sigma("sYo"), t.sigma("sZo")])
-        sang = _angle_sigmas(t, eo_type, unit)
+        sx0 = _position_sigmas(t, ("sXo", "sYo", "sZo"), lsp)
+        sang = _angle_sigmas(t, eo_type, unit, lsp)
         while not t.end_of_data():
             sid, line = t.string("station_id")
             if sid in stations:
                 raise InputError(t.path, line, f"station_id: station {sid} given twice")
             time = t.number("time") if time_flag else None
-            x0 = np.array([t.number("Xo"), t.number("Yo"), t.number("Zo")])
+            x0 = _position(t, ("Xo", "Yo", "Zo"), lsp)
             ang = _rotation_params(t, eo_type, unit, matrix_flag)
             stations[sid] = Station(sid, eo_type, unit, x0, sx0.copy(), ang, sang.copy(), time, matrix_flag,
                                     t.path.name, line)
 
 
-def read_obj_crds(path, points: dict) -> None:
+def read_obj_crds(path, points: dict, lsp: LspOptions | None = None) -> None:
+    lsp = lsp or LspOptions()
     t = Tokens(path)
     if t.end_of_data():
         return
     typ = t.keyword("sdev type", ("indiv-sdev", "common-sdev"))
     common = None
     if typ == "common-sdev":
-        common = np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
+        common = _position_sigmas(t, ("sX", "sY", "sZ"), lsp)
     while not t.end_of_data():
+        t.record("point_id X Y Z" + ("" if common is not None else " sX sY sZ"))
         pid, line = t.string("point_id")
-        xyz = np.array([t.number("X"), t.number("Y"), t.number("Z")])
-        s = common.copy() if common is not None else np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
-        t.one_line(line, "point_id X Y Z" + ("" if common is not None else " sX sY sZ"))
+        xyz = _position(t, ("X", "Y", "Z"), lsp)
+        s = common.copy() if common is not None else _position_sigmas(t, ("sX", "sY", "sZ"), lsp)
         if pid in points:
             raise InputError(t.path, line, f"point_id: object point {pid} given twice")
         points[pid] = ObjectPoint(pid, xyz, s, t.path.name, line)
@@ -387,7 +457,8 @@ def read_ctrl_supp(path, out: list) -> None:
         out.append(ControlSupport(pid, cs, comp, line=line))
 
 
-def read_ap_sets(path, out: list, cameras: dict) -> None:
+def read_ap_sets(path, out: list, cameras: dict, lsp: LspOptions | None = None) -> None:
+    lsp = lsp or LspOptions()
     t = Tokens(path)
     while not t.end_of_data():
         line = t.line()
@@ -404,11 +475,12 @@ def read_ap_sets(path, out: list, cameras: dict) -> None:
             base = t.number("b (image base, mm)") * 1e-3
             if base <= 0:
                 raise InputError(t.path, lb, "b: the image base must be positive")
+            limits.PRINCIPAL_POINT.check(t.path, lb, "b (image base, mm)", base * 1e3)
         names = AP_TYPES[typ]
         vals, sig = [], []
         for n in names:
             vals.append(t.number(f"{n} (value)"))
-            sig.append(t.sigma(f"{n} (sdev)"))
+            sig.append(t.state_sigma(f"{n} (sdev)", lsp))
         out.append(APSet(typ, sid, cam, np.array(vals), np.array(sig), base, line))
 
 
@@ -430,6 +502,9 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
                                         f"are not supported yet")
         if kw in ("params", "ls-params") and any(k == kw for k, _, _ in files):
             raise InputError(cfg, line, f"{kw}: given twice")
+        problem = file_name_problem(cfg.parent / name)
+        if problem:
+            raise InputError(cfg, line, f"{kw}: '{name[:80]}' is not a usable file name ({problem})")
         if not (cfg.parent / name).exists():
             raise InputError(cfg, line, f"{kw}: file '{name}' not found")
         files.append((kw, name, line))
@@ -452,9 +527,9 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
     for p in by["image-crds"]:
         read_image_coords(p, images, cameras, ips)
     for p in by.get("ext-ori", []):
-        read_ext_ori(p, stations)
+        read_ext_ori(p, stations, lsp)
     for p in by.get("obj-crds", []):
-        read_obj_crds(p, points)
+        read_obj_crds(p, points, lsp)
     for p in by.get("ctrl-supp", []):
         read_ctrl_supp(p, cs)
     for c in cs:
@@ -462,7 +537,7 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
             raise InputError(by["ctrl-supp"][0], c.line, f"point_id: object point {c.point} is not in the "
                                                          f"object coordinate file")
     for p in by.get("ap-set", []):
-        read_ap_sets(p, aps, cameras)
+        read_ap_sets(p, aps, cameras, lsp)
     if not ips:
         raise InputError(by["image-crds"][0], None, "no image coordinates")
     missing = sorted({im.station for im in images.values()} - set(stations))

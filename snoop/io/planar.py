@@ -16,10 +16,12 @@ from pathlib import Path
 
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
-from snoop.io.text import read_text
+from snoop.io.case import line_of
+from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, check_length
+from snoop.io.text import read_text, split_lines
 
 
-def _number(path, line, field_name, text, required=True):
+def _number(path, line, field_name, text, required=True, plausible: Range | None = None):
     text = (text or "").strip()
     if text == "":
         if required:
@@ -31,27 +33,46 @@ def _number(path, line, field_name, text, required=True):
         raise InputError(path, line, f"field '{field_name}': '{text}' is not a number") from None
     if not math.isfinite(value):
         raise InputError(path, line, f"field '{field_name}': '{text}' is not a finite number")
+    if plausible is not None:
+        plausible.check(path, line, field_name, value)
     return value
+
+
+def _coordinate(path, line, name, text):
+    return _number(path, line, name, text, plausible=COORDINATE)
 
 
 def _sigma(path, line, name, text):
     value = _number(path, line, name, text, required=False)
     if value is not None and value <= 0:
         raise InputError(path, line, f"field '{name}': sigma must be positive, got {text.strip()}")
+    if value is not None:
+        SIGMA.check(path, line, name, value, unit="m")
     return value
+
+
+def _fields(path, line: int, text: str) -> list:
+    """The fields of one CSV line (a quoted field cannot span lines: line numbers stay
+    those of the file), each at most MAX_FIELD_LENGTH characters."""
+    try:
+        row = next(csv.reader([text], strict=True), [])
+    except csv.Error as exc:
+        raise InputError(path, line, f"CSV: {exc}") from None
+    for k, field_text in enumerate(row):
+        check_length(path, line, f"column {k + 1}", field_text)
+    return row
 
 
 def _rows(path: Path, required: list, optional: list):
     text = read_text(path)
-    lines = text.splitlines()
+    lines = split_lines(text)
     # skip leading comment/blank lines
     start = 0
     while start < len(lines) and (not lines[start].strip() or lines[start].lstrip().startswith("#")):
         start += 1
     if start == len(lines):
         raise InputError(path, None, "file is empty (no header line)")
-    reader = csv.reader(lines[start:])
-    header = [h.strip() for h in next(reader)]
+    header = [h.strip() for h in _fields(path, start + 1, lines[start])]
     missing = [c for c in required if c not in header]
     if missing:
         raise InputError(path, start + 1, f"missing column(s) {', '.join(missing)} "
@@ -60,9 +81,11 @@ def _rows(path: Path, required: list, optional: list):
     if dup:
         raise InputError(path, start + 1, f"duplicate column(s) {', '.join(dup)}")
     rows = []
-    for offset, row in enumerate(reader):
-        line = start + 2 + offset
-        if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
+    for line, row_text in enumerate(lines[start + 1:], start + 2):
+        if not row_text.strip() or row_text.lstrip().startswith("#"):
+            continue
+        row = _fields(path, line, row_text)
+        if all(not c.strip() for c in row):
             continue
         if len(row) != len(header):
             raise InputError(path, line, f"{len(row)} fields, the header has {len(header)}")
@@ -86,7 +109,7 @@ def read_models(path: Path) -> tuple[list, list]:
         seen[key] = line
         out.append(Measurement(
             model=r["model"], point=r["point"],
-            x=_number(path, line, "x", r["x"]), y=_number(path, line, "y", r["y"]),
+            x=_coordinate(path, line, "x", r["x"]), y=_coordinate(path, line, "y", r["y"]),
             code=r.get("code", ""),
             sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
             line=line, extra=tuple((c, r[c]) for c in extra_cols),
@@ -113,7 +136,7 @@ def read_control(path: Path) -> tuple[list, list]:
                                              f"got {r['group']}")
             group = int(g)
         out.append(ControlPoint(
-            point=r["point"], X=_number(path, line, "X", r["X"]), Y=_number(path, line, "Y", r["Y"]),
+            point=r["point"], X=_coordinate(path, line, "X", r["X"]), Y=_coordinate(path, line, "Y", r["Y"]),
             sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
             group=group, line=line, extra=tuple((c, r[c]) for c in extra_cols), use=_use(path, line, r)))
     return out, header
@@ -146,12 +169,18 @@ def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: st
     if not isinstance(spec["case"].get("name", ""), str):
         raise InputError(toml_path, None, f"[case] name must be a string, got {spec['case']['name']!r}")
     sigma0 = stoch.get("sigma0", 1.0)
-    if isinstance(sigma0, bool) or not isinstance(sigma0, (int, float)) or not (sigma0 > 0) or not math.isfinite(sigma0):
-        raise InputError(toml_path, None, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
+    line = line_of(toml_text, "sigma0")
+    if isinstance(sigma0, bool) or not isinstance(sigma0, (int, float)) or not sigma0 > 0:
+        raise InputError(toml_path, line, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
+    try:
+        sigma0 = float(sigma0)       # a TOML integer can be as large as it likes
+    except OverflowError:
+        sigma0 = math.inf
+    SIGMA0.check(toml_path, line, "sigma0", sigma0, unit="m")
     measurements, mcols = read_models(directory / files["models"])
     control, ccols = read_control(directory / files["control"])
     return PlanarCase(
-        name=spec["case"].get("name", directory.name), directory=directory, sigma0=float(sigma0),
+        name=spec["case"].get("name", directory.name), directory=directory, sigma0=sigma0,
         measurements=measurements, control=control, description=spec["case"].get("description", ""),
         models_file=files["models"], control_file=files["control"], toml_text=toml_text,
         model_columns=mcols, control_columns=ccols)
