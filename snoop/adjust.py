@@ -14,6 +14,7 @@ r = 1 / (1 + p a Qxx a') (Sherman-Morrison): the same numbers a leave-one-out te
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -257,6 +258,52 @@ def _dense_weights(weighting: Weights, rows: np.ndarray) -> np.ndarray:
     return out
 
 
+def _numerically_checked(fn):
+    """Run ``fn`` with numpy's floating-point warnings off: overflow and invalid values
+    are detected by :func:`_check_finite` and reported as AdjustmentError naming the
+    observation or unknown, never printed as RuntimeWarnings."""
+    @functools.wraps(fn)
+    def checked(*args, **kwargs):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+            return fn(*args, **kwargs)
+    return checked
+
+
+def _check_finite(values, name, what: str) -> None:
+    """AdjustmentError (exit 3) naming the first entry of ``values`` that is not finite;
+    ``name(i)`` names entry i (an observation or an unknown)."""
+    bad = np.flatnonzero(~np.isfinite(np.asarray(values, float)))
+    if len(bad):
+        _raise_not_finite(name(int(bad[0])), len(bad), what)
+
+
+def _raise_not_finite(label: str, count: int, what: str):
+    more = f" (and {count - 1} more)" if count > 1 else ""
+    raise AdjustmentError(f"{label}{more}: {what} is not finite (numerical overflow: absurd numbers or "
+                          f"approximations in the case)")
+
+
+def _checked_vtpv(weighting: Weights, dl, obs, what: str) -> float:
+    """v' P v, or AdjustmentError naming the observation whose term overflows."""
+    vtpv = weighting.quadratic(dl)
+    if not np.isfinite(vtpv):
+        _check_finite(dl * weighting.times(dl), obs.label, what)
+        _raise_not_finite("the sum of the weighted squared residuals", 1, what)
+    return vtpv
+
+
+def _check_evaluation(computed, jac, obs, it: int) -> None:
+    """f(x) and the Jacobian at the values of iteration ``it`` must be finite."""
+    where = "at the approximate values" if it == 1 else f"after iteration {it - 1}"
+    _check_finite(computed, obs.label, f"the computed value {where}")
+    jac = sp.csr_matrix(jac)
+    bad = np.flatnonzero(~np.isfinite(jac.data))
+    if len(bad):
+        rows = np.unique(np.searchsorted(jac.indptr, bad, side="right") - 1)
+        _raise_not_finite(obs.label(int(rows[0])), len(rows), f"the derivative {where}")
+
+
+@_numerically_checked
 def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions | None = None,
            x0: np.ndarray | None = None, ordering=None) -> AdjustmentResult:
     """Adjust ``model`` by least squares; ``sigma0`` is the a priori sigma of unit weight
@@ -277,13 +324,19 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     if not np.all(np.isfinite(obs.sigma)) or np.any(obs.sigma <= 0):
         bad = int(np.flatnonzero(~(obs.sigma > 0) | ~np.isfinite(obs.sigma))[0])
         raise AdjustmentError(f"{obs.label(bad)}: a priori sigma must be positive and finite")
+    if not (np.isfinite(sigma0) and sigma0 > 0):
+        raise AdjustmentError(f"sigma0 a priori must be positive and finite, got {sigma0!r}")
+    _check_finite(obs.observed, obs.label, "the observed value")
     active = obs.active.copy()
-    weighting = Weights(obs.sigma, active, sigma0, model.covariance_blocks)
+    weighting = Weights(obs.sigma, active, np.float64(sigma0), model.covariance_blocks)
     nominal = weighting.nominal
+    _check_finite(np.where(nominal > 0, nominal, np.nan), obs.label, "the weight sigma0^2/sigma^2")
+    _check_finite(weighting.diagonal, obs.label, "the weight")
     p = weighting.diagonal
     pmat = weighting.matrix()
     labels = [par.label(j) for j in range(len(par))]
     x = np.asarray(par.initial if x0 is None else x0, float).copy()
+    _check_finite(x, par.label, "the approximate value")
     max_it = 1 if model.linear else (model.max_iterations if options.max_iterations is None
                                      else options.max_iterations)     # 0: the statistics at x0, no step
     tol = model.convergence_tolerance
@@ -297,8 +350,9 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     computed, jac = model.evaluate(x)
     it = 0
     for it in range(1, max_it + 1):
+        _check_evaluation(computed, jac, obs, it)
         dl = obs.observed - computed
-        vtpv = weighting.quadratic(dl)
+        vtpv = _checked_vtpv(weighting, dl, obs, f"the weighted squared residual (iteration {it})")
         rms_history.append(np.sqrt(vtpv / max(n_equations, 1)))
         if len(rms_history) >= 3 and rms_history[-1] > options.divergence_factor * rms_history[-2]:
             raise AdjustmentError(
@@ -308,6 +362,7 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
         ordering = rne.ordering
         dx = rne.solve(jac.T @ weighting.times(dl))
+        _check_finite(dx, par.label, f"the update (iteration {it})")
         linearised = weighting.quadratic(computed + jac @ dx - obs.observed)
         x = model.update(x, dx)
         computed, jac_new = model.evaluate(x)
@@ -325,10 +380,11 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         elif not model.linear and tol is not None and np.all(np.abs(dx) <= tol):
             converged = True
             break
+    _check_evaluation(computed, jac, obs, it + 1)
     if not model.linear:
         rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
     v = computed - obs.observed
-    vtpv = weighting.quadratic(v)
+    vtpv = _checked_vtpv(weighting, v, obs, "the weighted squared residual")
     u = len(par)
     f = n_equations - u
     if f < 0:
