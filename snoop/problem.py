@@ -24,6 +24,7 @@ Conventions used everywhere in snoop:
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -80,6 +81,25 @@ KIND_PRIORITY_UNKNOWN = 9     # priority of a kind given as a plain string
 
 def kind_priority(kind) -> int:
     return getattr(ObservationKind.lookup(kind), "priority", KIND_PRIORITY_UNKNOWN)
+
+
+_DIGITS = re.compile(r"(\d+)")
+
+
+def natural_key(text) -> tuple:
+    """Sort key of an id in which runs of digits compare as numbers: "2" < "10" < "S501";
+    ids that differ only in leading zeros ("05", "5") are still told apart."""
+    return tuple((0, int(part), part) if part.isdigit() else (1, part)
+                 for part in _DIGITS.split(str(text)) if part)
+
+
+def unit_sort_key(kind, group, point, component) -> tuple:
+    """The canonical order of test units, independent of the order of the input rows:
+    kind priority (control before model points before image points), then the kind,
+    the group (model, image) and the point by :func:`natural_key`, then the
+    components. It breaks ties between tests that cannot be told apart (a control
+    point measured once and its model measurement, a tie point in two models)."""
+    return (kind_priority(kind), str(kind), natural_key(group), natural_key(point), str(component))
 
 
 def unit_label(kind, group, point, component) -> str:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from snoop.problem import kind_priority
+from snoop.problem import unit_sort_key
 from snoop.screening.eliminate import try_eliminate
 from snoop.screening.settings import (DANISH_CONVERGENCE, DANISH_MAX_ADJUSTMENTS, DANISH_MIN_FACTOR,
                                       ScreenSettings)
@@ -62,7 +62,8 @@ def danish_pass(engine, settings: ScreenSettings) -> tuple[list, list]:
         weights.append(rec)
         if factor[k] < settings.danish_eliminate_below:
             suspects.append((s[k], rec))
-    suspects.sort(key=lambda t: (-round(t[0], 6), kind_priority(t[1]["kind"])))
+    suspects.sort(key=lambda t: (-round(t[0], 6), unit_sort_key(t[1]["kind"], t[1]["group"], t[1]["point"],
+                                                                t[1]["component"])))
     engine.refresh()
     made = []
     for _, rec in suspects:

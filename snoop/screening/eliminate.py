@@ -25,10 +25,11 @@ def _rho(result, unit: UnitResult) -> np.ndarray:
 
 
 def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float) -> list:
-    """The active units whose tests cannot be told apart from ``chosen``'s (|rho| >= limit)."""
+    """The active units whose tests cannot be told apart from ``chosen``'s (|rho| >= limit),
+    in the canonical order of units (not the order of the input rows)."""
     rho = tests.unit_maxima(_rho(result, chosen))
     sel = np.flatnonzero(tests.active & (rho >= limit) & (np.arange(len(tests)) != chosen.unit))
-    return [{**tests.row(int(k)).describe(), "rho": float(rho[k])} for k in sel]
+    return [{**tests.row(k).describe(), "rho": float(rho[k])} for k in sorted(map(int, sel), key=tests.sort_key)]
 
 
 def _elimination(model, unit: UnitResult, run: int, ambiguous: list, reason: str = "") -> Elimination | None:

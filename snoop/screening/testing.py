@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snoop.problem import IndexGroups, kind_priority, unit_label
+from snoop.problem import IndexGroups, unit_label, unit_sort_key
 from snoop.screening.settings import TIE_TOLERANCE, ScreenSettings, Unit
 from snoop.statistics import CriticalValues, Statistic, observation_statistics, unit_tests
 
@@ -53,6 +53,10 @@ class UnitResult:
 
     def label(self) -> str:
         return unit_label(self.kind, self.group, self.point, self.component)
+
+    def sort_key(self) -> tuple:
+        """The canonical order of units (:func:`snoop.problem.unit_sort_key`)."""
+        return unit_sort_key(self.kind, self.group, self.point, self.component)
 
 
 class RunTests:
@@ -133,14 +137,24 @@ class RunTests:
         return self.subset(self.active & ~self.checkable)
 
     def largest(self) -> UnitResult | None:
-        """The checkable active unit with the largest ratio (the first in the model's
-        order among equal ratios)."""
+        """The checkable active unit with the largest ratio; among ratios equal to
+        TIE_TOLERANCE the first in the canonical order (:meth:`sort_key`), so that the
+        order of the input rows does not decide."""
         sel = np.flatnonzero(self.active & self.checkable)
         if not len(sel):
             return None
         ratio = np.nan_to_num(self.ratio[sel], nan=-np.inf)
-        best = sel[np.lexsort((self.order[sel], -ratio))[0]]
-        return self.row(int(best))
+        top = ratio.max()
+        tied = sel[ratio >= top - TIE_TOLERANCE * abs(top)] if np.isfinite(top) else sel
+        return self.row(min((int(k) for k in tied), key=self.sort_key))
+
+    def sort_key(self, k: int) -> tuple:
+        """The canonical order key of unit k (:func:`snoop.problem.unit_sort_key`)."""
+        obs = self.observations
+        members = self._members[k]
+        first = int(members[0])
+        return unit_sort_key(obs.kind[first], obs.group[first], obs.point[first],
+                             "".join(str(obs.component[i]) for i in members))
 
     def of_observation(self, i: int) -> UnitResult | None:
         """The unit that contains observation i, or None."""
@@ -250,14 +264,16 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
 
 def ranked(units: list) -> list:
     """Largest ratio first. Statistics that agree to TIE_TOLERANCE (perfectly correlated
-    tests: a control point measured once, a tie point in two models) are ordered
-    control first, then model points, then image points, then file order."""
-    rest = sorted(units, key=lambda u: -u.ratio)
+    tests: a control point measured once, a tie point in two models) are ordered by the
+    canonical rule of :func:`snoop.problem.unit_sort_key` (control first, then model
+    points, then image points; then group and point by their natural order, then the
+    components), never by the order of the input rows."""
+    rest = sorted(units, key=lambda u: (-u.ratio, u.sort_key()))
     out = []
     while rest:
         top = rest[0].ratio
         tied = [u for u in rest if abs(u.ratio - top) <= TIE_TOLERANCE * abs(top)]
-        pick = min(tied, key=lambda u: (kind_priority(u.kind), u.order))
+        pick = min(tied, key=UnitResult.sort_key)
         out.append(pick)
         rest.remove(pick)
     return out
