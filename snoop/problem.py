@@ -235,7 +235,8 @@ class FunctionalModel:
 
     ``convergence_tolerance`` (per parameter, units of the parameter) and
     ``max_iterations`` steer Gauss-Newton for nonlinear models; ``display_scale``
-    (factor, unit) is used by terminal tables for v, nabla and MDB.
+    (factor, unit) is used by terminal tables for v, nabla and MDB, and
+    ``display_scales`` (kind -> (factor, unit)) overrides it for single kinds.
     """
 
     observations: ObservationTable
@@ -243,6 +244,7 @@ class FunctionalModel:
     linear: bool = True
     max_iterations: int = 10
     display_scale: tuple = (1.0, "")
+    display_scales: dict = {}
     convergence_tolerance: np.ndarray | None = None
     warnings: tuple = ()
     # correlated clusters: (row indices, covariance matrix in the observations' units

@@ -43,13 +43,17 @@ class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
 
     linear = False
-    # terminal tables show residuals, estimated errors and MDBs in micrometres
+    # terminal tables show the residuals, estimated errors and MDBs of image points in
+    # micrometres, those of object coordinates in the object unit (.lsp unit_objc), of
+    # EO and AP parameters in their own units
     display_scale = (1e6, "um")
 
     def __init__(self, case):
         self.case = case
         lsp = case.lsp
         self.lsp = lsp
+        self.display_scales = {BundleKind.CONTROL: (1.0, lsp.unit_objc), BundleKind.EO: (1.0, ""),
+                               BundleKind.AP: (1.0, "")}
         self.warnings: list[str] = list(case.warnings)
         self.max_iterations = lsp.max_iter
         self._setup_points()

@@ -15,3 +15,33 @@ def fmt(x, digits: int = 3) -> str:
         return str(x)
     text = f"{x:.{digits}f}"
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text      # no "-0.000"
+
+
+def display_scale(model, kind) -> tuple:
+    """(factor, unit) in which terminal tables show the lengths of observations of
+    ``kind`` (v, nabla, MDB): the model's ``display_scales`` for that kind, else its
+    ``display_scale`` (bundle blocks: image points in um, control in the object unit)."""
+    scales = {str(k): v for k, v in (getattr(model, "display_scales", None) or {}).items()}
+    return scales.get(str(kind), model.display_scale)
+
+
+class ScaledColumns:
+    """Length columns of one table whose rows may be of different kinds: a unit shared
+    by all rows goes into the header ("MDB [um]"), otherwise every value carries its own
+    ("0.512 m", "12.300 um")."""
+
+    def __init__(self, model, kinds):
+        self._scales = {str(k): display_scale(model, k) for k in kinds}
+        units = {unit for _, unit in self._scales.values()}
+        self.common = units.pop() if len(units) == 1 else None
+        self._model = model
+
+    def header(self, column: str) -> str:
+        """The column's header for rich tables (the brackets escaped: rich would read
+        "[m]" as markup and drop it)."""
+        return f"{column} \\[{self.common}]" if self.common else column
+
+    def value(self, kind, x, digits: int = 3) -> str:
+        factor, unit = self._scales.get(str(kind)) or display_scale(self._model, kind)
+        text = fmt(None if x is None else factor * x, digits)
+        return text if self.common is not None or not unit or text == "-" else f"{text} {unit}"

@@ -6,12 +6,13 @@ import io
 from rich.console import Console
 from rich.table import Table
 
+from snoop.output.format import ScaledColumns
 from snoop.output.format import fmt as _f
 from snoop.problem import unit_label
 
 
-def _scale(sr):
-    return sr.final_model.display_scale
+def _scales(sr, kinds) -> ScaledColumns:
+    return ScaledColumns(sr.final_model, kinds)
 
 
 def history_table(sr) -> Table:
@@ -31,17 +32,17 @@ def history_table(sr) -> Table:
 
 def elimination_table(sr) -> Table:
     """One row per elimination (and refusal, and putting back), run by run."""
-    k, unit = _scale(sr)
+    sc = _scales(sr, [e.kind for rec in sr.runs for e in rec.eliminated])
     t = Table(title="eliminations")
     for col in ("run", "observation", "stat/crit", "w", "tau", "r", "nabla", "MDB", "action"):
-        label = f"{col} [{unit}]" if unit and col in ("nabla", "MDB") else col
+        label = sc.header(col) if col in ("nabla", "MDB") else col
         t.add_column(label, justify="left" if col in ("observation", "action") else "right")
     for rec in sr.runs:
         for label in rec.reinstated:
             t.add_row(str(rec.run), f"[green]{label}[/green]", "", "", "", "", "", "", "put back")
         for e in rec.eliminated:
             t.add_row(str(rec.run), e.label, f"{e.statistic:.2f}/{e.critical:.2f}", _f(e.w, 1),
-                      _f(e.tau, 2), _f(e.redundancy_number, 2), _f(k * e.nabla), _f(k * e.mdb),
+                      _f(e.tau, 2), _f(e.redundancy_number, 2), sc.value(e.kind, e.nabla), sc.value(e.kind, e.mdb),
                       str(e.action) + (" (put back later)" if e.reinstated else ""))
         for label, reason in rec.refused:
             t.add_row(str(rec.run), f"[yellow]{label}[/yellow]", "", "", "", "", "", "", "refused: " + reason[:70])
@@ -49,9 +50,9 @@ def elimination_table(sr) -> Table:
 
 
 def retest_table(sr) -> Table:
-    k, unit = _scale(sr)
+    sc = _scales(sr, [rt.elimination.kind for rt in sr.retests])
     t = Table(title="re-test of the eliminated observations against the clean solution"
-                    + (f" (errors in {unit})" if unit else ""))
+                    + (f" (errors in {sc.common})" if sc.common else ""))
     for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
         t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right")
     for rt in sr.retests:
@@ -59,7 +60,7 @@ def retest_table(sr) -> Table:
         t.add_row(e.label, "-" if u is None else u.point, _f(None if u is None else u.statistic, 2),
                   _f(None if u is None else u.critical, 2),
                   "-" if u is None else ("yes" if u.significant else "no"),
-                  f"{_f(None if u is None else k * u.nabla)} ({'' if u is None else u.dominant})",
+                  f"{'-' if u is None else sc.value(e.kind, u.nabla)} ({'' if u is None else u.dominant})",
                   _f(None if u is None else u.redundancy_number, 2),
                   "put back" if e.reinstated else "kept out")
     return t
@@ -71,11 +72,12 @@ def not_checkable_table(sr, limit: int = 12) -> Table | None:
         return None
     t = Table(title=f"not checkable (redundancy number below {sr.settings.min_redundancy}): "
                     f"{len(rec.not_checkable)} units in the final run")
+    shown = sorted(rec.not_checkable, key=lambda u: u.redundancy_number)[:limit]
+    sc = _scales(sr, [u.kind for u in shown])
     for col in ("observation", "r", "MDB"):
-        t.add_column(col, justify="left" if col == "observation" else "right")
-    k, _ = _scale(sr)
-    for u in sorted(rec.not_checkable, key=lambda u: u.redundancy_number)[:limit]:
-        t.add_row(u.label(), _f(u.redundancy_number, 3), _f(k * u.mdb))
+        t.add_column(sc.header(col) if col == "MDB" else col, justify="left" if col == "observation" else "right")
+    for u in shown:
+        t.add_row(u.label(), _f(u.redundancy_number, 3), sc.value(u.kind, u.mdb))
     return t
 
 

@@ -8,6 +8,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from snoop.output.format import ScaledColumns
 from snoop.output.format import fmt as _fmt
 from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, normal_critical, observation_statistics
 
@@ -40,19 +41,20 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
         head.add_row(f"poorly controlled (r < {POORLY_CONTROLLED})",
                      f"{len(weak)} observations: {shown}{more}; errors there barely show in the residuals")
     crit = normal_critical(bmethod.alpha0)
-    k, unit = result.model.display_scale
     table = Table(title=f"worst {worst} observations by |w| (critical {crit:.2f} at alpha0 {bmethod.alpha0:g})")
-    for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):
-        label = f"{col} [{unit}]" if unit and col in ("v", "nabla", "MDB") else col
-        table.add_column(label, justify="left" if col == "observation" else "right")
     order = np.argsort(-np.nan_to_num(np.abs(st.w), nan=-1))[:worst]
+    sc = ScaledColumns(result.model, [obs.kind[i] for i in order])
+    for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):
+        label = sc.header(col) if col in ("v", "nabla", "MDB") else col
+        table.add_column(label, justify="left" if col == "observation" else "right")
     for i in order:
         flag = "!" if abs(st.w[i]) > crit else ""
         if st.redundancy_numbers[i] < POORLY_CONTROLLED:
             flag += f" r<{POORLY_CONTROLLED:g}"
-        table.add_row(obs.label(i) + ("" if result.active[i] else " (weight 0)"), _fmt(k * result.v[i]),
+        kind = obs.kind[i]
+        table.add_row(obs.label(i) + ("" if result.active[i] else " (weight 0)"), sc.value(kind, result.v[i]),
                       _fmt(st.redundancy_numbers[i], 2), _fmt(st.w[i], 2), _fmt(st.tau[i], 2),
-                      _fmt(k * st.nabla[i]), _fmt(k * st.mdb[i]), flag)
+                      sc.value(kind, st.nabla[i]), sc.value(kind, st.mdb[i]), flag)
     return head, table
 
 
