@@ -94,10 +94,9 @@ class Tokens:
         """The next field as a finite number, in the ``plausible`` range if one is given
         (its limits times ``factor``: the file's unit ``unit``)."""
         tok, line = self.string(what)
-        try:
-            value = float(tok)
-        except ValueError:
-            raise InputError(self.path, line, f"{what}: '{tok}' is not a number") from None
+        value = limits.parse_number(tok)
+        if value is None:
+            raise InputError(self.path, line, f"{what}: '{tok}' is not a number")
         if not math.isfinite(value):
             raise InputError(self.path, line, f"{what}: '{tok}' is not a finite number")
         if plausible is not None:
@@ -145,10 +144,10 @@ class Tokens:
 
     def integer(self, what: str) -> int:
         tok, line = self.string(what)
-        try:
-            return int(tok)
-        except ValueError:
-            raise InputError(self.path, line, f"{what}: '{tok}' is not an integer") from None
+        value = limits.parse_integer(tok)
+        if value is None:
+            raise InputError(self.path, line, f"{what}: '{tok}' is not an integer")
+        return value
 
     def flag(self, what: str) -> bool:
         tok, line = self.string(what)

@@ -25,6 +25,7 @@ What real data contains, and why the limits are where they are:
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 from snoop.errors import InputError
@@ -92,6 +93,29 @@ SCALE_FACTOR = Range("a scale factor", 1e-12, 1e6)
 QUATERNION = Range("a quaternion element", None, 1e6, absolute=True)
 ROTATION_ELEMENT = Range("a rotation matrix element", None, 1.0 + 1e-5, absolute=True)
 WEIGHT = Range("a weight", 1e-30, 1e30)
+
+
+# -- numbers as files write them -------------------------------------------------------------
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+_INTEGER = re.compile(r"[+-]?\d+", re.ASCII)
+_NOT_FINITE = ("nan", "inf", "infinity")
+
+
+def parse_number(text: str) -> float | None:
+    """The value of a decimal number as input files write it (``12``, ``-1.5``, ``.5``,
+    ``1e-3``; ``nan`` and ``inf`` too, which the caller rejects as not finite), or None.
+    Stricter than ``float``, which also takes ``1_000`` and non-ASCII digits: a
+    number a reader does not recognise is an error, never a guess."""
+    text = text.strip()
+    if _DECIMAL.fullmatch(text) or text.lower().lstrip("+-") in _NOT_FINITE:
+        return float(text)
+    return None
+
+
+def parse_integer(text: str) -> int | None:
+    """The value of a whole number in ASCII digits, or None (see :func:`parse_number`)."""
+    text = text.strip()
+    return int(text) if _INTEGER.fullmatch(text) else None
 
 
 def check_length(path, line, field_name: str, text: str) -> str:

@@ -17,7 +17,7 @@ from pathlib import Path
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
 from snoop.io.case import line_of
-from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, check_length
+from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, check_length, parse_number
 from snoop.io.text import read_text, split_lines
 
 
@@ -27,10 +27,9 @@ def _number(path, line, field_name, text, required=True, plausible: Range | None
         if required:
             raise InputError(path, line, f"field '{field_name}' is empty")
         return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number") from None
+    value = parse_number(text)
+    if value is None:
+        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number")
     if not math.isfinite(value):
         raise InputError(path, line, f"field '{field_name}': '{text}' is not a finite number")
     if plausible is not None:
