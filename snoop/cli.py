@@ -23,7 +23,7 @@ from pathlib import Path
 from rich.console import Console
 
 from snoop import registry
-from snoop.errors import InputError, SnoopError, UsageError
+from snoop.errors import InputError, SnoopError, UsageError, one_line
 from snoop.io.case import DEFAULT_CASE
 from snoop.io.manual import find_manual_log, read_manual_log
 from snoop.output.compare import compare, print_comparison
@@ -321,7 +321,7 @@ def main(argv=None) -> int:
             return cmd_adjust(args, console)
         return cmd_screening(args, console)
     except SnoopError as exc:
-        print(f"snoop: error: {exc}", file=sys.stderr)
+        print(f"snoop: error: {one_line(str(exc))}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("snoop: interrupted", file=sys.stderr)
@@ -329,13 +329,13 @@ def main(argv=None) -> int:
     except SystemExit as exc:
         return int(exc.code) if isinstance(exc.code, int) else EXIT_INPUT
     except OSError as exc:
-        print(f"snoop: error: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
+        print(f"snoop: error: {one_line(str(exc.filename or ''))}: {exc.strerror}", file=sys.stderr)
         return EXIT_INPUT
     except Exception as exc:   # a bug: one line, the traceback only on request
         if os.environ.get("SNOOP_DEBUG"):
             raise
-        print(f"snoop: internal error: {type(exc).__name__}: {exc} (a bug; SNOOP_DEBUG=1 shows the traceback)",
-              file=sys.stderr)
+        print(f"snoop: internal error: {type(exc).__name__}: {one_line(str(exc))} (a bug; SNOOP_DEBUG=1 shows the "
+              f"traceback)", file=sys.stderr)
         return EXIT_INTERNAL
 
 

@@ -1,6 +1,13 @@
 """Errors that the command line turns into one-line messages and exit codes."""
 
 
+def one_line(text: str) -> str:
+    """``text`` with every character that would break the line or hide in it (control
+    characters, form feeds, line separators, a BOM) escaped as ``\\x0c``: messages
+    quote the user's fields, and must stay one line."""
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
+
+
 class SnoopError(Exception):
     """Base class; ``exit_code`` is what the command line returns."""
 
@@ -13,9 +20,9 @@ class InputError(SnoopError):
     exit_code = 2
 
     def __init__(self, path, line, message):
-        self.path, self.line, self.message = str(path), line, message
+        self.path, self.line, self.message = one_line(str(path)), line, one_line(message)
         where = f"{self.path}:{line}" if line is not None else self.path
-        super().__init__(f"{where}: {message}")
+        super().__init__(f"{where}: {self.message}")
 
 
 class AdjustmentError(SnoopError):

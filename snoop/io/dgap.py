@@ -186,10 +186,11 @@ def read_pr(path) -> PrOptions:
                                                  "pr_att_cor"))
     o.debug_upari = t.flag("db_upari")
     o.debug_intersection = t.flag("db_inter")
+    line = t.line()
     nx = t.integer("pr_aps_nx")
     ny = t.integer("pr_aps_ny")
     if nx < 0 or ny < 0:
-        raise t.error("pr_aps_nx/pr_aps_ny: number of grid points must not be negative")
+        raise t.error("pr_aps_nx/pr_aps_ny: number of grid points must not be negative", line)
     o.ap_grid = (nx, ny)
     names = []
     for what in ("fname_normal_matrix_struct", "fname_normal_matrix", "fname_right_side_vector",

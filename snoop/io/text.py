@@ -59,6 +59,8 @@ def split_lines(text: str) -> list:
 def file_name_problem(path) -> str | None:
     """Why ``path`` cannot name a file (a NUL character, a name too long for the file
     system), or None."""
+    if "\x00" in str(path):
+        return "a NUL character"
     try:
         Path(path).exists()
     except (OSError, ValueError) as exc:
