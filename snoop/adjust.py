@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from snoop.errors import AdjustmentError
-from snoop.problem import FunctionalModel, connected_parts
+from snoop.problem import FunctionalModel, canonical_part_numbers, connected_parts
 from snoop.solver import ReducedNormalEquations
 from snoop.weights import Weights
 
@@ -397,6 +397,7 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         r, test_vector, test_cofactor = _correlated_statistics(weighting, rne, v, qvv, r, active)
     r = np.clip(r, 0.0, 1.0)
     n_parts, par_part, obs_part = connected_parts(jac, active)
+    par_part, obs_part = canonical_part_numbers(n_parts, par_part, obs_part, par)
     is_constraint = obs.constraint
     parts = []
     for k in range(n_parts):

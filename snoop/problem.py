@@ -379,3 +379,23 @@ class IndexGroups:
     def padded(self, groups: np.ndarray, width: int) -> np.ndarray:
         """(len(groups), width) member indices of groups of exactly ``width`` members."""
         return self.flat[self.start[np.asarray(groups, np.int64)][:, None] + np.arange(width)[None, :]]
+
+
+def canonical_part_numbers(n_parts: int, part_of_parameter: np.ndarray, part_of_observation: np.ndarray,
+                           parameters: "ParameterTable") -> tuple[np.ndarray, np.ndarray]:
+    """The parts of :func:`connected_parts` renumbered independently of the order of the
+    unknowns (and so of the input rows): by the natural order (:func:`natural_key`) of
+    the first label of their unknowns. Observations of no part keep ``n_parts``. Every
+    caller of connected_parts that reports parts uses it (adjust, the fast engine)."""
+    if n_parts <= 1:
+        return part_of_parameter, part_of_observation
+    first: dict = {}
+    for j, k in enumerate(part_of_parameter.tolist()):
+        key = natural_key(parameters.label(j))
+        if k not in first or key < first[k]:
+            first[k] = key
+    order = sorted(range(n_parts), key=lambda k: first.get(k, ()))
+    new = np.empty(n_parts + 1, np.int64)
+    new[order] = np.arange(n_parts)
+    new[n_parts] = n_parts
+    return new[part_of_parameter], new[part_of_observation]

@@ -31,7 +31,7 @@ import scipy.sparse as sp
 
 from snoop.data.planar import PlanarCase, PlanarKind
 from snoop.errors import DatumDefect
-from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts
+from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts, natural_key
 
 class PlanarBlockModel(FunctionalModel):
     linear = True
@@ -204,7 +204,7 @@ class PlanarBlockModel(FunctionalModel):
         ms = self.case.measurements
         obs = self.observations
         per_model = Counter(obs.group[(obs.kind == PlanarKind.MODEL_POINT) & obs.active])
-        weak = [m for m in self.model_ids if per_model[m] < 4]
+        weak = sorted((m for m in self.model_ids if per_model[m] < 4), key=natural_key)
         if weak:
             raise DatumDefect(
                 f"model(s) {', '.join(weak)}: not determined (a similarity needs at least 2 tie or control "
@@ -217,8 +217,8 @@ class PlanarBlockModel(FunctionalModel):
             if c.group == 1 and c.use:
                 control_of_part[part_of_model[self.models_of_point[p][0]]].append(p)
         for part in range(labels.max() + 1):
-            models = [m for m, lab in zip(self.model_ids, labels) if lab == part]
-            ctrl = control_of_part[part]
+            models = sorted((m for m, lab in zip(self.model_ids, labels) if lab == part), key=natural_key)
+            ctrl = sorted(control_of_part[part], key=natural_key)
             if len(ctrl) < 2:
                 shown = ", ".join(models[:12]) + (" ..." if len(models) > 12 else "")
                 raise DatumDefect(
@@ -229,10 +229,13 @@ class PlanarBlockModel(FunctionalModel):
 
     def model_parts(self) -> np.ndarray:
         """Connected part of each model (models linked through common unknown points),
-        numbered in the order of the models."""
+        numbered in the natural order of the model ids (not the order of the rows)."""
         _, par_part, _ = connected_parts(self.jacobian, self.observations.active)
-        first = {}
-        return np.array([first.setdefault(lab, len(first)) for lab in par_part[0:self.u_models:4]], np.int64)
+        labels = par_part[0:self.u_models:4]
+        first: dict = {}
+        for k in sorted(range(len(self.model_ids)), key=lambda k: natural_key(self.model_ids[k])):
+            first.setdefault(labels[k], len(first))
+        return np.array([first[lab] for lab in labels], np.int64)
 
     # -- results in the input's terms ---------------------------------------------
     def transformed(self, x) -> np.ndarray:

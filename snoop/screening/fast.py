@@ -42,7 +42,7 @@ import scipy.sparse as sp
 
 from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
 from snoop.errors import AdjustmentError, DatumDefect
-from snoop.problem import Elimination, IndexGroups, connected_parts
+from snoop.problem import Elimination, IndexGroups, canonical_part_numbers, connected_parts
 from snoop.screening.settings import FINAL_STEP
 from snoop.weights import Weights
 
@@ -418,6 +418,7 @@ class FastEngine:
             r, test_vector, test_cofactor = _correlated_statistics(weighting, normals, v, qvv, r, active)
         r = np.clip(r, 0.0, 1.0)
         n_parts, par_part, obs_part = connected_parts(self.jac, active)
+        par_part, obs_part = canonical_part_numbers(n_parts, par_part, obs_part, model.parameters)
         is_constraint = obs.constraint
         parts = []
         for k in range(n_parts):

@@ -99,7 +99,11 @@ class RunTests:
 
     def subset(self, mask) -> "RunTests":
         """The tests of the units where ``mask`` holds (their own RunTests, compact)."""
-        keep = np.flatnonzero(mask)
+        return self.take(np.flatnonzero(mask))
+
+    def take(self, keep) -> "RunTests":
+        """The tests of units ``keep`` (indices), in that order (their own RunTests)."""
+        keep = np.asarray(keep, np.int64)
         new = object.__new__(RunTests)
         new.observations, new.alpha, new.size = self.observations, self.alpha, len(keep)
         new._members, new._tested = self._members.take(keep), self._tested.take(keep)
@@ -133,8 +137,10 @@ class RunTests:
         return self.rows(self.active & self.significant)
 
     def not_checkable(self) -> "RunTests":
-        """The active units with no member above the minimum redundancy (compact)."""
-        return self.subset(self.active & ~self.checkable)
+        """The active units with no member above the minimum redundancy (compact), in
+        the canonical order of units (:meth:`sort_key`), not the order of the rows."""
+        keep = np.flatnonzero(self.active & ~self.checkable)
+        return self.take(sorted(keep.tolist(), key=self.sort_key))
 
     def largest(self) -> UnitResult | None:
         """The checkable active unit with the largest ratio; among ratios equal to
