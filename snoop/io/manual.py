@@ -71,6 +71,7 @@ from snoop.errors import InputError
 from snoop.io.text import read_text
 from snoop.problem import unit_label
 
+MAX_INTEGER = 10 ** 300      # a TOML integer can be larger than any float (math.isfinite would overflow)
 # networks: Gama's element names, ``model`` the stand-point (from), component l (the value)
 NETWORK_KINDS = tuple(k.value for k in NetworkKind if not k.constraint)
 KINDS = ("model-point", "control") + NETWORK_KINDS
@@ -206,6 +207,8 @@ def _id(value, path, line, what) -> str:
 
 
 def _num(value, path, line, what, positive=False) -> float:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INTEGER:
+        raise InputError(path, line, f"{what} must be a number, got an integer of {len(str(abs(value)))} digits")
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InputError(path, line, f"{what} must be a number, got {value!r}")
     if positive and value <= 0:
