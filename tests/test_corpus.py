@@ -61,7 +61,10 @@ def test_variant(fmt, variant, tmp_path, capfd, monkeypatch, originals):
     assert "Traceback" not in run.out + run.err and "Warning" not in run.err
     if variant.reject is None:
         assert run.err == "", run.err
-        got = outcome(json.loads(json_path.read_text()))
+        doc = json.loads(json_path.read_text())
+        if variant.check:
+            variant.check(doc)
+        got = outcome(doc)
         want = originals[fmt.name]
         assert (got["exit_code"], got["eliminations"]) == (want["exit_code"], want["eliminations"])
         assert got["sigma0"] == pytest.approx(want["sigma0"], rel=SIGMA0_RTOL)

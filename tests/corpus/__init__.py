@@ -41,7 +41,8 @@ class Variant:
     how it must fail (None: it must give the original's result). ``target`` is the
     path given to snoop relative to the case directory (None: the format's), run from
     inside the case directory when ``relative``. ``edits_files`` is False for variants
-    that only change how the case is named."""
+    that only change how the case is named. ``check(doc)`` asserts more about an
+    accepted variant's JSON result."""
 
     name: str
     edit: Callable[[Path], None]
@@ -50,6 +51,7 @@ class Variant:
     relative: bool = False
     edits_files: bool = True
     options: tuple = ()
+    check: Callable[[dict], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,14 @@ def chain(*edits) -> Callable[[Path], None]:
         for e in edits:
             e(d)
     return edit
+
+
+def case_named(name: str) -> Callable[[dict], None]:
+    """A check of the JSON result: the case's name (a DGAP project: its directory and
+    stem; a relative test.cfg was once named "/test")."""
+    def check(doc: dict) -> None:
+        assert doc["case"] == name, doc["case"]
+    return check
 
 
 def bom(data: bytes) -> bytes:

@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 import random
 
-from corpus import (CASES, Format, accept, bom, chain, crlf, every_file, field_on_line, nothing, on_line, read,
-                    reject, replace, set_bytes, write)
+from corpus import (CASES, Format, accept, bom, case_named, chain, crlf, every_file, field_on_line, nothing,
+                    on_line, read, reject, replace, set_bytes, write)
 
 CFG, PR, LSP, CA, IM, IC, EO, OC = ("test.cfg", "test.pr", "test.lsp", "test.ca", "test.im", "test.ic", "test.eo",
                                     "test.oc")
@@ -156,9 +156,10 @@ def variants() -> list:
     a(accept("trailing-whitespace", every_file(lambda n, b: b.replace(b"\n", b" \t \n"))))
     a(accept("blank-lines-doubled", every_file(lambda n, b: b.replace(b"\n", b"\n\n"))))
     a(accept("leading-blank-lines", every_file(lambda n, b: b"\n\n" + b)))
-    a(accept("project-named-prj", _rename(CFG, "test.prj"), target="test.prj"))
+    a(accept("project-named-prj", _rename(CFG, "test.prj"), target="test.prj", check=case_named("case/test")))
     a(accept("project-named-upper-case", _rename(CFG, "TEST.CFG"), target="TEST.CFG"))
-    a(accept("project-given-relative", nothing, target=CFG, relative=True, edits_files=False))
+    a(accept("project-given-relative", nothing, target=CFG, relative=True, edits_files=False,
+             check=case_named("case/test")))
     a(accept("case-toml-around-the-project", lambda d: write(
         d, "case.toml", '[case]\nname = "dgap"\nmodel = "bundle"\n[files]\ncfg = "test.cfg"\n'), target="."))
     a(accept("case-toml-with-bom", lambda d: (d / "case.toml").write_bytes(

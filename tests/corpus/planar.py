@@ -4,7 +4,7 @@ control.csv). Line numbers are those of the bundled files: models.csv line 2 is
 13 ``sigma0 = 0.1``."""
 from __future__ import annotations
 
-from corpus import (CASES, Format, accept, bom, chain, crlf, every_file, field_on_line, nothing, on_line,
+from corpus import (CASES, Format, accept, bom, case_named, chain, crlf, every_file, field_on_line, nothing, on_line,
                     permute_rows, read, reject, replace, set_bytes, write)
 
 M, C, T = "models.csv", "control.csv", "case.toml"
@@ -60,7 +60,9 @@ def _drop_lines(name, keep):
 
 def _only_model_point(model, point):
     """Keep one measurement of ``model`` (a model with a single point)."""
-    return _drop_lines(M, lambda k, line: not (line.startswith(f"{model},") and not line.startswith(f"{model},{point},")))
+    def keep(k, line):
+        return not line.startswith(f"{model},") or line.startswith(f"{model},{point},")
+    return _drop_lines(M, keep)
 
 
 def variants() -> list:
@@ -103,7 +105,8 @@ def variants() -> list:
     a(accept("files-renamed", chain(lambda d: (d / M).rename(d / "Modelle 2024.csv"),
                                     replace(T, '"models.csv"', '"Modelle 2024.csv"'))))
     a(accept("case-given-as-toml-file", nothing, target=T, edits_files=False))
-    a(accept("case-given-relative", nothing, target=".", relative=True, edits_files=False))
+    a(accept("case-given-relative", nothing, target=".", relative=True, edits_files=False,
+             check=case_named("schneider-completed")))
     # -- rejected: bad input, exit 2 naming file and line ------------------------------------
     r(reject("toml-utf16", set_bytes(T, lambda b: b.decode().encode("utf-16")), 2, T, 1, "not UTF-8"))
     r(reject("toml-utf16-without-bom", set_bytes(T, lambda b: b.decode().encode("utf-16-le")), 2, T, 1,
