@@ -35,6 +35,7 @@ import numpy as np
 from snoop.data.network import (
     ARCSEC, CC, GON, MM, GamaCluster, GamaNetwork, GamaObservation, GamaParameters, GamaPoint, Kind)
 from snoop.errors import InputError
+from snoop.io import limits
 
 __all__ = ["read_gama", "write_gama", "read_gama_adjustment", "GamaAdjustment", "Element", "parse_xml"]
 
@@ -95,6 +96,8 @@ def parse_xml(path) -> Element:
 
 
 # -- numbers ---------------------------------------------------------------------------
+DEGREES_PER_GON = 0.9        # the angle range (limits.ANGLE, in gon) in degrees
+KM_PER_M = 1e-3              # the length range (limits.LENGTH, in m) in km (<dh dist>)
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _DMS = re.compile(r"^([+-]?)(\d+)-(\d+)-(\d+\.?\d*|\.\d+)$")
 
@@ -106,7 +109,10 @@ class _Ctx:
     def error(self, el: Element | None, message: str):
         raise InputError(self.path, el.line if el is not None else None, message)
 
-    def number(self, el, name, value=None, positive=False, nonnegative=False):
+    def number(self, el, name, value=None, positive=False, nonnegative=False, plausible: limits.Range | None = None,
+               factor: float = 1.0, unit: str | None = None):
+        """The attribute ``name`` (or ``value``) as a finite number, in the ``plausible``
+        range when one is given (its limits times ``factor``, in ``unit``)."""
         text = el.attrs.get(name) if value is None else value
         s = text.strip()
         if not _NUMBER.match(s):
@@ -118,6 +124,9 @@ class _Ctx:
             self.error(el, f"<{el.tag}> attribute {name}={text!r}: must be positive")
         if nonnegative and v < 0:
             self.error(el, f"<{el.tag}> attribute {name}={text!r}: must not be negative")
+        if plausible is not None and not plausible.contains(v, factor):
+            self.error(el, f"<{el.tag}> attribute {name}={text!r}: outside the plausible range of "
+                           f"{plausible.quantity} ({plausible.describe(name, factor, unit)})")
         return v
 
     def opt_number(self, el, name, **kw):
@@ -133,10 +142,13 @@ class _Ctx:
             if int(mi) >= 60 or float(se) >= 60:
                 self.error(el, f"<{el.tag}> attribute {name}={text!r}: minutes and seconds must be below 60")
             deg = int(d) + int(mi) / 60 + float(se) / 3600
+            if not limits.ANGLE.contains(deg, DEGREES_PER_GON):
+                self.error(el, f"<{el.tag}> attribute {name}={text!r}: outside the plausible range of an angle "
+                               f"({limits.ANGLE.describe(name, DEGREES_PER_GON, 'deg')})")
             return (-deg if sign == "-" else deg) * math.pi / 180, True
         if not _NUMBER.match(s):
             self.error(el, f"<{el.tag}> attribute {name}={text!r}: not an angle (gon, or degrees as d-m-s)")
-        return self.number(el, name) * GON, False
+        return self.number(el, name, plausible=limits.ANGLE) * GON, False
 
     def check(self, el, allowed, required=()):
         for a in el.attrs:
@@ -241,7 +253,7 @@ def _read_parameters(ctx, el, par: GamaParameters):
     if el.children:
         ctx.error(el.children[0], f"<{el.children[0].tag}>: unexpected element in <parameters>")
     if "sigma-apr" in el.attrs:
-        par.sigma_apr = ctx.number(el, "sigma-apr", positive=True)
+        par.sigma_apr = ctx.number(el, "sigma-apr", positive=True, plausible=limits.SIGMA0)
     if "conf-pr" in el.attrs:
         par.conf_pr = ctx.number(el, "conf-pr")
         if not 0 < par.conf_pr < 1:
@@ -289,7 +301,7 @@ def _parse_defaults(ctx, el) -> dict:
         else:
             if len(parts) != 1:
                 ctx.error(el, f"<points-observations> attribute {name}={el.attrs[name]!r}: want one number (cc)")
-            out[name] = ctx.number(el, name, value=parts[0], positive=True)
+            out[name] = ctx.number(el, name, value=parts[0], positive=True, plausible=limits.SIGMA, unit="cc")
     return out
 
 
@@ -315,7 +327,7 @@ def _read_point(ctx, el, net):
         if flag in el.attrs and el.attrs[flag].strip() not in _COORD_FLAGS:
             ctx.error(el, f"<point id={pid!r}> attribute {flag}={el.attrs[flag]!r}: want one of "
                           "xy, XY, z, Z, xyz, XYZ, xyZ, XYz")
-    x, y, z = (ctx.opt_number(el, c) for c in "xyz")
+    x, y, z = (ctx.opt_number(el, c, plausible=limits.COORDINATE) for c in "xyz")
     if (x is None) != (y is None):
         ctx.error(el, f"<point id={pid!r}>: x and y must be given together")
     p = net.points.get(pid)
@@ -364,6 +376,10 @@ def _read_cov(ctx, el, dim_expected, unit_scale, what) -> tuple[np.ndarray, int]
             cov[i, j] = cov[j, i] = v
     if np.any(np.diag(cov) <= 0):
         ctx.error(el, f"<cov-mat>: variance {int(np.argmin(np.diag(cov))) + 1} is not positive")
+    for i, var in enumerate(np.diag(cov)):
+        if not limits.SIGMA.contains(math.sqrt(var)):
+            ctx.error(el, f"<cov-mat>: variance {i + 1} ({var:g}) is outside the plausible range of a standard "
+                          f"deviation squared ({limits.SIGMA.describe('sigma')})")
     try:
         np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
@@ -376,7 +392,7 @@ def _stdev(ctx, el, obs: GamaObservation, defaults, net, default_attr, input_sca
     """The a priori sigma (internal units) of a scalar observation as Gama reads it."""
     if "stdev" in el.attrs:
         obs.sigma_source = "stdev"
-        return ctx.number(el, "stdev", positive=True) * input_scale
+        return ctx.number(el, "stdev", positive=True, plausible=limits.SIGMA) * input_scale
     if obs.kind == Kind.HEIGHT_DIFF:
         if obs.dist_km is not None:
             obs.sigma_source = "dist"
@@ -399,7 +415,7 @@ def _read_cluster(ctx, el, net, defaults, counters):
                "vectors": set(), "coordinates": set()}[tag]
     ctx.check(el, allowed)
     from_id = ctx.pid(el, "from") if tag == "obs" else None
-    from_dh = ctx.opt_number(el, "from_dh") if tag == "obs" else None
+    from_dh = ctx.opt_number(el, "from_dh", plausible=limits.LENGTH) if tag == "obs" else None
     if tag == "obs" and "orientation" in el.attrs:
         ctx.angle(el, "orientation")
     label = from_id if (tag == "obs" and from_id) else f"{tag} {counters[tag]}"
@@ -479,18 +495,20 @@ def _read_observation(ctx, el, cl: GamaCluster, net) -> GamaObservation:
     if tag == "dh":
         ctx.check(el, {"from", "to", "val", "stdev", "dist", "extern"}, ("from", "to", "val"))
         o = GamaObservation(Kind.HEIGHT_DIFF, tag, cl.index, el.line, from_id=ctx.pid(el, "from"),
-                            to_id=ctx.pid(el, "to"), value=np.array([ctx.number(el, "val")]),
+                            to_id=ctx.pid(el, "to"), value=np.array([ctx.number(el, "val", plausible=limits.LENGTH)]),
                             components=("dh",), unit_scale=np.array([MM]),
-                            dist_km=ctx.opt_number(el, "dist", positive=True), extern=el.attrs.get("extern"))
+                            dist_km=ctx.opt_number(el, "dist", positive=True, plausible=limits.LENGTH,
+                                                   factor=KM_PER_M, unit="km"), extern=el.attrs.get("extern"))
         return o
     if tag == "vec":
         ctx.check(el, {"from", "to", "dx", "dy", "dz", "from_dh", "to_dh", "extern"},
                   ("from", "to", "dx", "dy", "dz"))
         o = GamaObservation(Kind.VECTOR, tag, cl.index, el.line, from_id=ctx.pid(el, "from"),
                             to_id=ctx.pid(el, "to"),
-                            value=np.array([ctx.number(el, c) for c in ("dx", "dy", "dz")]),
+                            value=np.array([ctx.number(el, c, plausible=limits.LENGTH) for c in ("dx", "dy", "dz")]),
                             components=("dx", "dy", "dz"), unit_scale=np.full(3, MM),
-                            from_dh=ctx.opt_number(el, "from_dh"), to_dh=ctx.opt_number(el, "to_dh"),
+                            from_dh=ctx.opt_number(el, "from_dh", plausible=limits.LENGTH),
+                            to_dh=ctx.opt_number(el, "to_dh", plausible=limits.LENGTH),
                             extern=el.attrs.get("extern"))
         return o
     if tag == "point":       # a point of <coordinates>
@@ -502,7 +520,8 @@ def _read_observation(ctx, el, cl: GamaCluster, net) -> GamaObservation:
             ctx.error(el, "<point> in <coordinates>: x and y must be given together")
         pid = ctx.pid(el, "id")
         return GamaObservation(Kind.COORDINATE, tag, cl.index, el.line, from_id=pid, to_id=pid,
-                               value=np.array([ctx.number(el, c) for c in comps]), components=comps,
+                               value=np.array([ctx.number(el, c, plausible=limits.COORDINATE) for c in comps]),
+                               components=comps,
                                unit_scale=np.full(len(comps), MM), extern=el.attrs.get("extern"))
     kind, allowed, required, comp, _ = _OBS_ELEMENTS[tag]
     ctx.check(el, allowed, required)
@@ -515,14 +534,14 @@ def _read_observation(ctx, el, cl: GamaCluster, net) -> GamaObservation:
         elif frm != cl.from_id:
             ctx.error(el, f"<direction> from={frm!r}: the directions of one <obs> must share one stand-point "
                           f"({cl.from_id!r})")
-    from_dh = ctx.opt_number(el, "from_dh")
+    from_dh = ctx.opt_number(el, "from_dh", plausible=limits.LENGTH)
     if from_dh is None:
         from_dh = cl.from_dh
     if kind in (Kind.DIRECTION, Kind.ANGLE, Kind.Z_ANGLE, Kind.AZIMUTH):
         val, dms = ctx.angle(el, "val")
         scale = ARCSEC if dms else CC
     else:
-        val, dms = ctx.number(el, "val", positive=True), False
+        val, dms = ctx.number(el, "val", positive=True, plausible=limits.LENGTH), False
         scale = MM
     o = GamaObservation(kind, tag, cl.index, el.line, from_id=frm, value=np.array([val]), components=(comp,),
                         unit_scale=np.array([scale]), dms=dms, from_dh=from_dh, extern=el.attrs.get("extern"))
@@ -542,7 +561,7 @@ def _read_observation(ctx, el, cl: GamaCluster, net) -> GamaObservation:
             ctx.error(el, f"<angle>: backsight and foresight are the same point {o.left_id!r}")
     else:
         o.to_id = ctx.pid(el, "to")
-        o.to_dh = ctx.opt_number(el, "to_dh")
+        o.to_dh = ctx.opt_number(el, "to_dh", plausible=limits.LENGTH)
     if o.from_id in (o.to_id, o.left_id, o.right_id):
         ctx.error(el, f"<{tag}>: from and to are the same point {o.from_id!r}")
     return o

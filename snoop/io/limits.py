@@ -12,7 +12,9 @@ What real data contains, and why the limits are where they are:
 * coordinates (ground, object, model, projection centres): UTM northings reach 1e7 m
   on the southern hemisphere (false northing 10 000 km), German UTM eastings are
   written with the zone in front (32 512 345 m), geocentric coordinates are 6.4e6 m,
-  Schneider's block lies at 770 000 m: |X| < 1e8 m (in the file's length unit);
+  Schneider's block lies at 770 000 m: |X| < 1e8 m (in the file's length unit); the
+  same for lengths (distances, height differences, GNSS vectors, instrument heights:
+  the longest baseline is shorter than the Earth's diameter, 1.3e7 m);
 * standard deviations and sigma0: 1e-12 <= s < 1e6 in the file's unit (DGAP's sigmas
   below smin or above smax are not standard deviations but states, fixed or free, and
   are not range-checked);
@@ -79,6 +81,7 @@ def _g(x: float) -> str:
 
 # -- the ranges ----------------------------------------------------------------------------
 COORDINATE = Range("a coordinate", None, 1e8, "m", absolute=True)
+LENGTH = Range("a length", None, 1e8, "m", absolute=True)        # distances, height differences, vectors
 SIGMA = Range("a standard deviation", 1e-12, 1e6)
 SIGMA0 = Range("sigma0", 1e-12, 1e6)
 ANGLE_LIMIT_GON = 4000.0         # 10 full turns
@@ -116,6 +119,17 @@ def parse_integer(text: str) -> int | None:
     """The value of a whole number in ASCII digits, or None (see :func:`parse_number`)."""
     text = text.strip()
     return int(text) if _INTEGER.fullmatch(text) else None
+
+
+def as_float(value) -> float | None:
+    """A TOML number as a float (an integer too large for a float is inf: tomllib's
+    integers have no limit), None for anything else (a string, a boolean)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
 
 
 def check_length(path, line, field_name: str, text: str) -> str:

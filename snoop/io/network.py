@@ -50,8 +50,10 @@ import numpy as np
 from snoop.data.network import (ARCSEC, CC, GON, MM, GamaCluster, GamaNetwork, GamaObservation, GamaPoint, Kind,
                                 NetworkCase)
 from snoop.errors import InputError
-from snoop.io.gama import read_gama, write_gama
-from snoop.io.text import read_text
+from snoop.io import limits
+from snoop.io.csvfile import csv_rows
+from snoop.io.gama import DEGREES_PER_GON, read_gama, write_gama
+from snoop.io.text import read_text, split_lines
 
 __all__ = ["read_network_case", "read_gama_case", "read_plain_network", "write_network_case"]
 
@@ -67,6 +69,7 @@ _SCALAR = {"height-diff": (Kind.HEIGHT_DIFF, "dh", "dh"), "distance": (Kind.DIST
 _DEFAULT_ATTR = {Kind.DISTANCE: "distance-stdev", Kind.S_DISTANCE: "distance-stdev",
                  Kind.DIRECTION: "direction-stdev", Kind.ANGLE: "angle-stdev", Kind.Z_ANGLE: "zenith-angle-stdev",
                  Kind.AZIMUTH: "azimuth-stdev"}
+KM_LENGTH = limits.Range("a length", None, limits.LENGTH.high * 1e-3, "km", absolute=True)   # dist, km
 _DMS = re.compile(r"^([+-]?)(\d+)-(\d+)-(\d+\.?\d*|\.\d+)$")
 _NETWORK_KEYS = {"axes-xy", "angles", "angle-unit", "distance-stdev", "direction-stdev", "angle-stdev",
                  "zenith-angle-stdev", "azimuth-stdev"}
@@ -125,35 +128,8 @@ def _line_of(text: str, key: str):
 
 def _rows(path: Path, required: tuple, known: tuple):
     """(header, [(line, {column: text})]) of a CSV file with a header line; blank lines
-    and lines starting with # are skipped."""
-    text = read_text(path)
-    lines = text.splitlines()
-    start = 0
-    while start < len(lines) and (not lines[start].strip() or lines[start].lstrip().startswith("#")):
-        start += 1
-    if start == len(lines):
-        raise InputError(path, None, "file is empty (no header line)")
-    try:
-        parsed = list(csv.reader(io.StringIO("\n".join(lines[start:]))))
-    except csv.Error as exc:
-        raise InputError(path, None, f"CSV: {exc}") from None
-    header = [h.strip() for h in parsed[0]]
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise InputError(path, start + 1, f"missing column(s) {', '.join(missing)} (header has {', '.join(header)})")
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise InputError(path, start + 1, f"duplicate column(s) {', '.join(dup)}")
-    if any(not h for h in header):
-        raise InputError(path, start + 1, "empty column name in the header")
-    rows = []
-    for offset, row in enumerate(parsed[1:]):
-        line = start + 2 + offset
-        if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
-            continue
-        if len(row) != len(header):
-            raise InputError(path, line, f"{len(row)} fields, the header has {len(header)}")
-        rows.append((line, dict(zip(header, (c.strip() for c in row)))))
+    and lines starting with # are skipped (:func:`snoop.io.csvfile.csv_rows`)."""
+    _, header, rows = csv_rows(path, required)
     return header, rows
 
 
@@ -169,20 +145,24 @@ class _Fields:
     def text(self, name) -> str:
         return self.row.get(name, "")
 
-    def number(self, name, required=False, positive=False):
+    def number(self, name, required=False, positive=False, plausible: limits.Range | None = None,
+               unit: str | None = None):
+        """The field as a finite number (None when empty and not required), in the
+        ``plausible`` range when one is given."""
         t = self.text(name)
         if not t:
             if required:
                 self.error(f"field '{name}' is empty")
             return None
-        try:
-            v = float(t)
-        except ValueError:
+        v = limits.parse_number(t)
+        if v is None:
             self.error(f"field '{name}': '{t}' is not a number")
         if not math.isfinite(v):
             self.error(f"field '{name}': '{t}' is not a finite number")
         if positive and not v > 0:
             self.error(f"field '{name}': must be positive, got {t}")
+        if plausible is not None:
+            plausible.check(self.path, self.line, name, v, unit=unit)
         return v
 
     def angle(self, name, degrees: bool):
@@ -196,8 +176,11 @@ class _Fields:
             if int(mi) >= 60 or float(se) >= 60:
                 self.error(f"field '{name}': '{t}': minutes and seconds must be below 60")
             deg = int(d) + int(mi) / 60 + float(se) / 3600
+            limits.ANGLE.check(self.path, self.line, name, deg, DEGREES_PER_GON, "deg")
             return (-deg if sign == "-" else deg) * math.pi / 180, True
         v = self.number(name, required=True)
+        limits.ANGLE.check(self.path, self.line, name, v, DEGREES_PER_GON if degrees else 1.0,
+                           "deg" if degrees else "gon")
         return (v * math.pi / 180, True) if degrees else (v * GON, False)
 
 
@@ -213,10 +196,12 @@ def _network_settings(spec, toml_path, toml_text) -> tuple[dict, float]:
     if not isinstance(sto, dict):
         raise InputError(toml_path, _line_of(toml_text, "stochastic"), "[stochastic] must be a table")
     sigma0 = sto.get("sigma0", 10.0)
-    if isinstance(sigma0, bool) or not isinstance(sigma0, (int, float)) or not sigma0 > 0 or not math.isfinite(sigma0):
+    value = limits.as_float(sigma0)
+    if value is None or not value > 0 or not math.isfinite(value):
         raise InputError(toml_path, _line_of(toml_text, "sigma0"),
                          f"[stochastic] sigma0 must be a positive number (Gama's sigma-apr), got {sigma0!r}")
-    return section, float(sigma0)
+    limits.SIGMA0.check(toml_path, _line_of(toml_text, "sigma0"), "sigma0", value)
+    return section, value
 
 
 def _defaults(section, toml_path, toml_text) -> dict:
@@ -227,10 +212,9 @@ def _defaults(section, toml_path, toml_text) -> dict:
         value = section[key]
         line = _line_of(toml_text, key)
         parts = value.split() if isinstance(value, str) else [value]
-        try:
-            nums = [float(p) for p in parts]
-        except (TypeError, ValueError):
-            raise InputError(toml_path, line, f"[network] {key}: {value!r} is not a number") from None
+        nums = [limits.parse_number(p) if isinstance(p, str) else limits.as_float(p) for p in parts]
+        if any(v is None or not math.isfinite(v) for v in nums):
+            raise InputError(toml_path, line, f"[network] {key}: {value!r} is not a number")
         if key == "distance-stdev":
             if not 1 <= len(nums) <= 3 or nums[0] < 0 or (len(nums) > 1 and nums[1] < 0) \
                     or nums[0] + (nums[1] if len(nums) > 1 else 0) <= 0:
@@ -275,7 +259,7 @@ def _read_points(path, net):
             f.error("field 'id' is empty")
         if pid in net.points:
             f.error(f"point {pid} given twice (first on line {net.points[pid].line})")
-        x, y, z = f.number("x"), f.number("y"), f.number("z")
+        x, y, z = (f.number(c, plausible=limits.COORDINATE) for c in "xyz")
         if (x is None) != (y is None):
             f.error("fields 'x' and 'y' must be given together")
         for flag in ("fix", "adj"):
@@ -339,11 +323,12 @@ def _scalar(f: _Fields, kind, element, comp, frm, degrees, net, defaults) -> Gam
         val, arcsec = f.angle("val", degrees)
         scale = ARCSEC if arcsec else CC
     else:
-        val, arcsec = f.number("val", required=True, positive=kind != Kind.HEIGHT_DIFF), False
+        val, arcsec = f.number("val", required=True, positive=kind != Kind.HEIGHT_DIFF, plausible=limits.LENGTH), False
         scale = MM
     o = GamaObservation(kind, element, -1, f.line, from_id=frm, value=np.array([val]), components=(comp,),
-                        unit_scale=np.array([scale]), dms=arcsec, from_dh=f.number("from_dh"),
-                        to_dh=f.number("to_dh"), dist_km=f.number("dist", positive=True))
+                        unit_scale=np.array([scale]), dms=arcsec, from_dh=f.number("from_dh", plausible=limits.LENGTH),
+                        to_dh=f.number("to_dh", plausible=limits.LENGTH),
+                        dist_km=f.number("dist", positive=True, plausible=KM_LENGTH, unit="km"))
     if kind == Kind.ANGLE:
         if not f.text("bs") or not f.text("fs"):
             f.error("an angle needs fields 'bs' and 'fs' (backsight and foresight)")
@@ -356,7 +341,7 @@ def _scalar(f: _Fields, kind, element, comp, frm, degrees, net, defaults) -> Gam
         o.to_id = f.text("to")
     if frm in (o.to_id, o.left_id, o.right_id):
         f.error(f"fields 'from' and 'to' are the same point {frm!r}")
-    s = f.number("stdev", positive=True)
+    s = f.number("stdev", positive=True, plausible=limits.SIGMA)
     if s is not None:
         o.sigma, o.sigma_source = np.array([s * scale]), "stdev"
     elif kind == Kind.HEIGHT_DIFF:
@@ -382,11 +367,13 @@ def _vector(f: _Fields, frm) -> GamaObservation:
         f.error("field 'to' is empty")
     if to == frm:
         f.error(f"fields 'from' and 'to' are the same point {frm!r}")
-    val = np.array([f.number(c, required=True) for c in ("dx", "dy", "dz")])
-    sig = np.array([f.number(c, required=True, positive=True) for c in ("sdx", "sdy", "sdz")]) * MM
+    val = np.array([f.number(c, required=True, plausible=limits.LENGTH) for c in ("dx", "dy", "dz")])
+    sig = np.array([f.number(c, required=True, positive=True, plausible=limits.SIGMA, unit="mm")
+                    for c in ("sdx", "sdy", "sdz")]) * MM
     return GamaObservation(Kind.VECTOR, "vec", -1, f.line, from_id=frm, to_id=to, value=val,
                            components=("dx", "dy", "dz"), sigma=sig, sigma_source="stdev",
-                           unit_scale=np.full(3, MM), from_dh=f.number("from_dh"), to_dh=f.number("to_dh"))
+                           unit_scale=np.full(3, MM), from_dh=f.number("from_dh", plausible=limits.LENGTH),
+                           to_dh=f.number("to_dh", plausible=limits.LENGTH))
 
 
 def _coordinate(f: _Fields, frm) -> GamaObservation:
@@ -395,8 +382,9 @@ def _coordinate(f: _Fields, frm) -> GamaObservation:
         f.error("an observed coordinate needs at least one of the fields 'x', 'y', 'z'")
     if ("x" in comps) != ("y" in comps):
         f.error("fields 'x' and 'y' must be given together")
-    val = np.array([f.number(c, required=True) for c in comps])
-    sig = np.array([f.number("s" + c, required=True, positive=True) for c in comps]) * MM
+    val = np.array([f.number(c, required=True, plausible=limits.COORDINATE) for c in comps])
+    sig = np.array([f.number("s" + c, required=True, positive=True, plausible=limits.SIGMA, unit="mm")
+                    for c in comps]) * MM
     return GamaObservation(Kind.COORDINATE, "point", -1, f.line, from_id=frm, to_id=frm, value=val,
                            components=comps, sigma=sig, sigma_source="stdev", unit_scale=np.full(len(comps), MM))
 
@@ -434,7 +422,7 @@ def _write_observations(src: Path, dst: Path, net: GamaNetwork, keep, dropped) -
     """The observations file with the lines of eliminated observations left out and the
     eliminated components of an observed point emptied; every other line as it was."""
     by_line = {o.line: k for k, o in enumerate(net.observations)}
-    lines = read_text(src).splitlines(keepends=True)
+    lines = split_lines(read_text(src), keepends=True)       # numbered as the reader numbers them
     header = None
     out = []
     for no, text in enumerate(lines, 1):

@@ -17,8 +17,8 @@ from pathlib import Path
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
 from snoop.io.case import line_of
-from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, check_length, parse_number
-from snoop.io.text import read_text, split_lines
+from snoop.io.csvfile import csv_rows
+from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, as_float, parse_number
 
 
 def _number(path, line, field_name, text, required=True, plausible: Range | None = None):
@@ -50,45 +50,8 @@ def _sigma(path, line, name, text):
     return value
 
 
-def _fields(path, line: int, text: str) -> list:
-    """The fields of one CSV line (a quoted field cannot span lines: line numbers stay
-    those of the file), each at most MAX_FIELD_LENGTH characters."""
-    try:
-        row = next(csv.reader([text], strict=True), [])
-    except csv.Error as exc:
-        raise InputError(path, line, f"CSV: {exc}") from None
-    for k, field_text in enumerate(row):
-        check_length(path, line, f"column {k + 1}", field_text)
-    return row
-
-
 def _rows(path: Path, required: list, optional: list):
-    text = read_text(path)
-    lines = split_lines(text)
-    # skip leading comment/blank lines
-    start = 0
-    while start < len(lines) and (not lines[start].strip() or lines[start].lstrip().startswith("#")):
-        start += 1
-    if start == len(lines):
-        raise InputError(path, None, "file is empty (no header line)")
-    header = [h.strip() for h in _fields(path, start + 1, lines[start])]
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise InputError(path, start + 1, f"missing column(s) {', '.join(missing)} "
-                                          f"(header has {', '.join(header)})")
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise InputError(path, start + 1, f"duplicate column(s) {', '.join(dup)}")
-    rows = []
-    for line, row_text in enumerate(lines[start + 1:], start + 2):
-        if not row_text.strip() or row_text.lstrip().startswith("#"):
-            continue
-        row = _fields(path, line, row_text)
-        if all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise InputError(path, line, f"{len(row)} fields, the header has {len(header)}")
-        rows.append((line, dict(zip(header, (c.strip() for c in row)))))
+    _, header, rows = csv_rows(path, required)
     known = set(required) | set(optional)
     return header, rows, [h for h in header if h not in known]
 
@@ -169,13 +132,10 @@ def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: st
         raise InputError(toml_path, None, f"[case] name must be a string, got {spec['case']['name']!r}")
     sigma0 = stoch.get("sigma0", 1.0)
     line = line_of(toml_text, "sigma0")
-    if isinstance(sigma0, bool) or not isinstance(sigma0, (int, float)) or not sigma0 > 0:
+    value = as_float(sigma0)
+    if value is None or not value > 0:
         raise InputError(toml_path, line, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
-    try:
-        sigma0 = float(sigma0)       # a TOML integer can be as large as it likes
-    except OverflowError:
-        sigma0 = math.inf
-    SIGMA0.check(toml_path, line, "sigma0", sigma0, unit="m")
+    sigma0 = SIGMA0.check(toml_path, line, "sigma0", value, unit="m")
     measurements, mcols = read_models(directory / files["models"])
     control, ccols = read_control(directory / files["control"])
     return PlanarCase(

@@ -44,12 +44,15 @@ def read_text(path, max_line_length: int | None = MAX_LINE_LENGTH) -> str:
 
 
 _NEWLINE = re.compile(r"\r\n|\r|\n")
+_LINE_WITH_END = re.compile(r"[^\r\n]*(?:\r\n|\r|\n)|[^\r\n]+\Z")
 
 
-def split_lines(text: str) -> list:
+def split_lines(text: str, keepends: bool = False) -> list:
     """The lines of ``text`` as an editor numbers them: only CR LF, CR and LF end a line
     (``str.splitlines`` also splits at form feeds and other separators, which would
-    shift the line numbers of messages)."""
+    shift the line numbers of messages); with ``keepends`` each with its line end."""
+    if keepends:
+        return _LINE_WITH_END.findall(text)
     lines = _NEWLINE.split(text)
     if lines and lines[-1] == "":
         lines.pop()
