@@ -1,12 +1,11 @@
 """A corpus of malformed and harmless variants of the bundled cases, as a new user's
 files would come in (tests/test_corpus.py runs it).
 
-Every input format has a generator module here (``planar``, ``dgap``) that lists its
+Every input format has a generator module here (``planar``, ``dgap``, ``gama``) that lists its
 :class:`Variant` s: an edit of a copy of a bundled case, labelled *reject* (with the
 exit code, the file and line the one-line message must name, and what it must say)
-or *accept* (the same eliminations and sigma0 as the original). A new format (the
-geodetic networks) is added by adding a module with a ``FORMAT`` and listing it in
-``FORMATS`` below.
+or *accept* (the same eliminations and sigma0 as the original). A new format is added
+by adding a module with a ``FORMAT`` and listing it in :func:`formats` below.
 
 The edit helpers fail when their pattern is not in the file, so that a variant
 can never silently test the original.
@@ -62,7 +61,7 @@ class Format:
     variants."""
 
     name: str
-    source: Path
+    source: Path | Callable[[Path], None]      # a bundled case, or what writes the case into a directory
     target: str
     variants: Callable[[], list]
     prepare: Callable[[Path], None] | None = None
@@ -181,8 +180,8 @@ def permute_rows(name: str, keep_head: int, how: str, seed: int = 0) -> Callable
 
 
 def formats() -> list:
-    from corpus import dgap, planar
-    return [planar.FORMAT, dgap.FORMAT]
+    from corpus import dgap, gama, planar
+    return [planar.FORMAT, dgap.FORMAT, gama.FORMAT]
 
 
 # -- running snoop in-process ----------------------------------------------------------------
@@ -212,7 +211,11 @@ def run_snoop(argv) -> Run:
 def copy_case(fmt: Format, dest: Path) -> Path:
     """A writable copy of the format's case (prepared) in ``dest``."""
     import shutil
-    shutil.copytree(fmt.source, dest, ignore=shutil.ignore_patterns(*fmt.ignore))
+    if callable(fmt.source):
+        dest.mkdir(parents=True)
+        fmt.source(dest)
+    else:
+        shutil.copytree(fmt.source, dest, ignore=shutil.ignore_patterns(*fmt.ignore))
     for p in dest.rglob("*"):
         p.chmod(0o755 if p.is_dir() else 0o644)
     if fmt.prepare:
