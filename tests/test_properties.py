@@ -15,7 +15,7 @@ import re
 import tempfile
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from corpus import copy_case, formats, run_snoop, snapshot
@@ -34,7 +34,8 @@ TOKEN = re.compile(rb"[^\s,]+")
 ODD_NUMBERS = ["0", "-0", "1e308", "-1e308", "1e-300", "5e-324", "1e400", "nan", "-inf", "1_0", "\u0663",
                "0x10", "1,5", "1e", ".", "+", "99999999999999999999999"]
 ODD_TOKENS = ["stop-dep", "-1", "#", ",", '"', "", " ", "ext-ori-pok-rot", "indiv-sdev", "camera-ccd", "gon",
-              "[case]", "model", "=", "\\", "\u00e4", "\ufeff", "\x00", "\t"]
+              "[case]", "model", "=", "\\", "\u00e4", "\ufeff", "\x00", "\t", "<", ">", "/>", "&", "<obs>",
+              'x="1e308"', "</obs>"]
 
 
 def _numbers():
@@ -154,7 +155,30 @@ def test_planar_case_screens_or_fails_cleanly(files):
     _check_whole_case("planar", files)
 
 
+def _with(fmt_name: str, name: str, old: bytes, new: bytes) -> dict:
+    """A format's files with one edit (the examples the fuzzer found)."""
+    files = dict(_FILES[fmt_name])
+    assert old in files[name]
+    files[name] = files[name].replace(old, new, 1)
+    return files
+
+
 @PROPERTY
 @given(_mutated_case("dgap"))
+# found by fuzzing: control point 11 renamed, so that an elimination opens a datum
+# defect; the fast engine lost its base factorisation on the refusal (exit 4)
+@example(_with("dgap", "test.oc", b" 11  5083.205", b" 0.0  5083.205"))
 def test_dgap_case_screens_or_fails_cleanly(files):
     _check_whole_case("dgap", files)
+
+
+@PROPERTY
+@given(_mutated_case("gama"))
+def test_gama_reader_accepts_or_says_what_is_wrong(files):
+    _check_reader("gama", files)
+
+
+@PROPERTY
+@given(_mutated_case("gama"))
+def test_gama_network_screens_or_fails_cleanly(files):
+    _check_whole_case("gama", files)

@@ -340,6 +340,7 @@ class FastEngine:
             self._refactor(x0)
         except AdjustmentError:
             self.model, self.case, self.ordering = old
+            self._refactor(self.x)       # the failed attempt freed the base: make it again, as before the edit
             raise
 
     def eliminate(self, elimination: Elimination) -> Elimination:
