@@ -147,7 +147,8 @@ class NetworkModel(FunctionalModel):
         self._build_rows(usable)
         self.linear = all(Kind(k) in LINEAR for k in self.observations.kind)
         # terminal tables of snoop adjust: lengths in mm, angles in mrad (the listings: mm and cc)
-        self.display_scale = (1000.0, "mm|mrad" if self._angular.any() else "mm")
+        self.display_scale = (1000.0, "mm")
+        self.display_scales = {k: (1000.0, "mrad") for k in (Kind.DIRECTION, Kind.ANGLE, Kind.Z_ANGLE, Kind.AZIMUTH)}
         self.max_iterations = 25
         tol = np.full(len(self.parameters), 1e-7)
         tol[self._orientation_params] = 1e-9
