@@ -24,6 +24,7 @@ Conventions used everywhere in snoop:
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -81,6 +82,25 @@ KIND_PRIORITY_UNKNOWN = 9     # priority of a kind given as a plain string
 
 def kind_priority(kind) -> int:
     return getattr(ObservationKind.lookup(kind), "priority", KIND_PRIORITY_UNKNOWN)
+
+
+_DIGITS = re.compile(r"(\d+)")
+
+
+def natural_key(text) -> tuple:
+    """Sort key of an id in which runs of digits compare as numbers: "2" < "10" < "S501";
+    ids that differ only in leading zeros ("05", "5") are still told apart."""
+    return tuple((0, int(part), part) if part.isdigit() else (1, part)
+                 for part in _DIGITS.split(str(text)) if part)
+
+
+def unit_sort_key(kind, group, point, component) -> tuple:
+    """The canonical order of test units, independent of the order of the input rows:
+    kind priority (control before model points before image points), then the kind,
+    the group (model, image) and the point by :func:`natural_key`, then the
+    components. It breaks ties between tests that cannot be told apart (a control
+    point measured once and its model measurement, a tie point in two models)."""
+    return (kind_priority(kind), str(kind), natural_key(group), natural_key(point), str(component))
 
 
 def unit_label(kind, group, point, component) -> str:
@@ -253,7 +273,8 @@ class FunctionalModel:
 
     ``convergence_tolerance`` (per parameter, units of the parameter) and
     ``max_iterations`` steer Gauss-Newton for nonlinear models; ``display_scale``
-    (factor, unit) is used by terminal tables for v, nabla and MDB.
+    (factor, unit) is used by terminal tables for v, nabla and MDB, and
+    ``display_scales`` (kind -> (factor, unit)) overrides it for single kinds.
     """
 
     observations: ObservationTable
@@ -261,6 +282,7 @@ class FunctionalModel:
     linear: bool = True
     max_iterations: int = 10
     display_scale: tuple = (1.0, "")
+    display_scales: dict = {}
     convergence_tolerance: np.ndarray | None = None
     warnings: tuple = ()
     # correlated clusters: (row indices, covariance matrix in the observations' units
@@ -413,3 +435,23 @@ class IndexGroups:
     def padded(self, groups: np.ndarray, width: int) -> np.ndarray:
         """(len(groups), width) member indices of groups of exactly ``width`` members."""
         return self.flat[self.start[np.asarray(groups, np.int64)][:, None] + np.arange(width)[None, :]]
+
+
+def canonical_part_numbers(n_parts: int, part_of_parameter: np.ndarray, part_of_observation: np.ndarray,
+                           parameters: "ParameterTable") -> tuple[np.ndarray, np.ndarray]:
+    """The parts of :func:`connected_parts` renumbered independently of the order of the
+    unknowns (and so of the input rows): by the natural order (:func:`natural_key`) of
+    the first label of their unknowns. Observations of no part keep ``n_parts``. Every
+    caller of connected_parts that reports parts uses it (adjust, the fast engine)."""
+    if n_parts <= 1:
+        return part_of_parameter, part_of_observation
+    first: dict = {}
+    for j, k in enumerate(part_of_parameter.tolist()):
+        key = natural_key(parameters.label(j))
+        if k not in first or key < first[k]:
+            first[k] = key
+    order = sorted(range(n_parts), key=lambda k: first.get(k, ()))
+    new = np.empty(n_parts + 1, np.int64)
+    new[order] = np.arange(n_parts)
+    new[n_parts] = n_parts
+    return new[part_of_parameter], new[part_of_observation]

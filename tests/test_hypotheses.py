@@ -236,3 +236,20 @@ def test_dependent_rays_come_back_only_as_a_group(offset, held, tmp_path):
     assert len(put_back) == (0 if held else len(elims))
     if held:
         assert groups[0][1]["observations"] == 2 * len(elims) and groups[0][1]["ratio"] > 1
+
+
+SEED_CASES = ["cases/schneider", "cases/schneider/completed", "cases/dgap-schw-ack-dpe/test.cfg"]
+
+
+@pytest.mark.parametrize("path", SEED_CASES)
+@pytest.mark.parametrize("strategy", ["iterative", "schneider", "danish"])
+@pytest.mark.parametrize("unit", ["point", "component"])
+def test_the_seed_cases_do_not_change(path, strategy, unit):
+    """Schneider's block (as printed and completed) and the DGAP example: every strategy
+    and unit gives the same eliminations with hypotheses as without."""
+    from pathlib import Path
+    case = snoop.read_case(Path(__file__).resolve().parents[1] / path)
+    on = snoop.screen(case, ScreenSettings(strategy=strategy, unit=unit))
+    off = snoop.screen(case, ScreenSettings(strategy=strategy, unit=unit, hypotheses=False))
+    assert [e.label for e in on.eliminations] == [e.label for e in off.eliminations]
+    assert on.final_result.sigma0 == pytest.approx(off.final_result.sigma0, rel=1e-12)

@@ -16,57 +16,42 @@ from pathlib import Path
 
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
-from snoop.io.text import read_text
+from snoop.io.case import line_of
+from snoop.io.csvfile import csv_rows
+from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, as_float, parse_number
 
 
-def _number(path, line, field_name, text, required=True):
+def _number(path, line, field_name, text, required=True, plausible: Range | None = None):
     text = (text or "").strip()
     if text == "":
         if required:
             raise InputError(path, line, f"field '{field_name}' is empty")
         return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number") from None
+    value = parse_number(text)
+    if value is None:
+        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number")
     if not math.isfinite(value):
         raise InputError(path, line, f"field '{field_name}': '{text}' is not a finite number")
+    if plausible is not None:
+        plausible.check(path, line, field_name, value)
     return value
+
+
+def _coordinate(path, line, name, text):
+    return _number(path, line, name, text, plausible=COORDINATE)
 
 
 def _sigma(path, line, name, text):
     value = _number(path, line, name, text, required=False)
     if value is not None and value <= 0:
         raise InputError(path, line, f"field '{name}': sigma must be positive, got {text.strip()}")
+    if value is not None:
+        SIGMA.check(path, line, name, value, unit="m")
     return value
 
 
 def _rows(path: Path, required: list, optional: list):
-    text = read_text(path)
-    lines = text.splitlines()
-    # skip leading comment/blank lines
-    start = 0
-    while start < len(lines) and (not lines[start].strip() or lines[start].lstrip().startswith("#")):
-        start += 1
-    if start == len(lines):
-        raise InputError(path, None, "file is empty (no header line)")
-    reader = csv.reader(lines[start:])
-    header = [h.strip() for h in next(reader)]
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise InputError(path, start + 1, f"missing column(s) {', '.join(missing)} "
-                                          f"(header has {', '.join(header)})")
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise InputError(path, start + 1, f"duplicate column(s) {', '.join(dup)}")
-    rows = []
-    for offset, row in enumerate(reader):
-        line = start + 2 + offset
-        if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
-            continue
-        if len(row) != len(header):
-            raise InputError(path, line, f"{len(row)} fields, the header has {len(header)}")
-        rows.append((line, dict(zip(header, (c.strip() for c in row)))))
+    _, header, rows = csv_rows(path, required)
     known = set(required) | set(optional)
     return header, rows, [h for h in header if h not in known]
 
@@ -86,7 +71,7 @@ def read_models(path: Path) -> tuple[list, list]:
         seen[key] = line
         out.append(Measurement(
             model=r["model"], point=r["point"],
-            x=_number(path, line, "x", r["x"]), y=_number(path, line, "y", r["y"]),
+            x=_coordinate(path, line, "x", r["x"]), y=_coordinate(path, line, "y", r["y"]),
             code=r.get("code", ""),
             sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
             line=line, extra=tuple((c, r[c]) for c in extra_cols),
@@ -113,7 +98,7 @@ def read_control(path: Path) -> tuple[list, list]:
                                              f"got {r['group']}")
             group = int(g)
         out.append(ControlPoint(
-            point=r["point"], X=_number(path, line, "X", r["X"]), Y=_number(path, line, "Y", r["Y"]),
+            point=r["point"], X=_coordinate(path, line, "X", r["X"]), Y=_coordinate(path, line, "Y", r["Y"]),
             sx=_sigma(path, line, "sx", r.get("sx", "")), sy=_sigma(path, line, "sy", r.get("sy", "")),
             group=group, line=line, extra=tuple((c, r[c]) for c in extra_cols), use=_use(path, line, r)))
     return out, header
@@ -146,12 +131,15 @@ def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: st
     if not isinstance(spec["case"].get("name", ""), str):
         raise InputError(toml_path, None, f"[case] name must be a string, got {spec['case']['name']!r}")
     sigma0 = stoch.get("sigma0", 1.0)
-    if isinstance(sigma0, bool) or not isinstance(sigma0, (int, float)) or not (sigma0 > 0) or not math.isfinite(sigma0):
-        raise InputError(toml_path, None, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
+    line = line_of(toml_text, "sigma0")
+    value = as_float(sigma0)
+    if value is None or not value > 0:
+        raise InputError(toml_path, line, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")
+    sigma0 = SIGMA0.check(toml_path, line, "sigma0", value, unit="m")
     measurements, mcols = read_models(directory / files["models"])
     control, ccols = read_control(directory / files["control"])
     return PlanarCase(
-        name=spec["case"].get("name", directory.name), directory=directory, sigma0=float(sigma0),
+        name=spec["case"].get("name", directory.name), directory=directory, sigma0=sigma0,
         measurements=measurements, control=control, description=spec["case"].get("description", ""),
         models_file=files["models"], control_file=files["control"], toml_text=toml_text,
         model_columns=mcols, control_columns=ccols)

@@ -32,7 +32,9 @@ import scipy.sparse as sp
 
 from snoop.data.planar import PlanarCase, PlanarKind
 from snoop.errors import DatumDefect
-from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts
+from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts, natural_key
+
+MIN_DEFORMATION_POINTS = 6     # a model's deformation is tested from this many points in the adjustment
 
 class PlanarBlockModel(FunctionalModel):
     linear = True
@@ -189,16 +191,20 @@ class PlanarBlockModel(FunctionalModel):
         return new
 
     def hypotheses(self, x):
-        """Every model with three or more points, deformed beyond its similarity: an
-        affinity e1 (dx = e1 x, dy = -e1 y) and a shear e2 (dx = e2 y, dy = e2 x) of its
-        reduced model coordinates, mapped through the model's similarity at x."""
+        """Every model with MIN_DEFORMATION_POINTS or more points in the adjustment,
+        deformed beyond its similarity: an affinity e1 (dx = e1 x, dy = -e1 y) and a shear
+        e2 (dx = e2 y, dy = e2 x) of its reduced model coordinates, mapped through the
+        model's similarity at x. A model of fewer points has too little redundancy of its
+        own to tell a deformation from one bad point (Schneider's models have 3 to 7)."""
         from snoop.problem import Hypothesis
         n = len(self.observations)
         rows_x = self.observation_of_measurement[:, 0]
+        active = np.zeros(len(rows_x), bool)
+        active[rows_x >= 0] = self.observations.active[rows_x[rows_x >= 0]]
         out = []
         for k, mid in enumerate(self.model_ids):
-            meas = np.flatnonzero((self.measurement_model == k) & (rows_x >= 0))
-            if len(meas) < 3:
+            meas = np.flatnonzero((self.measurement_model == k) & active)
+            if len(meas) < MIN_DEFORMATION_POINTS:
                 continue
             a, b = x[4 * k], x[4 * k + 1]
             xr, yr = self.reduced_xy[meas, 0], self.reduced_xy[meas, 1]
@@ -244,7 +250,7 @@ class PlanarBlockModel(FunctionalModel):
         ms = self.case.measurements
         obs = self.observations
         per_model = Counter(obs.group[(obs.kind == PlanarKind.MODEL_POINT) & obs.active])
-        weak = [m for m in self.model_ids if per_model[m] < 4]
+        weak = sorted((m for m in self.model_ids if per_model[m] < 4), key=natural_key)
         if weak:
             raise DatumDefect(
                 f"model(s) {', '.join(weak)}: not determined (a similarity needs at least 2 tie or control "
@@ -257,8 +263,8 @@ class PlanarBlockModel(FunctionalModel):
             if c.group == 1 and c.use:
                 control_of_part[part_of_model[self.models_of_point[p][0]]].append(p)
         for part in range(labels.max() + 1):
-            models = [m for m, lab in zip(self.model_ids, labels) if lab == part]
-            ctrl = control_of_part[part]
+            models = sorted((m for m, lab in zip(self.model_ids, labels) if lab == part), key=natural_key)
+            ctrl = sorted(control_of_part[part], key=natural_key)
             if len(ctrl) < 2:
                 shown = ", ".join(models[:12]) + (" ..." if len(models) > 12 else "")
                 raise DatumDefect(
@@ -269,10 +275,13 @@ class PlanarBlockModel(FunctionalModel):
 
     def model_parts(self) -> np.ndarray:
         """Connected part of each model (models linked through common unknown points),
-        numbered in the order of the models."""
+        numbered in the natural order of the model ids (not the order of the rows)."""
         _, par_part, _ = connected_parts(self.jacobian, self.observations.active)
-        first = {}
-        return np.array([first.setdefault(lab, len(first)) for lab in par_part[0:self.u_models:4]], np.int64)
+        labels = par_part[0:self.u_models:4]
+        first: dict = {}
+        for k in sorted(range(len(self.model_ids)), key=lambda k: natural_key(self.model_ids[k])):
+            first.setdefault(labels[k], len(first))
+        return np.array([first[lab] for lab in labels], np.int64)
 
     # -- results in the input's terms ---------------------------------------------
     def transformed(self, x) -> np.ndarray:

@@ -125,34 +125,80 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
     return out
 
 
-def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> HypothesisTest:
-    c = sp.csr_matrix(h.columns)
-    b = c.shape[1]
-    cd = c.toarray()
+def _parts(cd: np.ndarray, result) -> tuple:
+    """P C, u = C'P v, A'PC, Qxx A'PC and G = C'P Qvv P C for dense columns ``cd``."""
+    b = cd.shape[1]
     cp = np.column_stack([result.weighting.times(cd[:, k]) if result.weighting is not None
                           else result.weights * cd[:, k] for k in range(b)])
     u = cp.T @ result.v
     atpc = np.asarray(result.jacobian.T @ cp)
     z = result.normal_equations.solve(atpc)
     g = cd.T @ cp - atpc.T @ z
-    g = 0.5 * (g + g.T)
+    return cp, u, atpc, z, 0.5 * (g + g.T)
+
+
+def _statistic(quad: float, b: int, result, settings: ScreenSettings, extra_b: int = 0) -> float:
+    """sqrt(T) of a quadratic form u'G^-1u of dimension b (tau: external, over the
+    redundancy left after b + extra_b more unknowns)."""
+    if settings.test == Statistic.W:
+        return float(np.sqrt(max(quad / (b * result.sigma0_prior ** 2), 0.0)))
+    f = result.redundancy - extra_b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ext = (quad / b) / ((result.vtpv - quad) / (f - b))
+    return float(np.sqrt(max(ext, 0.0))) if np.isfinite(ext) else np.nan
+
+
+def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> HypothesisTest:
+    b = h.dimension
+    cd = sp.csr_matrix(h.columns).toarray()
+    cp, u, atpc, z, g = _parts(cd, result)
     try:
         ginv_u = np.linalg.solve(g, u)
         ginv = np.linalg.inv(g)
     except np.linalg.LinAlgError:
         return HypothesisTest(h, np.nan, crit, np.nan, np.full(b, np.nan), np.full(b, np.nan), g, cp, z, atpc)
-    quad = float(u @ ginv_u)
-    if settings.test == Statistic.W:
-        stat = np.sqrt(max(quad / (b * result.sigma0_prior ** 2), 0.0))
-    else:
-        f = result.redundancy
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ext = (quad / b) / ((result.vtpv - quad) / (f - b))
-        stat = np.sqrt(max(ext, 0.0)) if np.isfinite(ext) else np.nan
+    stat = _statistic(float(u @ ginv_u), b, result, settings)
     s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
     sigma = s0 * np.sqrt(np.maximum(np.diag(ginv), 0.0))
-    return HypothesisTest(h, float(stat), crit, float(stat / crit) if crit > 0 else np.nan, -ginv_u, sigma, g, cp, z,
+    return HypothesisTest(h, stat, crit, float(stat / crit) if crit > 0 else np.nan, -ginv_u, sigma, g, cp, z,
                           atpc)
+
+
+def conditional_ratio(test: HypothesisTest, result, settings: ScreenSettings, tests, also=()) -> tuple[float, list]:
+    """The ratio of ``test``'s hypothesis given single blunders: in its most suspicious
+    member unit (the largest single ratio among the units it touches) and in the units
+    ``also`` (RunTests rows: the run's largest, which would go first). The test of C with
+    those units' rows as further bias parameters E: T = (q([C E]) - q(E)) / (b sigma0^2),
+    q the quadratic form u'G^-1u. Below 1, single blunders explain what the hypothesis
+    does, and the blunder goes first (a model "deformed" by one bad point, or by a bad
+    tie point of its neighbour). Returns (ratio, the labels of the units)."""
+    h = test.hypothesis
+    rows = np.asarray(h.rows, np.int64)
+    unit_of = np.full(len(result.v), -1, np.int64)
+    unit_of[tests._members.flat] = tests._members.group_of_flat
+    units = np.unique(unit_of[rows])
+    units = units[(units >= 0)]
+    units = units[tests.active[units] & tests.checkable[units] & np.isfinite(tests.ratio[units])]
+    chosen = list(dict.fromkeys(([int(units[np.argmax(tests.ratio[units])])] if len(units) else [])
+                                + [int(k) for k in also]))
+    if not chosen:
+        return test.ratio, []
+    rows_e = np.concatenate([np.asarray(tests._tested[j], np.int64) for j in chosen])
+    rows_e = np.unique(rows_e)
+    n = len(result.v)
+    e = np.zeros((n, len(rows_e)))
+    e[rows_e, np.arange(len(rows_e))] = 1.0
+    cd = np.hstack([sp.csr_matrix(h.columns).toarray(), e])
+    _, u, _, _, g = _parts(cd, result)
+    b = h.dimension
+    labels = [tests.row(j).label() for j in chosen]
+    try:
+        q_full = float(u @ np.linalg.solve(g, u))
+        q_e = float(u[b:] @ np.linalg.solve(g[b:, b:], u[b:]))
+    except np.linalg.LinAlgError:
+        return np.nan, labels
+    stat = _statistic(q_full - q_e, b, result, settings, extra_b=len(rows_e))
+    return (stat / test.critical if test.critical > 0 else np.nan), labels
 
 
 def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUITY) -> list:

@@ -43,7 +43,7 @@ from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
-from snoop.screening.hypotheses import retest_accommodated, rivals, test_hypotheses
+from snoop.screening.hypotheses import conditional_ratio, retest_accommodated, rivals, test_hypotheses
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
@@ -167,8 +167,10 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
 
 
 def _best_hypothesis(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list):
-    """The tested hypothesis that explains more than any single unit (its ratio the
-    largest and above 1), or None. The run records every hypothesis tested."""
+    """The tested hypothesis that explains more than any single unit: its ratio above 1
+    and above the largest single ratio, and still significant given blunders in its most
+    suspicious member and in the run's largest unit (:func:`conditional_ratio`); or None. The run records
+    every hypothesis tested."""
     if not settings.hypotheses:
         return None
     stats = observation_statistics(engine.result, settings.bmethod())
@@ -176,13 +178,19 @@ def _best_hypothesis(engine, tests, settings: ScreenSettings, rec: RunRecord, ca
     tested = test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat)
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
                        "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio} for t in tested]
-    if not tested or not tested[0].significant:
-        return None
-    best = tested[0]
-    if candidates and candidates[0].ratio >= best.ratio:
-        return None                       # a single unit explains as much: it goes first
-    best.rivals = rivals(best, tested)
-    return best
+    for best in tested:
+        if not best.significant or (candidates and candidates[0].ratio >= best.ratio):
+            return None                   # a single unit explains as much: it goes first
+        also = [candidates[0].unit] if candidates else []
+        ratio, units = conditional_ratio(best, engine.result, settings, tests, also)
+        for rec_h in rec.hypotheses:
+            if rec_h["label"] == best.label:
+                rec_h["given_blunders"] = {"units": units, "ratio": ratio}
+        if np.isfinite(ratio) and ratio > 1.0:
+            best.rivals = rivals(best, tested)
+            return best
+        # one blunder in its members explains it: the next hypothesis, or the blunder
+    return None
 
 
 def _accommodate(engine, test, run: int) -> Elimination | None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snoop.problem import IndexGroups, kind_priority, unit_label
+from snoop.problem import IndexGroups, unit_label, unit_sort_key
 from snoop.screening.settings import TIE_TOLERANCE, ScreenSettings, Unit
 from snoop.statistics import CriticalValues, Statistic, observation_statistics, unit_tests
 
@@ -55,6 +55,10 @@ class UnitResult:
 
     def label(self) -> str:
         return unit_label(self.kind, self.group, self.point, self.component)
+
+    def sort_key(self) -> tuple:
+        """The canonical order of units (:func:`snoop.problem.unit_sort_key`)."""
+        return unit_sort_key(self.kind, self.group, self.point, self.component)
 
 
 class RunTests:
@@ -97,7 +101,11 @@ class RunTests:
 
     def subset(self, mask) -> "RunTests":
         """The tests of the units where ``mask`` holds (their own RunTests, compact)."""
-        keep = np.flatnonzero(mask)
+        return self.take(np.flatnonzero(mask))
+
+    def take(self, keep) -> "RunTests":
+        """The tests of units ``keep`` (indices), in that order (their own RunTests)."""
+        keep = np.asarray(keep, np.int64)
         new = object.__new__(RunTests)
         new.observations, new.alpha, new.size = self.observations, self.alpha, len(keep)
         new._members, new._tested = self._members.take(keep), self._tested.take(keep)
@@ -131,18 +139,30 @@ class RunTests:
         return self.rows(self.active & self.significant)
 
     def not_checkable(self) -> "RunTests":
-        """The active units with no member above the minimum redundancy (compact)."""
-        return self.subset(self.active & ~self.checkable)
+        """The active units with no member above the minimum redundancy (compact), in
+        the canonical order of units (:meth:`sort_key`), not the order of the rows."""
+        keep = np.flatnonzero(self.active & ~self.checkable)
+        return self.take(sorted(keep.tolist(), key=self.sort_key))
 
     def largest(self) -> UnitResult | None:
-        """The checkable active unit with the largest ratio (the first in the model's
-        order among equal ratios)."""
+        """The checkable active unit with the largest ratio; among ratios equal to
+        TIE_TOLERANCE the first in the canonical order (:meth:`sort_key`), so that the
+        order of the input rows does not decide."""
         sel = np.flatnonzero(self.active & self.checkable)
         if not len(sel):
             return None
         ratio = np.nan_to_num(self.ratio[sel], nan=-np.inf)
-        best = sel[np.lexsort((self.order[sel], -ratio))[0]]
-        return self.row(int(best))
+        top = ratio.max()
+        tied = sel[ratio >= top - TIE_TOLERANCE * abs(top)] if np.isfinite(top) else sel
+        return self.row(min((int(k) for k in tied), key=self.sort_key))
+
+    def sort_key(self, k: int) -> tuple:
+        """The canonical order key of unit k (:func:`snoop.problem.unit_sort_key`)."""
+        obs = self.observations
+        members = self._members[k]
+        first = int(members[0])
+        return unit_sort_key(obs.kind[first], obs.group[first], obs.point[first],
+                             "".join(str(obs.component[i]) for i in members))
 
     def of_observation(self, i: int) -> UnitResult | None:
         """The unit that contains observation i, or None."""
@@ -252,14 +272,16 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
 
 def ranked(units: list) -> list:
     """Largest ratio first. Statistics that agree to TIE_TOLERANCE (perfectly correlated
-    tests: a control point measured once, a tie point in two models) are ordered
-    control first, then model points, then image points, then file order."""
-    rest = sorted(units, key=lambda u: -u.ratio)
+    tests: a control point measured once, a tie point in two models) are ordered by the
+    canonical rule of :func:`snoop.problem.unit_sort_key` (control first, then model
+    points, then image points; then group and point by their natural order, then the
+    components), never by the order of the input rows."""
+    rest = sorted(units, key=lambda u: (-u.ratio, u.sort_key()))
     out = []
     while rest:
         top = rest[0].ratio
         tied = [u for u in rest if abs(u.ratio - top) <= TIE_TOLERANCE * abs(top)]
-        pick = min(tied, key=lambda u: (kind_priority(u.kind), u.order))
+        pick = min(tied, key=UnitResult.sort_key)
         out.append(pick)
         rest.remove(pick)
     return out
