@@ -209,8 +209,8 @@ BAD = [
     ("test.pr", "1\n0 0 1 1\n0 1 0 0 x\n", 3, "pr_att_cor"),
     ("test.cfg", "params test.pr\nfoo test.x\n", 2, "unknown keyword"),
     ("test.cfg", "params test.pr\ncamera missing.ca\n", 2, "not found"),
-    ("test.cfg", "params test.pr\npos-cor test.pcor\n", 2, "not supported yet"),
-    ("test.cfg", "att-cor test.acor\n", 1, "not supported yet"),
+    ("test.cfg", "params test.pr\npos-cor missing.pcor\n", 2, "pos-cor: file 'missing.pcor' not found"),
+    ("test.cfg", "att-cor missing.acor\n", 1, "att-cor: file 'missing.acor' not found"),
 ]
 
 

@@ -10,6 +10,10 @@
   quaternion elements are dimensionless;
 * ids are the strings of the files.
 
+* exposure times (15.7, time flag) in seconds; the correction polynomials of chapter 12
+  (:class:`Correction`) are polynomials in dt = t - t0, t0 the smallest exposure time of
+  the block (eq. 12.3, 12.4).
+
 Eliminations are made on a copy (:meth:`BundleCase.apply`, :meth:`BundleCase.revert`).
 """
 from __future__ import annotations
@@ -29,9 +33,21 @@ class BundleKind(ObservationKind):
 
     CONTROL = ("control", 0, "control {point} {component}")              # given object coordinates
     IMAGE_POINT = ("image-point", 2, "image {group} point {point} {component}")   # measured x, y
-    EO = ("eo", 3, "station {group} {component}")                         # observed EO parameters
+    EO = ("eo", 3, "station {group} {component}")                         # observed EO parameters (partly)
     AP = ("ap", 4, "AP set {group} {component}")                          # observed additional parameters
+    # GNSS/IMU (seed 000 ch. 12): an observed projection centre (Xo Yo Zo) and an observed
+    # attitude (all rotation parameters) are one unit each; group the image, point the station
+    PROJECTION_CENTRE = ("projection-centre", 1, "projection centre {group}")
+    ATTITUDE = ("attitude", 1, "attitude {group}")
+    POSITION_CORRECTION = ("position-correction", 5, "position correction {group} {component}")
+    ATTITUDE_CORRECTION = ("attitude-correction", 5, "attitude correction {group} {component}")
     CONSTRAINT = ("constraint", 9, "constraint {group} {component}", True)   # unit quaternion (eq. 10.6)
+
+
+# the kinds of observed exterior orientation parameters, and of observed correction
+# coefficients: eliminated as weight-0 rows (the parameter stays an unknown)
+EO_KINDS = (BundleKind.EO, BundleKind.PROJECTION_CENTRE, BundleKind.ATTITUDE)
+CORRECTION_KINDS = (BundleKind.POSITION_CORRECTION, BundleKind.ATTITUDE_CORRECTION)
 
 
 @dataclass
@@ -206,6 +222,42 @@ class APSet:
         return AP_TYPES[self.type]
 
 
+@dataclass
+class Correction:
+    """A position correction (.pcor, 15.11) or an attitude correction (.acor, 15.12):
+    one polynomial of degree n = num_coeff - 1 in dt = t - t0 (s) per component
+    (eq. 12.5: X, Y, Z; eq. 12.6: the three rotation parameters a1, a2, a3 of the images'
+    parameterisation), added to the exterior orientation of the listed images (eq. 12.1).
+
+    ``values`` and ``sigmas`` have shape (3, n + 1): row = component, column = power of
+    dt, i.e. the file's order X a0..an, Y a0..an, Z a0..an. Units: metres per s^j
+    (position), radians per s^j (attitude). ``components`` names the rows ("X", "Y", "Z";
+    or the rotation parameters, "phi", "omega", "kappa", ...)."""
+
+    kind: str                 # "position" or "attitude"
+    id: str
+    images: list
+    values: np.ndarray
+    sigmas: np.ndarray
+    components: tuple = ("X", "Y", "Z")
+    file: str = ""
+    line: int | None = None
+    image_lines: dict = field(default_factory=dict)
+
+    @property
+    def degree(self) -> int:
+        return self.values.shape[1] - 1
+
+    @property
+    def names(self) -> list:
+        """Coefficient names in the file's order: "X.a0", "X.a1", ..., "Z.an"."""
+        return [f"{c}.a{j}" for c in self.components for j in range(self.degree + 1)]
+
+    @property
+    def kind_of_rows(self) -> "BundleKind":
+        return BundleKind.POSITION_CORRECTION if self.kind == "position" else BundleKind.ATTITUDE_CORRECTION
+
+
 # -- the case ---------------------------------------------------------------------------
 @dataclass
 class BundleCase:
@@ -230,8 +282,13 @@ class BundleCase:
     description: str = ""
     warnings: list = field(default_factory=list)
     model_type: str = "bundle"
-    # sigmas of observed EO / AP parameters freed by screening: (kind, group, name) -> sigmas
+    # sigmas of observed AP parameters freed by screening: (kind, group, name) -> sigmas
     original_sigmas: dict = field(default_factory=dict)
+    position_corrections: list = field(default_factory=list)    # Correction records (.pcor)
+    attitude_corrections: list = field(default_factory=list)    # Correction records (.acor)
+    # observed parameters whose observation screening set to weight 0 (a check value, like
+    # a check point): ("eo", station, "Xo") or ("position"/"attitude", correction id, "X.a0")
+    check_parameters: frozenset = frozenset()
 
     @property
     def sigma0(self) -> float:
@@ -270,7 +327,10 @@ class BundleCase:
     def apply(self, e: Elimination) -> tuple["BundleCase", Elimination]:
         """A new case with ``e`` made: an image point is removed from its image (it stays
         listed), a control point becomes a check point (all its coordinates), an observed
-        EO or AP parameter becomes a free unknown. Returns the case and ``e``."""
+        projection centre or attitude (all its observed parameters) or an observed
+        correction coefficient gets weight 0 (a check value; the parameter stays an
+        unknown), an observed AP parameter becomes a free unknown. Returns the case and
+        ``e``."""
         return self._change(e, undo=False), e
 
     def revert(self, e: Elimination) -> "BundleCase":
@@ -302,11 +362,10 @@ class BundleCase:
             if not cur:
                 del checks[point]
             new.check_components = checks
-        elif kind == BundleKind.EO:
-            new.stations = dict(self.stations)
-            new.original_sigmas = dict(self.original_sigmas)
-            new.stations[group] = _free_eo(self.stations[group], e.component, undo, new.original_sigmas,
-                                           self.lsp.smax_u)
+        elif kind in EO_KINDS:
+            new.check_parameters = self._checked(self.eo_unit(point, kind, e.component), undo)
+        elif kind in CORRECTION_KINDS:
+            new.check_parameters = self._checked(self.correction_unit(kind, group, e.component), undo)
         elif kind == BundleKind.AP:
             new.ap_sets = list(self.ap_sets)
             new.original_sigmas = dict(self.original_sigmas)
@@ -316,6 +375,50 @@ class BundleCase:
         else:
             raise ValueError(f"bundle block: cannot eliminate {kind!r}")
         return new
+
+
+    def _checked(self, keys, undo: bool) -> frozenset:
+        keys = set(keys)
+        if not keys:
+            raise ValueError("no observed parameter to eliminate")
+        return frozenset(self.check_parameters - keys if undo else self.check_parameters | keys)
+
+    def eo_unit(self, station: str, kind, component: str = "") -> list:
+        """The observed parameters of a station's projection centre (kind
+        projection-centre, or eo with a position component) or of its attitude, as
+        ``check_parameters`` keys: an elimination takes the whole unit, as a control
+        point's."""
+        st = self.stations.get(station)
+        if st is None:
+            raise ValueError(f"no station {station}")
+        names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
+        if kind == BundleKind.PROJECTION_CENTRE:
+            part = range(3)
+        elif kind == BundleKind.ATTITUDE:
+            part = range(3, len(names))
+        else:
+            first = _parameter_names(component, names)[0]
+            part = range(3) if names.index(first) < 3 else range(3, len(names))
+        sig = st.file_sigmas()
+        return [("eo", station, names[k]) for k in part if self.lsp.state(sig[k]) == "observed"]
+
+    def correction_unit(self, kind, cid: str, component: str) -> list:
+        """The ``check_parameters`` keys of the coefficients a unit of a correction names
+        ("X.a0", or several concatenated)."""
+        c = self.correction(kind, cid)
+        return [(c.kind, c.id, n) for n in _parameter_names(component, c.names)]
+
+    def correction(self, kind, cid: str) -> Correction:
+        pool = self.position_corrections if kind == BundleKind.POSITION_CORRECTION else self.attitude_corrections
+        for c in pool:
+            if c.id == cid:
+                return c
+        raise ValueError(f"no {kind} {cid}")
+
+    def time_of_image(self, image: str):
+        """Exposure time (s) of an image's station, None when the EO file gives none."""
+        st = self.stations.get(self.images[image].station)
+        return None if st is None else st.time
 
 
 def _components(comp) -> tuple:
@@ -336,30 +439,6 @@ def _parameter_names(component: str, names) -> list:
         out.append(name)
         rest = rest[len(name):]
     return out
-
-
-def _free_eo(st: Station, component: str, undo: bool, store: dict, free_sigma: float) -> Station:
-    """weight 0 for observed EO parameters (one, or a projection centre's three): they
-    become free unknowns (undo: back to their sigmas)."""
-    st = copy.deepcopy(st)
-    names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
-    for name in _parameter_names(component, names):
-        k = names.index(name)
-        key = ("eo", st.id, name)
-        if k < 3:
-            if undo:
-                st.sX0[k] = store.get(key, (st.sX0[k],))[0]
-            else:
-                store[key] = (st.sX0[k],)
-                st.sX0[k] = free_sigma
-        else:
-            kk = k - 3
-            if undo:
-                st.s_angles[kk], st.s_angles_file[kk] = store.get(key, (st.s_angles[kk], st.s_angles_file[kk]))
-            else:
-                store[key] = (st.s_angles[kk], st.s_angles_file[kk])
-                st.s_angles[kk] = st.s_angles_file[kk] = free_sigma
-    return st
 
 
 def _free_ap(s: APSet, component: str, undo: bool, store: dict, free_sigma: float) -> APSet:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
-                               ObjectPoint, PrOptions, Station)
+from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Correction, Image, ImagePoint,
+                               LspOptions, ObjectPoint, PrOptions, Station)
 from snoop.errors import InputError
 from snoop.geometry.dgap_tables import (ANGLE_UNITS, AP_DERIVS, AP_TYPES, AP_WITH_BASE, CS_TYPES, EO_TYPES,
                                         LENGTH_UNITS)
@@ -27,6 +27,7 @@ from snoop.geometry.rotations import angles_from_matrix, rotation_matrix
 from snoop.io.text import read_text
 
 STOP = "stop-dep"
+MAX_USEFUL_DEGREE = 3     # seed 000 ch. 12: polynomials of higher degree tend to oscillate
 CFG_KEYWORDS = ("params", "ls-params", "camera", "image", "ext-ori", "image-crds", "obj-crds",
                 "ctrl-supp", "ap-set", "pos-cor", "att-cor")
 
@@ -412,6 +413,101 @@ def read_ap_sets(path, out: list, cameras: dict) -> None:
         out.append(APSet(typ, sid, cam, np.array(vals), np.array(sig), base, line))
 
 
+def read_corrections(path, kind: str, out: list, images: dict) -> None:
+    """Position (15.11) or attitude corrections (15.12): records of
+
+        <cor_id>  <image_id> ... stop-dep  <num_coeff>  3 x num_coeff lines <coeff> <sdev>
+
+    one after the other. ``num_coeff`` is the number of coefficients a0..an of one
+    polynomial (eq. 12.2); the three polynomials follow each other (X a0..an, Y a0..an,
+    Z a0..an; attitudes a1, a2, a3). Coefficients and sigmas in metres (radians) per s^j.
+    The rotation parameters' names are set once the EO file is read."""
+    t = Tokens(path)
+    what = "position correction" if kind == "position" else "attitude correction"
+    key = "pos_cor_id" if kind == "position" else "att_cor_id"
+    while not t.end_of_data():
+        cid, line = t.string(key)
+        if any(c.id == cid for c in out):
+            raise InputError(t.path, line, f"{key}: {what} {cid} defined twice")
+        imgs, lines = [], {}
+        while True:
+            if t.at_end():
+                raise t.error(f"image_id list of {what} {cid}: missing '{STOP}' (unexpected end of file)",
+                              t._previous_line())
+            if t.peek() == STOP:
+                t.pos += 1
+                break
+            iid, li = t.string("image_id")
+            if iid not in images:
+                raise InputError(t.path, li, f"image_id: image {iid} of {what} {cid} is not defined in the image "
+                                             f"file")
+            if iid in lines:
+                raise InputError(t.path, li, f"image_id: image {iid} listed twice in {what} {cid}")
+            imgs.append(iid)
+            lines[iid] = li
+        if not imgs:
+            raise InputError(t.path, line, f"{what} {cid}: no image ids before '{STOP}'")
+        ln = t.line()
+        n = t.integer("num_coeff")
+        if n < 1:
+            raise InputError(t.path, ln, f"num_coeff: number of polynomial coefficients must be at least 1, got {n}")
+        comps = ("X", "Y", "Z") if kind == "position" else ("a1", "a2", "a3")
+        vals, sig = np.zeros((3, n)), np.zeros((3, n))
+        for i, c in enumerate(comps):
+            for j in range(n):
+                k = i * n + j + 1
+                f = f"{c} a{j} (line {k} of 3 x num_coeff = {3 * n})"
+                vals[i, j] = t.number(f"{f}: coeff")
+                sig[i, j] = t.sigma(f"{f}: sdev")
+        out.append(Correction(kind, cid, imgs, vals, sig, comps if kind == "position" else ("a1", "a2", "a3"),
+                              t.path.name, line, lines))
+
+
+def _check_corrections(by: dict, case_parts: dict, warnings: list) -> None:
+    """The corrections against the images and stations: every image in at most one
+    correction of a kind, its station given with an exposure time (the time flag, 15.7),
+    attitude corrections only for parameterisations with 3 rotation parameters, the
+    same parameterisation in one attitude correction (seed 000 ch. 12)."""
+    images, stations = case_parts["images"], case_parts["stations"]
+    for kind, kw in (("position", "pos-cor"), ("attitude", "att-cor")):
+        what = f"{kind} correction"
+        seen, station_of = {}, {}
+        for c in case_parts[kind]:
+            path = by[kw][0].parent / c.file
+            if c.degree > MAX_USEFUL_DEGREE:
+                warnings.append(f"{path}:{c.line}: {what} {c.id}: degree {c.degree} > {MAX_USEFUL_DEGREE} "
+                                f"(seed 000 ch. 12: such polynomials tend to oscillate)")
+            types = set()
+            for iid in c.images:
+                li = c.image_lines[iid]
+                if iid in seen:
+                    raise InputError(path, li, f"image_id: image {iid} is in {what}s {seen[iid]} and {c.id}")
+                seen[iid] = c.id
+                sid = images[iid].station
+                if station_of.setdefault(sid, c.id) != c.id:
+                    raise InputError(path, li, f"image_id: image {iid} of {what} {c.id} has station {sid}, whose "
+                                               f"other image is in {what} {station_of[sid]}")
+                st = stations.get(sid)
+                if st is None or st.time is None:
+                    why = "no exterior orientation" if st is None else "no exposure time (EO time_flag 0)"
+                    raise InputError(path, li, f"image_id: image {iid} of {what} {c.id}: its station {sid} has "
+                                               f"{why}; the correction polynomials need the GPS time "
+                                               f"(seed 000 ch. 12)")
+                if kind == "attitude":
+                    n_rot = EO_TYPES[st.eo_type][0]
+                    if n_rot != 3:
+                        raise InputError(path, li, f"image_id: image {iid} of {what} {c.id}: its station {sid} "
+                                                   f"has {st.eo_type} with {n_rot} rotation parameters; attitude "
+                                                   f"corrections need a parameterisation with 3 (seed 000 ch. 12)")
+                    types.add(st.eo_type)
+                    if len(types) > 1:
+                        raise InputError(path, li, f"image_id: {what} {c.id} mixes parameterisations "
+                                                   f"({', '.join(sorted(types))}): its polynomials would correct "
+                                                   f"different angles")
+            if kind == "attitude":
+                c.components = tuple(EO_TYPES[types.pop()][1])
+
+
 # -- the project ---------------------------------------------------------------------------
 def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
     """Read a DGAP project. ``approximations``: "given" (the EO file's values), "auto"
@@ -425,9 +521,6 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
         if kw not in CFG_KEYWORDS:
             raise InputError(cfg, line, f"keyword: unknown keyword '{kw}' (known: {', '.join(CFG_KEYWORDS)})")
         name, _ = t.string(f"{kw}: file name")
-        if kw in ("pos-cor", "att-cor"):
-            raise InputError(cfg, line, f"{kw}: {'position' if kw == 'pos-cor' else 'attitude'} corrections "
-                                        f"are not supported yet")
         if kw in ("params", "ls-params") and any(k == kw for k, _, _ in files):
             raise InputError(cfg, line, f"{kw}: given twice")
         if not (cfg.parent / name).exists():
@@ -463,6 +556,13 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
                                                          f"object coordinate file")
     for p in by.get("ap-set", []):
         read_ap_sets(p, aps, cameras)
+    pcor, acor, warnings = [], [], []
+    for p in by.get("pos-cor", []):
+        read_corrections(p, "position", pcor, images)
+    for p in by.get("att-cor", []):
+        read_corrections(p, "attitude", acor, images)
+    _check_corrections(by, {"images": images, "stations": stations, "position": pcor, "attitude": acor},
+                       warnings)
     if not ips:
         raise InputError(by["image-crds"][0], None, "no image coordinates")
     missing = sorted({im.station for im in images.values()} - set(stations))
@@ -476,7 +576,8 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
     name = f"{cfg.resolve().parent.name}/{cfg.stem}"
     return BundleCase(name=name, directory=cfg.parent, cfg_path=cfg, files=files, pr=pr, lsp=lsp,
                       cameras=cameras, images=images, image_points=ips, stations=stations, points=points,
-                      control_support=cs, ap_sets=aps, approximations=approximations)
+                      control_support=cs, ap_sets=aps, approximations=approximations, warnings=warnings,
+                      position_corrections=pcor, attitude_corrections=acor)
 
 
 # -- writing ---------------------------------------------------------------------------------
@@ -487,7 +588,11 @@ def _g(v: float) -> str:
 def write_dgap_case(case: BundleCase, directory) -> Path:
     """Write ``case`` as a DGAP project into ``directory``: removed image points left out,
     control points eliminated by screening written as check points (control support
-    ``ch``). Returns the path of the new .cfg. Never writes into the input directory."""
+    ``ch``), observed EO parameters and correction coefficients eliminated by screening
+    (weight 0) written as free unknowns (sigma smax_u, seed 000 3.3 / ch. 8: a weight-0
+    observation of an unknown is the free unknown) with their observed value kept as the
+    approximation: the project adjusts to the same solution. Returns the path of the new
+    .cfg. Never writes into the input directory."""
     out = Path(directory)
     if out.exists() and out.resolve() == Path(case.directory).resolve():
         raise InputError(out, None, "refusing to write into the input directory (input files are never "
@@ -498,7 +603,9 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
     for kw, name, _ in case.files:
         names.setdefault(kw, Path(name).name)
     default = {"params": ".pr", "ls-params": ".lsp", "camera": ".ca", "image": ".im", "image-crds": ".ic",
-               "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap"}
+               "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap", "pos-cor": ".pcor",
+               "att-cor": ".acor"}
+    released = case.check_parameters
     checks = {p: set(c) for p, c in case.check_components.items()}
 
     def fname(kw):
@@ -547,12 +654,15 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
             k = 1.0 if st.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[st.unit]
             lines.append(f"{st.eo_type} {st.id} {st.unit} {b(st.time is not None)} {b(st.matrix_given)}")
             lines.append(("" if st.time is None else _g(st.time) + " ") + " ".join(_g(v) for v in st.X0))
-            lines.append(" ".join(_g(v) for v in st.sX0))
+            eo_names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
+            sig = [case.lsp.smax_u if ("eo", st.id, n) in released else v
+                   for n, v in zip(eo_names, st.file_sigmas())]
+            lines.append(" ".join(_g(v) for v in sig[:3]))
             if st.matrix_given:
                 lines.append(" ".join(_g(v) for v in rotation_matrix(st.eo_type, st.angles).ravel()))
             else:
                 lines.append(" ".join(_g(v / k) for v in st.angles))
-            lines.append(" ".join(_g(v) for v in st.s_angles_file))
+            lines.append(" ".join(_g(v) for v in sig[3:]))
             lines.append("")
         text["ext-ori"] = "\n".join(lines + [STOP]) + "\n"
     lines = ["indiv-sdev"]
@@ -576,7 +686,11 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
             lines += [f"{_g(v)} {_g(sg)}" for v, sg in zip(s.values, s.sigmas)]
             lines.append("")
         text["ap-set"] = "\n".join(lines + [STOP]) + "\n"
-    order = ["params", "ls-params", "camera", "image", "image-crds", "ext-ori", "obj-crds", "ctrl-supp", "ap-set"]
+    for kw, pool in (("pos-cor", case.position_corrections), ("att-cor", case.attitude_corrections)):
+        if pool:
+            text[kw] = _corrections_text(pool, released, case.lsp.smax_u)
+    order = ["params", "ls-params", "camera", "image", "image-crds", "ext-ori", "obj-crds", "ctrl-supp", "ap-set",
+             "pos-cor", "att-cor"]
     cfg_lines = []
     for kw in order:
         if kw in text:
@@ -585,3 +699,14 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
     cfg = out / Path(case.cfg_path).name
     cfg.write_text("\n".join(cfg_lines + [STOP]) + "\n")
     return cfg
+
+
+def _corrections_text(pool: list, released: frozenset, free_sigma: float) -> str:
+    """A .pcor / .acor file (15.11, 15.12); coefficients eliminated by screening free."""
+    lines = []
+    for c in pool:
+        lines += [c.id, *c.images, STOP, str(c.degree + 1)]
+        for name, v, sg in zip(c.names, c.values.ravel(), c.sigmas.ravel()):
+            lines.append(f"{_g(v)} {_g(free_sigma if (c.kind, c.id, name) in released else sg)}")
+        lines.append("")
+    return "\n".join(lines + [STOP]) + "\n"

@@ -11,8 +11,19 @@ i.e. reduced image coordinates (x - xp, y - yp, -c) and the rotation matrices of
   x / y; residual v = computed - observed (seed 000 Table 3.2, v = phi(X) - L);
 * ``control``: object coordinates with sigma between smin and smax (observed), and the
   coordinates of check points (inactive, v = adjusted - given, a discrepancy);
-* ``eo`` / ``ap``: observed exterior orientation or additional parameters;
+* ``projection-centre`` / ``attitude``: an observed projection centre (GNSS: Xo Yo Zo)
+  and an observed attitude (IMU: all rotation parameters), one test unit each; ``eo``
+  for a station whose centre or attitude is observed only in part;
+* ``ap``: observed additional parameters; ``position-correction`` /
+  ``attitude-correction``: observed coefficients of the correction polynomials;
 * ``constraint``: the unit-norm condition of a quaternion (weight constr_wt, eq. 10.6).
+
+GNSS/IMU-supported blocks (seed 000 ch. 12, eq. 12.1-12.6): the station parameters Xo
+and a1..a3 are what GNSS and IMU observe; the camera is at Xo + dXo(t) with the
+rotation R(a + da(t)), dXo and da polynomials in dt = t - t0 (s) with one set of
+coefficients per correction (``.pcor``/``.acor``, usually one per strip), t0 the
+smallest exposure time of the block's stations. Eliminated observed parameters stay
+unknowns; their observation row gets weight 0 and keeps its discrepancy.
 
 Unknowns by DGAP's sigma rule (seed 000 ch. 8): sigma < smin fixed (no unknown),
 smin <= sigma <= smax observed (unknown + observation), sigma > smax free. Object points
@@ -29,7 +40,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from snoop.adjust import adjust
-from snoop.data.bundle import BundleCase, BundleKind, Station
+from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleCase, BundleKind, Station
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES
 from snoop.geometry.distortion import ap_basis
@@ -38,6 +49,43 @@ from snoop.models.linear import LinearModel
 from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
 PARALLEL_RAYS = 1e-10    # smallest relative eigenvalue of an intersection's normal matrix
+# datum check of the correction polynomials: a similarity motion of the block keeps less
+# than this share of the information (control, observed centres and attitudes) it has
+# without the polynomials: a datum defect (DATUM_DEFECT) or a warning (DATUM_WEAK)
+DATUM_DEFECT = 1e-9
+DATUM_WEAK = 1e-4
+MOTIONS = ("shift in X", "shift in Y", "shift in Z", "rotation about X", "rotation about Y", "rotation about Z",
+           "scale")
+
+
+def _motion_names(vectors: np.ndarray) -> list:
+    """The similarity motions that span most of a subspace (columns: unit vectors in
+    the 7 normalised motions)."""
+    if not vectors.shape[1]:
+        return []
+    share = np.sum(vectors ** 2, axis=1)
+    names = [MOTIONS[k] for k in np.flatnonzero(share > 0.5)]
+    return names or [MOTIONS[k] for k in np.argsort(-share)[:vectors.shape[1]]]
+
+
+class _Cor:
+    """A correction as the model uses it: its record, the stations (indices) of its
+    used images, their dt = t - t0 (s), the unknown index of every coefficient (3, n+1;
+    -1: fixed) and the EO column it corrects (0: Xo Yo Zo, 3: the rotation parameters)."""
+
+    def __init__(self, record, stations, dt):
+        self.record = record
+        self.stations = np.asarray(stations, np.int64)
+        self.dt = np.asarray(dt, float)
+        self.base = 0 if record.kind == "position" else 3
+        self.index = np.full(record.values.shape, -1, np.int64)
+        self.rows = np.zeros(0, np.int64)          # image-point rows (pairs' first) of its stations
+
+    @property
+    def powers(self) -> np.ndarray:
+        """(stations, n+1): dt^j."""
+        return self.dt[:, None] ** np.arange(self.record.degree + 1)[None, :]
+
 
 class BundleBlockModel(FunctionalModel):
     """Bundle block of a :class:`snoop.io.dgap.BundleCase` (see the module docstring)."""
@@ -55,9 +103,12 @@ class BundleBlockModel(FunctionalModel):
         self._setup_points()
         self._setup_stations()
         self._setup_aps()
+        self._setup_corrections()
         self._build_parameters()
         self._approximations()
         self._build_observations()
+        if self.corrections:
+            self._check_correction_datum()
 
     # -- set-up ---------------------------------------------------------------------
     def _setup_points(self):
@@ -138,6 +189,35 @@ class BundleBlockModel(FunctionalModel):
     def _setup_aps(self):
         self.ap_sets = [s for s in self.case.ap_sets if s.camera in self.camera_ids]
 
+    def _setup_corrections(self):
+        """t0 = the smallest exposure time of the stations in the adjustment (eq. 12.3;
+        0 when none is given) and the corrections with images in the adjustment."""
+        times = [self.stations[s].time for s in self.station_ids if self.stations[s].time is not None]
+        self.time_interval = (min(times), max(times)) if times else (0.0, 0.0)
+        self.t0 = self.time_interval[0]
+        self.dt = np.array([np.nan if self.stations[s].time is None else self.stations[s].time - self.t0
+                            for s in self.station_ids])
+        used = set(self.image_ids)
+        self.corrections = []
+        for c in list(self.case.position_corrections) + list(self.case.attitude_corrections):
+            st = []
+            for i in c.images:
+                if i in used:
+                    j = self.station_index[self.case.images[i].station]
+                    if j not in st:
+                        st.append(j)
+            if st and np.isnan(self.dt[st]).any():
+                raise AdjustmentError(f"{c.kind} correction {c.id}: images without an exposure time")
+            if st:
+                self.corrections.append(_Cor(c, st, self.dt[st]))
+        kept = {(c.record.kind, c.record.id) for c in self.corrections}
+        self.removed_corrections = {
+            k: sum(1 for c in pool if (k, c.id) not in kept)
+            for k, pool in (("position", self.case.position_corrections), ("attitude", self.case.attitude_corrections))}
+        self.station_image = {}
+        for i in self.image_ids:
+            self.station_image.setdefault(self.case.images[i].station, i)
+
     def _build_parameters(self):
         lsp = self.lsp
         block, name, init, tol, kinds = [], [], [], [], []
@@ -175,6 +255,16 @@ class BundleBlockModel(FunctionalModel):
                 if lsp.state(sg) != "fixed":
                     idx[k] = add(f"ap-set {a.id}", n, v, lim[3], "ap")
             self.ap_index.append(idx)
+        for cor in self.corrections:
+            c = cor.record
+            span = max(float(np.max(np.abs(cor.dt))), 1.0)
+            tag = "pos-cor" if c.kind == "position" else "att-cor"
+            for i in range(3):
+                for j in range(c.degree + 1):
+                    if lsp.state(c.sigmas[i, j]) != "fixed":
+                        tol_j = (lim[1] if c.kind == "position" else lim[2]) / span ** j
+                        cor.index[i, j] = add(f"{tag} {c.id}", c.names[i * (c.degree + 1) + j], c.values[i, j],
+                                              tol_j, tag)
         self.pt_index = np.full((len(self.point_ids), 3), -1, np.int64)
         self.pt_values = np.zeros((len(self.point_ids), 3))
         blocks = []
@@ -240,6 +330,37 @@ class BundleBlockModel(FunctionalModel):
         out[m] = x[idx[m]]
         return out
 
+    def full_corrections(self, x) -> list:
+        """The coefficients (3, n+1) of every correction in the adjustment at x."""
+        out = []
+        for cor in self.corrections:
+            v = cor.record.values.astype(float).copy()
+            m = cor.index >= 0
+            v[m] = x[cor.index[m]]
+            out.append(v)
+        return out
+
+    def correction_offsets(self, x) -> np.ndarray:
+        """(S, 7) corrections dXo(t), da(t) of every station at x (eq. 12.5, 12.6)."""
+        off = np.zeros((len(self.station_ids), 7))
+        for cor, coef in zip(self.corrections, self.full_corrections(x)):
+            off[cor.stations, cor.base:cor.base + 3] += cor.powers @ coef.T
+        return off
+
+    def effective_eo_matrix(self, x) -> np.ndarray:
+        """(S, 7) EO of the cameras at x: the stations' parameters plus their corrections
+        (eq. 12.1); the same as :meth:`full_eo_matrix` without corrections."""
+        eo = self.full_eo_matrix(x)
+        if self.corrections:
+            eo = eo + self.correction_offsets(x)
+        return eo
+
+    def effective_eo(self, x):
+        """{station: the camera's EO at x} (corrected, eq. 12.1)."""
+        mat = self.effective_eo_matrix(x)
+        _, _, width, _ = self._eo_tables()
+        return {s: mat[j, :width[j]].copy() for j, s in enumerate(self.station_ids)}
+
     def full_eo(self, x):
         """{station: its EO values at x} (metres, radians; quaternion elements)."""
         mat = self.full_eo_matrix(x)
@@ -284,7 +405,7 @@ class BundleBlockModel(FunctionalModel):
         x. Returns coordinates (k, 3) and the RMS distance of the rays (k,) in metres.
         Vectorised: the normal matrices of all points are accumulated at once."""
         case = self.case
-        eo = self.full_eo(x)
+        eo = self.effective_eo(x)
         where = {p: i for i, p in enumerate(points)}
         rows = [k for k in self.obs_rows if case.image_points[k].point in where and
                 not case.image_points[k].removed]
@@ -421,19 +542,30 @@ class BundleBlockModel(FunctionalModel):
                     has = True
             if has:
                 u_id += 1
-        # observed EO and AP parameters
+        # observed EO and AP parameters: the projection centre and the attitude of a
+        # station are one unit each (projection-centre, attitude; eo when only some of
+        # their parameters are observed); weight 0 for those screening eliminated
         self.param_rows = []           # (row, unknown index)
+        self.checkable_rows = {}       # check_parameters key -> row
+        released = case.check_parameters
         for s in self.station_ids:
             st = self.stations[s]
             sig_all = np.concatenate([st.sX0, st.s_angles])
             val_all = np.concatenate([st.X0, st.angles])
             file_sig = st.file_sigmas()
-            for k, n in enumerate(self.eo_names[s]):
-                if lsp.state(file_sig[k]) == "observed":
-                    kind.append(BundleKind.EO); group.append(s); point.append(s); comp.append(n)
-                    obs.append(val_all[k]); sig.append(sig_all[k]); act.append(True)
+            observed = [lsp.state(v) == "observed" for v in file_sig]
+            for part, kk in ((BundleKind.PROJECTION_CENTRE, range(3)), (BundleKind.ATTITUDE, range(3, len(file_sig)))):
+                whole = all(observed[k] for k in kk)
+                for k in kk:
+                    if not observed[k]:
+                        continue
+                    n = self.eo_names[s][k]
+                    kind.append(part if whole else BundleKind.EO)
+                    group.append(self.station_image.get(s, s) if whole else s); point.append(s); comp.append(n)
+                    obs.append(val_all[k]); sig.append(sig_all[k]); act.append(("eo", s, n) not in released)
                     unit.append(u_id + (0 if k < 3 else 1))
                     self.param_rows.append((len(kind) - 1, self.eo_index[s][k]))
+                    self.checkable_rows[("eo", s, n)] = len(kind) - 1
             u_id += 2
         for a, idx in zip(self.ap_sets, self.ap_index):
             for k, n in enumerate(a.names):
@@ -442,6 +574,20 @@ class BundleBlockModel(FunctionalModel):
                     obs.append(a.values[k]); sig.append(a.sigmas[k]); act.append(True); unit.append(u_id)
                     self.param_rows.append((len(kind) - 1, idx[k]))
                     u_id += 1
+        # observed coefficients of the correction polynomials, one unit each
+        for cor in self.corrections:
+            c = cor.record
+            for i in range(3):
+                for j in range(c.degree + 1):
+                    if lsp.state(c.sigmas[i, j]) != "observed":
+                        continue
+                    n = c.names[i * (c.degree + 1) + j]
+                    kind.append(c.kind_of_rows); group.append(c.id); point.append(c.id); comp.append(n)
+                    obs.append(c.values[i, j]); sig.append(c.sigmas[i, j]); act.append((c.kind, c.id, n) not in released)
+                    unit.append(u_id)
+                    u_id += 1
+                    self.param_rows.append((len(kind) - 1, cor.index[i, j]))
+                    self.checkable_rows[(c.kind, c.id, n)] = len(kind) - 1
         # quaternion unit-norm conditions (eq. 10.6), weight constr_wt
         self.quat_rows = []
         for s in self.station_ids:
@@ -474,11 +620,162 @@ class BundleBlockModel(FunctionalModel):
         self._xobs = np.array([ip.x for ip in ips])
         self._yobs = np.array([ip.y for ip in ips])
         self._ap_rows = [np.flatnonzero(np.array([c.id == a.camera for c in cams], bool)) for a in self.ap_sets]
+        for cor in self.corrections:
+            cor.rows = np.flatnonzero(np.isin(self._img_station, cor.stations))
+            cor.row_dt = self.dt[self._img_station[cor.rows]]
+
+    # -- datum of the correction polynomials ------------------------------------------------
+    def _check_correction_datum(self):
+        """Refuse corrections that leave the block undetermined, naming why (DatumDefect):
+        a polynomial with fewer distinct exposure times than coefficients, one whose
+        images' observed parameters are all free (nothing to correct), and polynomials
+        that absorb what fixes the datum (a0 in every strip with no control: the block
+        shifts with them). The last is found by testing the seven similarity motions of
+        the block (shift, rotation, scale; the image geometry is invariant under them)
+        against the information that fixes them: control, observed projection centres
+        and attitudes, with and without the polynomials taking up their share (a
+        weighted least-squares fit per correction). A motion that keeps less than
+        DATUM_DEFECT of its information is undetermined; less than DATUM_WEAK: a warning."""
+        lsp = self.lsp
+        for cor in self.corrections:
+            c = cor.record
+            free = [n for n, j in zip(c.names, cor.index.ravel()) if j >= 0]
+            times = len(np.unique(np.round(cor.dt, 6)))
+            label = f"{c.kind} correction {c.id}"
+            if free and times < c.degree + 1:
+                raise DatumDefect(f"{label}: degree {c.degree} needs {c.degree + 1} distinct exposure times, its "
+                                  f"images have {times}", [f"{c.kind} correction {c.id} {n}" for n in free])
+            for i in range(3):
+                if not np.any(cor.index[i] >= 0):
+                    continue
+                k = cor.base + i
+                states = [lsp.state(self.stations[self.station_ids[j]].file_sigmas()[k]) for j in cor.stations]
+                if all(st == "unknown" for st in states):
+                    name = self.eo_names[self.station_ids[cor.stations[0]]][k]
+                    raise DatumDefect(f"{label}: {c.components[i]} not determined: {name} of all its images is a "
+                                      f"free unknown (sigma > smax), which the correction only shifts",
+                                      [f"{c.kind} correction {c.id} {n}" for n in free if n.startswith(c.components[i])])
+        q0, q1 = self._datum_information()
+        d = np.diag(q0)
+        if not np.all(d > 0):
+            return                                       # a defect without the polynomials: the solver's
+        scale = 1.0 / np.sqrt(d)
+        lam0, _ = np.linalg.eigh(q0 * scale[:, None] * scale[None, :])
+        if lam0[0] < DATUM_WEAK:
+            return
+        lam, vec = np.linalg.eigh(q1 * scale[:, None] * scale[None, :])
+        exact, weak = lam < DATUM_DEFECT, (lam >= DATUM_DEFECT) & (lam < DATUM_WEAK)
+        if not (exact | weak).any():
+            return
+        self.datum_motions = {"undetermined": _motion_names(vec[:, exact]), "weak": _motion_names(vec[:, weak]),
+                              "information": lam.tolist()}
+        ids = [f"{c.record.kind} correction {c.record.id}" for c in self.corrections]
+        ids = ", ".join(ids[:4]) + (f" and {len(ids) - 4} more" if len(ids) > 4 else "")
+        nearly = ", ".join(self.datum_motions["weak"])
+        if exact.any():
+            coefs = [self.parameters.label(j) for c in self.corrections for j in c.index.ravel() if j >= 0]
+            raise DatumDefect(
+                f"the correction polynomials absorb the datum: the block's {', '.join(self.datum_motions['undetermined'])} "
+                f"not determined (datum defect of rank {int(exact.sum())})" + (f", nearly so its {nearly}" if nearly else "")
+                + f": no control fixes what the coefficients of {ids} take up (a0 in every strip: a shift; a1: "
+                  f"rotations and scale); give control points, or fix those coefficients (sigma < smin) in one "
+                  f"correction", coefs)
+        self.warnings.append(f"the correction polynomials nearly absorb the datum: the block's {nearly} keeps "
+                             f"{lam[weak].min():.1e} of the information it has without them (more control fixes it)")
+
+    def _datum_information(self):
+        """(7, 7) information of the block's similarity motions without and with the
+        correction polynomials (see :meth:`_check_correction_datum`). Motions: shifts of
+        1 m, rotations and a scale that move the block's edge by 1 m."""
+        x = self.parameters.initial
+        obs, lsp = self.observations, self.lsp
+        w_obs = np.where(obs.active, (self.case.sigma0 / obs.sigma) ** 2, 0.0)
+        w_fix = float(w_obs.max(initial=0.0)) or 1.0       # a fixed parameter: it cannot move
+        eo = self.effective_eo_matrix(x)
+        centres = eo[:, :3]
+        mid = centres.mean(axis=0)
+        size = max(float(np.max(np.linalg.norm(centres - mid, axis=1))), 1.0)
+
+        def motion(xyz):                                   # (n, 3, 7) displacement per motion
+            r = (np.asarray(xyz, float) - mid) / size
+            out = np.zeros((len(r), 3, 7))
+            out[:, :, :3] = np.eye(3)[None]
+            for a in range(3):
+                out[:, :, 3 + a] = np.cross(np.eye(3)[a][None, :], r)
+            out[:, :, 6] = r
+            return out
+
+        q0 = np.zeros((7, 7))
+        # object coordinates: observed (active control rows) or fixed
+        pts = self.full_points(x)
+        w_pt = np.zeros(pts.shape)
+        for row, j, k, ui in self.coord_rows:
+            w_pt[j, k] = w_obs[row]
+        w_pt[self.pt_index < 0] = w_fix
+        t = motion(pts)
+        q0 += np.einsum("nk,nka,nkb->ab", w_pt, t, t)
+        # station parameters: weights of their observations (fixed: w_fix), and what each
+        # motion asks of them (the centre moves with the block, the attitude turns with it)
+        ns = len(self.station_ids)
+        w_st = np.zeros((ns, 7))
+        for row, ui in self.param_rows:
+            if obs.kind[row] in EO_KINDS:
+                s = str(obs.point[row])
+                w_st[self.station_index[s], self.eo_names[s].index(obs.component[row])] = w_obs[row]
+        _, idx, width, by_type = self._eo_tables()
+        w_st[(idx < 0) & (np.arange(7)[None, :] < width[:, None])] = w_fix
+        need = np.zeros((ns, 7, 7))
+        need[:, :3] = motion(centres)
+        rr, dr, _, _ = self._rotations(x)
+        for typ, js in by_type.items():
+            n_rot = EO_TYPES[typ][0]
+            basis = dr[js, :n_rot].reshape(len(js), n_rot, 9)
+            for a in range(3):
+                # the block turned by w = e_a / size: R -> (I + [w]x) R, dR = [w]x R
+                skew = np.cross(np.eye(3)[a], -np.eye(3)) / size
+                target = np.einsum("ij,mjk->mik", skew, rr[js]).reshape(len(js), 9)
+                for t, m in enumerate(js):
+                    need[m, 3:3 + n_rot, 3 + a] = np.linalg.lstsq(basis[t].T, target[t], rcond=None)[0]
+        q1 = q0.copy()
+        covered = np.zeros((ns, 7), bool)
+        for cor in self.corrections:
+            c = cor.record
+            for i in range(3):
+                k = cor.base + i
+                st = cor.stations
+                a = need[st, k]                              # (m, 7)
+                w = w_st[st, k]
+                keep = cor.index[i] >= 0
+                if not keep.any():
+                    continue
+                pw = cor.powers[:, keep]
+                pw_scale = np.maximum(np.abs(pw).max(axis=0), 1e-300)
+                pw = pw / pw_scale                           # columns of comparable size
+                rows = [self.checkable_rows.get((c.kind, c.id, c.names[i * (c.degree + 1) + j]))
+                        for j in np.flatnonzero(keep)]
+                prior = np.array([0.0 if r is None else w_obs[r] for r in rows]) * pw_scale ** 2
+                # min |sqrt(w) (a - P c)|^2 + c' prior c, stacked (the condition of P, not its square)
+                lhs = np.vstack([np.sqrt(w)[:, None] * pw, np.diag(np.sqrt(prior))])
+                rhs = np.vstack([np.sqrt(w)[:, None] * a, np.zeros((len(prior), 7))])
+                fit = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+                res = rhs - lhs @ fit
+                q1 += res.T @ res
+                covered[st, k] = True
+        for k in range(7):
+            sel = w_st[:, k] > 0
+            t = need[sel, k]
+            contribution = t.T @ (w_st[sel, k][:, None] * t)
+            q0 += contribution
+            free_of_cor = sel & ~covered[:, k]
+            t = need[free_of_cor, k]
+            q1 += t.T @ (w_st[free_of_cor, k][:, None] * t)
+        return q0, q1
 
     # -- functional model --------------------------------------------------------------------
     def _rotations(self, x):
-        """R (S,3,3), dR (S,4,3,3) and unknown indices (S,7) of all stations at x."""
-        eo = self.full_eo_matrix(x)
+        """R (S,3,3), dR (S,4,3,3), the projection centres (S,3) of the cameras at x
+        (corrected, eq. 12.1) and the stations' unknown indices (S,7)."""
+        eo = self.effective_eo_matrix(x)
         _, idx, _, by_type = self._eo_tables()
         ns = len(self.station_ids)
         rr = np.zeros((ns, 3, 3))
@@ -564,6 +861,22 @@ class BundleBlockModel(FunctionalModel):
                 rows += [rx[sel], ry[sel]]
                 cols += [eidx[sel, 3 + k], eidx[sel, 3 + k]]
                 vals += [np.einsum("mi,mi->m", t, gx[sel]), np.einsum("mi,mi->m", t, gy[sel])]
+            # correction coefficients: d f / d a_ij = d f / d (EO component i) * dt^j
+            for cor in self.corrections:
+                sel = cor.rows
+                if not len(sel):
+                    continue
+                for i in range(3):
+                    if cor.base == 0:
+                        bx, by = -dxd[sel, i], -dyd[sel, i]
+                    else:
+                        t = np.einsum("mj,mji->mi", d[sel], drm[sel, i])
+                        bx, by = np.einsum("mi,mi->m", t, gx[sel]), np.einsum("mi,mi->m", t, gy[sel])
+                    for j in np.flatnonzero(cor.index[i] >= 0):
+                        pw = cor.row_dt ** j
+                        rows += [rx[sel], ry[sel]]
+                        cols += [np.full(len(sel), cor.index[i, j]), np.full(len(sel), cor.index[i, j])]
+                        vals += [bx * pw, by * pw]
         # object coordinate observations
         for row, j, k, ui in self.coord_rows:
             comp[row] = pts[j, k]
@@ -604,7 +917,8 @@ class BundleBlockModel(FunctionalModel):
         """Weight edits in place (see FunctionalModel.apply_edit): an image point removed
         or put back while its object point keeps enough rays; a control point turned
         into a check point (or back) while none of its coordinates changes between fixed
-        and unknown. Anything else changes the structure (None)."""
+        and unknown; an observed projection centre, attitude or correction coefficient
+        to weight 0 (or back). Anything else changes the structure (None)."""
         obs = self.observations
         if e.kind == BundleKind.IMAGE_POINT:
             k = next((k for k, ip in enumerate(case.image_points) if ip.image == str(e.group) and ip.point == e.point),
@@ -637,6 +951,13 @@ class BundleBlockModel(FunctionalModel):
                 return None
             self.point_state[p], self.point_sigma[p], self.point_checks[p] = states, s, checks
             rows = np.array(rows, np.int64)
+        elif e.kind in EO_KINDS or e.kind in CORRECTION_KINDS:
+            keys = (case.eo_unit(str(e.point), e.kind, e.component) if e.kind in EO_KINDS else
+                    case.correction_unit(e.kind, str(e.group), e.component))
+            if not keys or any(k not in self.checkable_rows for k in keys):
+                return None
+            rows = np.array([self.checkable_rows[k] for k in keys], np.int64)
+            obs.active[rows] = [k not in case.check_parameters for k in keys]
         else:
             return None
         self.case = case
@@ -650,11 +971,12 @@ class BundleBlockModel(FunctionalModel):
 
     def elimination_action(self, kind, group, point, component):
         """An image point is removed from its image (still listed with its discrepancy);
-        a control point, an observed EO or AP parameter gets weight 0 (a check value
-        whose discrepancy is listed). Constraints are not eliminated."""
+        a control point, an observed projection centre, attitude, EO or AP parameter or
+        correction coefficient gets weight 0 (a check value whose discrepancy is
+        listed). Constraints are not eliminated."""
         if kind == BundleKind.IMAGE_POINT:
             return Action.REMOVE
-        if kind in (BundleKind.CONTROL, BundleKind.EO, BundleKind.AP):
+        if kind in (BundleKind.CONTROL, BundleKind.AP) or kind in EO_KINDS or kind in CORRECTION_KINDS:
             return Action.WEIGHT_0
         return None
 

@@ -215,3 +215,146 @@ def inject_image_blunders(case, count: int, seed: int = 0, lo: float = 8.0, hi: 
         ips[k] = dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
         bad.add((ip.image, ip.point))
     return dataclasses.replace(case, image_points=ips), bad
+
+
+# -- GNSS/IMU-supported blocks (seed 000 ch. 12) ---------------------------------------------
+GPS_START = 378_000.0        # GPS seconds of the week at the first exposure
+
+
+def make_gnss_block(strips: int = 3, images_per_strip: int = 8, seed: int = 0, directory=None, *,
+                    sigma_gnss: float = 0.05, offset_m: float = 0.3, rate_m_s: float = 0.004,
+                    imu: bool = False, sigma_imu_gon: float = 0.003, attitude_offset_gon: float = 0.0,
+                    attitude_rate_gon_s: float = 0.0, degree: int = 1, corrections: bool = True,
+                    attitude_corrections: bool | None = None, control_sigma: float | None = None,
+                    speed_m_s: float = 70.0, turn_s: float = 180.0, name: str = "gnss", **block) -> dict:
+    """A GNSS(/IMU)-supported aerial block written as a DGAP project (``directory``).
+
+    The geometry and the image points are those of :func:`make_aerial_block` (same
+    ``seed``, its keyword arguments in ``block``). Strips are flown in alternate
+    directions at ``speed_m_s`` with ``turn_s`` between them; every station has its
+    exposure time (GPS seconds of the week, EO time flag 1). The observed projection
+    centres (sigma ``sigma_gnss`` m) carry a drift per strip, the correction of eq. 12.1
+    with true polynomial dXo(t) = a0 + a1 dt (dt = t - t0, t0 the first exposure): its
+    value in the middle of the strip is N(0, ``offset_m``) per coordinate and its rate
+    N(0, ``rate_m_s``), so that GNSS = camera - dXo(t) + noise. With ``imu`` the
+    attitudes are observed too (sigma ``sigma_imu_gon``), with a drift per strip of the
+    same kind (``attitude_offset_gon``, ``attitude_rate_gon_s``); without, the angles are
+    free unknowns with approximations 0.3 gon off. Control: the 4 points nearest the
+    block's corners that are seen in 3 or more images (fixed, or ``control_sigma`` m).
+
+    ``corrections`` writes one position correction per strip (``.pcor``, polynomials of
+    ``degree``, all coefficients free, values 0), ``attitude_corrections`` (default:
+    with IMU attitudes that drift) one attitude correction per strip (``.acor``).
+
+    Returns a dict: ``cfg``, ``control`` (ids), ``strips`` {correction id: [image ids]},
+    ``truth``: ``points``, ``stations`` {id: (camera X0, (phi, omega, kappa) rad)},
+    ``times`` {id: s}, ``t0``, ``position_drift`` / ``attitude_drift`` {id: (3, 2)
+    coefficients a0, a1 per coordinate: m, m/s; rad, rad/s}.
+    """
+    from snoop.data.bundle import (BundleCase, Camera, Correction, Image, ImagePoint, LspOptions, ObjectPoint,
+                                   PrOptions, Station)
+    from snoop.io.dgap import write_dgap_case
+
+    if attitude_corrections is None:
+        attitude_corrections = imu and (attitude_offset_gon > 0 or attitude_rate_gon_s > 0)
+    c, image_format, scale = block.get("c", 0.153), block.get("image_format", 0.23), block.get("scale", 10000.0)
+    sigma_image = block.get("sigma_image", 5e-6)
+    blk = make_aerial_block(strips, images_per_strip, seed=seed, **block)
+    truth = blk["truth"]
+    rng = np.random.default_rng(100_000 + seed)
+    base = (1 - block.get("forward", 0.60)) * image_format * scale
+    step = base / speed_m_s
+    ids = list(truth["stations"])
+    strip_of = {sid: int(sid[0]) - 1 if strips < 10 else None for sid in ids}
+    times, strip_ids = {}, {}
+    for j in range(strips):
+        mine = ids[j * images_per_strip:(j + 1) * images_per_strip]
+        start = GPS_START + j * (images_per_strip * step + turn_s)
+        order = mine if j % 2 == 0 else mine[::-1]
+        for k, sid in enumerate(order):
+            times[sid] = start + k * step
+            strip_of[sid] = j
+        strip_ids[f"strip{j + 1}"] = mine
+    t0 = min(times.values())
+
+    def drifts(offset, rate):
+        out = {}
+        for j, (cid, mine) in enumerate(strip_ids.items()):
+            mid = np.mean([times[s] for s in mine]) - t0
+            b0, b1 = rng.normal(0, offset, 3), rng.normal(0, rate, 3)
+            out[cid] = np.column_stack([b0 - b1 * mid, b1])
+        return out
+
+    pos_drift = drifts(offset_m, rate_m_s)
+    att_drift = drifts(attitude_offset_gon * GON, attitude_rate_gon_s * GON) if imu else {}
+    cid_of = {sid: cid for cid, mine in strip_ids.items() for sid in mine}
+    stations = {}
+    for sid, (X0, ang) in truth["stations"].items():
+        dt = times[sid] - t0
+        d = pos_drift[cid_of[sid]] @ np.array([1.0, dt])
+        gnss = X0 - d + rng.normal(0, sigma_gnss, 3)
+        if imu:
+            da = att_drift[cid_of[sid]] @ np.array([1.0, dt])
+            a = ang - da + rng.normal(0, sigma_imu_gon * GON, 3)
+            s_file = np.full(3, sigma_imu_gon)
+        else:
+            a = ang + rng.normal(0, block.get("eo_error_gon", 0.3) * GON, 3)
+            s_file = np.full(3, 1e31)
+        stations[sid] = Station(sid, "ext-ori-pok-rot", "gon", gnss, np.full(3, sigma_gnss), a, s_file * GON,
+                                time=times[sid], s_angles_file=s_file)
+    # control: the four points nearest the corners, seen in 3 or more images
+    rays = collections.Counter(pid for _, pid, _, _ in blk["image_points"])
+    pool = [p for p in truth["points"] if rays[p] >= 3]
+    xyz = np.array([truth["points"][p] for p in pool])
+    lo, hi = xyz[:, :2].min(axis=0), xyz[:, :2].max(axis=0)
+    control = []
+    for corner in ([lo[0], lo[1]], [hi[0], lo[1]], [lo[0], hi[1]], [hi[0], hi[1]]):
+        p = pool[int(np.argmin(np.linalg.norm(xyz[:, :2] - corner, axis=1)))]
+        if p not in control:
+            control.append(p)
+    s_ctrl = 1e-31 if control_sigma is None else control_sigma
+    points = {p: ObjectPoint(p, truth["points"][p].copy(), np.full(3, s_ctrl)) for p in control}
+    cam = Camera("101", "RC30", "frame", c, 0.0, 0.0, format=(image_format, image_format))
+    images = {s: Image(s, s, "101") for s in ids}
+    ips = [ImagePoint(sid, pid, x, y, sigma_image, sigma_image, (x * 1e3, y * 1e3, sigma_image * 1e3,
+                                                                  sigma_image * 1e3), 1e-3)
+           for sid, pid, x, y in blk["image_points"]]
+    n = degree + 1
+    pcor = [Correction("position", cid, list(mine), np.zeros((3, n)), np.full((3, n), 1e31))
+            for cid, mine in strip_ids.items()] if corrections else []
+    acor = [Correction("attitude", cid, list(mine), np.zeros((3, n)), np.full((3, n), 1e31), ("phi", "omega", "kappa"))
+            for cid, mine in strip_ids.items()] if attitude_corrections else []
+    lsp = LspOptions(sigma0=sigma_image, check=(False, False, True, False), conv=(0.001, 0.001, 1.57e-6, 1e-8),
+                     unit_angle="gon", adj_interface="lapack")
+    out = {"cfg": None, "control": control, "strips": strip_ids,
+           "truth": {**truth, "times": times, "t0": t0, "position_drift": pos_drift, "attitude_drift": att_drift}}
+    if directory is None:
+        return out
+    d = Path(directory)
+    case = BundleCase(name=name, directory=d / "..generated", cfg_path=d / f"{name}.cfg", files=[], pr=PrOptions(),
+                      lsp=lsp, cameras={"101": cam}, images=images, image_points=ips, stations=stations,
+                      points=points, control_support=[], ap_sets=[], position_corrections=pcor,
+                      attitude_corrections=acor)
+    out["cfg"] = write_dgap_case(case, d)
+    return out
+
+
+def inject_gnss_blunders(case, count: int, seed: int = 0, lo: float = 0.5, hi: float = 1.5) -> tuple:
+    """A copy of a bundle case with ``count`` GNSS blunders (a cycle slip: one observed
+    projection centre shifted by ``lo``..``hi`` metres in a random 3-D direction) on
+    distinct stations with observed centres. Returns (case, {image id}) (the image of
+    each station, the group of its ``projection-centre`` unit)."""
+    rng = np.random.default_rng(30_000 + seed)
+    image_of = {}
+    for iid, im in case.images.items():
+        image_of.setdefault(im.station, iid)
+    pool = [s for s, st in case.stations.items() if s in image_of
+            and all(case.lsp.state(v) == "observed" for v in st.sX0)]
+    stations = dict(case.stations)
+    bad = set()
+    for s in rng.choice(pool, count, replace=False):
+        d = rng.normal(size=3)
+        d *= rng.uniform(lo, hi) / np.linalg.norm(d)
+        stations[s] = dataclasses.replace(stations[s], X0=stations[s].X0 + d)
+        bad.add(image_of[s])
+    return dataclasses.replace(case, stations=stations), bad
