@@ -1,12 +1,15 @@
 """The bundle block's results in its own terms, for the JSON and the DGAP listing:
 adjusted points and stations with their sigmas, control residuals, the check point
-analysis, the additional parameters with their t-test, image residuals per image,
-correlations on request, and the iteration history (from the adjuster's log).
-Lengths in metres, angles in radians unless a function says otherwise."""
+analysis, the additional parameters with their t-test, the position and attitude
+corrections (seed 000 ch. 12) with their t-test, the residuals of observed projection
+centres and attitudes, image residuals per image, correlations on request, and the
+iteration history (from the adjuster's log). Lengths in metres, angles in radians,
+times in seconds unless a function says otherwise."""
 from __future__ import annotations
 
 import numpy as np
 
+from snoop.data.bundle import EO_KINDS
 from snoop.geometry.rotations import QUAT, rotation_matrix
 
 
@@ -58,6 +61,8 @@ def stations_json(model, result) -> dict:
             rec[f"a{k - 2}"] = v[k] * f
             rec[f"sa{k - 2}"] = sg[k] * f
         rec["rotation_matrix"] = r["R"].tolist()
+        if model.stations[s].time is not None:
+            rec["time"] = model.stations[s].time
         rec["type"] = r["type"]
         rec["parameters"] = r["names"][3:]
         rec["unit_angle"] = "1" if r["type"] == QUAT else model.lsp.unit_angle
@@ -108,6 +113,71 @@ def additional_parameters(model, result) -> list:
     return out
 
 
+def correction_results(model, result) -> list:
+    """Per correction in the adjustment (position first): kind, id, images, t0 (s),
+    degree, component and coefficient names, adjusted ``values``, a posteriori
+    ``sigmas`` (0 for fixed coefficients), the file's ``given`` values and
+    ``given_sigmas``, the states by
+    DGAP's sigma rule, and the t-test of seed 000 11.10 like the APs': t = (X - X0)/s,
+    |t| > t_quantile significant (None and "eliminated" for fixed coefficients).
+    Arrays (3, n+1): row = component, column = power of dt; metres (radians) per s^j."""
+    sig = result.parameter_sigmas()
+    out = []
+    for cor, vals in zip(model.corrections, model.full_corrections(result.x)):
+        c = cor.record
+        sg = np.where(cor.index >= 0, sig[np.maximum(cor.index, 0)], 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(cor.index >= 0, (vals - c.values) / np.where(sg > 0, sg, np.nan), np.nan)
+        states = [[model.lsp.state(v) for v in row] for row in c.sigmas]
+        significance = [["eliminated" if cor.index[i, j] < 0 else
+                         ("significant" if abs(t[i, j]) > model.lsp.t_quantile else "not significant")
+                         for j in range(c.degree + 1)] for i in range(3)]
+        out.append({"kind": c.kind, "id": c.id, "images": list(c.images), "t0": model.t0, "degree": c.degree,
+                    "components": list(c.components), "names": c.names, "values": vals, "sigmas": sg,
+                    "given": c.values, "given_sigmas": c.sigmas, "states": states, "t": t, "significance": significance,
+                    "index": cor.index, "stations": [model.station_ids[j] for j in cor.stations],
+                    "dt": cor.dt})
+    return out
+
+
+def corrections_json(model, result) -> dict:
+    """``position_corrections`` and ``attitude_corrections``: correction id ->
+    coefficients and sigmas in the file's order (X a0..an, Y .., Z ..; attitudes a1,
+    a2, a3), t0 in seconds, and the t-test (``docs/result-json.md``)."""
+    out = {"position_corrections": {}, "attitude_corrections": {}}
+    for r in correction_results(model, result):
+        t = [None if not np.isfinite(v) else float(v) for v in r["t"].ravel()]
+        out[f"{r['kind']}_corrections"][r["id"]] = {
+            "coefficients": r["values"].ravel().tolist(), "sigmas": r["sigmas"].ravel().tolist(), "t0": r["t0"],
+            "names": r["names"], "components": r["components"], "degree": r["degree"], "images": r["images"],
+            "given": r["given"].ravel().tolist(), "states": sum(r["states"], []), "t": t,
+            "significance": sum(r["significance"], []),
+            "unit": "m, m/s, m/s^2, ..." if r["kind"] == "position" else "rad, rad/s, rad/s^2, ..."}
+    return out
+
+
+def orientation_residuals(model, result) -> list:
+    """The observed projection centres and attitudes (kinds projection-centre,
+    attitude, eo) per station: observed values, residuals v = adjusted - observed
+    (metres, radians; for eliminated ones, weight 0, the discrepancy) and whether they
+    take part in the adjustment."""
+    obs = model.observations
+    out = {}
+    for row, _ in model.param_rows:
+        if obs.kind[row] not in EO_KINDS:
+            continue
+        s = str(obs.point[row])
+        part = "position" if obs.component[row] in ("Xo", "Yo", "Zo") else "attitude"
+        rec = out.setdefault((s, part), {"station": s, "image": model.station_image.get(s, s), "part": part,
+                                         "kind": obs.kind[row], "names": [], "observed": [], "v": [],
+                                         "active": True, "time": model.stations[s].time})
+        rec["names"].append(obs.component[row])
+        rec["observed"].append(obs.observed[row])
+        rec["v"].append(result.v[row])
+        rec["active"] = rec["active"] and bool(result.active[row])
+    return list(out.values())
+
+
 def image_residuals(model, result) -> dict:
     """Per image: (point, vx, vy, active, control flag) rows and RMS / mean (metres) of
     the active residuals; 'all' summarises every image."""
@@ -136,7 +206,9 @@ def image_residuals(model, result) -> dict:
 def correlations(model, result, limit=None) -> list:
     """Correlation coefficients r_ij = q_ij / sqrt(q_ii q_jj) (seed 000 eq. 14.1) above
     ``limit`` (default ccoef_lim) within each station, each point, each AP set, and
-    between AP sets and the stations of their camera."""
+    between AP sets and the stations of their camera; within each correction, between
+    a correction and the stations of its images, and between the position and attitude
+    corrections that share images."""
     limit = model.lsp.ccoef_lim if limit is None else limit
     groups = []
     for s in model.station_ids:
@@ -154,6 +226,16 @@ def correlations(model, result, limit=None) -> list:
                 e = model.eo_index[s]
                 groups.append(np.concatenate([own, e[e >= 0]]))
         groups.append(own)
+    cors = getattr(model, "corrections", [])
+    for k, cor in enumerate(cors):
+        own = cor.index[cor.index >= 0]
+        groups.append(own)
+        for j in cor.stations:
+            e = model.eo_index[model.station_ids[j]]
+            groups.append(np.concatenate([own, e[e >= 0]]))
+        for other in cors[k + 1:]:
+            if other.record.kind != cor.record.kind and np.intersect1d(other.stations, cor.stations).size:
+                groups.append(np.concatenate([own, other.index[other.index >= 0]]))
     ii, jj = [], []
     seen = set()
     for g in groups:
@@ -189,6 +271,10 @@ def iteration_history(model, result) -> list:
         for cls, sel in (("object_points", model.param_kind == "point"), ("eo", model.param_kind == "eo"),
                          ("ap", model.param_kind == "ap")):
             rec[f"max_change_{cls}"] = float(np.abs(dx[sel]).max()) if sel.any() else None
+        for cls, kind in (("position_corrections", "pos-cor"), ("attitude_corrections", "att-cor")):
+            sel = model.param_kind == kind
+            if sel.any():
+                rec[f"max_change_{cls}"] = float(np.abs(dx[sel]).max())
         failed = np.flatnonzero(np.abs(dx) > model.convergence_tolerance)
         rec["convergence_failed_at"] = model.parameters.label(failed[0]) if len(failed) else None
         out.append(rec)
@@ -216,6 +302,8 @@ def model_json(model, result) -> dict:
                                for p, (v, e) in model.approximation_info["intersected"].items()},
         "approximations": model.case.approximations,
         "unit_objc": model.lsp.unit_objc, "unit_angle": model.lsp.unit_angle,
+        **corrections_json(model, result),
+        "time_interval": {"t_min": model.time_interval[0], "t_max": model.time_interval[1], "t0": model.t0},
     }
     if model.case.correlations:
         out["correlations"] = correlations(model, result)

@@ -4,18 +4,22 @@ Sections in DGAP's order: input data, options, images, cameras, given object poi
 exterior orientations, approximations, data defined for the adjustment, the iterations,
 residuals of the image coordinates per image, the adjusted unknowns, control point
 residuals, check point analysis, precision from Qxx and sigma0 a posteriori, additional
-parameters with their t-test and (on request) correlations. Object coordinates in the
-.lsp unit_objc, angles in unit_angle, image residuals in micrometres.
+parameters with their t-test and (on request) correlations. GNSS/IMU blocks (seed 000
+ch. 12) add the position and attitude corrections (input, adjusted, precision with
+their t-test), the time interval with t0, and the residuals of the observed projection
+centres and attitudes. Object coordinates in the .lsp unit_objc, angles in unit_angle,
+correction coefficients in those units per s^j, image residuals in micrometres.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from snoop.data.bundle import BundleKind
+from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleKind
 from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES, LENGTH_UNITS
 from snoop.geometry.rotations import rotation_matrix
-from snoop.output.bundle_results import (additional_parameters, check_point_analysis, control_residuals, correlations,
-                                 image_residuals, iteration_history, point_results, station_results)
+from snoop.output.bundle_results import (additional_parameters, check_point_analysis, control_residuals, correction_results,
+                                 correlations, image_residuals, iteration_history, orientation_residuals,
+                                 point_results, station_results)
 
 RULE = "=" * 40
 
@@ -53,8 +57,8 @@ def dgap_listing(model, result) -> str:
     w(f"- object points    : {len(case.points)}")
     w(f"- EOs              : {len(case.stations)}")
     w(f"- AP sets          : {len(case.ap_sets)}")
-    w("- Position corrs.  : 0")
-    w("- Attitude corrs.  : 0")
+    w(f"- Position corrs.  : {len(case.position_corrections)}")
+    w(f"- Attitude corrs.  : {len(case.attitude_corrections)}")
     w("")
     pr = case.pr
     w("Parameters/Options")
@@ -163,6 +167,7 @@ def dgap_listing(model, result) -> str:
         w("Rotation matrix:")
         w(_matrix(rotation_matrix(st.eo_type, st.angles)))
     w("")
+    _corrections_input(w, case, lsp)
     # -- initialisation ------------------------------------------------------------------
     w("*** Start initialize adjustment")
     w("")
@@ -197,12 +202,23 @@ def dgap_listing(model, result) -> str:
     w(f"- object points    : {len(model.removed_points) + len(pts_unused & set(case.points))}")
     w(f"- EOs              : {len([s for s in case.stations if s not in model.station_ids])}")
     w(f"- AP sets          : {len(case.ap_sets) - len(model.ap_sets)}")
+    w(f"- Position corr.   : {model.removed_corrections['position']}")
+    w(f"- Attitude corr.   : {model.removed_corrections['attitude']}")
     if model.unused_rays:
         w("")
         w("Rays not used (object point with too few rays, no unknowns):")
         for k, why in model.unused_rays:
             ip = case.image_points[k]
             w(f"  image {ip.image} point {ip.point}: {why}")
+    w("")
+    t_min, t_max = model.time_interval
+    w("Time interval")
+    w("")
+    w(f"t_min       = {t_min:.4f} s")
+    w(f"t_max       = {t_max:.4f} s")
+    w(f"duration dt = {t_max - t_min:.4f} s")
+    w("")
+    w(f"Reference time t0 (= t_min) = {model.t0:.4f} s")
     w("")
     n_ctrl = sum(1 for p in model.point_ids if model.point_type(p) == "co")
     n_chk = sum(1 for p in model.point_ids if model.point_type(p) == "ch")
@@ -212,6 +228,8 @@ def dgap_listing(model, result) -> str:
     w(f"Cameras                   : {len(model.camera_ids)}")
     w(f"Exterior orientations     : {len(model.station_ids)}")
     w(f"Additional parameter sets : {len(model.ap_sets)}")
+    w(f"Position corrections      : {sum(1 for c in model.corrections if c.record.kind == 'position')}")
+    w(f"Attitude corrections      : {sum(1 for c in model.corrections if c.record.kind == 'attitude')}")
     w(f"Object points (total)     : {len(model.point_ids)}")
     w(f"Control points            : {n_ctrl}")
     w(f"Check points              : {n_chk}")
@@ -227,7 +245,9 @@ def dgap_listing(model, result) -> str:
     w("Observations:")
     w(f"Image point coordinates      : {n_img // 2}")
     w(f"Observed object coordinates  : {int(np.sum(act & (kinds == 'control')))}")
-    w(f"Observed EO parameters       : {int(np.sum(act & (kinds == 'eo')))}")
+    w(f"Observed EO parameters       : {int(np.sum(act & np.isin(kinds, EO_KINDS)))}")
+    if model.corrections:
+        w(f"Observed correction coefs.   : {int(np.sum(act & np.isin(kinds, CORRECTION_KINDS)))}")
     w(f"Observed additional params.  : {int(np.sum(act & (kinds == 'ap')))}")
     w(f"Total number of observations : {n_tot - n_con}")
     w("")
@@ -235,15 +255,20 @@ def dgap_listing(model, result) -> str:
     w("                                       obs.  eli.")
     pk = model.param_kind
     n_obs_par = {"point": int(np.sum(act & (kinds == BundleKind.CONTROL))),
-                 "eo": int(np.sum(act & (kinds == BundleKind.EO))), "ap": int(np.sum(act & (kinds == BundleKind.AP)))}
+                 "eo": int(np.sum(act & np.isin(kinds, EO_KINDS))), "ap": int(np.sum(act & (kinds == BundleKind.AP))),
+                 "pos-cor": int(np.sum(act & (kinds == BundleKind.POSITION_CORRECTION))),
+                 "att-cor": int(np.sum(act & (kinds == BundleKind.ATTITUDE_CORRECTION)))}
     n_fixed_pts = int(np.sum(model.pt_index < 0))
     n_fixed_eo = int(sum(np.sum(model.eo_index[s] < 0) for s in model.station_ids))
     n_fixed_ap = int(sum(np.sum(i < 0) for i in model.ap_index))
+    n_fixed_cor = {k: int(sum(np.sum(c.index < 0) for c in model.corrections if c.record.kind == kind))
+                   for k, kind in (("pos-cor", "position"), ("att-cor", "attitude"))}
     rows = (("Object point coordinates", "point", n_fixed_pts), ("Exterior orientations", "eo", n_fixed_eo),
-            ("Additional parameters", "ap", n_fixed_ap))
+            ("Additional parameters", "ap", n_fixed_ap), ("Position corrections", "pos-cor", n_fixed_cor["pos-cor"]),
+            ("Attitude corrections", "att-cor", n_fixed_cor["att-cor"]))
     for name, k, fixed in rows:
         w(f"{name:<29}: {int(np.sum(pk == k)) + fixed:5d} {n_obs_par[k]:6d} {fixed:5d}")
-    tot_fixed = n_fixed_pts + n_fixed_eo + n_fixed_ap
+    tot_fixed = n_fixed_pts + n_fixed_eo + n_fixed_ap + sum(n_fixed_cor.values())
     w(f"{'Total number of unknowns':<29}: {len(pk) + tot_fixed:5d} {sum(n_obs_par.values()):6d} {tot_fixed:5d}")
     w("")
     w(f"Constraints : {n_con}")
@@ -287,6 +312,9 @@ def dgap_listing(model, result) -> str:
                                  ("rotation parameters", ro, ""), ("geometry parameters", pk == "ap", "")):
             val = f"{np.mean(np.abs(dx[sel])):.3e}{unit}" if sel.any() else "---"
             w(f"- {label:<28}: {val}")
+        for label, kind in (("position corrections", "pos-cor"), ("attitude corrections", "att-cor")):
+            if np.any(pk == kind):
+                w(f"- {label:<28}: {np.mean(np.abs(dx[pk == kind])):.3e}")
         w("")
         w(f"Number of observations : {n_tot - n_con}")
         w(f"Number of unknowns     : {len(pk) + tot_fixed} (thereof: {sum(n_obs_par.values())} obs. "
@@ -384,6 +412,8 @@ def dgap_listing(model, result) -> str:
         w("Rotation matrix:")
         w(_matrix(r["R"]))
     w("")
+    cres = correction_results(model, result)
+    _corrections_adjusted(w, cres, lsp, final=True)
     # -- control and check points ----------------------------------------------------------
     cr = control_residuals(model, result)
     w("Control point residuals")
@@ -400,6 +430,7 @@ def dgap_listing(model, result) -> str:
     w("")
     w(_summary_block("Std. dev. from control point residuals", cr["summary"], "v", ul, lu, "residuals"))
     w("")
+    _orientation_residuals(w, orientation_residuals(model, result), lsp, model)
     ca = check_point_analysis(model, result)
     w("Check point analysis")
     w(RULE)
@@ -443,6 +474,8 @@ def dgap_listing(model, result) -> str:
         f = angle_f(r["type"])
         w("")
         w(f"Station ID : {s}")
+        if model.stations[s].time is not None:
+            w(f"Exposure time : {model.stations[s].time:.4f} s")
         w(f"Type       : {_type_name(r['type'])}")
         w("")
         w(f"{'Param.':<8}{'State':<7}{'Value':>14}{'Std.dev.':>12}")
@@ -465,6 +498,7 @@ def dgap_listing(model, result) -> str:
         for a in aps:
             t = "---" if a["t"] is None else f"{a['t']:8.2f}"
             w(f"{a['set']:>10} {a['parameter']:>7} {a['value']:14.6e} {a['sigma']:12.4e} {t:>8}  {a['state']}")
+    _corrections_adjusted(w, cres, lsp, final=False)
     if case.correlations:
         cor = correlations(model, result)
         w("")
@@ -516,3 +550,106 @@ def _summary_block(title, s, prefix, ul, lu, what):
     lines.append(f"{'Average of ' + what:<28}: " + " ".join(f"{s[c]['mean'] / lu:8.3f}" for c in "XYZ"))
     lines.append(f"{'RMS of ' + what:<28}: " + " ".join(f"{s[c]['rms'] / lu:8.3f}" for c in "XYZ"))
     return "\n".join(lines)
+
+
+# -- GNSS/IMU: corrections and observed orientations (seed 000 ch. 12) -------------------------
+def _cor_unit(kind, lsp):
+    """Unit factor and name of correction coefficients (per s^j): unit_objc or unit_angle."""
+    if kind == "position":
+        return 1.0 / LENGTH_UNITS[lsp.unit_objc], lsp.unit_objc
+    return 1.0 / ANGLE_UNITS[lsp.unit_angle], lsp.unit_angle
+
+
+def _per_s(j: int) -> str:
+    return "" if j == 0 else "/s" if j == 1 else f"/s^{j}"
+
+
+def _corrections_input(w, case, lsp) -> None:
+    for title, pool in (("Position corrections", case.position_corrections),
+                        ("Attitude corrections", case.attitude_corrections)):
+        if not pool:
+            continue
+        w(title)
+        w(RULE)
+        for c in pool:
+            f, unit = _cor_unit(c.kind, lsp)
+            w("")
+            w(f"{c.kind.capitalize()} correction ID : {c.id}")
+            w(f"Images           : {len(c.images)} ({' '.join(c.images[:8])}{' ...' if len(c.images) > 8 else ''})")
+            w(f"Number of coeffs : {c.degree + 1} (degree {c.degree}) per component")
+            w("")
+            w(f"{'Param.':<12}{'State':<7}{'Value':>14}{'Std.dev.':>12}  Unit")
+            for n, v, sg, j in zip(c.names, c.values.ravel(), c.sigmas.ravel(),
+                                   np.tile(np.arange(c.degree + 1), 3)):
+                w(f"{n:<12}{_state(lsp.state(sg)):<7}{v * f:14.6e}{sg:12.1e}  {unit}{_per_s(j)}")
+        w("")
+
+
+def _corrections_adjusted(w, cres, lsp, final: bool) -> None:
+    """The adjusted corrections (``final``: initial, adjusted, change and the given
+    sigmas, as DGAP prints the unknowns) or their precision with the t-test (11.10)."""
+    for kind, title in (("position", "Position corrections"), ("attitude", "Attitude corrections")):
+        mine = [r for r in cres if r["kind"] == kind]
+        if not mine:
+            continue
+        w(title)
+        w(RULE)
+        if not final:
+            w(f"t-test: |t| > {lsp.t_quantile:.2f} significant")
+        for r in mine:
+            f, unit = _cor_unit(kind, lsp)
+            w("")
+            w(f"{kind.capitalize()} correction ID : {r['id']}")
+            w(f"Images                 : {len(r['images'])}")
+            w(f"Reference time t0      : {r['t0']:.4f} s (dt {r['dt'].min():.1f} .. {r['dt'].max():.1f} s)")
+            w(f"Degree                 : {r['degree']}")
+            w("")
+            if final:
+                w(f"{'Param.':<12}{'State':<7}{'Initial':>14}{'Adjusted':>14}{'Change':>14}{'Std.dev.':>10}")
+            else:
+                w(f"{'Param.':<12}{'State':<7}{'Value':>14}{'Std.dev.':>12}{'t':>9}  Significance")
+            n1 = r["degree"] + 1
+            for k, name in enumerate(r["names"]):
+                i, j = divmod(k, n1)
+                state = _state(r["states"][i][j])
+                v, g, sg = r["values"][i, j] * f, r["given"][i, j] * f, r["sigmas"][i, j] * f
+                if final:
+                    w(f"{name:<12}{state:<7}{g:14.6e}{v:14.6e}{v - g:14.6e}{r['given_sigmas'][i, j]:10.1e}")
+                else:
+                    t = r["t"][i, j]
+                    tt = f"{t:9.2f}" if np.isfinite(t) else f"{'---':>9}"
+                    w(f"{name:<12}{state:<7}{v:14.6e}{sg:12.4e}{tt}  {r['significance'][i][j]}")
+            w(f"(unit: {unit}/s^j for coefficient a_j)")
+        w("")
+
+
+def _orientation_residuals(w, rows, lsp, model) -> None:
+    """Residuals v = adjusted - observed of the observed projection centres (in
+    unit_objc) and attitudes (unit_angle); eliminated ones (weight 0) with their
+    discrepancy."""
+    lu = LENGTH_UNITS[lsp.unit_objc]
+    for part, title in (("position", "Observed projection centre residuals"),
+                        ("attitude", "Observed attitude residuals")):
+        mine = [r for r in rows if r["part"] == part]
+        if not mine:
+            continue
+        w(title)
+        w(RULE)
+        f = 1 / lu if part == "position" else None
+        unit = lsp.unit_objc if part == "position" else lsp.unit_angle
+        w(f"{'Station ID':>10} {'Image':>10} {'time/s':>12}  residuals v/{unit}")
+        vs = []
+        for r in mine:
+            k = f if f is not None else model.angle_factor(model.stations[r["station"]].eo_type)
+            vals = " ".join(f"{n}={v * k:10.4f}" if part == "position" else f"{n}={v * k:10.6f}"
+                            for n, v in zip(r["names"], r["v"]))
+            t = f"{r['time']:12.2f}" if r["time"] is not None else f"{'---':>12}"
+            w(f"{r['station']:>10} {r['image']:>10} {t}  {vals}" + ("" if r["active"] else "  (eliminated: discrepancy)"))
+            if r["active"]:
+                vs.append(np.array(r["v"]) * k)
+        if vs and len({len(v) for v in vs}) == 1:
+            arr = np.array(vs)
+            w(f"RMS of residuals ({len(arr)} in the adjustment): " + " ".join(f"{v:10.4f}" if part == "position" else
+                                                                              f"{v:10.6f}"
+                                                                              for v in np.sqrt(np.mean(arr ** 2, 0))))
+        w("")

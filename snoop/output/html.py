@@ -152,6 +152,8 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
     f.blocks.append(Figure_("w.png", figures.png_bytes(figures.w_histogram(sr)),
                             "Distribution of Baarda's w (active observations with r above the minimum) in the "
                             "final run, and run 1's, against N(0, 1); dashed: the final run's critical value."))
+    for name, fig, caption in presenter.figures(sr.final_model, sr.final_result):
+        f.blocks.append(Figure_(name, figures.png_bytes(fig), caption))
     sections.append(f)
 
     # history

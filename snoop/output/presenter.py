@@ -58,3 +58,8 @@ class Presenter:
     def overview(self, model, result, title: str, flagged=(), eliminated=()):
         """A matplotlib Figure of the run (residuals to scale), or None."""
         return None
+
+    def figures(self, model, result) -> list:
+        """The model's own figures of the clean solution for reports: [(file name,
+        matplotlib Figure, caption)]; none by default."""
+        return []
