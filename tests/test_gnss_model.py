@@ -342,12 +342,28 @@ def test_json_listing_and_report_of_the_corrections(gnss_dir, tmp_path):
         assert section in text, section
     a = fin["position_corrections"]["strip2"]
     assert f"X.a0        unk    {a['coefficients'][0]:14.6e}{a['sigmas'][0]:12.4e}" in text
-    # the report: the drift per strip against time
+    assert "correlations" not in model_json(m, r)
+
+
+def test_report_plots_the_drift_per_strip_against_time(gnss_dir, tmp_path, monkeypatch):
+    imu, _ = gnss_dir
+    from snoop.output import figures
     from snoop.output.html import write_report
     from snoop.registry import presenter_for
+    case = read_dgap_case(imu["cfg"])
+    m = BundleBlockModel(case)
+    r = adjust(m, case.sigma0)
+    figs = presenter_for("bundle").figures(m, r)
+    assert [name for name, _, _ in figs] == ["drift-position.png", "drift-attitude.png"]
+    for name, fig, caption in figs:
+        ax = fig.axes[0]
+        assert len(ax.lines) >= 3 * 2 and "drift" in caption     # a curve per strip, a dot per exposure
+        xs = np.concatenate([line.get_xdata() for line in ax.lines])
+        assert xs.min() == pytest.approx(0.0) and xs.max() == pytest.approx(max(m.dt))   # time since t0
+    assert len(figures.png_bytes(figs[0][1])) > 5000
+    # wired into the report (rendering stubbed: test_report renders)
+    monkeypatch.setattr(figures, "png_bytes", lambda fig, dpi=100: b"png")
     sr = snoop.screen(case, ScreenSettings(keep_runs=True))
     page = write_report(sr, tmp_path / "rep", presenter_for("bundle"))
-    assert (page.parent / "drift-position.png").stat().st_size > 5000
-    assert (page.parent / "drift-attitude.png").stat().st_size > 5000
-    assert "GNSS drift per correction" in page.read_text()
-    assert "correlations" not in model_json(m, r)
+    assert (page.parent / "drift-position.png").exists() and (page.parent / "drift-attitude.png").exists()
+    assert "GNSS drift per correction" in page.read_text() and "IMU drift per correction" in page.read_text()

@@ -196,3 +196,34 @@ def test_written_project_reads_back_the_same(project, tmp_path):
         np.testing.assert_array_equal(a.values, b.values)
         np.testing.assert_array_equal(a.sigmas, b.sigmas)
     assert [s.time for s in again.stations.values()] == [1000.5, 1004.0]
+
+
+def test_mutated_gnss_files_fail_cleanly(project):
+    """Mutations of the .pcor, .acor and time-flagged .eo: every one reads and adjusts
+    or fails with a one-line SnoopError (exit 2 bad input, 3 not determined)."""
+    import random
+
+    from snoop.adjust import adjust
+    from snoop.errors import SnoopError
+    from snoop.models.bundle import BundleBlockModel
+    from test_fuzz import mutate
+
+    rng = random.Random(12)
+    (project / "test.eo").write_text(EO_TIMED.replace("1e+31 1e+31 1e+31", "0.01 0.01 0.01"))    # IMU angles
+    texts = {n: (project / n).read_text() for n in ("test.pcor", "test.acor", "test.eo")}
+    case = read_dgap_case(project / "test.cfg")
+    assert adjust(BundleBlockModel(case), case.sigma0).converged        # the unmutated project adjusts
+    outcomes = {"ok": 0, "error": 0}
+    for _ in range(60):
+        for n, t in texts.items():
+            (project / n).write_text(t)
+        name = rng.choice(sorted(texts))
+        (project / name).write_text(mutate(texts[name], rng))
+        try:
+            case = read_dgap_case(project / "test.cfg")
+            adjust(BundleBlockModel(case), case.sigma0)
+            outcomes["ok"] += 1
+        except SnoopError as exc:
+            assert "\n" not in str(exc) and exc.exit_code in (2, 3), str(exc)
+            outcomes["error"] += 1
+    assert outcomes["error"] > 10 and outcomes["ok"] > 5, outcomes
