@@ -343,6 +343,19 @@ def test_json_listing_and_report_of_the_corrections(gnss_dir, tmp_path):
     a = fin["position_corrections"]["strip2"]
     assert f"X.a0        unk    {a['coefficients'][0]:14.6e}{a['sigmas'][0]:12.4e}" in text
     assert "correlations" not in model_json(m, r)
+    # correlations (seed 000 ch. 14): within a correction, with its stations' EOs, position with attitude
+    from snoop.output.bundle_results import correlations
+    every = {(c["a"], c["b"]): c["r"] for c in correlations(m, r, limit=0.0)}
+    assert ("pos-cor strip1 X.a0", "pos-cor strip1 X.a1") in every
+    assert ("station 1001 Xo", "pos-cor strip1 X.a0") in every and ("station 2001 Xo", "pos-cor strip1 X.a0") not in every
+    assert every[("pos-cor strip1 X.a0", "att-cor strip1 phi.a0")] > case.lsp.ccoef_lim   # a shift against a tilt
+    lab = {m.parameters.label(j): j for j in range(len(m.parameters))}
+    i, j = lab["station 1001 Xo"], lab["pos-cor strip1 X.a0"]
+    d = r.qxx_diagonal()
+    assert every[("station 1001 Xo", "pos-cor strip1 X.a0")] == pytest.approx(
+        r.qxx_pairs(np.array([i]), np.array([j]))[0] / np.sqrt(d[i] * d[j]))
+    listed = model_json(BundleBlockModel(dataclasses.replace(case, correlations=True)), r)["correlations"]
+    assert {(c["a"], c["b"]) for c in listed} == {k for k, v in every.items() if abs(v) > case.lsp.ccoef_lim}
 
 
 def test_report_plots_the_drift_per_strip_against_time(gnss_dir, tmp_path, monkeypatch):

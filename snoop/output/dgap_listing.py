@@ -474,8 +474,7 @@ def dgap_listing(model, result) -> str:
         f = angle_f(r["type"])
         w("")
         w(f"Station ID : {s}")
-        if model.stations[s].time is not None:
-            w(f"Exposure time : {model.stations[s].time:.4f} s")
+        w(f"Exposure time : {model.stations[s].time or 0.0:.4f} s")
         w(f"Type       : {_type_name(r['type'])}")
         w("")
         w(f"{'Param.':<8}{'State':<7}{'Value':>14}{'Std.dev.':>12}")
