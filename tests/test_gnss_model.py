@@ -347,7 +347,8 @@ def test_json_listing_and_report_of_the_corrections(gnss_dir, tmp_path):
     from snoop.output.bundle_results import correlations
     every = {(c["a"], c["b"]): c["r"] for c in correlations(m, r, limit=0.0)}
     assert ("pos-cor strip1 X.a0", "pos-cor strip1 X.a1") in every
-    assert ("station 1001 Xo", "pos-cor strip1 X.a0") in every and ("station 2001 Xo", "pos-cor strip1 X.a0") not in every
+    assert ("station 1001 Xo", "pos-cor strip1 X.a0") in every
+    assert ("station 2001 Xo", "pos-cor strip1 X.a0") not in every          # strip 2 is not strip1's
     assert every[("pos-cor strip1 X.a0", "att-cor strip1 phi.a0")] > case.lsp.ccoef_lim   # a shift against a tilt
     lab = {m.parameters.label(j): j for j in range(len(m.parameters))}
     i, j = lab["station 1001 Xo"], lab["pos-cor strip1 X.a0"]

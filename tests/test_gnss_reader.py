@@ -152,7 +152,8 @@ def test_correction_file_errors_name_file_line_field(project, name, text, line, 
 def test_correction_needs_the_exposure_time(project):
     """The polynomials are functions of the GPS time (eq. 12.2-12.4): a station without
     one (time flag 0) is refused on the line of its image in the correction file."""
-    (project / "test.eo").write_text(EO_TIMED.replace("ext-ori-pok-rot 2 gon 1 0\n1004.0 ", "ext-ori-pok-rot 2 gon 0 0\n"))
+    untimed = EO_TIMED.replace("ext-ori-pok-rot 2 gon 1 0\n1004.0 ", "ext-ori-pok-rot 2 gon 0 0\n")
+    (project / "test.eo").write_text(untimed)
     with pytest.raises(InputError) as exc:
         read_dgap_case(project / "test.cfg")
     assert (Path(exc.value.path).name, exc.value.line) == ("test.pcor", 3)

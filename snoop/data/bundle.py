@@ -8,11 +8,10 @@
   pixels (CCD cameras; converted to metres with the pixel size, see :class:`Camera`);
 * angles in radians (the unit of every EO record is given in the file: rad, deg, gon);
   quaternion elements are dimensionless;
-* ids are the strings of the files.
-
 * exposure times (15.7, time flag) in seconds; the correction polynomials of chapter 12
   (:class:`Correction`) are polynomials in dt = t - t0, t0 the smallest exposure time of
-  the block (eq. 12.3, 12.4).
+  the block (eq. 12.3, 12.4);
+* ids are the strings of the files.
 
 Eliminations are made on a copy (:meth:`BundleCase.apply`, :meth:`BundleCase.revert`).
 """
@@ -376,7 +375,6 @@ class BundleCase:
             raise ValueError(f"bundle block: cannot eliminate {kind!r}")
         return new
 
-
     def _checked(self, keys, undo: bool) -> frozenset:
         keys = set(keys)
         if not keys:
@@ -414,11 +412,6 @@ class BundleCase:
             if c.id == cid:
                 return c
         raise ValueError(f"no {kind} {cid}")
-
-    def time_of_image(self, image: str):
-        """Exposure time (s) of an image's station, None when the EO file gives none."""
-        st = self.stations.get(self.images[image].station)
-        return None if st is None else st.time
 
 
 def _components(comp) -> tuple:

@@ -459,21 +459,20 @@ def read_corrections(path, kind: str, out: list, images: dict) -> None:
                 f = f"{c} a{j} (line {k} of 3 x num_coeff = {3 * n})"
                 vals[i, j] = t.number(f"{f}: coeff")
                 sig[i, j] = t.sigma(f"{f}: sdev")
-        out.append(Correction(kind, cid, imgs, vals, sig, comps if kind == "position" else ("a1", "a2", "a3"),
-                              t.path.name, line, lines))
+        out.append(Correction(kind, cid, imgs, vals, sig, comps, t.path.name, line, lines))
 
 
-def _check_corrections(by: dict, case_parts: dict, warnings: list) -> None:
-    """The corrections against the images and stations: every image in at most one
-    correction of a kind, its station given with an exposure time (the time flag, 15.7),
-    attitude corrections only for parameterisations with 3 rotation parameters, the
-    same parameterisation in one attitude correction (seed 000 ch. 12)."""
-    images, stations = case_parts["images"], case_parts["stations"]
-    for kind, kw in (("position", "pos-cor"), ("attitude", "att-cor")):
+def _check_corrections(directory: Path, images: dict, stations: dict, corrections: dict, warnings: list) -> None:
+    """The corrections ({"position": [...], "attitude": [...]}) against the images and
+    stations: every image in at most one correction of a kind, its station given with
+    an exposure time (the time flag, 15.7), attitude corrections only for
+    parameterisations with 3 rotation parameters and one parameterisation per attitude
+    correction (seed 000 ch. 12). Sets the attitude corrections' component names."""
+    for kind, pool in corrections.items():
         what = f"{kind} correction"
         seen, station_of = {}, {}
-        for c in case_parts[kind]:
-            path = by[kw][0].parent / c.file
+        for c in pool:
+            path = directory / c.file
             if c.degree > MAX_USEFUL_DEGREE:
                 warnings.append(f"{path}:{c.line}: {what} {c.id}: degree {c.degree} > {MAX_USEFUL_DEGREE} "
                                 f"(seed 000 ch. 12: such polynomials tend to oscillate)")
@@ -561,8 +560,7 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
         read_corrections(p, "position", pcor, images)
     for p in by.get("att-cor", []):
         read_corrections(p, "attitude", acor, images)
-    _check_corrections(by, {"images": images, "stations": stations, "position": pcor, "attitude": acor},
-                       warnings)
+    _check_corrections(cfg.parent, images, stations, {"position": pcor, "attitude": acor}, warnings)
     if not ips:
         raise InputError(by["image-crds"][0], None, "no image coordinates")
     missing = sorted({im.station for im in images.values()} - set(stations))

@@ -583,7 +583,8 @@ class BundleBlockModel(FunctionalModel):
                         continue
                     n = c.names[i * (c.degree + 1) + j]
                     kind.append(c.kind_of_rows); group.append(c.id); point.append(c.id); comp.append(n)
-                    obs.append(c.values[i, j]); sig.append(c.sigmas[i, j]); act.append((c.kind, c.id, n) not in released)
+                    obs.append(c.values[i, j]); sig.append(c.sigmas[i, j])
+                    act.append((c.kind, c.id, n) not in released)
                     unit.append(u_id)
                     u_id += 1
                     self.param_rows.append((len(kind) - 1, cor.index[i, j]))
@@ -652,9 +653,9 @@ class BundleBlockModel(FunctionalModel):
                 states = [lsp.state(self.stations[self.station_ids[j]].file_sigmas()[k]) for j in cor.stations]
                 if all(st == "unknown" for st in states):
                     name = self.eo_names[self.station_ids[cor.stations[0]]][k]
+                    mine = [f"{c.kind} correction {c.id} {n}" for n in free if n.startswith(c.components[i])]
                     raise DatumDefect(f"{label}: {c.components[i]} not determined: {name} of all its images is a "
-                                      f"free unknown (sigma > smax), which the correction only shifts",
-                                      [f"{c.kind} correction {c.id} {n}" for n in free if n.startswith(c.components[i])])
+                                      f"free unknown (sigma > smax), which the correction only shifts", mine)
         q0, q1 = self._datum_information()
         d = np.diag(q0)
         if not np.all(d > 0):
@@ -674,9 +675,10 @@ class BundleBlockModel(FunctionalModel):
         nearly = ", ".join(self.datum_motions["weak"])
         if exact.any():
             coefs = [self.parameters.label(j) for c in self.corrections for j in c.index.ravel() if j >= 0]
+            gone = ", ".join(self.datum_motions["undetermined"])
             raise DatumDefect(
-                f"the correction polynomials absorb the datum: the block's {', '.join(self.datum_motions['undetermined'])} "
-                f"not determined (datum defect of rank {int(exact.sum())})" + (f", nearly so its {nearly}" if nearly else "")
+                f"the correction polynomials absorb the datum: the block's {gone} not determined (datum defect of "
+                f"rank {int(exact.sum())})" + (f", nearly so its {nearly}" if nearly else "")
                 + f": no control fixes what the coefficients of {ids} take up (a0 in every strip: a shift; a1: "
                   f"rotations and scale); give control points, or fix those coefficients (sigma < smin) in one "
                   f"correction", coefs)
@@ -734,8 +736,8 @@ class BundleBlockModel(FunctionalModel):
                 # the block turned by w = e_a / size: R -> (I + [w]x) R, dR = [w]x R
                 skew = np.cross(np.eye(3)[a], -np.eye(3)) / size
                 target = np.einsum("ij,mjk->mik", skew, rr[js]).reshape(len(js), 9)
-                for t, m in enumerate(js):
-                    need[m, 3:3 + n_rot, 3 + a] = np.linalg.lstsq(basis[t].T, target[t], rcond=None)[0]
+                for pos, m in enumerate(js):
+                    need[m, 3:3 + n_rot, 3 + a] = np.linalg.lstsq(basis[pos].T, target[pos], rcond=None)[0]
         q1 = q0.copy()
         covered = np.zeros((ns, 7), bool)
         for cor in self.corrections:
@@ -763,12 +765,9 @@ class BundleBlockModel(FunctionalModel):
                 covered[st, k] = True
         for k in range(7):
             sel = w_st[:, k] > 0
-            t = need[sel, k]
-            contribution = t.T @ (w_st[sel, k][:, None] * t)
-            q0 += contribution
-            free_of_cor = sel & ~covered[:, k]
-            t = need[free_of_cor, k]
-            q1 += t.T @ (w_st[free_of_cor, k][:, None] * t)
+            q0 += need[sel, k].T @ (w_st[sel, k][:, None] * need[sel, k])
+            own = sel & ~covered[:, k]                   # not taken up by a correction
+            q1 += need[own, k].T @ (w_st[own, k][:, None] * need[own, k])
         return q0, q1
 
     # -- functional model --------------------------------------------------------------------

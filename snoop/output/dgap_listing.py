@@ -17,9 +17,9 @@ import numpy as np
 from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleKind
 from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES, LENGTH_UNITS
 from snoop.geometry.rotations import rotation_matrix
-from snoop.output.bundle_results import (additional_parameters, check_point_analysis, control_residuals, correction_results,
-                                 correlations, image_residuals, iteration_history, orientation_residuals,
-                                 point_results, station_results)
+from snoop.output.bundle_results import (additional_parameters, check_point_analysis, control_residuals,
+                                         correction_results, correlations, image_residuals, iteration_history,
+                                         orientation_residuals, point_results, station_results)
 
 RULE = "=" * 40
 
@@ -643,7 +643,8 @@ def _orientation_residuals(w, rows, lsp, model) -> None:
             vals = " ".join(f"{n}={v * k:10.4f}" if part == "position" else f"{n}={v * k:10.6f}"
                             for n, v in zip(r["names"], r["v"]))
             t = f"{r['time']:12.2f}" if r["time"] is not None else f"{'---':>12}"
-            w(f"{r['station']:>10} {r['image']:>10} {t}  {vals}" + ("" if r["active"] else "  (eliminated: discrepancy)"))
+            note = "" if r["active"] else "  (eliminated: discrepancy)"
+            w(f"{r['station']:>10} {r['image']:>10} {t}  {vals}{note}")
             if r["active"]:
                 vs.append(np.array(r["v"]) * k)
         if vs and len({len(v) for v in vs}) == 1:
