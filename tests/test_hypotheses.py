@@ -253,3 +253,29 @@ def test_the_seed_cases_do_not_change(path, strategy, unit):
     off = snoop.screen(case, ScreenSettings(strategy=strategy, unit=unit, hypotheses=False))
     assert [e.label for e in on.eliminations] == [e.label for e in off.eliminations]
     assert on.final_result.sigma0 == pytest.approx(off.final_result.sigma0, rel=1e-12)
+
+
+def test_the_augmented_model_honours_the_contract(tmp_path):
+    """With a hypothesis accommodated the model is still a model: its Jacobian is the
+    finite difference of its computed values, and everything else of the contract
+    (display scales, warnings, groups, actions) is the base model's."""
+    from snoop.problem import FunctionalModel
+    from snoop.registry import build_model
+    from snoop.screening.hypotheses import AugmentedModel
+    case, image, shift = _marks_shift_block(0, tmp_path)
+    base = build_model(case)
+    h = next(h for h in base.hypotheses(base.parameters.initial) if h.kind == "marks-shift")
+    model = AugmentedModel(base, [h])
+    x = np.concatenate([base.parameters.initial, [1e-5, -2e-5]])
+    f, jac = model.evaluate(x)
+    rng = np.random.default_rng(0)
+    for j in list(rng.choice(len(x) - 2, 5, replace=False)) + [len(x) - 2, len(x) - 1]:
+        step = np.zeros(len(x))
+        step[j] = 1e-6 * max(1.0, abs(x[j]))
+        fd = (model.evaluate(x + step)[0] - model.evaluate(x - step)[0]) / (2 * step[j])
+        assert np.allclose(jac[:, j].toarray().ravel(), fd, rtol=1e-5, atol=1e-9)
+    for name in ("display_scale", "display_scales", "warnings", "linear", "max_iterations", "observations"):
+        assert getattr(model, name) is getattr(base, name) or getattr(model, name) == getattr(base, name)
+    assert list(model.variance_groups()) == list(base.variance_groups())
+    assert len(model.parameters) == len(base.parameters) + 2
+    assert all(name in vars(AugmentedModel) for name in vars(FunctionalModel) if not name.startswith("__"))

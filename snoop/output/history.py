@@ -49,6 +49,18 @@ def elimination_table(sr) -> Table:
     return t
 
 
+def _estimated_error(sc, e, u) -> str:
+    """The re-test's estimated error: the dominant component's nabla, or a hypothesis'
+    estimate of its most significant parameter in its own display unit."""
+    if u is None:
+        return "- ()"
+    if u.estimate is not None and e.hypothesis is not None:
+        k, unit = e.hypothesis.get("display", (1.0, e.hypothesis["unit"]))
+        j = list(e.hypothesis["parameters"]).index(u.dominant) if u.dominant in e.hypothesis["parameters"] else 0
+        return f"{_f(k * u.estimate[j], 2)} {unit} ({u.dominant})"
+    return f"{sc.value(e.kind, u.nabla)} ({u.dominant})"
+
+
 def retest_table(sr) -> Table:
     sc = _scales(sr, [rt.elimination.kind for rt in sr.retests])
     t = Table(title="re-test of the eliminated observations against the clean solution"
@@ -60,7 +72,7 @@ def retest_table(sr) -> Table:
         t.add_row(e.label, "-" if u is None else u.point, _f(None if u is None else u.statistic, 2),
                   _f(None if u is None else u.critical, 2),
                   "-" if u is None else ("yes" if u.significant else "no"),
-                  f"{'-' if u is None else sc.value(e.kind, u.nabla)} ({'' if u is None else u.dominant})",
+                  _estimated_error(sc, e, u),
                   _f(None if u is None else u.redundancy_number, 2),
                   "put back" if e.reinstated else
                   ("kept out" if rt.joint is None else

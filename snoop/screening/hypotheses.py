@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.problem import FunctionalModel, Hypothesis, ObservationTable, ParameterTable
+from snoop.problem import FunctionalModel, Hypothesis, ParameterTable
 from snoop.screening.settings import ScreenSettings
 from snoop.statistics import CriticalValues, Statistic
 
@@ -262,30 +262,6 @@ class AugmentedModel(FunctionalModel):
             setattr(self.__dict__["base"], name, value)
 
     @property
-    def observations(self) -> ObservationTable:
-        return self.base.observations
-
-    @property
-    def linear(self):
-        return self.base.linear
-
-    @property
-    def covariance_blocks(self):
-        return self.base.covariance_blocks
-
-    @property
-    def warnings(self):
-        return self.base.warnings
-
-    @property
-    def display_scale(self):
-        return self.base.display_scale
-
-    @property
-    def max_iterations(self):
-        return self.base.max_iterations
-
-    @property
     def convergence_tolerance(self):
         tol = self.base.convergence_tolerance
         if tol is None:
@@ -306,18 +282,6 @@ class AugmentedModel(FunctionalModel):
         u0 = self.u_base
         return np.concatenate([self.base.update(x[:u0], dx[:u0]), x[u0:] + dx[u0:]])
 
-    def elimination_action(self, kind, group, point, component):
-        return self.base.elimination_action(kind, group, point, component)
-
-    def apply_edit(self, case, elimination, undo=False):
-        return self.base.apply_edit(case, elimination, undo)
-
-    def corrected_case(self, case, hypothesis, estimate):
-        return self.base.corrected_case(case, hypothesis, estimate)
-
-    def variance_groups(self):
-        return self.base.variance_groups()
-
     def hypotheses(self, x):
         accepted = {h.key for h in self.accepted}
         return [h for h in self.base.hypotheses(x[:self.u_base]) if h.key not in accepted]
@@ -334,6 +298,25 @@ class AugmentedModel(FunctionalModel):
             out.append((h, result.x[k:k + b].copy(), sig[k:k + b].copy()))
             k += b
         return out
+
+
+def _delegate(name):
+    if callable(getattr(FunctionalModel, name, None)):
+        def method(self, *args, **kwargs):
+            return getattr(self.base, name)(*args, **kwargs)
+        method.__name__ = name
+        return method
+    return property(lambda self: getattr(self.base, name))
+
+
+# every other part of the contract (its attributes, its methods with defaults) is the
+# base model's: a subclass attribute of the contract would otherwise hide the base's own
+for _name in vars(FunctionalModel):
+    if not _name.startswith("__") and _name not in vars(AugmentedModel) and _name != "parameters":
+        setattr(AugmentedModel, _name, _delegate(_name))
+for _name in FunctionalModel.__annotations__:
+    if _name not in vars(AugmentedModel) and _name != "parameters":
+        setattr(AugmentedModel, _name, _delegate(_name))
 
 
 # -- the clean solution -----------------------------------------------------------------

@@ -276,7 +276,7 @@ def variants() -> list:
     r(reject("cfg-file-missing", on_line(CFG, 3, lambda s: "camera          missing.ca"), 2, CFG, 3,
              "file 'missing.ca' not found"))
     r(reject("cfg-without-image-crds", on_line(CFG, 5, lambda s: ""), 2, CFG, None, "keyword 'image-crds' missing"))
-    r(reject("cfg-pos-cor", replace(CFG, "stop-dep", "pos-cor test.pc\nstop-dep"), 2, CFG, 8, "not supported yet"))
+    r(reject("cfg-pos-cor", replace(CFG, "stop-dep", "pos-cor test.pc\nstop-dep"), 2, CFG, 8, "file 'test.pc' not found"))
     r(reject("cfg-file-name-300-characters", on_line(CFG, 3, lambda s: "camera " + "c" * 300), 2, CFG, 3,
              "not a usable file name"))
     r(reject("pr-flag-x", on_line(PR, 3, lambda s: "0 1 0 0 x"), 2, PR, 3, "pr_att_cor"))
