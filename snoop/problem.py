@@ -146,6 +146,7 @@ class Elimination:
     reinstated_after_run: int | None = None
     final: bool = False
     hypothesis: dict | None = None     # kind "hypothesis": type, members, estimate, sigma, rivals
+    edit: "Elimination | None" = None  # kind "hypothesis" made as an ordinary edit (a control point freed)
 
     @property
     def label(self) -> str:
@@ -186,6 +187,10 @@ class Hypothesis:
     unit: str = ""
     display: tuple = (1.0, "")   # (factor, label) for listings: the estimate times factor, in label
     subject: str = ""            # what it concerns in the case: the image, point or model id
+    # the ordinary edit that accommodates it exactly, where there is one (a fixed control
+    # point becomes a check point: its coordinates unknowns of the nonlinear model); else
+    # its parameters are added to the model (AugmentedModel)
+    elimination: "Elimination | None" = None
 
     @property
     def key(self) -> tuple:

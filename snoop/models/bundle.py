@@ -46,7 +46,7 @@ from snoop.geometry.dgap_tables import ANGLE_UNITS, EO_TYPES
 from snoop.geometry.distortion import ap_basis
 from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_derivatives, rotation_matrix
 from snoop.models.linear import LinearModel
-from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
+from snoop.problem import Action, Elimination, FunctionalModel, ObservationTable, ParameterTable
 
 PARALLEL_RAYS = 1e-10    # smallest relative eigenvalue of an intersection's normal matrix
 # datum check of the correction polynomials: a similarity motion of the block keeps less
@@ -969,8 +969,8 @@ class BundleBlockModel(FunctionalModel):
     def hypotheses(self, x):
         """A shift (dx, dy) of every image, and of every class of its marks (the reader's
         mark classes, control points, check points) that is not the whole image; a fixed
-        control point seen in three or more images, freed (bias on its fixed coordinates,
-        C = df/dX)."""
+        control point seen in three or more images, freed (tested as a bias on its fixed
+        coordinates, C = df/dX; accommodated as a check point, its coordinates unknowns)."""
         from snoop.problem import Hypothesis
         obs = self.observations
         m = len(self.obs_rows)
@@ -1030,7 +1030,9 @@ class BundleBlockModel(FunctionalModel):
             rr_rows = np.repeat(rows, len(fixed))
             cmat = sp.csr_matrix((vals, (rr_rows, cols)), shape=(n, len(fixed)))
             out.append(Hypothesis("control-point", f"control point {p}", rows, cmat,
-                                  tuple("XYZ"[k] for k in fixed), "m", (1.0, "m"), p))
+                                  tuple("XYZ"[k] for k in fixed), "m", tuple(self.display_scales[BundleKind.CONTROL]),
+                                  p, Elimination(kind=BundleKind.CONTROL, group="control", point=p,
+                                                 component="".join("XYZ"[k] for k in fixed), action=Action.WEIGHT_0)))
         return out
 
     def variance_groups(self):

@@ -165,6 +165,7 @@ def observation_status(sr) -> list:
     obs = sr.final_model.observations
     keys = set()
     for e in sr.kept_out:
+        e = e if e.edit is None else e.edit          # a hypothesis made as an edit: the edit's rows
         for comp in e.component:
             keys.add((e.kind, e.group, e.listed_point, comp))
     return ["eliminated" if (obs.kind[i], str(obs.group[i]), str(obs.point[i]), obs.component[i]) in keys

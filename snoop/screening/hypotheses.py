@@ -103,11 +103,12 @@ def candidates(hyps: list, result, stats, tests) -> list:
     return out
 
 
-def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_beat: float = 0.0) -> list:
+def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_beat: float = 0.0,
+                    skip=frozenset()) -> list:
     """Test the candidate hypotheses of ``model`` in ``result`` that could beat the
-    single ratio ``to_beat`` (see the module doc); HypothesisTest records, largest ratio
-    first."""
-    cands = candidates(model.hypotheses(result.x), result, stats, tests)
+    single ratio ``to_beat`` (see the module doc), except those whose key is in
+    ``skip``; HypothesisTest records, largest ratio first."""
+    cands = candidates([h for h in model.hypotheses(result.x) if h.key not in skip], result, stats, tests)
     if not cands:
         return []
     levels = CriticalValues(settings.bmethod(), settings.familywise, tests.tested + len(cands))

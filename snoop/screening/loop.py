@@ -37,7 +37,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from snoop.adjust import AdjustOptions
-from snoop.errors import AdjustmentError
+from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Action, Elimination, HypothesisKind
 from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
@@ -96,6 +96,7 @@ class _State:
     engine: ExactEngine | FastEngine
     runs: list = field(default_factory=list)
     eliminations: list = field(default_factory=list)
+    refused_hypotheses: set = field(default_factory=set)   # keys whose accommodation failed
 
     @property
     def run(self) -> int:
@@ -134,13 +135,19 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
         if limit_left is not None and limit_left <= 0:
             break
         candidates = ranked(tests.active_significant())
-        hypothesis = _best_hypothesis(engine, tests, settings, rec, candidates)
-        if hypothesis is not None:
-            elim = _accommodate(engine, hypothesis, rec.run)
+        elim = None
+        for hypothesis in _winning_hypotheses(engine, tests, settings, rec, candidates, state.refused_hypotheses):
+            elim, refusal = _accommodate(engine, hypothesis, rec.run)
             if elim is not None:
-                rec.eliminated = [elim]
-                state.eliminations.append(elim)
-                continue
+                break
+            # it would leave the block undetermined (a second corner of a four-corner
+            # datum): not tried again in this screening
+            state.refused_hypotheses.add(hypothesis.hypothesis.key)
+            rec.refused.append((f"{hypothesis.label} ({hypothesis.hypothesis.kind})", refusal))
+        if elim is not None:
+            rec.eliminated = [elim]
+            state.eliminations.append(elim)
+            continue
         if not candidates:
             break
         if strategy == Strategy.SCHNEIDER:
@@ -166,53 +173,63 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
         state.eliminations.extend(made)
 
 
-def _best_hypothesis(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list):
-    """The tested hypothesis that explains more than any single unit: its ratio above 1
-    and above the largest single ratio, and still significant given blunders in its most
-    suspicious member and in the run's largest unit (:func:`conditional_ratio`); or None. The run records
-    every hypothesis tested."""
+def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list,
+                        refused=frozenset()) -> list:
+    """The tested hypotheses that explain more than any single unit, best first: ratio
+    above 1 and above the largest single ratio, and still significant given blunders in
+    their most suspicious member and in the run's largest unit (:func:`conditional_ratio`).
+    Hypotheses in ``refused`` are not tested. The run records every hypothesis tested."""
     if not settings.hypotheses:
-        return None
+        return []
     stats = observation_statistics(engine.result, settings.bmethod())
     to_beat = candidates[0].ratio if candidates else 0.0
-    tested = test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat)
+    tested = [t for t in test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused)]
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
                        "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio} for t in tested]
-    for best in tested:
+    out = []
+    for best, record in zip(tested, rec.hypotheses):
         if not best.significant or (candidates and candidates[0].ratio >= best.ratio):
-            return None                   # a single unit explains as much: it goes first
+            break                         # a single unit explains as much: it goes first
         also = [candidates[0].unit] if candidates else []
         ratio, units = conditional_ratio(best, engine.result, settings, tests, also)
-        for rec_h in rec.hypotheses:
-            if rec_h["label"] == best.label:
-                rec_h["given_blunders"] = {"units": units, "ratio": ratio}
+        record["given_blunders"] = {"units": units, "ratio": ratio}
         if np.isfinite(ratio) and ratio > 1.0:
             best.rivals = rivals(best, tested)
-            return best
-        # one blunder in its members explains it: the next hypothesis, or the blunder
-    return None
+            out.append(best)
+        # else: single blunders in its members explain it
+    return out
 
 
-def _accommodate(engine, test, run: int) -> Elimination | None:
-    """Accept a hypothesis: its parameters join the model; the record of the history."""
+def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None]:
+    """Accept a hypothesis: made as its ordinary edit where it has one (a fixed control
+    point becomes a check point), else its parameters join the model; the record of the
+    history, or (None, why it was refused)."""
     h = test.hypothesis
     obs = engine.model.observations
     members = sorted({obs.label(int(i)) for i in h.rows if obs.active[int(i)]})
+    edit = None
     try:
-        engine.accommodate(h)
-    except AdjustmentError:
-        return None
+        if h.elimination is not None:
+            edit = engine.eliminate(replace(h.elimination, run=run))
+        else:
+            engine.accommodate(h)
+    except DatumDefect as exc:
+        return None, f"would leave the block undetermined: {exc}"
+    except AdjustmentError as exc:
+        return None, f"the adjustment fails with it: {exc}"
     return Elimination(kind=HypothesisKind.HYPOTHESIS, group=h.kind, point=h.label, component="+".join(h.names),
-                       action=Action.ACCOMMODATE, statistic=test.statistic, critical=test.critical,
-                       ratio=test.ratio, run=run,
+                       action=edit.action if edit is not None else Action.ACCOMMODATE,
+                       statistic=test.statistic, critical=test.critical, ratio=test.ratio, run=run, edit=edit,
                        ambiguous_with=[{"kind": "hypothesis", "group": r["kind"], "point": r["label"],
                                         "component": "", "rho": r["rho"]} for r in test.rivals],
                        hypothesis={"type": h.kind, "label": h.label, "parameters": list(h.names), "unit": h.unit,
                                    "display": list(h.display),
+                                   "accommodated_as": "parameters" if edit is None else edit.label,
                                    "estimate": test.estimate.tolist(), "sigma": test.sigma.tolist(),
                                    "estimate_when_accepted": test.estimate.tolist(),
                                    "sigma_when_accepted": test.sigma.tolist(),
-                                   "observations": len(members), "members": members, "rivals": test.rivals})
+                                   "observations": len(members), "members": members,
+                                   "rivals": test.rivals}), None
 
 
 def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float) -> tuple[list, list]:
@@ -272,8 +289,8 @@ def _cleaned_case(engine, state: _State, warnings: list):
     case = engine.case
     accepted = {h.key: h for h in getattr(engine.model, "accepted", [])}
     for e in state.eliminations:
-        if e.reinstated or e.kind != HypothesisKind.HYPOTHESIS:
-            continue
+        if e.reinstated or e.kind != HypothesisKind.HYPOTHESIS or e.edit is not None:
+            continue                 # an edit (a freed control point) is in the case already
         h = accepted.get(_hypothesis_key(e))
         corrected = None if h is None else engine.model.corrected_case(case, h, np.asarray(e.hypothesis["estimate"]))
         if corrected is None:
@@ -282,6 +299,19 @@ def _cleaned_case(engine, state: _State, warnings: list):
             continue
         case = corrected
     return case
+
+
+def _edit_retest(result, inactive: list, e: Elimination):
+    """The clean re-test of a hypothesis made as an edit: the leave-out test of the
+    edit's unit (a freed control point: its given coordinates against the adjusted
+    ones), with the discrepancies as the estimate (true = given + estimate)."""
+    u = _find_unit(inactive, e.edit)
+    if u is None:
+        return None
+    rows = np.asarray(u.members, np.int64)
+    s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+    return replace(u, estimate=result.v[rows].copy(),
+                   estimate_sigma=s0 * np.sqrt(np.maximum(result.qvv_pairs(rows, rows), 0.0)))
 
 
 def _hypothesis_key(e: Elimination) -> tuple:
@@ -310,7 +340,7 @@ def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
             if e.reinstated:
                 continue
             if e.kind == HypothesisKind.HYPOTHESIS:
-                u = hyp.get(_hypothesis_key(e))
+                u = hyp.get(_hypothesis_key(e)) if e.edit is None else _edit_retest(engine.result, inactive, e)
                 if u is not None:
                     e.hypothesis["estimate"] = u.estimate.tolist()
                     e.hypothesis["sigma"] = u.estimate_sigma.tolist()
@@ -330,7 +360,10 @@ def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
             break
         released = []
         for e, _u in back:
-            if e.kind == HypothesisKind.HYPOTHESIS:
+            if e.kind == HypothesisKind.HYPOTHESIS and e.edit is not None:
+                if engine.reinstate([e.edit]):
+                    released.append(e)
+            elif e.kind == HypothesisKind.HYPOTHESIS:
                 h = next(h for h in engine.model.accepted if h.key == _hypothesis_key(e))
                 engine.release(h)
                 released.append(e)

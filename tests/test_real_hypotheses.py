@@ -1,0 +1,56 @@
+"""The hypotheses on DBAT's real projects (their DGAP conversions in ../shared; the data
+is third-party and stays there): sxb's manually marked points of one image share an
+offset, and camcal's four fixed corners of a sheet that is not flat. Skipped where
+../shared is absent."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import snoop
+from snoop.screening import ScreenSettings
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "cases" / "real"
+
+
+def _case(name):
+    cfg = REAL / name / "dgap" / "project.cfg"
+    if not cfg.exists():
+        pytest.skip(f"{cfg} is absent (the real projects stay in ../shared)")
+    return snoop.read_case(cfg)
+
+
+def test_sxb_names_the_offset_of_the_marks_in_image_5():
+    """Without hypotheses the loop removes image 5's points 563, 552, 351, 651 and 607
+    one by one (x residuals of -12 to -15 um, all in one direction); with them it names
+    the offset of that image's control points (the manually marked ones) as a whole,
+    about +20 um in x, and removes none of them."""
+    sr = snoop.screen(_case("dbat-sxb"))
+    first = sr.eliminations[0]
+    assert first.kind == "hypothesis" and first.group == "marks-shift"
+    assert first.point == "control points in image 5"
+    est, sig = np.array(first.hypothesis["estimate"]), np.array(first.hypothesis["sigma"])
+    assert 15e-6 < est[0] < 26e-6 and abs(est[0]) > 5 * sig[0] and abs(est[1]) < 3 * sig[1]
+    removed = {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
+    assert not removed & {"563", "552", "651", "607"}
+    off = snoop.screen(_case("dbat-sxb"), ScreenSettings(hypotheses=False))
+    assert [e.point for e in off.eliminations[:5]] == ["563", "552", "351", "651", "607"]
+
+
+def test_camcal_frees_one_corner_of_the_sheet_and_names_the_others_as_rivals():
+    """The four control points are fixed at the nominal corners of a sheet that is not
+    flat: freeing any one of them explains the twist (their tests cannot be told apart),
+    freeing a second would leave the datum undetermined (refused). Before, the loop
+    removed 20 of the 21 rays of 1004 one by one."""
+    sr = snoop.screen(_case("dbat-camcal"), ScreenSettings(test="tau", max_eliminations=3))
+    first = sr.eliminations[0]
+    corners = {"1001", "1002", "1003", "1004"}
+    assert first.kind == "hypothesis" and first.group == "control-point" and first.run == 1
+    freed = first.point.split()[-1]
+    assert freed in corners and first.action == "weight-0"
+    rivals = {r["label"].split()[-1]: r["rho"] for r in first.hypothesis["rivals"]}
+    assert set(rivals) == corners - {freed} and min(rivals.values()) > 0.99
+    assert sr.cleaned_case.check_components[freed] == {0, 1, 2}
+    refused = [why for rec in sr.runs for label, why in rec.refused if "control-point" in label]
+    assert refused and all("undetermined" in why for why in refused)
+    assert not [e for e in sr.kept_out if e.kind == "image-point" and e.point == freed]
