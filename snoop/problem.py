@@ -24,6 +24,7 @@ Conventions used everywhere in snoop:
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -73,6 +74,7 @@ class Action(StrEnum):
     WEIGHT_0 = "weight-0"     # a control point (or observed parameter) goes to weight 0: a check value
     DETACH = "detach"         # a tie measurement becomes a single point (PAT-M renumbering)
     REMOVE = "remove"         # the observation leaves the adjustment, still listed with its discrepancy
+    ACCOMMODATE = "accommodate"   # a systematic error (Hypothesis): its parameters join the model
 
 
 KIND_PRIORITY_UNKNOWN = 9     # priority of a kind given as a plain string
@@ -80,6 +82,25 @@ KIND_PRIORITY_UNKNOWN = 9     # priority of a kind given as a plain string
 
 def kind_priority(kind) -> int:
     return getattr(ObservationKind.lookup(kind), "priority", KIND_PRIORITY_UNKNOWN)
+
+
+_DIGITS = re.compile(r"(\d+)")
+
+
+def natural_key(text) -> tuple:
+    """Sort key of an id in which runs of digits compare as numbers: "2" < "10" < "S501";
+    ids that differ only in leading zeros ("05", "5") are still told apart."""
+    return tuple((0, int(part), part) if part.isdigit() else (1, part)
+                 for part in _DIGITS.split(str(text)) if part)
+
+
+def unit_sort_key(kind, group, point, component) -> tuple:
+    """The canonical order of test units, independent of the order of the input rows:
+    kind priority (control before model points before image points), then the kind,
+    the group (model, image) and the point by :func:`natural_key`, then the
+    components. It breaks ties between tests that cannot be told apart (a control
+    point measured once and its model measurement, a tie point in two models)."""
+    return (kind_priority(kind), str(kind), natural_key(group), natural_key(point), str(component))
 
 
 def unit_label(kind, group, point, component) -> str:
@@ -124,6 +145,8 @@ class Elimination:
     code: str | None = None
     reinstated_after_run: int | None = None
     final: bool = False
+    hypothesis: dict | None = None     # kind "hypothesis": type, members, estimate, sigma, rivals
+    edit: "Elimination | None" = None  # kind "hypothesis" made as an ordinary edit (a control point freed)
 
     @property
     def label(self) -> str:
@@ -136,6 +159,46 @@ class Elimination:
 
     def same_unit(self, kind, group, point) -> bool:
         return (self.kind, self.group, self.point) == (kind, group, point)
+
+
+class HypothesisKind(ObservationKind):
+    """What the history calls an accepted systematic error (its label: the hypothesis'
+    own, then its kind: ``image 12 (image-shift)``)."""
+
+    HYPOTHESIS = ("hypothesis", 8, "{point} ({group})")
+
+
+@dataclass
+class Hypothesis:
+    """A systematic error the data may show, beyond one observation or one point: a
+    bias C nabla on the computed values, b parameters. ``key`` names it for good
+    (kind, label); ``rows`` are the observations it touches; ``columns`` is C (n x b,
+    units of the observations per unit of the parameter); ``names`` the parameters
+    (``dx``, ``dy``; ``X``, ``Y``, ``Z``; ``affinity``, ``shear``) and ``unit`` theirs
+    (SI: m, or 1 for a scale); ``display`` how listings print them.
+    Accepting it adds the b parameters to the model (the error is accommodated, not
+    removed observation by observation)."""
+
+    kind: str                    # "image-shift", "marks-shift", "control-point", "model-deformation", ...
+    label: str                   # "image 12", "manual marks of image 12", "control point 1004", "model 35"
+    rows: np.ndarray
+    columns: sp.csr_matrix
+    names: tuple
+    unit: str = ""
+    display: tuple = (1.0, "")   # (factor, label) for listings: the estimate times factor, in label
+    subject: str = ""            # what it concerns in the case: the image, point or model id
+    # the ordinary edit that accommodates it exactly, where there is one (a fixed control
+    # point becomes a check point: its coordinates unknowns of the nonlinear model); else
+    # its parameters are added to the model (AugmentedModel)
+    elimination: "Elimination | None" = None
+
+    @property
+    def key(self) -> tuple:
+        return (self.kind, self.label)
+
+    @property
+    def dimension(self) -> int:
+        return self.columns.shape[1]
 
 
 # -- tables ---------------------------------------------------------------------------
@@ -215,7 +278,8 @@ class FunctionalModel:
 
     ``convergence_tolerance`` (per parameter, units of the parameter) and
     ``max_iterations`` steer Gauss-Newton for nonlinear models; ``display_scale``
-    (factor, unit) is used by terminal tables for v, nabla and MDB.
+    (factor, unit) is used by terminal tables for v, nabla and MDB, and
+    ``display_scales`` (kind -> (factor, unit)) overrides it for single kinds.
     """
 
     observations: ObservationTable
@@ -223,6 +287,7 @@ class FunctionalModel:
     linear: bool = True
     max_iterations: int = 10
     display_scale: tuple = (1.0, "")
+    display_scales: dict = {}
     convergence_tolerance: np.ndarray | None = None
     warnings: tuple = ()
     # correlated clusters: (row indices, covariance matrix in the observations' units
@@ -240,6 +305,24 @@ class FunctionalModel:
     def elimination_action(self, kind, group, point, component) -> Action | None:
         """How a unit (its kind, group, point and tested components) is eliminated, or
         None when it cannot be (a constraint, an observation the model cannot drop)."""
+        return None
+
+    def hypotheses(self, x: np.ndarray) -> list:
+        """The systematic errors this model can test at x (:class:`Hypothesis`), beyond
+        single observations and points; the default: none."""
+        return []
+
+    def variance_groups(self) -> np.ndarray:
+        """The observation group of every row for variance component estimation (a
+        string; "" for rows that belong to none: constraints). The default: the kind."""
+        obs = self.observations
+        return np.where(obs.constraint, "", np.array([str(k) for k in obs.kind], dtype=object))
+
+    def corrected_case(self, case, hypothesis: Hypothesis, estimate: np.ndarray):
+        """``case`` (this model's case, or one made from it) with the accommodated
+        systematic error ``hypothesis`` taken out of its data (``estimate``: the
+        hypothesis' parameters in the clean solution): the cleaned data a user adjusts
+        next. None when the case cannot express the correction."""
         return None
 
     def apply_edit(self, case, elimination: Elimination, undo: bool = False):
@@ -357,3 +440,23 @@ class IndexGroups:
     def padded(self, groups: np.ndarray, width: int) -> np.ndarray:
         """(len(groups), width) member indices of groups of exactly ``width`` members."""
         return self.flat[self.start[np.asarray(groups, np.int64)][:, None] + np.arange(width)[None, :]]
+
+
+def canonical_part_numbers(n_parts: int, part_of_parameter: np.ndarray, part_of_observation: np.ndarray,
+                           parameters: "ParameterTable") -> tuple[np.ndarray, np.ndarray]:
+    """The parts of :func:`connected_parts` renumbered independently of the order of the
+    unknowns (and so of the input rows): by the natural order (:func:`natural_key`) of
+    the first label of their unknowns. Observations of no part keep ``n_parts``. Every
+    caller of connected_parts that reports parts uses it (adjust, the fast engine)."""
+    if n_parts <= 1:
+        return part_of_parameter, part_of_observation
+    first: dict = {}
+    for j, k in enumerate(part_of_parameter.tolist()):
+        key = natural_key(parameters.label(j))
+        if k not in first or key < first[k]:
+            first[k] = key
+    order = sorted(range(n_parts), key=lambda k: first.get(k, ()))
+    new = np.empty(n_parts + 1, np.int64)
+    new[order] = np.arange(n_parts)
+    new[n_parts] = n_parts
+    return new[part_of_parameter], new[part_of_observation]

@@ -400,4 +400,4 @@ def test_fast_engine_agrees_with_the_exact_loop_on_dbats_projects(name, n, monke
     import test_fast_engine
     monkeypatch.setattr(test_fast_engine, "TOL", 1e-8)
     case = registry.read_case(CASES / f"dbat-{name}")
-    test_fast_engine.assert_same(*test_fast_engine._both(case, max_eliminations=n))
+    test_fast_engine.assert_same(*test_fast_engine._both(case, max_eliminations=n, hypotheses=False))

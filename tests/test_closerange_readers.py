@@ -423,7 +423,8 @@ def test_clean_out_in_the_projects_format_reads_back(sxb_copy, tmp_path, capsys)
     from snoop.cli import main
     _dbat_case(sxb_copy, '[stochastic]\nsigma0 = 1.0\n')
     out = tmp_path / "clean"
-    code = main(["screen", str(sxb_copy), "--max-eliminations", "2", "--quiet", "--clean-out", str(out)])
+    code = main(["screen", str(sxb_copy), "--max-eliminations", "2", "--quiet", "--no-hypotheses",
+                 "--clean-out", str(out)])
     assert code == 1
     case = registry_read(out)
     assert case.origin.format == "dbat" and (out / "sxb.xml").exists()

@@ -89,10 +89,10 @@ def test_hypotheses_are_listed_when_the_screening_has_them(sample, tmp_path):
 @need_data
 def test_sxb_report_in_pixels_with_image_5_first(tmp_path):
     """sxb: no Brown set to estimate (no camera section), the images over their 8858 x
-    12996 pixel frames, image 5 with its eliminated manual marks first; the JSON has
-    the run's numbers."""
+    12996 pixel frames, image 5 with its eliminated manual marks first (single
+    blunders: without the systematic-error hypotheses); the JSON has the run's numbers."""
     case = registry.read_case(SXB)
-    sr = registry.screen(case, ScreenSettings(keep_runs=True, max_eliminations=5))
+    sr = registry.screen(case, ScreenSettings(keep_runs=True, max_eliminations=5, hypotheses=False))
     page = write_report(sr, tmp_path, registry.presenter_for("bundle"))
     md = (page.parent / "report.md").read_text()
     assert page.parent.name == "dbat-sxb"

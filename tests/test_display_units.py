@@ -11,7 +11,7 @@ import pytest
 from snoop import registry
 from snoop.data.bundle import BundleKind, Camera
 from snoop.io.dgap import read_dgap_case
-from snoop.output.format import UnitColumns, display_scale_of
+from snoop.output.format import ScaledColumns, display_scale, display_scale_of
 from snoop.output.patm import modern_listing, modern_rows
 from snoop.output.text import adjustment_summary
 from snoop.synthetic.aerial import make_aerial_block
@@ -63,13 +63,14 @@ def test_models_without_scales_fall_back():
         display_scale = (1.0, "")
     assert display_scale_of(Plain(), "model-point") == (1.0, "")
     assert display_scale_of(object(), "x") == (1.0, "")
+    assert display_scale is display_scale_of                         # one helper under both names
 
 
 def test_unit_columns_share_a_unit_or_carry_their_own(block):
     model = registry.build_model(as_ccd(block, 5e-6, 5e-6))
-    one = UnitColumns(model, [BundleKind.IMAGE_POINT] * 3)
+    one = ScaledColumns(model, [BundleKind.IMAGE_POINT] * 3)
     assert one.header("MDB") == "MDB \\[px]" and one.value(BundleKind.IMAGE_POINT, 1e-5) == "2.000"
-    mixed = UnitColumns(model, [BundleKind.IMAGE_POINT, BundleKind.CONTROL], escape=False)
+    mixed = ScaledColumns(model, [BundleKind.IMAGE_POINT, BundleKind.CONTROL])
     assert mixed.header("MDB") == "MDB"
     assert mixed.value(BundleKind.IMAGE_POINT, 1e-5) == "2.000 px"
     assert mixed.value(BundleKind.CONTROL, -0.0464) == "-0.046 m"

@@ -18,15 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
-                               ObjectPoint, PrOptions, Station)
+from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Correction, Image, ImagePoint,
+                               LspOptions, ObjectPoint, PrOptions, Station)
 from snoop.errors import InputError
 from snoop.geometry.dgap_tables import (ANGLE_UNITS, AP_DERIVS, AP_TYPES, AP_WITH_BASE, CS_TYPES, EO_TYPES,
                                         LENGTH_UNITS)
 from snoop.geometry.rotations import angles_from_matrix, rotation_matrix
-from snoop.io.text import read_text
+from snoop.io import limits
+from snoop.io.limits import check_length
+from snoop.io.text import file_name_problem, read_text, split_lines
 
 STOP = "stop-dep"
+MAX_USEFUL_DEGREE = 3     # seed 000 ch. 12: polynomials of higher degree tend to oscillate
 CFG_KEYWORDS = ("params", "ls-params", "camera", "image", "ext-ori", "image-crds", "obj-crds",
                 "ctrl-supp", "ap-set", "pos-cor", "att-cor")
 
@@ -37,19 +40,23 @@ class Tokens:
 
     ``stop-dep`` is returned as a token; the rest of its line is dropped. With
     ``comments`` a line whose first character is ``#`` is skipped (control support).
+    Numbers can be checked against a plausible range (:mod:`snoop.io.limits`).
     """
 
     def __init__(self, path: Path, comments: bool = False):
         self.path = Path(path)
         text = read_text(self.path)
         self.items: list[tuple[str, int]] = []
+        self.by_line: dict[int, list[str]] = {}
         self.n_lines = 0
-        for lineno, line in enumerate(text.splitlines(), 1):
+        for lineno, line in enumerate(split_lines(text), 1):
             self.n_lines = lineno
             if comments and line.startswith("#"):
                 continue
             for tok in line.split():
+                check_length(self.path, lineno, "token", tok)
                 self.items.append((tok, lineno))
+                self.by_line.setdefault(lineno, []).append(tok)
                 if tok == STOP:
                     break
         self.pos = 0
@@ -83,29 +90,65 @@ class Tokens:
         self.pos += 1
         return tok, line
 
-    def number(self, what: str) -> float:
+    def number(self, what: str, plausible: limits.Range | None = None, factor: float = 1.0,
+               unit: str | None = None, hint: str = "") -> float:
+        """The next field as a finite number, in the ``plausible`` range if one is given
+        (its limits times ``factor``: the file's unit ``unit``)."""
         tok, line = self.string(what)
-        try:
-            value = float(tok)
-        except ValueError:
-            raise InputError(self.path, line, f"{what}: '{tok}' is not a number") from None
+        value = limits.parse_number(tok)
+        if value is None:
+            raise InputError(self.path, line, f"{what}: '{tok}' is not a number")
         if not math.isfinite(value):
             raise InputError(self.path, line, f"{what}: '{tok}' is not a finite number")
+        if plausible is not None:
+            plausible.check(self.path, line, what, value, factor, unit, hint)
         return value
 
-    def sigma(self, what: str) -> float:
+    def sigma(self, what: str, plausible: limits.Range | None = None, unit: str | None = None) -> float:
         line = self.line()
         value = self.number(what)
         if value <= 0:
             raise InputError(self.path, line, f"{what}: a standard deviation must be positive, got {value:g}")
+        if plausible is not None:
+            plausible.check(self.path, line, what, value, unit=unit)
         return value
+
+    def state_sigma(self, what: str, lsp: LspOptions, unit: str = "") -> float:
+        """A parameter's sigma, which is also its state (seed 000 ch. 8): below smin
+        fixed, above smax free, in between observed, and then a standard deviation in
+        the plausible range."""
+        line = self.line()
+        value = self.sigma(what)
+        if lsp.state(value) == "observed" and not limits.SIGMA.contains(value):
+            limits.SIGMA.check(self.path, line, what, value, unit=unit,
+                               hint=f"; it is between smin {lsp.smin:g} and smax {lsp.smax:g} of the .lsp, "
+                                    f"so an observation: a sigma below smin fixes the value, above smax frees it")
+        return value
+
+    def record(self, fields: str, terminators=(STOP,)) -> None:
+        """The record starting at the next field must be on one line with exactly the
+        fields ``fields`` names (a terminator such as ``stop-dep`` at its end not counted): a
+        missing or an extra field is reported on its own line, before the numbers are
+        read."""
+        line = self.line()
+        found = list(self.by_line.get(line, []))
+        names = fields.split()
+        if found and found[-1] == STOP:
+            found.pop()
+        if len(found) > len(names) and found[-1] in terminators:
+            found.pop()
+        if len(found) != len(names):
+            what = (f"missing: {' '.join(names[len(found):])}" if len(found) < len(names) else
+                    f"extra: {' '.join(tok[:20] for tok in found[len(names):][:3])}")
+            raise InputError(self.path, line, f"record '{fields}': {len(found)} field(s) on this line, want "
+                                              f"{len(names)} ({what})")
 
     def integer(self, what: str) -> int:
         tok, line = self.string(what)
-        try:
-            return int(tok)
-        except ValueError:
-            raise InputError(self.path, line, f"{what}: '{tok}' is not an integer") from None
+        value = limits.parse_integer(tok)
+        if value is None:
+            raise InputError(self.path, line, f"{what}: '{tok}' is not an integer")
+        return value
 
     def flag(self, what: str) -> bool:
         tok, line = self.string(what)
@@ -118,13 +161,6 @@ class Tokens:
         if tok not in choices:
             raise InputError(self.path, line, f"{what}: unknown keyword '{tok}' (known: {', '.join(choices)})")
         return tok
-
-    def one_line(self, start_line: int, fields: str):
-        """A point record must be on one line (catches a missing field early)."""
-        if self._previous_line() != start_line:
-            n = sum(1 for tok, ln in self.items if ln == start_line)
-            raise InputError(self.path, start_line, f"record '{fields}': {n} field(s) on this line, want "
-                                                    f"{len(fields.split())}")
 
     def end_of_data(self) -> bool:
         """True at end of file or at ``stop-dep`` (consumed)."""
@@ -151,10 +187,11 @@ def read_pr(path) -> PrOptions:
                                                  "pr_att_cor"))
     o.debug_upari = t.flag("db_upari")
     o.debug_intersection = t.flag("db_inter")
+    line = t.line()
     nx = t.integer("pr_aps_nx")
     ny = t.integer("pr_aps_ny")
     if nx < 0 or ny < 0:
-        raise t.error("pr_aps_nx/pr_aps_ny: number of grid points must not be negative")
+        raise t.error("pr_aps_nx/pr_aps_ny: number of grid points must not be negative", line)
     o.ap_grid = (nx, ny)
     names = []
     for what in ("fname_normal_matrix_struct", "fname_normal_matrix", "fname_right_side_vector",
@@ -173,6 +210,7 @@ def read_lsp(path) -> LspOptions:
     o.sigma0 = t.number("sigma0")
     if o.sigma0 <= 0:
         raise InputError(t.path, line, f"sigma0: must be positive, got {o.sigma0:g}")
+    limits.SIGMA0.check(t.path, line, "sigma0", o.sigma0, unit="m")
     line = t.line()
     o.max_iter = t.integer("max_iter")
     if o.max_iter < 1:
@@ -195,7 +233,7 @@ def read_lsp(path) -> LspOptions:
     if not (o.smin_u < o.smin and o.smax_u > o.smax):
         raise InputError(t.path, line, f"smin_u/smax_u: want smin_u < smin and smax_u > smax, got "
                                        f"{o.smin_u:g} {o.smax_u:g}")
-    o.unksup_wt, o.constr_wt = t.sigma("unksup_wt"), t.sigma("constr_wt")
+    o.unksup_wt, o.constr_wt = t.sigma("unksup_wt", limits.WEIGHT), t.sigma("constr_wt", limits.WEIGHT)
     o.ccoef_lim = t.number("ccoef_lim")
     o.incr_crd, o.incr_rot = t.number("incr_crd"), t.number("incr_rot")
     line = t.line()
@@ -226,20 +264,26 @@ def read_cameras(path, cameras: dict) -> None:
         c = t.number("focal_len (mm)")
         if c == 0:
             raise InputError(t.path, lc, "focal_len: the camera constant must not be 0")
-        xp, yp = t.number("xp (mm)"), t.number("yp (mm)")
+        limits.CAMERA_CONSTANT.check(t.path, lc, "focal_len (mm)", c)
+        xp, yp = t.number("xp (mm)", limits.PRINCIPAL_POINT), t.number("yp (mm)", limits.PRINCIPAL_POINT)
         cam = Camera(cid, name, "frame" if typ == "camera-frame" else "ccd", c * 1e-3, xp * 1e-3, yp * 1e-3,
                      line=line)
         if typ == "camera-frame":
-            cam.format = (t.number("sx (image format, mm)") * 1e-3, t.number("sy (image format, mm)") * 1e-3)
+            cam.format = (t.number("sx (image format, mm)", limits.PRINCIPAL_POINT) * 1e-3,
+                          t.number("sy (image format, mm)", limits.PRINCIPAL_POINT) * 1e-3)
         else:
             ln = t.line()
             nc, nr = t.integer("nc (columns)"), t.integer("nr (rows)")
             if nc <= 0 or nr <= 0:
                 raise InputError(t.path, ln, f"nc/nr: number of pixels must be positive, got {nc} {nr}")
+            limits.PIXEL_COUNT.check(t.path, ln, "nc (columns)", nc)
+            limits.PIXEL_COUNT.check(t.path, ln, "nr (rows)", nr)
             ln = t.line()
             sc, sr = t.number("sc (pixel size, um)"), t.number("sr (pixel size, um)")
             if sc <= 0 or sr <= 0:
                 raise InputError(t.path, ln, f"sc/sr: pixel size must be positive, got {sc:g} {sr:g}")
+            limits.PIXEL_SIZE.check(t.path, ln, "sc (pixel size, um)", sc)
+            limits.PIXEL_SIZE.check(t.path, ln, "sr (pixel size, um)", sr)
             cam.pixels = (nc, nr)
             cam.pixel_size = (sc * 1e-6, sr * 1e-6)
             cam.format = (nc * sc * 1e-6, nr * sr * 1e-6)
@@ -275,16 +319,24 @@ def read_image_coords(path, images: dict, cameras: dict, out: list) -> None:
         scale = t.number("scale")
         if scale <= 0:
             raise InputError(t.path, ls, f"scale: must be positive, got {scale:g}")
+        limits.SCALE_FACTOR.check(t.path, ls, "scale", scale)
+        if cam.type == "ccd":
+            plausible, unit = limits.PIXEL_COORDINATE, "px"
+        else:
+            plausible, unit = limits.IMAGE_COORDINATE, "m"
+        shown_unit = unit if scale == 1 else f"x scale {scale:g} = {plausible.high:g} {unit}"
+        hint = "; is the scale factor right?"
         while True:
             if t.at_end():
                 break
             if t.peek() == STOP or t.peek() == "-1":
                 t.pos += 1
                 break
+            t.record("point_id x y sx sy", (STOP, "-1"))
             pid, lp = t.string("point_id")
-            x, y = t.number("x"), t.number("y")
-            sx, sy = t.sigma("sx"), t.sigma("sy")
-            t.one_line(lp, "point_id x y sx sy")
+            x = t.number("x", plausible, 1.0 / scale, shown_unit, hint)
+            y = t.number("y", plausible, 1.0 / scale, shown_unit, hint)
+            sx, sy = t.sigma("sx", limits.SIGMA), t.sigma("sy", limits.SIGMA)
             if (iid, pid) in seen:
                 raise InputError(t.path, lp, f"point_id: point {pid} measured twice in image {iid}")
             seen.add((iid, pid))
@@ -301,12 +353,18 @@ def _rotation_params(t: Tokens, eo_type: str, unit: str, matrix_flag: bool, what
     n = EO_TYPES[eo_type][0]
     if matrix_flag:
         line = t.line()
-        r = np.array([t.number(f"r{i + 1}{j + 1}") for i in range(3) for j in range(3)]).reshape(3, 3)
+        r = np.array([t.number(f"r{i + 1}{j + 1}", limits.ROTATION_ELEMENT)
+                      for i in range(3) for j in range(3)]).reshape(3, 3)
         if np.abs(r @ r.T - np.eye(3)).max() > 1e-5 or np.linalg.det(r) < 0:
             raise InputError(t.path, line, "rotation matrix: not a proper orthogonal matrix")
         return angles_from_matrix(eo_type, r)
     line = t.line()
-    vals = np.array([t.number(f"a{k + 1} ({EO_TYPES[eo_type][1][k]})") for k in range(n)])
+    if eo_type == "ext-ori-quaternion":
+        plausible, factor = limits.QUATERNION, 1.0
+    else:
+        plausible, factor = limits.ANGLE, ANGLE_UNITS["gon"] / ANGLE_UNITS[unit]
+    vals = np.array([t.number(f"a{k + 1} ({EO_TYPES[eo_type][1][k]})", plausible, factor,
+                              None if eo_type == "ext-ori-quaternion" else unit) for k in range(n)])
     if eo_type == "ext-ori-quaternion":
         norm = np.linalg.norm(vals)
         if norm == 0:
@@ -315,13 +373,25 @@ def _rotation_params(t: Tokens, eo_type: str, unit: str, matrix_flag: bool, what
     return vals * ANGLE_UNITS[unit]
 
 
-def _angle_sigmas(t: Tokens, eo_type: str, unit: str) -> np.ndarray:
+def _angle_sigmas(t: Tokens, eo_type: str, unit: str, lsp: LspOptions) -> np.ndarray:
     n = EO_TYPES[eo_type][0]
-    s = np.array([t.sigma(f"sa{k + 1}") for k in range(n)])
-    return s if eo_type == "ext-ori-quaternion" else s * ANGLE_UNITS[unit]
+    quaternion = eo_type == "ext-ori-quaternion"
+    s = np.array([t.state_sigma(f"sa{k + 1}", lsp, "" if quaternion else unit) for k in range(n)])
+    return s if quaternion else s * ANGLE_UNITS[unit]
 
 
-def read_ext_ori(path, stations: dict) -> None:
+def _position(t: Tokens, names, lsp: LspOptions) -> np.ndarray:
+    """Three coordinates (object point, projection centre) in the .lsp's length unit."""
+    factor = 1.0 / LENGTH_UNITS[lsp.unit_objc]
+    return np.array([t.number(n, limits.COORDINATE, factor, lsp.unit_objc) for n in names])
+
+
+def _position_sigmas(t: Tokens, names, lsp: LspOptions) -> np.ndarray:
+    return np.array([t.state_sigma(n, lsp, lsp.unit_objc) for n in names])
+
+
+def read_ext_ori(path, stations: dict, lsp: LspOptions | None = None) -> None:
+    lsp = lsp or LspOptions()
     t = Tokens(path)
     if t.end_of_data():
         return
@@ -337,42 +407,43 @@ def read_ext_ori(path, stations: dict) -> None:
             if sid in stations:
                 raise InputError(t.path, line, f"station_id: station {sid} given twice")
             time = t.number("time") if time_flag else None
-            x0 = np.array([t.number("Xo"), t.number("Yo"), t.number("Zo")])
-            sx0 = np.array([t.sigma("sXo"), t.sigma("sYo"), t.sigma("sZo")])
+            x0 = _position(t, ("Xo", "Yo", "Zo"), lsp)
+            sx0 = _position_sigmas(t, ("sXo", "sYo", "sZo"), lsp)
             ang = _rotation_params(t, eo_type, unit, matrix_flag)
-            sang = _angle_sigmas(t, eo_type, unit)
+            sang = _angle_sigmas(t, eo_type, unit, lsp)
             stations[sid] = Station(sid, eo_type, unit, x0, sx0, ang, sang, time, matrix_flag, t.path.name, line)
     else:
         eo_type = t.keyword("eo_type", tuple(EO_TYPES))
         unit = t.keyword("unit_angle", tuple(ANGLE_UNITS))
         time_flag = t.flag("time_flag")
         matrix_flag = t.flag("matrix_flag")
-        sx0 = np.array([t.sigma("sXo"), t.sigma("sYo"), t.sigma("sZo")])
-        sang = _angle_sigmas(t, eo_type, unit)
+        sx0 = _position_sigmas(t, ("sXo", "sYo", "sZo"), lsp)
+        sang = _angle_sigmas(t, eo_type, unit, lsp)
         while not t.end_of_data():
             sid, line = t.string("station_id")
             if sid in stations:
                 raise InputError(t.path, line, f"station_id: station {sid} given twice")
             time = t.number("time") if time_flag else None
-            x0 = np.array([t.number("Xo"), t.number("Yo"), t.number("Zo")])
+            x0 = _position(t, ("Xo", "Yo", "Zo"), lsp)
             ang = _rotation_params(t, eo_type, unit, matrix_flag)
             stations[sid] = Station(sid, eo_type, unit, x0, sx0.copy(), ang, sang.copy(), time, matrix_flag,
                                     t.path.name, line)
 
 
-def read_obj_crds(path, points: dict) -> None:
+def read_obj_crds(path, points: dict, lsp: LspOptions | None = None) -> None:
+    lsp = lsp or LspOptions()
     t = Tokens(path)
     if t.end_of_data():
         return
     typ = t.keyword("sdev type", ("indiv-sdev", "common-sdev"))
     common = None
     if typ == "common-sdev":
-        common = np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
+        common = _position_sigmas(t, ("sX", "sY", "sZ"), lsp)
     while not t.end_of_data():
+        t.record("point_id X Y Z" + ("" if common is not None else " sX sY sZ"))
         pid, line = t.string("point_id")
-        xyz = np.array([t.number("X"), t.number("Y"), t.number("Z")])
-        s = common.copy() if common is not None else np.array([t.sigma("sX"), t.sigma("sY"), t.sigma("sZ")])
-        t.one_line(line, "point_id X Y Z" + ("" if common is not None else " sX sY sZ"))
+        xyz = _position(t, ("X", "Y", "Z"), lsp)
+        s = common.copy() if common is not None else _position_sigmas(t, ("sX", "sY", "sZ"), lsp)
         if pid in points:
             raise InputError(t.path, line, f"point_id: object point {pid} given twice")
         points[pid] = ObjectPoint(pid, xyz, s, t.path.name, line)
@@ -387,7 +458,8 @@ def read_ctrl_supp(path, out: list) -> None:
         out.append(ControlSupport(pid, cs, comp, line=line))
 
 
-def read_ap_sets(path, out: list, cameras: dict) -> None:
+def read_ap_sets(path, out: list, cameras: dict, lsp: LspOptions | None = None) -> None:
+    lsp = lsp or LspOptions()
     t = Tokens(path)
     while not t.end_of_data():
         line = t.line()
@@ -406,12 +478,107 @@ def read_ap_sets(path, out: list, cameras: dict) -> None:
             base = t.number("b (image base, mm)") * 1e-3
             if base <= 0:
                 raise InputError(t.path, lb, "b: the image base must be positive")
+            limits.PRINCIPAL_POINT.check(t.path, lb, "b (image base, mm)", base * 1e3)
         names = AP_TYPES[typ]
         vals, sig = [], []
         for n in names:
             vals.append(t.number(f"{n} (value)"))
-            sig.append(t.sigma(f"{n} (sdev)"))
+            sig.append(t.state_sigma(f"{n} (sdev)", lsp))
         out.append(APSet(typ, sid, cam, np.array(vals), np.array(sig), base, line))
+
+
+def read_corrections(path, kind: str, out: list, images: dict) -> None:
+    """Position (15.11) or attitude corrections (15.12): records of
+
+        <cor_id>  <image_id> ... stop-dep  <num_coeff>  3 x num_coeff lines <coeff> <sdev>
+
+    one after the other. ``num_coeff`` is the number of coefficients a0..an of one
+    polynomial (eq. 12.2); the three polynomials follow each other (X a0..an, Y a0..an,
+    Z a0..an; attitudes a1, a2, a3). Coefficients and sigmas in metres (radians) per s^j.
+    The rotation parameters' names are set once the EO file is read."""
+    t = Tokens(path)
+    what = "position correction" if kind == "position" else "attitude correction"
+    key = "pos_cor_id" if kind == "position" else "att_cor_id"
+    while not t.end_of_data():
+        cid, line = t.string(key)
+        if any(c.id == cid for c in out):
+            raise InputError(t.path, line, f"{key}: {what} {cid} defined twice")
+        imgs, lines = [], {}
+        while True:
+            if t.at_end():
+                raise t.error(f"image_id list of {what} {cid}: missing '{STOP}' (unexpected end of file)",
+                              t._previous_line())
+            if t.peek() == STOP:
+                t.pos += 1
+                break
+            iid, li = t.string("image_id")
+            if iid not in images:
+                raise InputError(t.path, li, f"image_id: image {iid} of {what} {cid} is not defined in the image "
+                                             f"file")
+            if iid in lines:
+                raise InputError(t.path, li, f"image_id: image {iid} listed twice in {what} {cid}")
+            imgs.append(iid)
+            lines[iid] = li
+        if not imgs:
+            raise InputError(t.path, line, f"{what} {cid}: no image ids before '{STOP}'")
+        ln = t.line()
+        n = t.integer("num_coeff")
+        if n < 1:
+            raise InputError(t.path, ln, f"num_coeff: number of polynomial coefficients must be at least 1, got {n}")
+        comps = ("X", "Y", "Z") if kind == "position" else ("a1", "a2", "a3")
+        vals, sig = np.zeros((3, n)), np.zeros((3, n))
+        for i, c in enumerate(comps):
+            for j in range(n):
+                k = i * n + j + 1
+                f = f"{c} a{j} (line {k} of 3 x num_coeff = {3 * n})"
+                vals[i, j] = t.number(f"{f}: coeff")
+                sig[i, j] = t.sigma(f"{f}: sdev")
+        out.append(Correction(kind, cid, imgs, vals, sig, comps, t.path.name, line, lines))
+
+
+def _check_corrections(directory: Path, images: dict, stations: dict, corrections: dict, warnings: list) -> None:
+    """The corrections ({"position": [...], "attitude": [...]}) against the images and
+    stations: every image in at most one correction of a kind, its station given with
+    an exposure time (the time flag, 15.7), attitude corrections only for
+    parameterisations with 3 rotation parameters and one parameterisation per attitude
+    correction (seed 000 ch. 12). Sets the attitude corrections' component names."""
+    for kind, pool in corrections.items():
+        what = f"{kind} correction"
+        seen, station_of = {}, {}
+        for c in pool:
+            path = directory / c.file
+            if c.degree > MAX_USEFUL_DEGREE:
+                warnings.append(f"{path}:{c.line}: {what} {c.id}: degree {c.degree} > {MAX_USEFUL_DEGREE} "
+                                f"(seed 000 ch. 12: such polynomials tend to oscillate)")
+            types = set()
+            for iid in c.images:
+                li = c.image_lines[iid]
+                if iid in seen:
+                    raise InputError(path, li, f"image_id: image {iid} is in {what}s {seen[iid]} and {c.id}")
+                seen[iid] = c.id
+                sid = images[iid].station
+                if station_of.setdefault(sid, c.id) != c.id:
+                    raise InputError(path, li, f"image_id: image {iid} of {what} {c.id} has station {sid}, whose "
+                                               f"other image is in {what} {station_of[sid]}")
+                st = stations.get(sid)
+                if st is None or st.time is None:
+                    why = "no exterior orientation" if st is None else "no exposure time (EO time_flag 0)"
+                    raise InputError(path, li, f"image_id: image {iid} of {what} {c.id}: its station {sid} has "
+                                               f"{why}; the correction polynomials need the GPS time "
+                                               f"(seed 000 ch. 12)")
+                if kind == "attitude":
+                    n_rot = EO_TYPES[st.eo_type][0]
+                    if n_rot != 3:
+                        raise InputError(path, li, f"image_id: image {iid} of {what} {c.id}: its station {sid} "
+                                                   f"has {st.eo_type} with {n_rot} rotation parameters; attitude "
+                                                   f"corrections need a parameterisation with 3 (seed 000 ch. 12)")
+                    types.add(st.eo_type)
+                    if len(types) > 1:
+                        raise InputError(path, li, f"image_id: {what} {c.id} mixes parameterisations "
+                                                   f"({', '.join(sorted(types))}): its polynomials would correct "
+                                                   f"different angles")
+            if kind == "attitude":
+                c.components = tuple(EO_TYPES[types.pop()][1])
 
 
 # -- the project ---------------------------------------------------------------------------
@@ -427,11 +594,11 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
         if kw not in CFG_KEYWORDS:
             raise InputError(cfg, line, f"keyword: unknown keyword '{kw}' (known: {', '.join(CFG_KEYWORDS)})")
         name, _ = t.string(f"{kw}: file name")
-        if kw in ("pos-cor", "att-cor"):
-            raise InputError(cfg, line, f"{kw}: {'position' if kw == 'pos-cor' else 'attitude'} corrections "
-                                        f"are not supported yet")
         if kw in ("params", "ls-params") and any(k == kw for k, _, _ in files):
             raise InputError(cfg, line, f"{kw}: given twice")
+        problem = file_name_problem(cfg.parent / name)
+        if problem:
+            raise InputError(cfg, line, f"{kw}: '{name[:80]}' is not a usable file name ({problem})")
         if not (cfg.parent / name).exists():
             raise InputError(cfg, line, f"{kw}: file '{name}' not found")
         files.append((kw, name, line))
@@ -454,9 +621,9 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
     for p in by["image-crds"]:
         read_image_coords(p, images, cameras, ips)
     for p in by.get("ext-ori", []):
-        read_ext_ori(p, stations)
+        read_ext_ori(p, stations, lsp)
     for p in by.get("obj-crds", []):
-        read_obj_crds(p, points)
+        read_obj_crds(p, points, lsp)
     for p in by.get("ctrl-supp", []):
         read_ctrl_supp(p, cs)
     for c in cs:
@@ -464,7 +631,13 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
             raise InputError(by["ctrl-supp"][0], c.line, f"point_id: object point {c.point} is not in the "
                                                          f"object coordinate file")
     for p in by.get("ap-set", []):
-        read_ap_sets(p, aps, cameras)
+        read_ap_sets(p, aps, cameras, lsp)
+    pcor, acor, warnings = [], [], []
+    for p in by.get("pos-cor", []):
+        read_corrections(p, "position", pcor, images)
+    for p in by.get("att-cor", []):
+        read_corrections(p, "attitude", acor, images)
+    _check_corrections(cfg.parent, images, stations, {"position": pcor, "attitude": acor}, warnings)
     if not ips:
         raise InputError(by["image-crds"][0], None, "no image coordinates")
     missing = sorted({im.station for im in images.values()} - set(stations))
@@ -478,7 +651,8 @@ def read_dgap_case(cfg_path, approximations: str | None = None) -> BundleCase:
     name = f"{cfg.resolve().parent.name}/{cfg.stem}"
     return BundleCase(name=name, directory=cfg.parent, cfg_path=cfg, files=files, pr=pr, lsp=lsp,
                       cameras=cameras, images=images, image_points=ips, stations=stations, points=points,
-                      control_support=cs, ap_sets=aps, approximations=approximations)
+                      control_support=cs, ap_sets=aps, approximations=approximations, warnings=warnings,
+                      position_corrections=pcor, attitude_corrections=acor)
 
 
 # -- writing ---------------------------------------------------------------------------------
@@ -489,7 +663,11 @@ def _g(v: float) -> str:
 def write_dgap_case(case: BundleCase, directory) -> Path:
     """Write ``case`` as a DGAP project into ``directory``: removed image points left out,
     control points eliminated by screening written as check points (control support
-    ``ch``). Returns the path of the new .cfg. Never writes into the input directory."""
+    ``ch``), observed EO parameters and correction coefficients eliminated by screening
+    (weight 0) written as free unknowns (sigma smax_u, seed 000 3.3 / ch. 8: a weight-0
+    observation of an unknown is the free unknown) with their observed value kept as the
+    approximation: the project adjusts to the same solution. Returns the path of the new
+    .cfg. Never writes into the input directory."""
     out = Path(directory)
     if out.exists() and out.resolve() == Path(case.directory).resolve():
         raise InputError(out, None, "refusing to write into the input directory (input files are never "
@@ -500,7 +678,9 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
     for kw, name, _ in case.files:
         names.setdefault(kw, Path(name).name)
     default = {"params": ".pr", "ls-params": ".lsp", "camera": ".ca", "image": ".im", "image-crds": ".ic",
-               "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap"}
+               "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap", "pos-cor": ".pcor",
+               "att-cor": ".acor"}
+    released = case.check_parameters
     checks = {p: set(c) for p, c in case.check_components.items()}
 
     def fname(kw):
@@ -549,12 +729,15 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
             k = 1.0 if st.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[st.unit]
             lines.append(f"{st.eo_type} {st.id} {st.unit} {b(st.time is not None)} {b(st.matrix_given)}")
             lines.append(("" if st.time is None else _g(st.time) + " ") + " ".join(_g(v) for v in st.X0))
-            lines.append(" ".join(_g(v) for v in st.sX0))
+            eo_names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
+            sig = [case.lsp.smax_u if ("eo", st.id, n) in released else v
+                   for n, v in zip(eo_names, st.file_sigmas())]
+            lines.append(" ".join(_g(v) for v in sig[:3]))
             if st.matrix_given:
                 lines.append(" ".join(_g(v) for v in rotation_matrix(st.eo_type, st.angles).ravel()))
             else:
                 lines.append(" ".join(_g(v / k) for v in st.angles))
-            lines.append(" ".join(_g(v) for v in st.s_angles_file))
+            lines.append(" ".join(_g(v) for v in sig[3:]))
             lines.append("")
         text["ext-ori"] = "\n".join(lines + [STOP]) + "\n"
     lines = ["indiv-sdev"]
@@ -578,7 +761,11 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
             lines += [f"{_g(v)} {_g(sg)}" for v, sg in zip(s.values, s.sigmas)]
             lines.append("")
         text["ap-set"] = "\n".join(lines + [STOP]) + "\n"
-    order = ["params", "ls-params", "camera", "image", "image-crds", "ext-ori", "obj-crds", "ctrl-supp", "ap-set"]
+    for kw, pool in (("pos-cor", case.position_corrections), ("att-cor", case.attitude_corrections)):
+        if pool:
+            text[kw] = _corrections_text(pool, released, case.lsp.smax_u)
+    order = ["params", "ls-params", "camera", "image", "image-crds", "ext-ori", "obj-crds", "ctrl-supp", "ap-set",
+             "pos-cor", "att-cor"]
     cfg_lines = []
     for kw in order:
         if kw in text:
@@ -587,3 +774,14 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
     cfg = out / Path(case.cfg_path).name
     cfg.write_text("\n".join(cfg_lines + [STOP]) + "\n")
     return cfg
+
+
+def _corrections_text(pool: list, released: frozenset, free_sigma: float) -> str:
+    """A .pcor / .acor file (15.11, 15.12); coefficients eliminated by screening free."""
+    lines = []
+    for c in pool:
+        lines += [c.id, *c.images, STOP, str(c.degree + 1)]
+        for name, v, sg in zip(c.names, c.values.ravel(), c.sigmas.ravel()):
+            lines.append(f"{_g(v)} {_g(free_sigma if (c.kind, c.id, name) in released else sg)}")
+        lines.append("")
+    return "\n".join(lines + [STOP]) + "\n"

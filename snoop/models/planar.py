@@ -25,13 +25,16 @@ everything reported is in the input's coordinates.
 from __future__ import annotations
 
 from collections import Counter, defaultdict
+from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
 
 from snoop.data.planar import PlanarCase, PlanarKind
 from snoop.errors import DatumDefect
-from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts
+from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts, natural_key
+
+MIN_DEFORMATION_POINTS = 6     # a model's deformation is tested from this many points in the adjustment
 
 class PlanarBlockModel(FunctionalModel):
     linear = True
@@ -187,6 +190,49 @@ class PlanarBlockModel(FunctionalModel):
         new.control = dict(self.control)
         return new
 
+    def hypotheses(self, x):
+        """Every model with MIN_DEFORMATION_POINTS or more points in the adjustment,
+        deformed beyond its similarity: an affinity e1 (dx = e1 x, dy = -e1 y) and a shear
+        e2 (dx = e2 y, dy = e2 x) of its reduced model coordinates, mapped through the
+        model's similarity at x. A model of fewer points has too little redundancy of its
+        own to tell a deformation from one bad point (Schneider's models have 3 to 7)."""
+        from snoop.problem import Hypothesis
+        n = len(self.observations)
+        rows_x = self.observation_of_measurement[:, 0]
+        active = np.zeros(len(rows_x), bool)
+        active[rows_x >= 0] = self.observations.active[rows_x[rows_x >= 0]]
+        out = []
+        for k, mid in enumerate(self.model_ids):
+            meas = np.flatnonzero((self.measurement_model == k) & active)
+            if len(meas) < MIN_DEFORMATION_POINTS:
+                continue
+            a, b = x[4 * k], x[4 * k + 1]
+            xr, yr = self.reduced_xy[meas, 0], self.reduced_xy[meas, 1]
+            rx, ry = rows_x[meas], rows_x[meas] + 1
+            # the computed values move with the model coordinates (seed 002's observation
+            # equations): nabla is the deformation of the measured model coordinates
+            vals = np.concatenate([a * xr + b * yr, b * xr - a * yr,       # affinity
+                                   a * yr - b * xr, b * yr + a * xr])      # shear
+            rows = np.concatenate([rx, ry, rx, ry])
+            cols = np.repeat([0, 0, 1, 1], len(meas))
+            c = sp.csr_matrix((vals, (rows, cols)), shape=(n, 2))
+            out.append(Hypothesis("model-deformation", f"model {mid}", np.concatenate([rx, ry]), c,
+                                  ("affinity", "shear"), "1", (1e6, "ppm"), mid))
+        return out
+
+    def corrected_case(self, case, hypothesis, estimate):
+        """A deformed model: its measured coordinates corrected by the estimated affinity
+        e1 and shear e2 about the model's centroid (dx = e1 x + e2 y, dy = -e1 y + e2 x
+        taken off)."""
+        if hypothesis.kind != "model-deformation":
+            return None
+        e1, e2 = float(estimate[0]), float(estimate[1])
+        k = self.model_ids.index(hypothesis.subject)
+        cx, cy = self.model_centroid[k]
+        ms = [replace(m, x=m.x - (e1 * (m.x - cx) + e2 * (m.y - cy)), y=m.y - (-e1 * (m.y - cy) + e2 * (m.x - cx)))
+              if m.model == hypothesis.subject else m for m in case.measurements]
+        return case.copy(measurements=ms)
+
     def elimination_action(self, kind, group, point, component):
         """Seed 002: a control point goes to weight group 2 (weight 0), a tie point
         measurement (both coordinates) is detached into a single point, a single
@@ -204,7 +250,7 @@ class PlanarBlockModel(FunctionalModel):
         ms = self.case.measurements
         obs = self.observations
         per_model = Counter(obs.group[(obs.kind == PlanarKind.MODEL_POINT) & obs.active])
-        weak = [m for m in self.model_ids if per_model[m] < 4]
+        weak = sorted((m for m in self.model_ids if per_model[m] < 4), key=natural_key)
         if weak:
             raise DatumDefect(
                 f"model(s) {', '.join(weak)}: not determined (a similarity needs at least 2 tie or control "
@@ -217,8 +263,8 @@ class PlanarBlockModel(FunctionalModel):
             if c.group == 1 and c.use:
                 control_of_part[part_of_model[self.models_of_point[p][0]]].append(p)
         for part in range(labels.max() + 1):
-            models = [m for m, lab in zip(self.model_ids, labels) if lab == part]
-            ctrl = control_of_part[part]
+            models = sorted((m for m, lab in zip(self.model_ids, labels) if lab == part), key=natural_key)
+            ctrl = sorted(control_of_part[part], key=natural_key)
             if len(ctrl) < 2:
                 shown = ", ".join(models[:12]) + (" ..." if len(models) > 12 else "")
                 raise DatumDefect(
@@ -229,10 +275,13 @@ class PlanarBlockModel(FunctionalModel):
 
     def model_parts(self) -> np.ndarray:
         """Connected part of each model (models linked through common unknown points),
-        numbered in the order of the models."""
+        numbered in the natural order of the model ids (not the order of the rows)."""
         _, par_part, _ = connected_parts(self.jacobian, self.observations.active)
-        first = {}
-        return np.array([first.setdefault(lab, len(first)) for lab in par_part[0:self.u_models:4]], np.int64)
+        labels = par_part[0:self.u_models:4]
+        first: dict = {}
+        for k in sorted(range(len(self.model_ids)), key=lambda k: natural_key(self.model_ids[k])):
+            first.setdefault(labels[k], len(first))
+        return np.array([first[lab] for lab in labels], np.int64)
 
     # -- results in the input's terms ---------------------------------------------
     def transformed(self, x) -> np.ndarray:

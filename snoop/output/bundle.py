@@ -1,7 +1,8 @@
-"""The bundle block's presenter: its JSON parts, DGAP's listing, and the report's own
-sections: the camera (the Brown camera in DBAT's terms with sigmas and correlations, the
-other AP sets) and one figure per image with its points and residual vectors over the
-image frame, eliminated ones marked (no per-run listing, no overview figure yet)."""
+"""The bundle block's presenter: its JSON parts, DGAP's listing, for GNSS/IMU blocks the
+drift of the correction polynomials against time, and the report's own sections: the
+camera (the Brown camera in DBAT's terms with sigmas and correlations, the other AP
+sets) and one figure per image with its points and residual vectors over the image
+frame, eliminated ones marked (no per-run listing, no overview figure yet)."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,6 +11,7 @@ from snoop.data.bundle import BundleKind
 from snoop.output.bundle_results import additional_parameters, brown_cameras, image_residuals, model_json
 from snoop.output.dgap_listing import dgap_listing
 from snoop.output.format import display_scale_of
+from snoop.output.gnss_figure import DRIFT_CAPTION, drift_figures
 from snoop.output.presenter import Presenter, ReportSection
 
 MAX_IMAGE_FIGURES = 24     # images shown in a report: those with eliminations first
@@ -28,6 +30,9 @@ class BundlePresenter(Presenter):
 
     def listing(self, model, result) -> str:
         return dgap_listing(model, result)
+
+    def figures(self, model, result) -> list:
+        return [(name, fig, DRIFT_CAPTION[kind]) for name, kind, fig in drift_figures(model, result)]
 
     def report_sections(self, sr) -> list:
         model, result = sr.final_model, sr.final_result

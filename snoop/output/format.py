@@ -30,24 +30,26 @@ def display_scale_of(model, kind) -> tuple:
     return found if found is not None else getattr(model, "display_scale", (1.0, ""))
 
 
-class UnitColumns:
-    """Length columns of a table whose rows may be of different kinds: the unit all rows
-    share goes into the header ("MDB [px]"), otherwise every value carries its own
-    ("0.512 m", "1.230 px"). ``escape`` for rich tables, which read "[px]" as markup."""
+display_scale = display_scale_of       # the one helper, under both names
 
-    def __init__(self, model, kinds, escape: bool = True):
-        self.model = model
-        self.scales = {str(k): display_scale_of(model, k) for k in kinds}
-        units = {unit for _, unit in self.scales.values()}
-        self.shared = units.pop() if len(units) == 1 else None
-        self.escape = escape
+
+class ScaledColumns:
+    """Length columns of one table whose rows may be of different kinds: a unit shared
+    by all rows goes into the header ("MDB [um]"), otherwise every value carries its own
+    ("0.512 m", "12.300 um")."""
+
+    def __init__(self, model, kinds):
+        self._scales = {str(k): display_scale_of(model, k) for k in kinds}
+        units = {unit for _, unit in self._scales.values()}
+        self.common = units.pop() if len(units) == 1 else None
+        self._model = model
 
     def header(self, column: str) -> str:
-        if not self.shared:
-            return column
-        return f"{column} \\[{self.shared}]" if self.escape else f"{column} [{self.shared}]"
+        """The column's header for rich tables (the brackets escaped: rich would read
+        "[m]" as markup and drop it)."""
+        return f"{column} \\[{self.common}]" if self.common else column
 
     def value(self, kind, x, digits: int = 3) -> str:
-        factor, unit = self.scales.get(str(kind)) or display_scale_of(self.model, kind)
+        factor, unit = self._scales.get(str(kind)) or display_scale_of(self._model, kind)
         text = fmt(None if x is None else factor * x, digits)
-        return text if self.shared is not None or not unit or text == "-" else f"{text} {unit}"
+        return text if self.common is not None or not unit or text == "-" else f"{text} {unit}"

@@ -6,13 +6,13 @@ import io
 from rich.console import Console
 from rich.table import Table
 
-from snoop.output.format import UnitColumns
+from snoop.output.format import ScaledColumns
 from snoop.output.format import fmt as _f
 from snoop.problem import unit_label
 
 
-def _columns(sr, kinds) -> UnitColumns:
-    return UnitColumns(sr.final_model, kinds)
+def _scales(sr, kinds) -> ScaledColumns:
+    return ScaledColumns(sr.final_model, kinds)
 
 
 def history_table(sr) -> Table:
@@ -32,7 +32,7 @@ def history_table(sr) -> Table:
 
 def elimination_table(sr) -> Table:
     """One row per elimination (and refusal, and putting back), run by run."""
-    sc = _columns(sr, [e.kind for rec in sr.runs for e in rec.eliminated])
+    sc = _scales(sr, [e.kind for rec in sr.runs for e in rec.eliminated])
     t = Table(title="eliminations")
     for col in ("run", "observation", "stat/crit", "w", "tau", "r", "nabla", "MDB", "action"):
         label = sc.header(col) if col in ("nabla", "MDB") else col
@@ -49,10 +49,22 @@ def elimination_table(sr) -> Table:
     return t
 
 
+def _estimated_error(sc, e, u) -> str:
+    """The re-test's estimated error: the dominant component's nabla, or a hypothesis'
+    estimate of its most significant parameter in its own display unit."""
+    if u is None:
+        return "- ()"
+    if u.estimate is not None and e.hypothesis is not None:
+        k, unit = e.hypothesis.get("display", (1.0, e.hypothesis["unit"]))
+        j = list(e.hypothesis["parameters"]).index(u.dominant) if u.dominant in e.hypothesis["parameters"] else 0
+        return f"{_f(k * u.estimate[j], 2)} {unit} ({u.dominant})"
+    return f"{sc.value(e.kind, u.nabla)} ({u.dominant})"
+
+
 def retest_table(sr) -> Table:
-    sc = _columns(sr, [rt.elimination.kind for rt in sr.retests])
+    sc = _scales(sr, [rt.elimination.kind for rt in sr.retests])
     t = Table(title="re-test of the eliminated observations against the clean solution"
-                    + (f" (errors in {sc.shared})" if sc.shared else ""))
+                    + (f" (errors in {sc.common})" if sc.common else ""))
     for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
         t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right")
     for rt in sr.retests:
@@ -60,9 +72,37 @@ def retest_table(sr) -> Table:
         t.add_row(e.label, "-" if u is None else u.point, _f(None if u is None else u.statistic, 2),
                   _f(None if u is None else u.critical, 2),
                   "-" if u is None else ("yes" if u.significant else "no"),
-                  f"{'-' if u is None else sc.value(e.kind, u.nabla)} ({'' if u is None else u.dominant})",
+                  _estimated_error(sc, e, u),
                   _f(None if u is None else u.redundancy_number, 2),
-                  "put back" if e.reinstated else "kept out")
+                  "put back" if e.reinstated else
+                  ("kept out" if rt.joint is None else
+                   f"kept out: jointly significant with {len(rt.joint['members']) - 1} dependent "
+                   f"({rt.joint['statistic']:.2f}/{rt.joint['critical']:.2f})"))
+    return t
+
+
+def hypothesis_table(sr) -> Table | None:
+    """The systematic errors accommodated: estimate and sigma in the clean solution,
+    their re-test there, their rivals."""
+    rows = [(e, rt) for e in sr.kept_out if e.hypothesis is not None
+            for rt in [next((r for r in sr.retests if r.elimination is e), None)]]
+    if not rows:
+        return None
+    t = Table(title="systematic errors accommodated (hypotheses; estimates in the clean solution)")
+    for col in ("run", "hypothesis", "observations", "estimate +- sigma", "stat/crit", "clean re-test",
+                "cannot be told apart from"):
+        t.add_column(col, justify="left" if col in ("hypothesis", "estimate +- sigma",
+                                                    "cannot be told apart from") else "right")
+    for e, rt in rows:
+        h = e.hypothesis
+        k, unit = h.get("display", (1.0, h["unit"]))
+        est = ", ".join(f"{n} {_f(k * v, 2)} +- {_f(k * s, 2)}"
+                        for n, v, s in zip(h["parameters"], h["estimate"], h["sigma"]))
+        u = None if rt is None else rt.unit
+        re = "-" if u is None else f"{u.statistic:.2f}/{u.critical:.2f} " + ("yes" if u.significant else "no")
+        t.add_row(str(e.run), f"{h['label']} ({h['type']})", str(h["observations"]), f"{est} {unit}",
+                  f"{e.statistic:.2f}/{e.critical:.2f}", re,
+                  ", ".join(f"{r['label']} (rho {r['rho']:.2f})" for r in h.get("rivals", [])) or "-")
     return t
 
 
@@ -73,7 +113,7 @@ def not_checkable_table(sr, limit: int = 12) -> Table | None:
     t = Table(title=f"not checkable (redundancy number below {sr.settings.min_redundancy}): "
                     f"{len(rec.not_checkable)} units in the final run")
     shown = sorted(rec.not_checkable, key=lambda u: u.redundancy_number)[:limit]
-    sc = _columns(sr, [u.kind for u in shown])
+    sc = _scales(sr, [u.kind for u in shown])
     for col in ("observation", "r", "MDB"):
         t.add_column(sc.header(col) if col == "MDB" else col, justify="left" if col == "observation" else "right")
     for u in shown:
@@ -102,6 +142,12 @@ def print_screening(sr, console) -> None:
         console.print(elimination_table(sr))
     if sr.retests:
         console.print(retest_table(sr))
+    t = hypothesis_table(sr)
+    if t is not None:
+        console.print(t)
+    if sr.variance_components is not None:
+        from snoop.output.variance import variance_table
+        console.print(variance_table(sr.variance_components, "variance components of the clean solution"))
     for line in ambiguity_lines(sr):
         console.print(f"[yellow]ambiguous:[/yellow] {line}")
     t = not_checkable_table(sr)

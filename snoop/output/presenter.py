@@ -70,6 +70,11 @@ class Presenter:
         """A matplotlib Figure of the run (residuals to scale), or None."""
         return None
 
+    def figures(self, model, result) -> list:
+        """The model's own figures of the clean solution for reports: [(file name,
+        matplotlib Figure, caption)]; none by default."""
+        return []
+
     def report_sections(self, sr) -> list:
         """The model's own sections of the report of screening ``sr`` (its clean run):
         :class:`ReportSection` records, after the figures; none by default."""

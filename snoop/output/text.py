@@ -8,7 +8,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from snoop.output.format import UnitColumns
+from snoop.output.format import ScaledColumns
 from snoop.output.format import fmt as _fmt
 from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, normal_critical, observation_statistics
 
@@ -45,7 +45,7 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
     crit = normal_critical(bmethod.alpha0)
     table = Table(title=f"worst {worst} observations by |w| (critical {crit:.2f} at alpha0 {bmethod.alpha0:g})")
     order = np.argsort(-np.nan_to_num(np.abs(st.w), nan=-1))[:worst]
-    sc = UnitColumns(result.model, [obs.kind[i] for i in order])
+    sc = ScaledColumns(result.model, [obs.kind[i] for i in order])
     for col in ("observation", "v", "r", "w", "tau", "nabla", "MDB", ""):
         label = sc.header(col) if col in ("v", "nabla", "MDB") else col
         table.add_column(label, justify="left" if col == "observation" else "right")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from snoop.errors import DatumDefect
+from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
@@ -25,10 +25,11 @@ def _rho(result, unit: UnitResult) -> np.ndarray:
 
 
 def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float) -> list:
-    """The active units whose tests cannot be told apart from ``chosen``'s (|rho| >= limit)."""
+    """The active units whose tests cannot be told apart from ``chosen``'s (|rho| >= limit),
+    in the canonical order of units (not the order of the input rows)."""
     rho = tests.unit_maxima(_rho(result, chosen))
     sel = np.flatnonzero(tests.active & (rho >= limit) & (np.arange(len(tests)) != chosen.unit))
-    return [{**tests.row(int(k)).describe(), "rho": float(rho[k])} for k in sel]
+    return [{**tests.row(k).describe(), "rho": float(rho[k])} for k in sorted(map(int, sel), key=tests.sort_key)]
 
 
 def _elimination(model, unit: UnitResult, run: int, ambiguous: list, reason: str = "") -> Elimination | None:
@@ -55,3 +56,5 @@ def try_eliminate(engine, result, tests: RunTests, unit: UnitResult, run: int, s
         return engine.eliminate(elim), None
     except DatumDefect as exc:
         return None, f"would leave the block undetermined: {exc}"
+    except AdjustmentError as exc:
+        return None, f"the adjustment fails without it: {exc}"
