@@ -433,6 +433,44 @@ def test_clean_out_in_the_projects_format_reads_back(sxb_copy, tmp_path, capsys)
     assert removed == {("5", "552"), ("5", "563")}
 
 
+def test_clean_out_writes_the_marks_an_accommodated_shift_corrected(sxb_copy, tmp_path):
+    """A shift of one class of an image's marks accommodated by the screening: the
+    cleaned tables carry those marks' corrected pixel coordinates (the rest unchanged),
+    and the cleaned project adjusts to the clean solution's v'Pv (its unknowns lack
+    the shift's two)."""
+    from snoop import registry
+    from snoop.screening import ScreenSettings
+    _dbat_case(sxb_copy)
+    sr = registry.screen(registry.read_case(sxb_copy), ScreenSettings(max_eliminations=1))
+    (e,) = sr.kept_out
+    assert e.kind == "hypothesis" and e.hypothesis["label"].endswith("marks in image 5")
+    out = registry.write_case(sr.cleaned_case, tmp_path / "clean")        # what --clean-out writes
+    again = registry.read_case(out)
+    before = {(m.image, m.point): (m.col, m.row) for m in read_dbat(sxb_copy / "sxb.xml").marks}
+    after = {(m.image, m.point): (m.col, m.row) for m in again.origin.marks}
+    moved = {k for k in before if before[k] != after[k]}
+    assert moved and {i for i, _ in moved} == {"5"} and len(moved) == e.hypothesis["observations"] // 2
+    dcol = {round(after[k][0] - before[k][0], 6) for k in moved}
+    assert len(dcol) == 1 and abs(dcol.pop() - e.hypothesis["estimate"][0] / -6e-6) < 1e-6
+    _, res = registry.adjust_case(again)
+    assert res.vtpv == pytest.approx(sr.final_result.vtpv, rel=1e-6)
+    assert res.u == sr.final_result.u - 2
+
+
 def registry_read(path):
     from snoop import registry
     return registry.read_case(path)
+
+
+@need_data
+def test_mark_classes_of_the_image_tables():
+    """sxb measures with two tables: markpts (marked by hand) and smartpts (PhotoModeler's
+    smart points); the bundle case's image points carry the class (the screening's
+    hypotheses shift a class of an image's marks, its variance groups are classes).
+    One table (roma, camcal's export) gives no class."""
+    case = to_bundle_case(read_closerange_case(CASES / "dbat-sxb"))
+    by_file = {}
+    for ip in case.image_points:
+        by_file.setdefault(ip.file, set()).add(ip.mark_class)
+    assert by_file == {"markpts.txt": {"manual"}, "smartpts.txt": {"automatic"}}
+    assert {ip.mark_class for ip in to_bundle_case(camcal()).image_points} == {""}

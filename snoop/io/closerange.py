@@ -89,6 +89,7 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
         stations[p.id] = Station(p.id, "ext-ori-opk-rot", "deg", eo[:3].copy(), sig[:3].copy(), eo[3:].copy(),
                                  sig[3:].copy(), s_angles_file=sig[3:].copy())
     ips, names = [], {}
+    classes = mark_classes(project)
     for m in project.marks:
         c = cams[project.photos[m.image].camera]
         x, y = c.to_metric(m.col, m.row)
@@ -96,7 +97,7 @@ def to_bundle_case(project: CloseRangeProject, directory=None, name: str | None 
         if file_name is None:
             file_name = names[m.file] = Path(m.file).name
         ips.append(ImagePoint(m.image, m.point, x, y, m.sx * c.pixel_size[0], m.sy * c.pixel_size[1],
-                              (m.col, m.row, m.sx, m.sy), 1.0, file_name, m.line))
+                              (m.col, m.row, m.sx, m.sy), 1.0, file_name, m.line, mark_class=classes.get(m.file, "")))
     points, cs = {}, []
     for pid, xyz in project.approximations.items():
         points[pid] = ObjectPoint(pid, np.array(xyz, float), np.full(3, FREE))
@@ -144,6 +145,22 @@ def convergence_limits(project: CloseRangeProject) -> tuple:
     return (xyz, xyz, angle, 1e-8)
 
 
+def mark_classes(project: CloseRangeProject) -> dict:
+    """How the image points of each table were measured, when a project has several
+    tables (DBAT's sxb: ``markpts`` marked by hand, ``smartpts`` PhotoModeler's smart
+    points): table -> "manual" (its name has "mark"), "automatic" ("smart", "auto") or
+    the table's name; {} for one table (a class that is every point says nothing). The
+    screening's hypotheses and variance groups use the classes."""
+    files = list(dict.fromkeys(m.file for m in project.marks))
+    if len(files) < 2:
+        return {}
+    out = {}
+    for f in files:
+        stem = Path(f).stem.lower()
+        out[f] = ("automatic" if "smart" in stem or "auto" in stem else "manual" if "mark" in stem else Path(f).stem)
+    return out
+
+
 def _stem(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "project"
 
@@ -158,10 +175,27 @@ def eliminated(case) -> tuple[set, set]:
     return removed, checks
 
 
-def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()) -> Path:
+def moved_marks(case) -> dict:
+    """The image measurements of a :class:`BundleCase` made by :func:`to_bundle_case`
+    whose coordinates screening corrected (an accommodated shift of an image or of a
+    class of its marks): (image, point) -> (col, row) in pixels."""
+    project = case.origin
+    if project is None:
+        return {}
+    given = {(m.image, m.point): (m.col, m.row) for m in project.marks}
+    out = {}
+    for ip in case.image_points:
+        g = given.get((ip.image, ip.point))
+        if g is not None and not ip.removed and (float(ip.raw[0]), float(ip.raw[1])) != (float(g[0]), float(g[1])):
+            out[(ip.image, ip.point)] = (float(ip.raw[0]), float(ip.raw[1]))
+    return out
+
+
+def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=(), moved=None) -> Path:
     """Write ``project`` in its own format into ``directory``, leaving out the image
-    measurements ``removed`` ((image, point) pairs) and turning the control points
-    ``to_check`` into check points. Returns the main file written (the PhotoModeler
+    measurements ``removed`` ((image, point) pairs), writing the ``moved`` ones
+    ((image, point) -> (x, y) pixels) with their corrected coordinates and turning the
+    control points ``to_check`` into check points. Returns the main file written (the PhotoModeler
     export, or the DBAT XML). Refuses to write into a directory an input file is in."""
     out = Path(directory)
     for f in project.files:
@@ -174,17 +208,19 @@ def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()
     unknown = to_check - set(project.control)
     if unknown:
         raise ValueError(f"not control points of the project: {', '.join(sorted(unknown))}")
+    moved = {(str(i), str(p)): xy for (i, p), xy in (moved or {}).items()}
     if project.format == "photomodeler":
-        return write_photomodeler(project, out, removed, to_check)
+        return write_photomodeler(project, out, removed, to_check, moved)
     if project.format == "dbat":
-        return write_dbat(project, out, removed, to_check)
+        return write_dbat(project, out, removed, to_check, moved)
     raise ValueError(f"no writer for format {project.format!r}")
 
 
 def write_bundle_case(case: BundleCase, directory) -> Path:
     """Write a screened bundle case in its input's own format (``--clean-out``): a
     close-range project (``case.origin``) as its PhotoModeler export or DBAT script
-    with the removed image measurements left out and the eliminated control points as
+    with the removed image measurements left out, the ones an accommodated shift
+    corrected with their corrected coordinates, and the eliminated control points as
     check points, plus a ``case.toml`` that reads it back with the same settings;
     a DGAP project as DGAP files (:func:`snoop.io.dgap.write_dgap_case`). Returns the
     case.toml or the .cfg."""
@@ -193,7 +229,7 @@ def write_bundle_case(case: BundleCase, directory) -> Path:
         return write_dgap_case(case, directory)
     out = Path(directory)
     removed, checks = eliminated(case)
-    main = write_cleaned(project, out, removed, checks)
+    main = write_cleaned(project, out, removed, checks, moved_marks(case))
     key = "export" if project.format == "photomodeler" else "project"
     lines = ["# written by snoop --clean-out: the cleaned project in its own format", "[case]",
              f"name = {_toml_string(project.name + '-cleaned')}", 'model = "bundle"', "", "[files]",

@@ -559,35 +559,56 @@ def _datum(doc, op, project):
 
 
 # -- writer ---------------------------------------------------------------------------------------
-def write_dbat(project: CloseRangeProject, out: Path, removed: set, to_check: set) -> Path:
+def write_dbat(project: CloseRangeProject, out: Path, removed: set, to_check: set, moved: dict | None = None) -> Path:
     """Write the project into ``out``: each image-point table with the removed
-    measurements' lines left out, the control points in ``control.txt`` and the check
-    points (given ones and ``to_check``) in ``check.txt`` (format
-    id,label,x,y,z,sx,sy,sz), the other tables copied, and the XML with its file names
-    pointing at these files (base_dir $HERE). Returns the XML's path."""
+    measurements' lines left out and the ``moved`` ones ((image, point) -> (x, y)
+    pixels: corrected by an accommodated shift) with their new coordinates, the control
+    points in ``control.txt`` and the check points (given ones and ``to_check``) in
+    ``check.txt`` (format id,label,x,y,z,sx,sy,sz), the other tables copied, and the XML
+    with its file names pointing at these files (base_dir $HERE). Returns the XML's
+    path."""
     src = project.source
     doc = XmlDoc(src["xml"])
     root = doc.root
     inp = root.find("input")
     inp.set("base_dir", "$HERE")
     drop_lines = {(m.file, m.line) for m in project.marks if (m.image, m.point) in removed}
+    moved = moved or {}
+    new_xy = {(m.file, m.line): moved[(m.image, m.point)] for m in project.marks if (m.image, m.point) in moved}
+    columns = {path: cols.split(",") for path, cols, _ in src.get("image_pts", [])}
     written = {}
 
-    def copy(path, keep=lambda ln: True):
+    def copy(path, keep=lambda ln: True, edit=lambda i, ln: ln):
         name = Path(path).name
         while name in written.values():
             name = "_" + name
         lines = read_text(path)
-        (out / name).write_text("\n".join(ln for i, ln in enumerate(lines, 1) if keep(i)) + "\n", encoding="utf-8")
+        (out / name).write_text("\n".join(edit(i, ln) for i, ln in enumerate(lines, 1) if keep(i)) + "\n",
+                                encoding="utf-8")
         written[path] = name
         return name
+
+    def moved_line(path):
+        cols = columns.get(path, [])
+
+        def edit(i, line):
+            xy = new_xy.get((path, i))
+            if xy is None or "x" not in cols or "y" not in cols:
+                return line
+            comma = "," in line
+            fields = [f.strip() for f in line.split(",")] if comma else line.split()
+            fields[cols.index("x")], fields[cols.index("y")] = repr(float(xy[0])), repr(float(xy[1]))
+            return (", " if comma else " ").join(fields)
+        return edit
 
     for tag in ("images", "prior_eo", "image_pts"):
         for el in inp.findall(tag):
             for f in _children(el, "file"):
                 path = src["resolved"][_text(f)]
-                keep = (lambda i, p=path: (p, i) not in drop_lines) if tag == "image_pts" else (lambda i: True)
-                f.text = copy(path, keep)
+                if tag == "image_pts":
+                    f.text = copy(path, lambda i, p=path: (p, i) not in drop_lines, moved_line(path))
+                else:
+                    f.text = copy(path)
     cam_el = inp.find("cameras")
     for f in _children(cam_el, "file"):
         path = src["resolved"][_text(f)]
@@ -614,7 +635,8 @@ def write_dbat(project: CloseRangeProject, out: Path, removed: set, to_check: se
         (out / fname).write_text("\n".join(rows) + "\n", encoding="utf-8")
     note = ET.Element("c")
     note.text = (f"\n    Cleaned by snoop from {Path(src['xml']).name}: {len(removed)} image measurement(s) left "
-                 f"out" + (f", control point(s) {', '.join(sorted(to_check))} made check points" if to_check else "")
+                 f"out" + (f", {len(moved)} corrected by an estimated shift" if moved else "")
+                 + (f", control point(s) {', '.join(sorted(to_check))} made check points" if to_check else "")
                  + ".\n  ")
     note.tail = "\n  "
     root.insert(0, note)

@@ -228,15 +228,24 @@ def _points(t: _Lines, what: str) -> list:
 
 
 # -- writer -------------------------------------------------------------------------------------
-def write_photomodeler(project: CloseRangeProject, out: Path, removed: set, to_check: set) -> Path:
-    """Write the export with the removed marked points' lines left out, the control
-    points in ``control.txt`` and the check points (given ones and ``to_check``) in
-    ``check.txt`` (both id,label,x,y,z,sx,sy,sz), and a ``case.toml`` that reads them.
-    Returns the export's path."""
+def write_photomodeler(project: CloseRangeProject, out: Path, removed: set, to_check: set,
+                       moved: dict | None = None) -> Path:
+    """Write the export with the removed marked points' lines left out and the
+    ``moved`` ones ((image, point) -> (x, y) pixels: corrected by an accommodated shift)
+    with their new coordinates, the control points in ``control.txt`` and the check
+    points (given ones and ``to_check``) in ``check.txt`` (both id,label,x,y,z,sx,sy,sz),
+    and a ``case.toml`` that reads them. Returns the export's path."""
     src = project.source
     export = Path(src["export"])
     drop = {m.line for m in project.marks if (m.image, m.point) in removed and m.file == str(export)}
+    moved = moved or {}
+    new_xy = {m.line: moved[(m.image, m.point)] for m in project.marks
+              if (m.image, m.point) in moved and m.file == str(export)}
     lines = read_text(export)
+    for i, xy in new_xy.items():                # "photo id x y sx sy"
+        tokens = lines[i - 1].split()
+        tokens[2], tokens[3] = repr(float(xy[0])), repr(float(xy[1]))
+        lines[i - 1] = " ".join(tokens)
     target = out / export.name
     target.write_text("\n".join(ln for i, ln in enumerate(lines, 1) if i not in drop) + "\n", encoding="utf-8")
     from_files = [p for p in project.control.values() if p.file != str(export)]
