@@ -401,3 +401,27 @@ def test_fast_engine_agrees_with_the_exact_loop_on_dbats_projects(name, n, monke
     monkeypatch.setattr(test_fast_engine, "TOL", 1e-8)
     case = registry.read_case(CASES / f"dbat-{name}")
     test_fast_engine.assert_same(*test_fast_engine._both(case, max_eliminations=n, hypotheses=False))
+
+
+def test_control_point_hypothesis_with_a_brown_camera(block):
+    """The hypothesis "control point as a whole" (main's screening) is a bias C on the
+    fixed coordinates, C = df/dX: with a Brown camera the projection's c is the camera
+    file's plus dc (central differences of the computed values in X)."""
+    model = registry.build_model(with_sets(block, [brown_set()]))
+    x = perturbed(model)
+    hyps = [h for h in model.hypotheses(x) if h.kind == "control-point"]
+    assert hyps
+    h = hyps[0]
+    j = model.point_index[h.subject]
+    for col, k in enumerate("XYZ".index(n) for n in h.names):
+        base = model.pt_values[j, k]
+        step = 1e-3
+        model.pt_values[j, k] = base + step
+        fp = model.evaluate(x)[0]
+        model.pt_values[j, k] = base - step
+        fm = model.evaluate(x)[0]
+        model.pt_values[j, k] = base
+        fd = (fp - fm) / (2 * step)
+        c = h.columns[:, col].toarray().ravel()
+        rows = np.asarray(h.rows)
+        np.testing.assert_allclose(c[rows], fd[rows], rtol=1e-6, atol=1e-8 * np.abs(fd).max())

@@ -1139,6 +1139,7 @@ class BundleBlockModel(FunctionalModel):
                     out.append(shift(sub, "marks-shift", f"{cls} in image {img}", img))
         rr, _, x0, _ = self._rotations(x)
         pts = self.full_points(x)
+        c_row = self._row_c(self.full_aps(x) if self.ap_sets else [])    # a Brown set's dc included
         for p in self.point_ids:
             fixed = [k for k in range(3) if self.point_state[p][k] == "fixed"]
             j = self.point_index[p]
@@ -1149,7 +1150,7 @@ class BundleBlockModel(FunctionalModel):
             r = rr[st]
             d = pts[j] - x0[st]
             q = np.einsum("mji,mj->mi", r, d)
-            c = self._c[ts]
+            c = c_row[ts]
             gx = np.column_stack([-c / q[:, 2], np.zeros(len(ts)), c * q[:, 0] / q[:, 2] ** 2])
             gy = np.column_stack([np.zeros(len(ts)), -c / q[:, 2], c * q[:, 1] / q[:, 2] ** 2])
             dxd = np.einsum("mij,mj->mi", r, gx)[:, fixed]
