@@ -43,7 +43,7 @@ def test_sample_report_has_camera_and_images(sample, tmp_path):
     assert len(images) <= MAX_IMAGE_FIGURES
     for img in images:
         assert (page.parent / f"image-{img}.png").stat().st_size > 1000
-    rows = [ln for ln in md.splitlines() if ln.startswith("| ") and ln.count("|") == 6]
+    rows = [ln for ln in md.splitlines() if ln.startswith("| ") and ln.count("|") == 7]
     first = next(r for r in rows if r.split("|")[1].strip() in images)
     assert first.split("|")[1].strip() == image and point in first.split("|")[5]
     assert html.count("data:image/png;base64,") >= len(images) + 2        # + sigma0 and w figures
@@ -89,17 +89,21 @@ def test_hypotheses_are_listed_when_the_screening_has_them(sample, tmp_path):
 @need_data
 def test_sxb_report_in_pixels_with_image_5_first(tmp_path):
     """sxb: no Brown set to estimate (no camera section), the images over their 8858 x
-    12996 pixel frames, image 5 with its eliminated manual marks first (single
-    blunders: without the systematic-error hypotheses); the JSON has the run's numbers."""
+    12996 pixel frames, those with eliminations or accommodated shifts first, image 5's
+    shift of one class of its marks named in its row; the JSON has the run's numbers."""
     case = registry.read_case(SXB)
-    sr = registry.screen(case, ScreenSettings(keep_runs=True, max_eliminations=5, hypotheses=False))
+    sr = registry.screen(case, ScreenSettings(keep_runs=True, max_eliminations=3))
     page = write_report(sr, tmp_path, registry.presenter_for("bundle"))
     md = (page.parent / "report.md").read_text()
     assert page.parent.name == "dbat-sxb"
     assert "## Camera" not in md and "## Images" in md and "Residuals in px" in md
-    table = md[md.index("**image residuals"):]
-    first = table.splitlines()[4]
-    assert first.startswith("| 5 |") and all(p in first for p in ("552", "563"))
+    lines = md[md.index("**image residuals"):].splitlines()[4:]
+    rows = lines[:lines.index("")]                             # the table, to its end
+    flagged = [r for r in rows if r.split("|")[5].strip() != "-" or r.split("|")[6].strip() != "-"]
+    assert rows[:len(flagged)] == flagged                      # images with eliminations or shifts first
+    five = next(r for r in rows if r.startswith("| 5 |"))
+    # image 5: the shift of one class of its marks (dx about -3 px) accommodated
+    assert five in flagged and "marks in image 5: dx -3." in five and " px" in five
     assert (page.parent / "image-5.png").exists()
     doc = json.loads((page.parent / "result.json").read_text())
     assert doc["final"]["brown_cameras"] == []

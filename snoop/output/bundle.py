@@ -103,30 +103,51 @@ def images_section(sr) -> ReportSection:
         elif e.kind == BundleKind.CONTROL:
             control.add(str(e.point))
     factor, unit = display_scale_of(model, BundleKind.IMAGE_POINT)
+    shifts = image_shifts(sr)
     res = image_residuals(model, result)["images"]
     sec = ReportSection("Images", "images")
     sec.blocks.append(f"The image points of the clean solution over each image's frame, residual vectors v = computed "
                       f"- observed to scale (magnified, see the bar); red circles: image points eliminated (their "
-                      f"discrepancies in red); orange diamonds: control points eliminated. Residuals in {unit}.")
-    order = sorted(res, key=lambda i: (i not in removed, model.image_ids.index(i) if i in model.image_ids else 0))
+                      f"discrepancies in red); orange diamonds: control points eliminated. Residuals in {unit}; "
+                      f"shifts accommodated (systematic offsets of an image or of a class of its marks, estimated in "
+                      f"the clean solution) are taken out of the points drawn.")
+    order = sorted(res, key=lambda i: (i not in removed and i not in shifts,
+                                       model.image_ids.index(i) if i in model.image_ids else 0))
     rows = []
     for img in order:
         r = res[img]
         rows.append([img, str(r["n"]), f"{factor * r['rms'][0]:.3f}", f"{factor * r['rms'][1]:.3f}",
-                     ", ".join(sorted(removed.get(img, ()))) or "-"])
+                     ", ".join(sorted(removed.get(img, ()))) or "-", "; ".join(shifts.get(img, ())) or "-"])
     sec.blocks.append(("table", f"image residuals (RMS of the active points, {unit})",
-                       ["image", "points", "RMS vx", "RMS vy", "eliminated"], rows))
+                       ["image", "points", "RMS vx", "RMS vy", "eliminated", "shift accommodated"], rows))
     shown = order[:MAX_IMAGE_FIGURES]
     for img in shown:
         fig = image_figure(model, result, img, removed.get(img, ()), control)
         r = res[img]
         caption = (f"image {img}: {r['n']} points, RMS {factor * r['rms'][0]:.3f} / {factor * r['rms'][1]:.3f} {unit}"
-                   + (f"; eliminated {', '.join(sorted(removed[img]))}" if img in removed else ""))
+                   + (f"; eliminated {', '.join(sorted(removed[img]))}" if img in removed else "")
+                   + (f"; shift accommodated: {'; '.join(shifts[img])}" if img in shifts else ""))
         sec.blocks.append(("figure", f"image-{_slug(img)}.png", figures.png_bytes(fig, dpi=80), caption))
     if len(order) > len(shown):
         sec.blocks.append(f"{len(order) - len(shown)} more image(s) without eliminations are not drawn: "
                           + ", ".join(order[len(shown):]))
     return sec
+
+
+def image_shifts(sr) -> dict:
+    """image -> texts of the shifts the screening accommodated in it (hypotheses of type
+    image-shift and marks-shift: "manual marks in image 5: dx 3.40, dy -0.07 px")."""
+    out: dict = {}
+    for e in sr.kept_out:
+        h = getattr(e, "hypothesis", None)
+        if not h or h.get("type") not in ("image-shift", "marks-shift"):
+            continue
+        k, unit = h.get("display", (1.0, h.get("unit", "")))
+        text = f"{h['label']}: " + ", ".join(f"{n} {k * v:.2f}" for n, v in zip(h["parameters"], h["estimate"])) \
+            + f" {unit}"
+        for img in dict.fromkeys(m.split()[1] for m in h.get("members", []) if m.startswith("image ")):
+            out.setdefault(img, []).append(text)
+    return out
 
 
 def _slug(text: str) -> str:
