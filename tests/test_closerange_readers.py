@@ -141,6 +141,8 @@ def edit(path, lineno, new):
     (3, "333, 9, 2158.2500, 1135.5", "im: image 9 is not in the image list"),
     (3, "33.5, 1, 2158.2500, 1135.5", "id: '33.5' is not a non-negative integer id"),
     (3, "333, 1, 2158.2500, nan", "y: 'nan' is not a finite number"),
+    (3, "333, 1, 2_158.25, 1135.5", "x: '2_158.25' is not a number"),
+    (3, "333, 1, 2158.25, 2e6", "outside the plausible range of a pixel coordinate"),
     (3, "317, 1, 2158.2500, 1135.5", "id: point 317 measured twice in image 1"),
 ])
 def test_bad_table_lines(sxb_copy, lineno, text, message):
@@ -158,6 +160,10 @@ def test_bad_table_lines(sxb_copy, lineno, text, message):
     ("sxb.xml", 74, "        <sensor>53.14800</sensor>", "<sensor>: want 'width,height'"),
     ("sxb.xml", 81, "        <model>2</model>", "lens model 2 not supported"),
     ("sxb-control.txt", 2, "317, B2.16, 999604.580, 112344.443, 139.453, 0.02, -0.02, 0.04", "sy: a standard deviation must not be negative"),
+    ("sxb-control.txt", 2, "317, B2.16, 3e8, 112344.443, 139.453, 0.02, 0.02, 0.04",
+     "outside the plausible range of a coordinate"),
+    ("sxb-control.txt", 2, "317, B2.16, 999604.580, 112344.443, 139.453, 0.02, 1e-13, 0.04",
+     "outside the plausible range of a standard deviation"),
     ("images.txt", 3, "1, data/prague2016/sxb/images/8936.jpg", "id: image 1 given twice"),
 ])
 def test_bad_project_files(sxb_copy, file, lineno, text, message):
@@ -193,6 +199,12 @@ def test_bom_and_encoding(sxb_copy):
     (236, "   0        3 1217.8557 1456.1798  0.10000 -1", "must not be negative"),
     (236, "  25        3 1217.8557 1456.1798  0.10000 0.1", "photo 25 has no photo block"),
     (236, "   0        2 1217.8557 1456.1798  0.10000 0.1", "point 2 marked twice on photo 0"),
+    # the input rules of every reader: strict decimal numbers, plausible ranges
+    (236, "   0        3 1217.8557 1_456.1798  0.10000 0.1", "marked point y: '1_456.1798' is not a number"),
+    (236, "   0        3 1217.8557 1.4e7  0.10000 0.1", "outside the plausible range of a pixel coordinate"),
+    (7, "   0    0.455    1.794    1.468 -179.839   -1.181  -3900", "outside the plausible range of an angle"),
+    (4, "  0.01  3.6173  2.6128 7.25319 5.43764 0.00498 -0.00010 0.00000 -0.00006 -0.00004",
+     "outside the plausible range of a camera constant"),
     (141, "       8    0.85697    1.14312    0.00019   0.000043   0.000041   0.000073", "point 8 given twice"),
 ])
 def test_bad_photomodeler_lines(tmp_path, lineno, text, message):

@@ -44,6 +44,8 @@ import numpy as np
 from snoop.data.closerange import CloseRangeProject, CRCamera, CRMark, CRPhoto, CRPoint
 from snoop.errors import InputError
 from snoop.io.fields import number, point_id, read_text
+from snoop.io.limits import (ANGLE, CAMERA_CONSTANT, COORDINATE, PIXEL_COORDINATE, PIXEL_COUNT, PRINCIPAL_POINT,
+                             SIGMA)
 
 TABLE_FIELDS = ("id", "im", "x", "y", "z", "sx", "sy", "sz", "sxy", "sxyz", "label", "path", "omega", "phi",
                 "kappa", "cam")
@@ -65,7 +67,7 @@ class XmlDoc:
 
     def __init__(self, path):
         self.path = Path(path)
-        text = "\n".join(read_text(self.path))
+        text = "\n".join(read_text(self.path, max_line_length=None))
         self.text = text
         parser = xml.parsers.expat.ParserCreate()
         builder = ET.TreeBuilder()
@@ -131,6 +133,8 @@ def read_table(path, cols: list[str]) -> list[tuple[int, dict]]:
 
 def _sigma(path, line, what, text) -> float:
     v = number(path, line, what, text)
+    if v > 0:
+        SIGMA.check(path, line, what, v)
     if v < 0:
         raise InputError(path, line, f"{what}: a standard deviation must not be negative, got {v:g}")
     return v
@@ -143,7 +147,7 @@ def read_points_table(path, fmt: str, check: bool = False) -> dict:
     out = {}
     for line, row in read_table(path, cols):
         pid = point_id(path, line, "id", row["id"])
-        xyz = np.array([number(path, line, k, row[k]) for k in ("x", "y", "z")])
+        xyz = np.array([number(path, line, k, row[k], COORDINATE) for k in ("x", "y", "z")])
         if "sxyz" in row:
             s = _sigma(path, line, "sxyz", row["sxyz"])
             sig = (s, s, s)
@@ -221,6 +225,8 @@ def read_camera_element(doc: XmlDoc, elem, default_id: str) -> tuple[CRCamera, i
     w, h = _floats(doc, v["image"], "image", 2)
     if w <= 0 or h <= 0 or w != int(w) or h != int(h):
         raise doc.error(v["image"], "<image>: want two positive integers (pixels)")
+    for val in (w, h):
+        PIXEL_COUNT.check(doc.path, doc.line(v["image"]), "<image>", val)
     aspect_ratio = _floats(doc, v["aspect"], "aspect", 1)[0] if "aspect" in v else 1.0
     if "sensor" not in v:
         raise doc.error(elem, "<camera>: needs <sensor>width,height</sensor> (mm, one may be 'auto')")
@@ -240,11 +246,15 @@ def read_camera_element(doc: XmlDoc, elem, default_id: str) -> tuple[CRCamera, i
             aspect_ratio = sw / w / s if "aspect" not in v else aspect_ratio
     if not s > 0:
         raise doc.error(v["sensor"], "<sensor>: the size must be positive")
+    PRINCIPAL_POINT.check(doc.path, line, "<sensor>", s * max(w, h))
     focal = _floats(doc, v["focal"], "focal", 1)[0] if "focal" in v else None
     cc = _floats(doc, v["cc"], "cc", 1)[0] if "cc" in v else focal
     if cc is None:
         raise doc.error(elem, "<camera>: needs <cc> or <focal>")
+    CAMERA_CONSTANT.check(doc.path, doc.line(v["cc"] if "cc" in v else v["focal"]), "<cc>", cc)
     px, py = _floats(doc, v["pp"], "pp", 2) if "pp" in v else (w * s / 2.0, h * s / 2.0)
+    for val in (px, py):
+        PRINCIPAL_POINT.check(doc.path, doc.line(v["pp"]) if "pp" in v else doc.line(elem), "<pp>", val)
     n_k = int(_floats(doc, v["nK"], "nK", 1)[0]) if "nK" in v else 3
     n_p = int(_floats(doc, v["nP"], "nP", 1)[0]) if "nP" in v else 2
     if not 0 <= n_k <= 3 or n_p not in (0, 2):
@@ -358,13 +368,14 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
             if units not in ("degrees", "radians"):
                 raise doc.error(f, f"units: want degrees or radians, got '{units}'")
             k = math.pi / 180.0 if units == "degrees" else 1.0
+            angle_factor = 0.9 if units == "degrees" else math.pi / 200.0    # the range's gon in the file's unit
             source["prior_eo"].append((str(p), ",".join(cols), units))
             for line, row in read_table(p, cols):
                 iid = point_id(p, line, "id", row["id"])
                 if iid not in photos:
                     raise InputError(p, line, f"id: image {iid} is not in the image list")
-                vals = [number(p, line, n, row[n]) for n in ("x", "y", "z")] + \
-                       [number(p, line, n, row[n]) * k for n in ("omega", "phi", "kappa")]
+                vals = [number(p, line, n, row[n], COORDINATE) for n in ("x", "y", "z")] + \
+                       [number(p, line, n, row[n], ANGLE, angle_factor) * k for n in ("omega", "phi", "kappa")]
                 photos[iid].eo = np.array(vals)
     # image points
     marks, seen = [], set()
@@ -379,6 +390,8 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
         sxy = f.get("sxy")
         if sxy is not None:
             sxy = number(doc.path, doc.line(f), "sxy", sxy)
+            if sxy > 0:
+                SIGMA.check(doc.path, doc.line(f), "sxy", sxy)
             if not sxy > 0:
                 raise doc.error(f, f"sxy: want a positive sigma (pixels), got {sxy:g}")
         elif not any(c in cols for c in ("sxy", "sx")):
@@ -390,7 +403,7 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
             pid = known.get(row["id"]) or known.setdefault(row["id"], point_id(p, line, "id", row["id"]))
             if iid not in photos:
                 raise InputError(p, line, f"im: image {iid} is not in the image list")
-            col, rw = number(p, line, "x", row["x"]), number(p, line, "y", row["y"])
+            col, rw = number(p, line, "x", row["x"], PIXEL_COORDINATE), number(p, line, "y", row["y"], PIXEL_COORDINATE)
             if sxy is not None:
                 sx = sy = sxy
             elif "sxy" in row:

@@ -1,55 +1,60 @@
 """Small helpers of the close-range readers (DBAT tables, PhotoModeler exports): the
-lines of a text file, numbers and ids of one field, each an InputError naming the
-file, the line and the field when it is bad."""
+lines of a text file and the numbers and ids of one field, by the input rules every
+reader follows (:mod:`snoop.io.text`: UTF-8, line lengths; :mod:`snoop.io.limits`:
+strict decimal numbers, plausible ranges), each an InputError naming the file, the
+line and the field when it is bad."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from snoop.errors import InputError
+from snoop.io.limits import MAX_LINE_LENGTH, Range, check_length, parse_number
+from snoop.io.text import read_text as _read_text
+from snoop.io.text import split_lines
 
 
-def read_text(path) -> list[str]:
-    """The lines of a UTF-8 text file (with or without BOM); InputError when it is
-    missing or not UTF-8."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, None, "file not found")
-    if path.is_dir():
-        raise InputError(path, None, "is a directory, want a file")
-    data = path.read_bytes()
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(path, line, f"not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
-    return text.splitlines()
+def read_text(path, max_line_length: int | None = MAX_LINE_LENGTH) -> list[str]:
+    """The lines of a UTF-8 text file (with or without BOM), numbered as an editor
+    numbers them; InputError when it is missing, not UTF-8 or has a line longer than
+    ``max_line_length`` (None: XML, which may come on one line)."""
+    return split_lines(_read_text(path, max_line_length))
 
 
-def number(path, line: int, what: str, text: str) -> float:
-    """A finite float from ``text``, or InputError naming the field."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(path, line, f"{what}: '{text}' is not a number") from None
+def number(path, line: int, what: str, text: str, plausible: Range | None = None, factor: float = 1.0) -> float:
+    """A finite decimal number from ``text`` (``12``, ``-1.5``, ``1e-3``; not ``1_000``
+    or ``1,5``), within ``plausible`` (its limits times ``factor``: the file's unit)
+    when given; else InputError naming the field."""
+    check_length(path, line, what, text)
+    v = None
+    if text.isascii() and "_" not in text:       # then float's grammar is parse_number's, and faster
+        try:
+            v = float(text)
+        except ValueError:
+            pass
+    else:
+        v = parse_number(text)
+    if v is None:
+        raise InputError(path, line, f"{what}: '{text.strip()}' is not a number")
     if not math.isfinite(v):
-        raise InputError(path, line, f"{what}: '{text}' is not a finite number")
+        raise InputError(path, line, f"{what}: '{text.strip()}' is not a finite number")
+    if plausible is not None:                    # inline for the common case; check() words the message
+        a = abs(v) if plausible.absolute else v
+        if not a < plausible.high * factor or (plausible.low is not None and a < plausible.low * factor):
+            plausible.check(path, line, what, v, factor)
     return v
 
 
 def point_id(path, line: int, what: str, text: str) -> str:
     """A point or image id: an integer in DBAT's files (kept as its string, '07' -> '7')."""
     t = text.strip()
-    if t.isdigit() and t.isascii():              # the common case, without float()
+    if t.isdigit() and t.isascii() and len(t) <= 30:     # the common case
         return str(int(t))
     if not t:
         raise InputError(path, line, f"{what}: missing")
-    try:
-        v = float(t)
-    except ValueError:
-        raise InputError(path, line, f"{what}: '{t}' is not an integer id") from None
+    check_length(path, line, what, t)
+    v = parse_number(t)
+    if v is None:
+        raise InputError(path, line, f"{what}: '{t}' is not an integer id")
     if not math.isfinite(v) or v != int(v) or v < 0:
         raise InputError(path, line, f"{what}: '{t}' is not a non-negative integer id")
     return str(int(v))
-
-

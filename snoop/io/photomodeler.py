@@ -44,6 +44,7 @@ from snoop.data.closerange import CloseRangeProject, CRCamera, CRMark, CRPhoto, 
 from snoop.errors import InputError
 from snoop.io.dbat import read_points_table
 from snoop.io.fields import number, point_id, read_text
+from snoop.io.limits import ANGLE, CAMERA_CONSTANT, COORDINATE, PIXEL_COORDINATE, PIXEL_COUNT, PRINCIPAL_POINT, SIGMA
 
 ALL_IO = {"cc", "px", "py", "as", "K1", "K2", "K3", "P1", "P2"}
 
@@ -92,6 +93,8 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
     w, h = head[2], head[3]
     if w <= 0 or h <= 0 or w != int(w) or h != int(h):
         raise InputError(p, line2, f"line 2: image width/height must be positive integers, got {w:g} {h:g}")
+    for name, val in (("width", w), ("height", h)):
+        PIXEL_COUNT.check(p, line2, f"line 2 {name}", val)
     t.numbers("line 3 (default sigmas)", ("photo", "control", "object", "sX", "sY", "sZ", "skappa", "sphi",
                                           "somega"))
     cam_names = ("c", "xp", "yp", "xs", "ys", "K1", "K2", "K3", "P1", "P2")
@@ -100,6 +103,9 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
     c, xp, yp, xs, ys = cam[:5]
     if c <= 0 or xs <= 0 or ys <= 0:
         raise InputError(p, line4, "line 4 (camera): focal length and format must be positive")
+    CAMERA_CONSTANT.check(p, line4, "line 4 (camera) c", c)
+    for name, val in (("xp", xp), ("yp", yp), ("xs", xs), ("ys", ys)):
+        PRINCIPAL_POINT.check(p, line4, f"line 4 (camera) {name}", val)
     s = ys / h
     camera = CRCamera("1", "camera 1 (PhotoModeler export)", (int(w), int(h)), s, c, xp, yp, tuple(cam[5:8]),
                       tuple(cam[8:10]), (xs / w) / s - 1.0, 0.0, set(estimate or ()), focal=c, file=str(p),
@@ -115,7 +121,11 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
         iid = str(n + 1)
         if iid in photos:
             raise InputError(p, line, f"photo: photo {n} given twice")
-        _, outer = _numbered(t, n, "exterior orientation", ("X", "Y", "Z", "kappa", "phi", "omega"))
+        lo, outer = _numbered(t, n, "exterior orientation", ("X", "Y", "Z", "kappa", "phi", "omega"))
+        for k, v in zip(("X", "Y", "Z"), outer[:3]):
+            COORDINATE.check(p, lo, f"exterior orientation {k}", v)
+        for k, v in zip(("kappa", "phi", "omega"), outer[3:]):
+            ANGLE.check(p, lo, f"exterior orientation {k}", v, 0.9)           # degrees
         _numbered(t, n, "exterior orientation sigmas", ("sX", "sY", "sZ", "skappa", "sphi", "somega"))
         lc, ctext = t.next("covariances")
         if ctext.strip():
@@ -146,7 +156,11 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
         if iid not in photos:
             raise InputError(p, line, f"marked point: photo {n} has no photo block")
         pid = point_id(p, line, "marked point id", toks[1])
-        x, y, sx, sy = (number(p, line, f"marked point {k}", v) for k, v in zip(("x", "y", "sx", "sy"), toks[2:]))
+        x, y = (number(p, line, f"marked point {k}", v, PIXEL_COORDINATE) for k, v in zip(("x", "y"), toks[2:4]))
+        sx, sy = (number(p, line, f"marked point {k}", v) for k, v in zip(("sx", "sy"), toks[4:6]))
+        for k, v in (("sx", sx), ("sy", sy)):
+            if v > 0:
+                SIGMA.check(p, line, f"marked point {k}", v)
         if sx < 0 or sy < 0:
             raise InputError(p, line, "marked point sx/sy: a standard deviation must not be negative")
         if sx == 0 or sy == 0:
@@ -220,7 +234,8 @@ def _points(t: _Lines, what: str) -> list:
         if pid in seen:
             raise InputError(t.path, line, f"{what}: point {pid} given twice")
         seen.add(pid)
-        vals = [number(t.path, line, f"{what} {k}", v) for k, v in zip(("X", "Y", "Z", "sX", "sY", "sZ"), toks[1:])]
+        vals = [number(t.path, line, f"{what} {k}", v, COORDINATE if k in "XYZ" else None)
+                for k, v in zip(("X", "Y", "Z", "sX", "sY", "sZ"), toks[1:])]
         out.append((pid, np.array(vals[:3]), tuple(vals[3:]), line))
     if not t.at_end():
         t.next("blank line")
