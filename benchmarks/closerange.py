@@ -11,15 +11,15 @@ australis AP set, not DBAT's model); ``--cli`` times ``snoop adjust`` end to end
 the import of the package and the terminal tables).
 
 Figures on the 2-core machine (CPU seconds; wall seconds equal them when the machine is
-otherwise idle, other jobs on it stretch wall time, not CPU time), roma, 26 321 points,
-181 122 observations, 79 321 unknowns:
+otherwise idle; other jobs on it stretch wall time and move CPU time by 20-30 %), roma,
+26 321 points, 181 122 observations, 79 321 unknowns:
 
 | state | snoop adjust | peak memory |
 |---|---|---|
 | the issue's report (DGAP conversion, before the vectorised intersection) | 71 s | 2 GB |
 | DGAP conversion, at the start of this work | 33 s wall | 1.26 GB |
 | close-range reader + Brown model, before tuning (7 iterations) | 36 s wall, 17 s CPU | 1.22 GB |
-| after tuning (5 iterations) | 9 s CPU (import 1.0, read 1.0, build 1.0, adjust 5.3) | 0.76 GB |
+| after tuning (5 iterations) | 9-11 s CPU (import 1.0-1.5, read 1.0-1.4, build 1.0-1.1, adjust 5.3-6.3) | 0.69-0.76 GB |
 
 What the tuning did: the solver builds T = A_r - A_e M, A_e N_ee^-1 and the row groups'
 supports only for the statistics, not in every iteration; the ordering's structure is
