@@ -373,7 +373,10 @@ class NetworkModel(FunctionalModel):
 
     def evaluate(self, x):
         x = np.asarray(x, float)
-        xyz = self.coordinates(x)
+        return self._evaluate(x, self.coordinates(x))
+
+    def _evaluate(self, x, xyz):
+        """f and the Jacobian for parameters x with the point coordinates ``xyz``."""
         n = len(self.observations)
         f = np.zeros(n)
         rows, pts, comps, vals = [], [], [], []   # derivatives wrt point coordinates
@@ -675,6 +678,47 @@ class NetworkModel(FunctionalModel):
         self.parameters.point_blocks = blocks
 
     # -- screening -------------------------------------------------------------------------
+    def hypotheses(self, x):
+        """A station's set (an ``<obs>`` cluster with three or more observations in the
+        adjustment): the instrument off its mark, a centring error (dx, dy) whose columns
+        are the derivatives of the set's observations with respect to the stand-point's
+        horizontal coordinates (central differences, 1 mm); a GNSS session (a
+        ``<vectors>`` cluster with two or more vectors): a common bias (dx, dy, dz) of
+        its vectors."""
+        from snoop.problem import Hypothesis
+        x = np.asarray(x, float)
+        obs = self.observations
+        n = len(obs)
+        xyz = self.coordinates(x)
+        live = obs.active & (self.obs_record >= 0)
+        out = []
+        for cl in self.network.clusters:
+            rows = np.flatnonzero(live & (self.obs_cluster == cl.index))
+            if cl.tag == "obs" and cl.from_id is not None and len(rows) >= 3:
+                j = self.point_index[cl.from_id]
+                cols = []
+                for comp in (0, 1):
+                    h = np.zeros_like(xyz)
+                    h[j, comp] = 1e-3
+                    fp = self._evaluate(x, xyz + h)[0][rows]
+                    fm = self._evaluate(x, xyz - h)[0][rows]
+                    d = fp - fm
+                    ang = self._angular[rows]
+                    d[ang] = _wrap(d[ang])
+                    cols.append(d / 2e-3)
+                c = sp.csr_matrix((np.concatenate(cols), (np.tile(rows, 2), np.repeat([0, 1], len(rows)))),
+                                  shape=(n, 2))
+                out.append(Hypothesis("station-setup", f"set at {cl.label}", rows, c, ("dx", "dy"), "m",
+                                      (1000.0, "mm"), cl.from_id))
+            elif cl.tag == "vectors":
+                vec = rows[self._kind[rows] == Kind.VECTOR.value]
+                if len(np.unique(self.obs_record[vec])) < 2:
+                    continue
+                c = sp.csr_matrix((np.ones(len(vec)), (vec, self._ci[vec])), shape=(n, 3))
+                out.append(Hypothesis("session-bias", f"session {cl.label}", vec, c, ("dx", "dy", "dz"), "m",
+                                      (1000.0, "mm"), cl.label))
+        return out
+
     def elimination_action(self, kind, group, point, component) -> Action | None:
         """Observations are removed, observed coordinates go to weight 0 (a check value,
         as for control points), datum conditions are never eliminated."""

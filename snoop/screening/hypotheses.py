@@ -165,41 +165,39 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> Hypot
                           atpc)
 
 
-def conditional_ratio(test: HypothesisTest, result, settings: ScreenSettings, tests, also=()) -> tuple[float, list]:
-    """The ratio of ``test``'s hypothesis given single blunders: in its most suspicious
-    member unit (the largest single ratio among the units it touches) and in the units
-    ``also`` (RunTests rows: the run's largest, which would go first). The test of C with
-    those units' rows as further bias parameters E: T = (q([C E]) - q(E)) / (b sigma0^2),
-    q the quadratic form u'G^-1u. Below 1, single blunders explain what the hypothesis
-    does, and the blunder goes first (a model "deformed" by one bad point, or by a bad
-    tie point of its neighbour). Returns (ratio, the labels of the units)."""
-    h = test.hypothesis
-    rows = np.asarray(h.rows, np.int64)
-    unit_of = np.full(len(result.v), -1, np.int64)
+def best_member(test: HypothesisTest, tests) -> int | None:
+    """The RunTests row of the most suspicious unit among those the hypothesis touches
+    (the largest single ratio), or None."""
+    rows = np.asarray(test.hypothesis.rows, np.int64)
+    unit_of = np.full(len(tests.observations), -1, np.int64)
     unit_of[tests._members.flat] = tests._members.group_of_flat
     units = np.unique(unit_of[rows])
     units = units[(units >= 0)]
     units = units[tests.active[units] & tests.checkable[units] & np.isfinite(tests.ratio[units])]
-    chosen = list(dict.fromkeys(([int(units[np.argmax(tests.ratio[units])])] if len(units) else [])
-                                + [int(k) for k in also]))
-    if not chosen:
-        return test.ratio, []
-    rows_e = np.concatenate([np.asarray(tests._tested[j], np.int64) for j in chosen])
-    rows_e = np.unique(rows_e)
+    return int(units[np.argmax(tests.ratio[units])]) if len(units) else None
+
+
+def conditional_ratio(test: HypothesisTest, result, settings: ScreenSettings, tests, unit: int) -> float:
+    """The ratio of ``test``'s hypothesis given a single blunder in unit ``unit`` (a
+    RunTests row): the test of C with that unit's rows as further bias parameters E,
+    T = (q([C E]) - q(E)) / (b sigma0^2), q the quadratic form u'G^-1u. Below 1, that
+    one blunder explains what the hypothesis does (a model "deformed" by one bad point,
+    a shifted image by one bad mark), and the blunder goes first."""
+    h = test.hypothesis
+    rows_e = np.unique(np.asarray(tests._tested[unit], np.int64))
     n = len(result.v)
     e = np.zeros((n, len(rows_e)))
     e[rows_e, np.arange(len(rows_e))] = 1.0
     cd = np.hstack([sp.csr_matrix(h.columns).toarray(), e])
     _, u, _, _, g = _parts(cd, result)
     b = h.dimension
-    labels = [tests.row(j).label() for j in chosen]
     try:
         q_full = float(u @ np.linalg.solve(g, u))
         q_e = float(u[b:] @ np.linalg.solve(g[b:, b:], u[b:]))
     except np.linalg.LinAlgError:
-        return np.nan, labels
+        return np.nan
     stat = _statistic(q_full - q_e, b, result, settings, extra_b=len(rows_e))
-    return (stat / test.critical if test.critical > 0 else np.nan), labels
+    return stat / test.critical if test.critical > 0 else np.nan
 
 
 def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUITY) -> list:

@@ -43,7 +43,8 @@ from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
-from snoop.screening.hypotheses import conditional_ratio, retest_accommodated, rivals, test_hypotheses
+from snoop.screening.hypotheses import (best_member, conditional_ratio, retest_accommodated, rivals,
+                                        test_hypotheses)
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
@@ -176,8 +177,9 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
 def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list,
                         refused=frozenset()) -> list:
     """The tested hypotheses that explain more than any single unit, best first: ratio
-    above 1 and above the largest single ratio, and still significant given blunders in
-    their most suspicious member and in the run's largest unit (:func:`conditional_ratio`).
+    above 1 and above the largest single ratio, and still significant given a blunder in
+    its most suspicious member, and given one in the run's largest unit (each alone,
+    :func:`conditional_ratio`).
     Hypotheses in ``refused`` are not tested. The run records every hypothesis tested."""
     if not settings.hypotheses:
         return []
@@ -190,9 +192,14 @@ def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord,
     for best, record in zip(tested, rec.hypotheses):
         if not best.significant or (candidates and candidates[0].ratio >= best.ratio):
             break                         # a single unit explains as much: it goes first
-        also = [candidates[0].unit] if candidates else []
-        ratio, units = conditional_ratio(best, engine.result, settings, tests, also)
-        record["given_blunders"] = {"units": units, "ratio": ratio}
+        # no single blunder explains it: neither its most suspicious member, nor the
+        # run's largest unit (which would go first)
+        alternatives = list(dict.fromkeys(k for k in (best_member(best, tests),
+                                                      candidates[0].unit if candidates else None)
+                                          if k is not None))
+        ratios = [conditional_ratio(best, engine.result, settings, tests, k) for k in alternatives]
+        ratio = min(ratios, default=best.ratio)
+        record["given_blunder"] = [{"unit": tests.row(k).label(), "ratio": r} for k, r in zip(alternatives, ratios)]
         if np.isfinite(ratio) and ratio > 1.0:
             best.rivals = rivals(best, tested)
             out.append(best)
@@ -228,7 +235,8 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
                                    "estimate": test.estimate.tolist(), "sigma": test.sigma.tolist(),
                                    "estimate_when_accepted": test.estimate.tolist(),
                                    "sigma_when_accepted": test.sigma.tolist(),
-                                   "observations": len(members), "members": members,
+                                   "observations": int(np.sum(obs.active[np.asarray(h.rows, np.int64)])),
+                                   "members": members,
                                    "rivals": test.rivals}), None
 
 

@@ -110,12 +110,13 @@ def levelling_network(nx: int, ny: int, seed: int = 0, blunders=(), spacing_km: 
 
 def direction_distance_network(nx: int, ny: int, seed: int = 0, blunders=(), spacing: float = 400.0,
                                approximate: float | None = None, sigma_dir_cc: float = 3.0,
-                               sigma_dist_mm: tuple = (2.0, 2.0)) -> SyntheticNetwork:
+                               sigma_dist_mm: tuple = (2.0, 2.0), centring: dict | None = None) -> SyntheticNetwork:
     """A horizontal grid of nx * ny points (``spacing`` metres, jittered): every point
     a station with one direction set to its up to eight neighbours and distances to
     its right and lower neighbours (a + b ppm mm); the four corners fixed. The other
     points get approximate coordinates off by N(0, ``approximate``) metres, or none
-    (None: snoop computes them, as Gama does)."""
+    (None: snoop computes them, as Gama does). ``centring``: {station: (dx, dy)} metres,
+    its set measured with the instrument that far off the mark (a centring error)."""
     rng = np.random.default_rng(seed)
     n = nx * ny
     ids = [f"P{k + 1}" for k in range(n)]
@@ -143,8 +144,9 @@ def direction_distance_network(nx: int, ny: int, seed: int = 0, blunders=(), spa
                     if (di or dj) and 0 <= i + di < ny and 0 <= j + dj < nx]
             omega = rng.uniform(0, 2 * math.pi)
             lines.append(f'<obs from="{ids[a]}">')
+            at = xy[a] + np.asarray((centring or {}).get(ids[a], (0.0, 0.0)), float)   # the instrument
             for b in nbrs:
-                val = (_bearing(xy[a], xy[b]) - omega + rng.normal(0, s_dir)) % (2 * math.pi) / GON
+                val = (_bearing(at, xy[b]) - omega + rng.normal(0, s_dir)) % (2 * math.pi) / GON
                 bl = _blunder_for(blunders, "direction", ids[a], ids[b])
                 if bl is not None:
                     val += bl.error * 1e-4
@@ -154,7 +156,7 @@ def direction_distance_network(nx: int, ny: int, seed: int = 0, blunders=(), spa
             for b in ([a + 1] if j + 1 < nx else []) + ([a + nx] if i + 1 < ny else []):
                 d = float(np.hypot(*(xy[b] - xy[a])))
                 sd = sigma_dist_mm[0] + sigma_dist_mm[1] * d / 1000
-                val = d + rng.normal(0, sd * 1e-3)
+                val = float(np.hypot(*(xy[b] - at))) + rng.normal(0, sd * 1e-3)
                 bl = _blunder_for(blunders, "distance", ids[a], ids[b])
                 if bl is not None:
                     val += bl.error
@@ -166,10 +168,14 @@ def direction_distance_network(nx: int, ny: int, seed: int = 0, blunders=(), spa
 
 
 def gnss_network(n: int, seed: int = 0, blunders=(), sigma_mm: float = 5.0, extent: float = 8000.0,
-                 neighbours: int = 3, correlation: float = 0.3) -> SyntheticNetwork:
+                 neighbours: int = 3, correlation: float = 0.3, session_size: int = 1,
+                 session_bias: dict | None = None) -> SyntheticNetwork:
     """``n`` points scattered over ``extent`` metres, GNSS vectors from every point to
     its ``neighbours`` nearest (each pair once), each with a full 3 x 3 covariance
-    (sigma_mm, correlations ``correlation``); two points fixed."""
+    (sigma_mm, correlations ``correlation``); two points fixed. ``session_size``
+    vectors share one ``<vectors>`` element (a session; block-diagonal covariance);
+    ``session_bias``: {session number (1-based): (dx, dy, dz) metres} added to every
+    vector of that session."""
     rng = np.random.default_rng(seed)
     ids = [f"G{k + 1}" for k in range(n)]
     xyz = np.column_stack([rng.uniform(0, extent, n), rng.uniform(0, extent, n), rng.normal(300, 30, n)])
@@ -188,16 +194,22 @@ def gnss_network(n: int, seed: int = 0, blunders=(), sigma_mm: float = 5.0, exte
         for b in np.argsort(dist)[1:neighbours + 1]:
             pairs.add((min(a, int(b)), max(a, int(b))))
     found = set()
-    for a, b in sorted(pairs):
-        d = xyz[b] - xyz[a] + chol @ rng.normal(0, 1, 3) * 1e-3
-        bl = _blunder_for(blunders, "vector", ids[a], ids[b])
-        if bl is not None:
-            d = d + np.asarray(bl.error, float)
-            found.add(("vector", ids[a], ids[b]))
+    pairs = sorted(pairs)
+    for start in range(0, len(pairs), session_size):
+        session = pairs[start:start + session_size]
+        bias = np.asarray((session_bias or {}).get(start // session_size + 1, (0.0, 0.0, 0.0)), float)
         lines.append("<vectors>")
-        lines.append(f'  <vec from="{ids[a]}" to="{ids[b]}" dx="{d[0]:.5f}" dy="{d[1]:.5f}" dz="{d[2]:.5f}" />')
-        lines.append('  <cov-mat dim="3" band="2">')
-        lines.append("    " + " ".join(f"{cov[i, j]:.6g}" for i in range(3) for j in range(i, 3)))
+        for a, b in session:
+            d = xyz[b] - xyz[a] + chol @ rng.normal(0, 1, 3) * 1e-3 + bias
+            bl = _blunder_for(blunders, "vector", ids[a], ids[b])
+            if bl is not None:
+                d = d + np.asarray(bl.error, float)
+                found.add(("vector", ids[a], ids[b]))
+            lines.append(f'  <vec from="{ids[a]}" to="{ids[b]}" dx="{d[0]:.5f}" dy="{d[1]:.5f}" dz="{d[2]:.5f}" />')
+        k = 3 * len(session)
+        full = np.kron(np.eye(len(session)), cov)
+        lines.append(f'  <cov-mat dim="{k}" band="2">')
+        lines.append("    " + " ".join(f"{full[i, j]:.6g}" for i in range(k) for j in range(i, min(i + 3, k))))
         lines.append("  </cov-mat>")
         lines.append("</vectors>")
     return SyntheticNetwork("\n".join(lines + _FOOTER), truth, found, n, 3 * len(pairs))
