@@ -279,3 +279,31 @@ def test_the_augmented_model_honours_the_contract(tmp_path):
     assert list(model.variance_groups()) == list(base.variance_groups())
     assert len(model.parameters) == len(base.parameters) + 2
     assert all(name in vars(AugmentedModel) for name in vars(FunctionalModel) if not name.startswith("__"))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_wrong_time_tag_of_a_stretch_of_images_is_named(seed, tmp_path):
+    """A GNSS/IMU block (drift polynomials per strip): the last four exposures of strip 2
+    tagged 15 ms late, so their observed projection centres sit v dt = 1.05 m along the
+    track. Named as one time-tag error of those images, dt estimated, no centre removed."""
+    from snoop.synthetic.aerial import make_gnss_block
+    blk = make_gnss_block(3, 8, seed=seed, directory=tmp_path / "g", imu=True)
+    case = read_dgap_case(blk["cfg"])
+    times = blk["truth"]["times"]
+    order = sorted(blk["strips"]["strip2"], key=lambda i: times[case.images[i].station])
+    st = [case.images[i].station for i in order]
+    xo = np.array([case.stations[s].X0 for s in st])
+    v = np.gradient(xo, np.array([times[s] for s in st]), axis=0)
+    dt = 0.015
+    stations = dict(case.stations)
+    for k in range(4, 8):
+        stations[st[k]] = dataclasses.replace(stations[st[k]], X0=stations[st[k]].X0 + v[k] * dt)
+    sr = snoop.screen(dataclasses.replace(case, stations=stations))
+    hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
+    assert [e.point for e in hyps] == [f"time tags of images {order[4]} to {order[7]}"], \
+        [e.label for e in sr.kept_out]
+    est, sig = hyps[0].hypothesis["estimate"][0], hyps[0].hypothesis["sigma"][0]
+    assert abs(est - dt) <= 3 * sig and sig < dt / 5
+    assert not [e for e in sr.kept_out if e.kind == "projection-centre" and e.group in order[4:]]
+    cleaned = sr.cleaned_case.stations
+    assert all(np.linalg.norm(cleaned[s].X0 - case.stations[s].X0) < 0.2 for s in st[4:])

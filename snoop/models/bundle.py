@@ -35,6 +35,7 @@ Points without approximations are intersected from the approximate EOs; with
 from __future__ import annotations
 
 from collections import defaultdict
+from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -1033,6 +1034,58 @@ class BundleBlockModel(FunctionalModel):
                                   tuple("XYZ"[k] for k in fixed), "m", tuple(self.display_scales[BundleKind.CONTROL]),
                                   p, Elimination(kind=BundleKind.CONTROL, group="control", point=p,
                                                  component="".join("XYZ"[k] for k in fixed), action=Action.WEIGHT_0)))
+        return out + self._time_tag_hypotheses()
+
+    def _time_tag_hypotheses(self) -> list:
+        """Wrong time tags of a stretch of images (a clock jump): their GNSS projection
+        centres were taken from the trajectory at t + dt, so the observed centres are off
+        by v dt (v the flight velocity, from the observed centres over their times). One
+        parameter dt (s) per stretch: the images of a strip (a position correction, else
+        a run of exposures without a gap of more than three times the median interval)
+        from one image to the strip's end, and (without corrections, where a shift of the
+        whole strip is not absorbed by the drift's a0) from its start to one image, two
+        images or more. The drift polynomials' own change a1 dt is left out (mm/s
+        against tens of m/s)."""
+        from snoop.problem import Hypothesis
+        obs = self.observations
+        n = len(obs)
+        pc = {}
+        for s in self.station_ids:
+            rows = [self.checkable_rows.get(("eo", s, self.eo_names[s][k])) for k in range(3)]
+            if all(r is not None for r in rows) and obs.kind[rows[0]] == BundleKind.PROJECTION_CENTRE \
+                    and obs.active[rows].all() and self.stations[s].time is not None:
+                pc[s] = np.asarray(rows, np.int64)
+        if len(pc) < 4:
+            return []
+        strips = []
+        position = [c for c in self.corrections if c.record.kind == "position"]
+        if position:
+            for cor in position:
+                strips.append((cor.record.id, [self.station_ids[j] for j in cor.stations if self.station_ids[j] in pc]))
+        else:
+            order = sorted(pc, key=lambda s: self.stations[s].time)
+            t = np.array([self.stations[s].time for s in order])
+            gaps = np.diff(t)
+            cut = np.flatnonzero(gaps > 3 * np.median(gaps)) + 1 if len(gaps) else []
+            for k, part in enumerate(np.split(np.array(order, dtype=object), cut)):
+                strips.append((str(k + 1), list(part)))
+        out = []
+        for strip, ids in strips:
+            ids = sorted(ids, key=lambda s: self.stations[s].time)
+            if len(ids) < 4:
+                continue
+            t = np.array([self.stations[s].time for s in ids])
+            xo = np.array([self.stations[s].X0 for s in ids])
+            v = np.gradient(xo, t, axis=0)                   # m/s at every exposure
+            stretches = [(k, len(ids)) for k in range(1, len(ids) - 1)]
+            if not position:
+                stretches += [(0, k) for k in range(2, len(ids))] + [(0, len(ids))]
+            for a, b in stretches:
+                rows = np.concatenate([pc[s] for s in ids[a:b]])
+                c = sp.csr_matrix((v[a:b].ravel(), (rows, np.zeros(len(rows), np.int64))), shape=(n, 1))
+                first, last = self.station_image.get(ids[a], ids[a]), self.station_image.get(ids[b - 1], ids[b - 1])
+                out.append(Hypothesis("time-tag", f"time tags of images {first} to {last}", rows, c, ("dt",), "s",
+                                      (1000.0, "ms"), f"{strip}:{a}:{b}"))
         return out
 
     def variance_groups(self):
@@ -1047,7 +1100,22 @@ class BundleBlockModel(FunctionalModel):
 
     def corrected_case(self, case, hypothesis, estimate):
         """Shifts: the member image points corrected by the estimated offset; a freed
-        control point: a check point."""
+        control point: a check point; wrong time tags: the stretch's observed projection
+        centres moved back by v dt."""
+        if hypothesis.kind == "time-tag":
+            stations = dict(case.stations)
+            col = sp.csc_matrix(hypothesis.columns)
+            rows = np.asarray(hypothesis.rows, np.int64)
+            by_station = {}
+            for r in rows:
+                s = self.observations.point[r]
+                by_station.setdefault(s, []).append(r)
+            dense = col[:, 0].toarray().ravel()
+            for s, rr in by_station.items():
+                st = stations[s]
+                shift = np.array([dense[r] for r in rr]) * float(estimate[0])
+                stations[s] = replace(st, X0=st.X0 - shift)
+            return replace(case, stations=stations)
         if hypothesis.kind in ("image-shift", "marks-shift"):
             rows = np.asarray(hypothesis.rows, np.int64)
             indices = sorted({self.obs_rows[int(t)] for t in rows // 2})

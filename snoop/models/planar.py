@@ -191,7 +191,8 @@ class PlanarBlockModel(FunctionalModel):
         return new
 
     def hypotheses(self, x):
-        """Every model with MIN_DEFORMATION_POINTS or more points in the adjustment,
+        """Every model with MIN_DEFORMATION_POINTS or more points in the adjustment (both
+        coordinates),
         deformed beyond its similarity: an affinity e1 (dx = e1 x, dy = -e1 y) and a shear
         e2 (dx = e2 y, dy = e2 x) of its reduced model coordinates, mapped through the
         model's similarity at x. A model of fewer points has too little redundancy of its
@@ -199,8 +200,10 @@ class PlanarBlockModel(FunctionalModel):
         from snoop.problem import Hypothesis
         n = len(self.observations)
         rows_x = self.observation_of_measurement[:, 0]
-        active = np.zeros(len(rows_x), bool)
-        active[rows_x >= 0] = self.observations.active[rows_x[rows_x >= 0]]
+        active = np.zeros(len(rows_x), bool)        # a measured point with both coordinates in
+        has = rows_x >= 0
+        act = self.observations.active
+        active[has] = act[rows_x[has]] & act[rows_x[has] + 1]
         out = []
         for k, mid in enumerate(self.model_ids):
             meas = np.flatnonzero((self.measurement_model == k) & active)

@@ -16,10 +16,9 @@ hypothesis of many parameters must explain correspondingly more.
 
 Cost: b solves per hypothesis. A hypothesis is tested only when its observations
 suggest it and it could win: at least two of its test units have |w| above
-SUSPICIOUS_W, and its proxy ratio sqrt(T~) / critical (T~ the test as if its columns
-were uncorrelated with the rest: the coherent part of its residuals) reaches
-PROXY_MARGIN of the run's largest single ratio; of those, the MAX_TESTED with the
-largest proxy are tested exactly.
+SUSPICIOUS_W, and one of its proxy ratios (:func:`candidates`: the coherent part of its
+residuals, or their sum of squares) reaches PROXY_MARGIN of the run's largest single
+ratio; of those, the MAX_TESTED with the largest coherent proxy are tested exactly.
 Blocks without systematic errors cost almost nothing extra and their results do not
 change (a single blunder's own test beats every group containing it).
 
@@ -32,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 
 from snoop.problem import FunctionalModel, Hypothesis, ParameterTable
@@ -59,6 +59,7 @@ class HypothesisTest:
     _z: np.ndarray = field(repr=False, default=None)      # Qxx A'PC (u x b)
     _atpc: np.ndarray = field(repr=False, default=None)   # A'PC (u x b)
     rivals: list = field(default_factory=list)            # the hypotheses it cannot be told apart from
+    redundancy_number: float = float("nan")   # the share of it the adjustment does not absorb (below)
 
     @property
     def significant(self) -> bool:
@@ -70,11 +71,13 @@ class HypothesisTest:
 
 
 def candidates(hyps: list, result, stats, tests) -> list:
-    """The hypotheses whose observations suggest them (module doc), each with its
-    proxy statistic T~ = sum over its columns c of (c'Pv)^2 / (sum c_i^2 (PQvvP)_ii)
-    / (b sigma0^2): the test as if its columns were uncorrelated with the rest (the
-    coherent part of the residuals: a shift needs residuals of one sign, a whole image
-    of noise scores nothing)."""
+    """The hypotheses whose observations suggest them (module doc), each with two proxy
+    statistics: T~ = sum over its columns c of (c'Pv)^2 / (sum c_i^2 (PQvvP)_ii) / (b
+    sigma0^2), the test as if its columns were uncorrelated with the rest (the coherent
+    part of the residuals: a shift needs residuals of one sign, a whole image of noise
+    scores nothing), and sum w^2 / b over its observations (what it could explain at
+    most if the rest absorbed nothing: a stretch of projection centres whose signs a
+    drift polynomial has mixed). Returns [(hypothesis, T~, sum w^2 / b)]."""
     if not hyps:
         return []
     w = np.nan_to_num(stats.w, nan=0.0)
@@ -99,7 +102,7 @@ def candidates(hyps: list, result, stats, tests) -> list:
         den = np.asarray(c.multiply(c).T @ q).ravel()
         with np.errstate(invalid="ignore", divide="ignore"):
             t = np.where(den > 0, num / den, 0.0)
-        out.append((h, float(t.sum() / (h.dimension * s02))))
+        out.append((h, float(t.sum() / (h.dimension * s02)), float(np.sum(w[rows] ** 2 * act[rows]) / h.dimension)))
     return out
 
 
@@ -114,13 +117,13 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
     levels = CriticalValues(settings.bmethod(), settings.familywise, tests.tested + len(cands))
     f = max(int(result.redundancy), 1)
     ranked_cands = []
-    for h, t_proxy in cands:
+    for h, t_coherent, t_sum in cands:
         b = h.dimension
         crit = levels.critical_w(b) if settings.test == Statistic.W else levels.critical_f(b, max(f - b, 1))
-        proxy = np.sqrt(t_proxy) / crit
-        if proxy > PROXY_MARGIN * max(to_beat, 1.0):
+        proxy = np.sqrt(t_coherent) / crit
+        if np.sqrt(max(t_coherent, t_sum)) / crit > PROXY_MARGIN * max(to_beat, 1.0):
             ranked_cands.append((proxy, h, crit))
-    ranked_cands.sort(key=lambda t: -t[0])
+    ranked_cands.sort(key=lambda t: -t[0])           # the coherent proxy decides which are tested
     out = [_test(h, result, settings, crit) for _, h, crit in ranked_cands[:MAX_TESTED]]
     out.sort(key=lambda t: -t.ratio if np.isfinite(t.ratio) else np.inf)
     return out
@@ -161,8 +164,14 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> Hypot
     stat = _statistic(float(u @ ginv_u), b, result, settings)
     s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
     sigma = s0 * np.sqrt(np.maximum(np.diag(ginv), 0.0))
+    # the analogue of r_i: the smallest generalised eigenvalue of G against C'PC (1: the
+    # adjustment absorbs none of the bias, 0: all of it; its tests lose log10(1/r) digits)
+    try:
+        r_h = float(np.min(np.real(scipy.linalg.eigvals(g, cd.T @ cp))))
+    except (np.linalg.LinAlgError, ValueError):
+        r_h = float("nan")
     return HypothesisTest(h, stat, crit, float(stat / crit) if crit > 0 else np.nan, -ginv_u, sigma, g, cp, z,
-                          atpc)
+                          atpc, redundancy_number=r_h)
 
 
 def best_member(test: HypothesisTest, tests) -> int | None:

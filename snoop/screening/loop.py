@@ -187,7 +187,8 @@ def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord,
     to_beat = candidates[0].ratio if candidates else 0.0
     tested = [t for t in test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused)]
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
-                       "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio} for t in tested]
+                       "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio,
+                       "redundancy_number": t.redundancy_number} for t in tested]
     out = []
     for best, record in zip(tested, rec.hypotheses):
         if not best.significant or (candidates and candidates[0].ratio >= best.ratio):
@@ -230,7 +231,7 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
                        ambiguous_with=[{"kind": "hypothesis", "group": r["kind"], "point": r["label"],
                                         "component": "", "rho": r["rho"]} for r in test.rivals],
                        hypothesis={"type": h.kind, "label": h.label, "parameters": list(h.names), "unit": h.unit,
-                                   "display": list(h.display),
+                                   "display": list(h.display), "redundancy_number": test.redundancy_number,
                                    "accommodated_as": "parameters" if edit is None else edit.label,
                                    "estimate": test.estimate.tolist(), "sigma": test.sigma.tolist(),
                                    "estimate_when_accepted": test.estimate.tolist(),
