@@ -40,8 +40,8 @@ def test_sxb_names_the_offset_of_the_marks_in_image_5():
 def test_camcal_frees_one_corner_of_the_sheet_and_names_the_others_as_rivals():
     """The four control points are fixed at the nominal corners of a sheet that is not
     flat: freeing any one of them explains the twist (their tests cannot be told apart),
-    freeing a second would leave the datum undetermined (refused). Before, the loop
-    removed 20 of the 21 rays of 1004 one by one."""
+    freeing a second would leave the datum undetermined (refused when tried). Before,
+    the loop removed 20 of the 21 rays of 1004 one by one."""
     sr = snoop.screen(_case("dbat-camcal"), ScreenSettings(test="tau", max_eliminations=3))
     first = sr.eliminations[0]
     corners = {"1001", "1002", "1003", "1004"}
@@ -52,5 +52,6 @@ def test_camcal_frees_one_corner_of_the_sheet_and_names_the_others_as_rivals():
     assert set(rivals) == corners - {freed} and min(rivals.values()) > 0.99
     assert sr.cleaned_case.check_components[freed] == {0, 1, 2}
     refused = [why for rec in sr.runs for label, why in rec.refused if "control-point" in label]
-    assert refused and all("undetermined" in why for why in refused)
+    assert all("undetermined" in why for why in refused)
+    assert [e.group for e in sr.kept_out].count("control-point") == 1          # one corner only
     assert not [e for e in sr.kept_out if e.kind == "image-point" and e.point == freed]

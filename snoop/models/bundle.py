@@ -967,50 +967,67 @@ class BundleBlockModel(FunctionalModel):
         self.case = case
         return rows
 
-    def hypotheses(self, x):
-        """A shift (dx, dy) of every image, and of every class of its marks (the reader's
-        mark classes, control points, check points) that is not the whole image; a fixed
-        control point seen in three or more images, freed (tested as a bias on its fixed
-        coordinates, C = df/dX; accommodated as a check point, its coordinates unknowns)."""
-        from snoop.problem import Hypothesis
-        obs = self.observations
-        m = len(self.obs_rows)
-        n = len(obs)
-        out = []
-        if not m:
-            return out
+    def _shift_hypotheses(self, special: dict, n: int) -> list:
+        """The image and marks shifts (see :meth:`hypotheses`); ``special``: the type of
+        every point that is not a new point ("co", "ch")."""
+        from snoop.problem import Hypothesis   # noqa: F811 (the contract's record)
+        cache = self.__dict__.setdefault("_shift_cache", {})
+
+        def shift(ts, kind, label, image):
+            key = (label, tuple(ts))
+            if key not in cache:
+                ts = np.asarray(ts, np.int64)
+                k = len(ts)
+                rows = np.concatenate([2 * ts, 2 * ts + 1])
+                c = sp.csr_matrix((np.ones(2 * k), (rows, np.repeat([0, 1], k))), shape=(n, 2))
+                cache[key] = Hypothesis(kind, label, rows, c, ("dx", "dy"), "m", tuple(self.display_scale), image)
+            return cache[key]
+
         ips = [self.case.image_points[k] for k in self.obs_rows]
         by_image = defaultdict(list)
         for t, ip in enumerate(ips):
             by_image[ip.image].append(t)
-        classes = [ip.mark_class or "" for ip in ips]
-        types = [self.point_type(ip.point) for ip in ips]
-
-        def shift(ts, kind, label, image):
-            ts = np.asarray(ts, np.int64)
-            k = len(ts)
-            rows = np.concatenate([2 * ts, 2 * ts + 1])
-            c = sp.csr_matrix((np.ones(2 * k), (rows, np.repeat([0, 1], k))), shape=(n, 2))
-            return Hypothesis(kind, label, rows, c, ("dx", "dy"), "m", tuple(self.display_scale), image)
-
+        out = []
         for img, ts in by_image.items():
             if len(ts) < 3:
                 continue
             out.append(shift(ts, "image-shift", f"image {img}", img))
             groups = defaultdict(list)
             for t in ts:
-                if classes[t]:
-                    groups[f"{classes[t]} marks"].append(t)
-                if types[t] == "co":
+                ip = ips[t]
+                if ip.mark_class:
+                    groups[f"{ip.mark_class} marks"].append(t)
+                kind = special.get(ip.point)
+                if kind == "co":
                     groups["control points"].append(t)
-                elif types[t] == "ch":
+                elif kind == "ch":
                     groups["check points"].append(t)
             for cls, sub in groups.items():
                 if 2 <= len(sub) < len(ts):
                     out.append(shift(sub, "marks-shift", f"{cls} in image {img}", img))
+        return out
+
+    def hypotheses(self, x):
+        """A shift (dx, dy) of every image, and of every class of its marks (the reader's
+        mark classes, control points, check points) that is not the whole image; a fixed
+        control point seen in three or more images, freed (tested as a bias on its fixed
+        coordinates, C = df/dX; accommodated as a check point, its coordinates unknowns)."""
+        from snoop.problem import Hypothesis
+        n = len(self.observations)
+        if not len(self.obs_rows):
+            return []
+        # the shifts do not depend on x; the classes of the marks only on the points'
+        # types (a control point eliminated becomes a check point): made again when those change
+        if "_special_points" not in self.__dict__:        # control and check points (they stay so)
+            self.__dict__["_special_points"] = [p for p in self.point_ids if self.point_type(p) != "in"]
+        special = tuple((p, self.point_type(p)) for p in self.__dict__["_special_points"])
+        cached = self.__dict__.get("_shifts")
+        if cached is None or cached[0] != special:
+            self.__dict__["_shifts"] = (special, self._shift_hypotheses(dict(special), n))
+        out = list(self.__dict__["_shifts"][1])
         rr, _, x0, _ = self._rotations(x)
         pts = self.full_points(x)
-        for p in self.point_ids:
+        for p in self.__dict__["_special_points"]:
             fixed = [k for k in range(3) if self.point_state[p][k] == "fixed"]
             j = self.point_index[p]
             ts = np.flatnonzero(self._img_point == j)

@@ -16,9 +16,11 @@ hypothesis of many parameters must explain correspondingly more.
 
 Cost: b solves per hypothesis. A hypothesis is tested only when its observations
 suggest it and it could win: at least two of its test units have |w| above
-SUSPICIOUS_W, and one of its proxy ratios (:func:`candidates`: the coherent part of its
+SUSPICIOUS_W, one of its proxy ratios (:func:`candidates`: the coherent part of its
 residuals, or their sum of squares) reaches PROXY_MARGIN of the run's largest single
-ratio; of those, the MAX_TESTED with the largest coherent proxy are tested exactly.
+ratio, and one (the coherent one, or the sum of squares without its largest unit's
+share) reaches PROXY_MARGIN of 1; of those, the MAX_TESTED with the largest coherent
+proxy are tested exactly.
 Blocks without systematic errors cost almost nothing extra and their results do not
 change (a single blunder's own test beats every group containing it).
 
@@ -75,56 +77,122 @@ def candidates(hyps: list, result, stats, tests) -> list:
     statistics: T~ = sum over its columns c of (c'Pv)^2 / (sum c_i^2 (PQvvP)_ii) / (b
     sigma0^2), the test as if its columns were uncorrelated with the rest (the coherent
     part of the residuals: a shift needs residuals of one sign, a whole image of noise
-    scores nothing), and sum w^2 / b over its observations (what it could explain at
-    most if the rest absorbed nothing: a stretch of projection centres whose signs a
-    drift polynomial has mixed). Returns [(hypothesis, T~, sum w^2 / b)]."""
+    scores nothing), and the excess of sum w^2 over its m observations above noise,
+    (sum w^2 - (m - b)) / b (what it could explain if the rest absorbed nothing: a
+    stretch of projection centres whose signs a drift polynomial has mixed), also
+    without its largest unit's share (what it could explain beyond its best single
+    blunder). Returns [(hypothesis, T~, excess, excess beyond the best unit)]."""
     if not hyps:
         return []
     w = np.nan_to_num(stats.w, nan=0.0)
     act = result.active
+    n = len(w)
     if result.test_vector is not None:
         pv, q = result.test_vector, result.test_cofactor
     else:
         pv, q = result.weights * result.v, result.weights * result.redundancy_numbers
     pv = np.where(act, np.nan_to_num(pv), 0.0)
     q = np.where(act, np.nan_to_num(q), 0.0)
-    unit_of = np.full(len(w), -1, np.int64)
+    unit_of = np.full(n, -1, np.int64)
     unit_of[tests._members.flat] = tests._members.group_of_flat
     suspicious = act & (np.abs(w) > SUSPICIOUS_W)
     s02 = result.sigma0_prior ** 2
-    out = []
-    for h in hyps:
-        rows = np.asarray(h.rows, np.int64)
-        if len(np.unique(unit_of[rows[suspicious[rows]]])) < 2:
-            continue
-        c = sp.csc_matrix(h.columns)
-        num = np.asarray(c.T @ pv).ravel() ** 2
-        den = np.asarray(c.multiply(c).T @ q).ravel()
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = np.where(den > 0, num / den, 0.0)
-        out.append((h, float(t.sum() / (h.dimension * s02)), float(np.sum(w[rows] ** 2 * act[rows]) / h.dimension)))
-    return out
+    # all hypotheses at once: their columns side by side (n x sum b), their rows
+    parts = [_triplets(h) for h in hyps]
+    dims = np.array([h.dimension for h in hyps], np.int64)
+    col_start = np.concatenate([[0], np.cumsum(dims)[:-1]])
+    rr = np.concatenate([p[0] for p in parts])
+    cc = np.concatenate([p[1] + off for p, off in zip(parts, col_start)])
+    vv = np.concatenate([p[2] for p in parts])
+    num = np.bincount(cc, weights=vv * pv[rr], minlength=int(dims.sum())) ** 2
+    den = np.bincount(cc, weights=vv * vv * q[rr], minlength=int(dims.sum()))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_col = np.where(den > 0, num / den, 0.0)
+    t_coherent = np.add.reduceat(t_col, col_start) / (dims * s02)
+    mrows = np.concatenate([np.asarray(h.rows, np.int64) for h in hyps])
+    mh = np.repeat(np.arange(len(hyps)), [len(h.rows) for h in hyps])
+    w2 = (w * w * act)[mrows]
+    t_sum = np.bincount(mh, weights=w2, minlength=len(hyps))
+    # ... less its largest unit's share: what it explains beyond its best single blunder
+    units = np.where(unit_of[mrows] >= 0, unit_of[mrows], len(w) + mrows)
+    pair, pair_of = np.unique(mh * (2 * len(w) + 1) + units, return_inverse=True)
+    pair_w2 = np.bincount(pair_of, weights=w2, minlength=len(pair))
+    pair_m = np.bincount(pair_of, weights=act[mrows].astype(float), minlength=len(pair))
+    owner = pair // (2 * len(w) + 1)
+    top = np.full(len(hyps), -1, np.int64)            # the pair (unit) with the largest sum of w^2
+    order = np.lexsort((pair_w2, owner))
+    top[owner[order]] = order
+    best_w2 = np.where(top >= 0, pair_w2[np.maximum(top, 0)], 0.0)
+    best_m = np.where(top >= 0, pair_m[np.maximum(top, 0)], 0.0)
+    m = np.bincount(mh, weights=act[mrows].astype(float), minlength=len(hyps))
+    # the excess over what noise gives its m observations (m - b of them are not explained)
+    excess = np.maximum(t_sum - np.maximum(m - dims, 0), 0.0) / dims
+    beyond = np.maximum(t_sum - best_w2 - np.maximum(m - best_m - dims, 0), 0.0) / dims
+    sus = suspicious[mrows] & (unit_of[mrows] >= 0)
+    pairs = np.unique(np.column_stack([mh[sus], unit_of[mrows[sus]]]), axis=0)
+    n_suspicious = np.bincount(pairs[:, 0], minlength=len(hyps)) if len(pairs) else np.zeros(len(hyps), np.int64)
+    return [(h, float(t_coherent[k]), float(excess[k]), float(beyond[k]))
+            for k, h in enumerate(hyps) if n_suspicious[k] >= 2]
+
+
+def _triplets(h: Hypothesis) -> tuple:
+    """(rows, columns, values) of the hypothesis' C, kept with it (a model hands out the
+    same hypotheses run after run)."""
+    cached = h.__dict__.get("_triplets")
+    if cached is None:
+        coo = sp.coo_matrix(h.columns)
+        cached = h.__dict__["_triplets"] = (coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data)
+    return cached
 
 
 def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_beat: float = 0.0,
-                    skip=frozenset()) -> list:
+                    skip=frozenset(), memo: dict | None = None) -> list:
     """Test the candidate hypotheses of ``model`` in ``result`` that could beat the
     single ratio ``to_beat`` (see the module doc), except those whose key is in
-    ``skip``; HypothesisTest records, largest ratio first."""
+    ``skip``; HypothesisTest records, largest ratio first.
+
+    ``memo`` (kept by the loop from run to run): a hypothesis tested before on the same
+    model is not tested again while its ratio then, plus what the change of its
+    observations' w since can add (sqrt(sum dw^2 / b) / critical), stays below the ratio
+    it must beat: a screening of many blunders does not test the same image shifts in
+    every run."""
+    if memo is not None and memo.get("model") != (id(model), len(model.observations)):
+        memo.clear()
+        memo["model"] = (id(model), len(model.observations))
     cands = candidates([h for h in model.hypotheses(result.x) if h.key not in skip], result, stats, tests)
     if not cands:
         return []
+    w = np.nan_to_num(stats.w, nan=0.0)
     levels = CriticalValues(settings.bmethod(), settings.familywise, tests.tested + len(cands))
     f = max(int(result.redundancy), 1)
     ranked_cands = []
-    for h, t_coherent, t_sum in cands:
+    for h, t_coherent, t_sum, t_beyond in cands:
         b = h.dimension
         crit = levels.critical_w(b) if settings.test == Statistic.W else levels.critical_f(b, max(f - b, 1))
         proxy = np.sqrt(t_coherent) / crit
-        if np.sqrt(max(t_coherent, t_sum)) / crit > PROXY_MARGIN * max(to_beat, 1.0):
+        # it could beat the largest single unit, and could stay significant without its best member
+        if np.sqrt(max(t_coherent, t_sum)) / crit > PROXY_MARGIN * max(to_beat, 1.0) and \
+                np.sqrt(max(t_coherent, t_beyond)) / crit > PROXY_MARGIN:
             ranked_cands.append((proxy, h, crit))
     ranked_cands.sort(key=lambda t: -t[0])           # the coherent proxy decides which are tested
+    need = max(to_beat, 1.0)
+    if memo is not None:
+        kept = []
+        for proxy, h, crit in ranked_cands:
+            seen = memo.get(h.key)
+            rows = np.asarray(h.rows, np.int64)
+            if seen is not None and np.array_equal(seen[2], rows):
+                reach = seen[0] + np.sqrt(np.sum((w[rows] - seen[1]) ** 2) / h.dimension) / crit
+                if reach < need:
+                    continue
+            kept.append((proxy, h, crit))
+        ranked_cands = kept
     out = [_test(h, result, settings, crit) for _, h, crit in ranked_cands[:MAX_TESTED]]
+    if memo is not None:
+        for t in out:
+            if np.isfinite(t.ratio):
+                rows = np.asarray(t.hypothesis.rows, np.int64)
+                memo[t.hypothesis.key] = (t.ratio, w[rows].copy(), rows.copy())
     out.sort(key=lambda t: -t.ratio if np.isfinite(t.ratio) else np.inf)
     return out
 

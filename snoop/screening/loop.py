@@ -98,6 +98,7 @@ class _State:
     runs: list = field(default_factory=list)
     eliminations: list = field(default_factory=list)
     refused_hypotheses: set = field(default_factory=set)   # keys whose accommodation failed
+    hypothesis_memo: dict = field(default_factory=dict)    # hypotheses tested before (test_hypotheses)
 
     @property
     def run(self) -> int:
@@ -137,7 +138,8 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
             break
         candidates = ranked(tests.active_significant())
         elim = None
-        for hypothesis in _winning_hypotheses(engine, tests, settings, rec, candidates, state.refused_hypotheses):
+        for hypothesis in _winning_hypotheses(engine, tests, settings, rec, candidates, state.refused_hypotheses,
+                                              state.hypothesis_memo):
             elim, refusal = _accommodate(engine, hypothesis, rec.run)
             if elim is not None:
                 break
@@ -175,7 +177,7 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
 
 
 def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list,
-                        refused=frozenset()) -> list:
+                        refused=frozenset(), memo: dict | None = None) -> list:
     """The tested hypotheses that explain more than any single unit, best first: ratio
     above 1 and above the largest single ratio, and still significant given a blunder in
     its most suspicious member, and given one in the run's largest unit (each alone,
@@ -185,7 +187,7 @@ def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord,
         return []
     stats = observation_statistics(engine.result, settings.bmethod())
     to_beat = candidates[0].ratio if candidates else 0.0
-    tested = [t for t in test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused)]
+    tested = test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused, memo)
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
                        "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio,
                        "redundancy_number": t.redundancy_number} for t in tested]
