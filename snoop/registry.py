@@ -137,11 +137,13 @@ def adjust_case(case, options: AdjustOptions | None = None) -> tuple[object, Adj
     return model, adjust(model, case.sigma0, options)
 
 
-def screen(case, settings: ScreenSettings | None = None, options: AdjustOptions | None = None) -> ScreeningResult:
-    """Screen ``case`` (a case record or a path) for gross errors."""
+def screen(case, settings: ScreenSettings | None = None, options: AdjustOptions | None = None,
+           progress: Callable | None = None) -> ScreeningResult:
+    """Screen ``case`` (a case record or a path) for gross errors; ``progress``: see
+    :mod:`snoop.screening.progress`."""
     if isinstance(case, (str, Path)):
         case = read_case(case)
-    return screen_loop(case, settings, build_model=build_model, options=options)
+    return screen_loop(case, settings, build_model=build_model, options=options, progress=progress)
 
 
 __all__ = ["ModelPlugin", "ReadOptions", "PLUGINS", "plugin", "read_case", "build_model", "presenter_for",

@@ -29,10 +29,15 @@ Safeguards. Components with redundancy number below ``min_redundancy`` (0.1) are
 tested or eliminated: they are reported as not checkable with their MDB. An elimination
 that would leave part of the block undetermined is refused (and reported). Units whose
 tests cannot be told apart (|rho| >= 0.95) are named in ``ambiguous_with``.
+
+Progress: ``screen(..., progress=callable)`` reports the phases of every adjustment,
+each run's size, sigma0 and largest test, and every elimination as it is made
+(records of :mod:`snoop.screening.progress`); None (the default) reports nothing.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -40,6 +45,7 @@ from snoop.adjust import AdjustOptions
 from snoop.problem import Elimination
 from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
+from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.engine import ExactEngine
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
@@ -48,15 +54,16 @@ from snoop.statistics import UNCONTROLLED, correlation_column, global_test, norm
 
 
 def screen(case, settings: ScreenSettings | None = None, *, build_model,
-           options: AdjustOptions | None = None) -> ScreeningResult:
+           options: AdjustOptions | None = None, progress: Callable | None = None) -> ScreeningResult:
     """Screen ``case`` for gross errors; returns the whole history and the clean result.
 
     ``build_model``: case -> functional model (``snoop.registry.build_model``; the
-    top-level :func:`snoop.screen` passes it for you)."""
+    top-level :func:`snoop.screen` passes it for you). ``progress``: called with the
+    records of :mod:`snoop.screening.progress` as the screening goes on."""
     settings = (settings or ScreenSettings()).validate()
-    engine = ExactEngine(case, build_model, options)
+    engine = ExactEngine(case, watched_build(build_model, progress), options)
     warnings = list(engine.model.warnings)
-    state = _State(engine)
+    state = _State(engine, progress=progress)
     danish_weights = None
     if settings.strategy == Strategy.DANISH:
         # run 1 is the ordinary first adjustment; the reweighting decides its eliminations
@@ -65,6 +72,9 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
         for e in made:
             e.run = 1
         first.eliminated = made
+        state.notify(run_tested(first))
+        for e in made:
+            state.notify(Eliminated(1, e.label, str(e.action)))
         state.runs.append(first)
         state.eliminations.extend(made)
     _loop(state, settings, Strategy.SCHNEIDER if settings.strategy == Strategy.SCHNEIDER else Strategy.ITERATIVE)
@@ -82,10 +92,15 @@ class _State:
     engine: ExactEngine
     runs: list = field(default_factory=list)
     eliminations: list = field(default_factory=list)
+    progress: Callable | None = None
 
     @property
     def run(self) -> int:
         return self.runs[-1].run if self.runs else 0
+
+    def notify(self, event) -> None:
+        if self.progress is not None:
+            self.progress(event)
 
 
 def _run_record(run: int, engine, tests: RunTests, settings: ScreenSettings) -> RunRecord:
@@ -107,12 +122,14 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
     engine = state.engine
     first = True
     while len(state.runs) < settings.max_runs:
+        state.notify(Phase(TEST))
         tests = test_all(engine.model, engine.result, settings)
         rec = _run_record(state.run + 1, engine, tests, settings)
         if first and reinstated:
             rec.reinstated = list(reinstated)
         first = False
         state.runs.append(rec)
+        state.notify(run_tested(rec))
         kept = sum(1 for e in state.eliminations if not e.reinstated)
         limit_left = None if settings.max_eliminations is None else settings.max_eliminations - kept
         if limit_left is not None and limit_left <= 0:
@@ -135,6 +152,7 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
                 rec.refused.append((cand.label(), refusal))
                 continue
             made.append(elim)
+            state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
             if strategy != Strategy.SCHNEIDER:
                 break
         if not made:
@@ -204,6 +222,7 @@ def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
     engine = state.engine
 
     def retest_all():
+        state.notify(Phase(RETEST))
         tests = test_all(engine.model, engine.result, settings, include_inactive=True)
         inactive = tests.inactive()
         return [(e, _find_unit(inactive, e)) for e in state.eliminations if not e.reinstated], tests.alpha
