@@ -7,6 +7,11 @@ screen, present) with the same options, parsed once (:func:`settings_from_args`,
 ``compare`` the comparison with a manual Fehlersuche (its log defaults to
 ``manual.toml`` in the case directory or its parent).
 
+One case is screened here, in this process, with a live line per run on a terminal.
+Several cases (or ``--out``, ``--scheduler``, ``--case-timeout``) are a batch
+(:mod:`snoop.batch`): ``--jobs`` worker processes or a Dask cluster, results written
+as the cases finish, resumable from ``--out``.
+
 Exit codes: 0 done / nothing found, 1 gross errors found and eliminated, 2 bad input
 or a bad option value, 3 adjustment failed, 4 internal error (a bug). Errors are one
 line on stderr, never a traceback (SNOOP_DEBUG=1 shows it for internal errors). With
@@ -17,18 +22,20 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from dataclasses import dataclass
+from contextlib import nullcontext
 from pathlib import Path
 
 from rich.console import Console
 
 from snoop import registry
+from snoop.batch import BatchRequest, discover, run_batch
 from snoop.errors import InputError, SnoopError, UsageError
 from snoop.io.case import DEFAULT_CASE
 from snoop.io.manual import find_manual_log, read_manual_log
 from snoop.output.compare import compare, print_comparison
-from snoop.output.history import print_batch_table, print_screening
-from snoop.output.json import adjust_document, batch_document, screening_document, write_json
+from snoop.output.history import print_screening
+from snoop.output.json import adjust_document, screening_document, write_json
+from snoop.output.progress import RunLine
 from snoop.output.text import adjustment_tables
 from snoop.screening import ScreenSettings, Strategy, Unit
 from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
@@ -87,6 +94,16 @@ def _positive(text):
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{text} is not positive")
+    return value
+
+
+def _jobs(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is not at least 1")
     return value
 
 
@@ -151,15 +168,31 @@ def _add_screening_options(p):
                                                   "several cases: snoop.batch/1 with one result each)")
     p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here in their own format "
                                                       "(several cases: one sub-directory each)")
-    p.add_argument("--report", "--out", dest="report", metavar="DIR",
-                   help=f"write HTML and Markdown reports here, one sub-directory per case "
-                        f"(snoop report: default {DEFAULT_REPORT_DIR}/)")
+    p.add_argument("--report", nargs="?", const=True, metavar="DIR",
+                   help=f"write HTML and Markdown reports, one sub-directory per case: into DIR (snoop report: "
+                        f"default {DEFAULT_REPORT_DIR}/), or with --out into each case's directory there")
     p.add_argument("--manual", metavar="FILE",
                    help="manual Fehlersuche log to compare with (report and compare; compare's default: "
                         "manual.toml in the case directory or its parent)")
     p.add_argument("--worst", type=_count, default=REPORT_WORST, metavar="N",
                    help=f"observations per run in the report's modern listing, worst |w| first (default {REPORT_WORST})")
     p.add_argument("--quiet", action="store_true", help="only the verdict (one case) or the summary table")
+    _add_batch_options(p)
+
+
+def _add_batch_options(p):
+    cores = os.cpu_count() or 1
+    p.add_argument("--out", metavar="DIR",
+                   help="batch results: DIR/<case>/result.json (+ report), batch.jsonl, index.html, summary.md; "
+                        "a second run with the same DIR screens only new or changed cases")
+    p.add_argument("--jobs", type=_jobs, default=cores, metavar="N",
+                   help=f"screen N cases at a time in worker processes (default: the cores, {cores}; "
+                        f"1: one after the other in this process)")
+    p.add_argument("--case-timeout", type=_positive, default=None, metavar="S",
+                   help="record a case that runs longer than S seconds as a time-out and go on")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="screen on a running dask.distributed cluster (tcp://host:8786; extra snoop-qa[dask])")
+    p.add_argument("--force", action="store_true", help="with --out: screen every case again")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -227,77 +260,79 @@ def cmd_adjust(args, console) -> int:
 
 
 # -- screen, report, compare -----------------------------------------------------------
-@dataclass
-class _Job:
-    path: str
-    manual: Path | None
-
-
-def _jobs(args) -> list:
+def _cases(args, exclude) -> tuple[list, list]:
+    """The cases (snoop.batch.CaseRef) and their manual logs (path or None)."""
     if getattr(args, "all", False):
-        return [_Job(c, Path(m) if m else None) for c, m in BUNDLED]
-    paths = args.paths or [str(DEFAULT_CASE)]
-    jobs = []
-    for path in paths:
+        pairs = [(ref, Path(m) if m else None) for c, m in BUNDLED for ref in discover([c])]
+        return [r for r, _ in pairs], [m for _, m in pairs]
+    refs = discover(args.paths or [str(DEFAULT_CASE)], exclude)
+    manuals = []
+    for ref in refs:
         manual = Path(args.manual) if args.manual else None
         if manual is None and args.verb == "compare":
-            manual = find_manual_log(path)
+            manual = find_manual_log(ref.path)
             if manual is None:
-                raise InputError(path, None, "no manual log: give --manual FILE (or put manual.toml in the case "
-                                             "directory or its parent)")
-        jobs.append(_Job(path, manual))
-    return jobs
+                raise InputError(ref.path, None, "no manual log: give --manual FILE (or put manual.toml in the case "
+                                                 "directory or its parent)")
+        manuals.append(manual)
+    return refs, manuals
 
 
-def _output_dir(base: Path, path: str, several: bool) -> Path:
-    return base / Path(path).name if several else base
+def _report_destination(args) -> tuple[bool, str | None]:
+    """(write reports, the directory they go to without --out)."""
+    if args.out:
+        if isinstance(args.report, str):
+            raise UsageError("--report DIR with --out: give --report without DIR, the reports go into each "
+                             "case's directory under --out")
+        return bool(args.report) or args.verb == "report", None
+    if args.report is True:
+        raise UsageError("--report without DIR needs --out DIR")
+    report_dir = args.report or (DEFAULT_REPORT_DIR if args.verb == "report" else None)
+    return report_dir is not None, report_dir
 
 
 def cmd_screening(args, console) -> int:
     """``screen``, ``report`` and ``compare``: read, screen and present every case."""
-    report_dir = args.report or (DEFAULT_REPORT_DIR if args.verb == "report" else None)
-    settings = settings_from_args(args, keep_runs=bool(report_dir) or args.verb == "compare")
+    report, report_dir = _report_destination(args)
+    settings = settings_from_args(args, keep_runs=report or args.verb == "compare")
     read_options = read_options_from_args(args)
-    jobs = _jobs(args)
-    several = len(jobs) > 1
-    rows, documents, codes = [], [], []
-    for job in jobs:
-        try:
-            log = read_manual_log(job.manual) if job.manual else None     # a bad log fails before screening
-            case = registry.read_case(job.path, read_options)
-            sr = registry.screen(case, settings)
-        except SnoopError as exc:
-            if not several:
-                raise
-            console.print(f"[red]{job.path}: {exc}[/red]", highlight=False)
-            rows.append({"path": job.path, "error": str(exc), "exit_code": exc.exit_code})
-            codes.append(exc.exit_code)
-            continue
-        presenter = registry.presenter_for(sr.model_type)
-        if args.verb == "compare":
-            cmp = compare(sr, log, presenter)
-            console.print(f"[bold]{sr.case_name}[/bold] against {job.manual}", highlight=False)
-            print_comparison(cmp, console)
-        elif not args.quiet:
-            print_screening(sr, console)
-        elif not several:
-            console.print(sr.verdict(), highlight=False)
-        documents.append(screening_document(sr, presenter))
-        codes.append(sr.exit_code)
-        rows.append({"path": job.path, "result": sr, "exit_code": sr.exit_code})
-        if args.clean_out:
-            out = registry.write_case(sr.final_case, _output_dir(Path(args.clean_out), job.path, several))
-            console.print(f"cleaned case written to {out}", highlight=False)
-        if report_dir:
-            from snoop.output.html import write_report    # matplotlib: the optional extra "report"
-            page = write_report(sr, Path(report_dir), presenter, manual=log, worst=args.worst)
-            console.print(f"report of {sr.case_name} written to {page}", highlight=False)
-    if several and args.verb == "screen":
-        print_batch_table(rows, console)
+    refs, manuals = _cases(args, [d for d in (args.out, args.clean_out, report_dir) if d])
+    if len(refs) == 1 and not (args.out or args.scheduler or args.case_timeout):
+        return _screen_one(args, console, refs[0].path, manuals[0], settings, read_options, report_dir)
+    return run_batch(BatchRequest(
+        refs, settings, read_options, text="comparison" if args.verb == "compare" else "history",
+        summary=args.verb == "screen", jobs=args.jobs, case_timeout=args.case_timeout, scheduler=args.scheduler,
+        out=Path(args.out) if args.out else None, force=args.force, report=report,
+        report_dir=Path(report_dir) if report_dir else None, worst=args.worst, manuals=manuals,
+        clean_out=Path(args.clean_out) if args.clean_out else None, json=Path(args.json) if args.json else None,
+        quiet=args.quiet), console)
+
+
+def _screen_one(args, console, path, manual, settings, read_options, report_dir) -> int:
+    """One case in this process; errors are raised (one line from main)."""
+    log = read_manual_log(manual) if manual else None     # a bad log fails before screening
+    case = registry.read_case(path, read_options)
+    live = RunLine(console, case.name) if console.is_terminal and not args.quiet else None
+    with live or nullcontext():
+        sr = registry.screen(case, settings, progress=live)
+    presenter = registry.presenter_for(sr.model_type)
+    if args.verb == "compare":
+        console.print(f"[bold]{sr.case_name}[/bold] against {manual}", highlight=False)
+        print_comparison(compare(sr, log, presenter), console)
+    elif not args.quiet:
+        print_screening(sr, console)
+    else:
+        console.print(sr.verdict(), highlight=False)
     if args.json:
-        write_json(documents[0] if not several else
-                   batch_document(documents, [r for r in rows if "error" in r]), args.json)
-    return max(codes) if codes else EXIT_OK
+        write_json(screening_document(sr, presenter), args.json)
+    if args.clean_out:
+        out = registry.write_case(sr.final_case, Path(args.clean_out))
+        console.print(f"cleaned case written to {out}", highlight=False)
+    if report_dir:
+        from snoop.output.html import write_report    # matplotlib: the optional extra "report"
+        page = write_report(sr, Path(report_dir), presenter, manual=log, worst=args.worst)
+        console.print(f"report of {sr.case_name} written to {page}", highlight=False)
+    return sr.exit_code
 
 
 def main(argv=None) -> int:

@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "snoop"
 # bottom to top; a module may import from lower layers and from its own layer
 LAYERS = ["snoop.errors", "snoop.problem", "snoop.geometry", "snoop.solver", "snoop.adjust", "snoop.statistics",
           "snoop.data", "snoop.models", "snoop.io", "snoop.screening", "snoop.synthetic", "snoop.output",
-          "snoop.registry", "snoop.cli", "snoop.__main__"]
+          "snoop.registry", "snoop.batch", "snoop.cli", "snoop.__main__"]
 
 
 def _module_name(path: Path) -> str:

@@ -1,4 +1,5 @@
-"""Terminal output of a screening: the elimination history, re-tests, batch table."""
+"""Terminal output of a screening: the elimination history, re-tests (the summary of
+several cases: :mod:`snoop.output.batch`)."""
 from __future__ import annotations
 
 import io
@@ -115,21 +116,6 @@ def print_screening(sr, console) -> None:
                       f"{w['statistic']:.2f}")
         console.print(t)
     console.print(sr.verdict())
-
-
-def print_batch_table(rows, console) -> None:
-    t = Table(title="screening summary")
-    for col in ("case", "runs", "eliminated", "final sigma0", "global test", "exit"):
-        t.add_column(col)
-    for r in rows:
-        if "error" in r:
-            t.add_row(r["path"], "-", f"[red]{r['error']}[/red]", "-", "-", str(r["exit_code"]))
-            continue
-        sr = r["result"]
-        fin = sr.runs[-1]
-        t.add_row(sr.case_name, str(len(sr.runs)), ", ".join(e.label for e in sr.kept_out) or "none",
-                  f"{fin.sigma0:.4g}", "passed" if fin.global_test["passed"] else "rejected", str(r["exit_code"]))
-    console.print(t)
 
 
 def screening_text(sr, width: int = 140) -> str:

@@ -1,0 +1,108 @@
+"""A case's input files as bytes, so that any process (a local worker, a Dask worker on
+another machine) screens it the same way, and the content key that says whether a case
+was screened before with the same inputs and settings.
+
+A case's inputs are the files of its directory and its sub-directories, except hidden
+ones, sub-directories that hold a ``case.toml`` of their own (other cases) and the
+batch's output directories; files that ``case.toml`` names in ``[files]`` outside of
+these are added. They travel as ``{relative path: bytes}`` below a top directory whose
+name is kept (case names are made of directory names) and are written back into a
+temporary directory where the case is screened (:func:`materialise`).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path, PurePosixPath
+
+from snoop import registry
+from snoop.batch.discover import named_files, skipped
+from snoop.errors import InputError
+from snoop.io.case import CASE_FILE, CaseFile, locate_case
+
+
+def _version() -> str:
+    try:
+        return metadata.version("snoop-qa")
+    except metadata.PackageNotFoundError:        # a source tree that is not installed
+        return "unknown"
+
+
+SNOOP_VERSION = _version()
+
+
+@dataclass(frozen=True)
+class CaseInputs:
+    """The files of one case below a directory called ``top``; ``case_file`` (the
+    case.toml or project file) and the keys of ``files`` are relative POSIX paths;
+    ``origin`` is the top directory as the user named it, for messages."""
+
+    top: str
+    case_file: str
+    files: dict
+    origin: str
+
+    @property
+    def size(self) -> int:
+        return sum(len(b) for b in self.files.values())
+
+
+def _walk(directory: Path, exclude) -> list:
+    out = []
+    for dirpath, dirnames, filenames in os.walk(directory):
+        here = Path(dirpath)
+        dirnames[:] = sorted(d for d in dirnames if not skipped(here / d, exclude)
+                             and not (here / d / CASE_FILE).exists())
+        out += [here / f for f in sorted(filenames) if not f.startswith(".") and (here / f).is_file()]
+    return out
+
+
+def locate(path) -> CaseFile:
+    """The case at ``path`` (InputError naming the file when it is not one)."""
+    return locate_case(path, registry.readable_types(), registry.project_suffixes())
+
+
+def pack(cf: CaseFile, exclude=()) -> CaseInputs:
+    """Read the input files of the located case ``cf`` (see the module doc)."""
+    exclude = {Path(e).resolve() for e in exclude}
+    directory = cf.directory.resolve()
+    files = {p.resolve() for p in _walk(cf.directory, exclude)}
+    if cf.path.name == CASE_FILE:
+        files |= {p for p in named_files(cf.path) if p.is_file()}
+    files.add(cf.path.resolve())
+    base = Path(os.path.commonpath([directory, *files]))
+    origin = str(cf.directory) if base == directory else str(base)
+    data = {}
+    for p in sorted(files):
+        try:
+            data[p.relative_to(base).as_posix()] = p.read_bytes()
+        except OSError as exc:
+            raise InputError(p, None, f"cannot read: {exc.strerror}") from None
+    return CaseInputs(base.name or "root", cf.path.resolve().relative_to(base).as_posix(), data, origin)
+
+
+def materialise(inputs: CaseInputs, into: Path) -> Path:
+    """Write ``inputs`` below ``into/<top>``; returns the case file there."""
+    top = Path(into) / inputs.top
+    for rel, data in inputs.files.items():
+        parts = PurePosixPath(rel).parts
+        if PurePosixPath(rel).is_absolute() or ".." in parts:
+            raise ValueError(f"unsafe path in the case's files: {rel!r}")
+        target = top.joinpath(*parts)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+    return top.joinpath(*PurePosixPath(inputs.case_file).parts)
+
+
+def content_key(inputs: CaseInputs, settings: dict) -> str:
+    """``sha256:...`` of the input files (names and contents), the top directory's name,
+    the settings and snoop's version: equal keys, equal results."""
+    h = hashlib.sha256()
+    head = {"snoop": SNOOP_VERSION, "top": inputs.top, "case_file": inputs.case_file, "settings": settings}
+    h.update(json.dumps(head, sort_keys=True, default=str).encode())
+    for rel in sorted(inputs.files):
+        h.update(rel.encode() + b"\0" + hashlib.sha256(inputs.files[rel]).digest())
+    return "sha256:" + h.hexdigest()

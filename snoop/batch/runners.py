@@ -1,0 +1,305 @@
+"""Where the cases of a batch run: :class:`InProcess` (``--jobs 1``), :class:`LocalPool`
+(``--jobs N``: worker processes on this machine) or :class:`DaskCluster`
+(``--scheduler ADDRESS``). Each runner's :meth:`run` takes the tasks and yields one
+:class:`~snoop.batch.work.CaseOutcome` per task as the cases finish; all of them run
+:func:`snoop.batch.work.run_task`.
+
+Failures stay with their case. A worker process that dies (killed, out of memory) is
+replaced and its case tried once more, then recorded as WORKER_DIED; a case running
+longer than ``case_timeout`` seconds is recorded as TIMEOUT and its worker replaced.
+On Ctrl-C (KeyboardInterrupt in :meth:`run`) the workers are stopped.
+"""
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import queue
+import signal
+import time
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+
+from snoop.batch.work import DONE, EXIT_INTERNAL, TIMEOUT, WORKER_DIED, CaseOutcome, CaseTask, run_task, worker_init
+from snoop.errors import UsageError
+
+BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+POLL = 0.5                 # seconds between looks at the clock while a worker starts
+CONNECT_TIMEOUT = 30       # seconds to reach a Dask scheduler
+STARTED_TOPIC = "snoop-case-started"
+
+
+def timeout_reason(seconds: float) -> str:
+    return f"time-out: still running after {seconds:g} s (--case-timeout); its worker was stopped"
+
+
+def died_reason(attempts: int, dask: bool = False) -> str:
+    tries = "every attempt (Dask's allowed-failures)" if dask else ("both attempts" if attempts > 1 else "its attempt")
+    return f"its worker process died on {tries}: killed, out of memory or crashed"
+
+
+def failed(task: CaseTask, status: str, reason: str, attempts: int = 1, seconds: float = 0.0) -> CaseOutcome:
+    """The outcome of a case that did not come back from its worker."""
+    return CaseOutcome(task.index, status, EXIT_INTERNAL, f"{task.path}: {reason}", attempts=attempts,
+                       seconds=seconds, started=time.time() - seconds if seconds else 0.0)
+
+
+class InProcess:
+    """Every case in this process, one after the other (``--jobs 1``); ``progress``:
+    task -> the screening's progress callback, or None."""
+
+    def __init__(self, progress=None):
+        self.progress = progress
+
+    def run(self, tasks):
+        for task in tasks:
+            yield run_task(task, progress=self.progress(task) if self.progress else None)
+
+
+def _context():
+    """Workers fork from a server process that has imported snoop once (forkserver; it
+    holds no threads, unlike this process), so a new or replaced worker starts at once;
+    spawn where there is no forkserver."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["snoop.batch.work"])
+    return ctx
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """The BLAS variables set to 1 for the processes started inside (the numerical
+    libraries read them when they load: in the fork server, or in a spawned worker)."""
+    saved = {k: os.environ.get(k) for k in BLAS_VARIABLES}
+    os.environ.update({k: "1" for k in BLAS_VARIABLES})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class _Slot:
+    """One worker process: a single-worker ProcessPoolExecutor, so that a worker that
+    dies or is stopped takes only its own case with it."""
+
+    def __init__(self):
+        self.executor = self.future = self.task = None
+        self.ready_at = self.submitted_at = None
+        self.killed = False
+
+    def start(self) -> None:
+        with _one_blas_thread():
+            self.executor = ProcessPoolExecutor(1, mp_context=_context(), initializer=worker_init)
+            self._pid = self.executor.submit(os.getpid)       # spawns the worker now
+        self.ready_at, self.killed = None, False
+        self._pid.add_done_callback(lambda f: setattr(self, "ready_at", time.monotonic()))
+
+    def submit(self, task: CaseTask) -> None:
+        self.task, self.submitted_at = task, time.monotonic()
+        self.future = self.executor.submit(run_task, task, isolated=True)
+
+    def deadline(self, timeout: float | None) -> float | None:
+        """When the running case times out (the clock starts once the worker is up)."""
+        if timeout is None or self.task is None or self.killed:
+            return None
+        if self.ready_at is None:
+            return time.monotonic() + POLL
+        return max(self.ready_at, self.submitted_at) + timeout
+
+    def running_for(self) -> float:
+        """Seconds since the running case started (0 before the worker is up)."""
+        if self.ready_at is None:
+            return 0.0
+        return time.monotonic() - max(self.ready_at, self.submitted_at)
+
+    def kill(self) -> None:
+        """Stop the worker (its case's future fails with BrokenProcessPool)."""
+        self.killed = True
+        with contextlib.suppress(Exception):
+            os.kill(self._pid.result(timeout=5), signal.SIGKILL)
+
+    def restart(self) -> None:
+        self.stop()
+        self.start()
+
+    def stop(self) -> None:
+        if self.executor is None:
+            return
+        if self.task is not None and not self.future.done():
+            self.kill()
+        self.executor.shutdown(wait=True, cancel_futures=True)
+        self.executor = self.future = self.task = None
+
+
+class LocalPool:
+    """``jobs`` worker processes on this machine (see the module doc)."""
+
+    def __init__(self, jobs: int, case_timeout: float | None = None):
+        self.jobs, self.case_timeout = jobs, case_timeout
+
+    def run(self, tasks):
+        todo = deque(tasks)
+        slots = [_Slot() for _ in range(min(self.jobs, len(todo)))]
+        running = {}
+        try:
+            for slot in slots:
+                slot.start()
+            while todo or running:
+                for slot in slots:
+                    if slot.task is None and todo:
+                        slot.submit(todo.popleft())
+                        running[slot.future] = slot
+                deadlines = [d for d in (s.deadline(self.case_timeout) for s in running.values()) if d is not None]
+                wait_for = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
+                done, _ = wait(list(running), timeout=wait_for, return_when=FIRST_COMPLETED)
+                for future in done:
+                    slot = running.pop(future)
+                    outcome = self._collect(slot, todo)
+                    if outcome is not None:
+                        yield outcome
+                now = time.monotonic()
+                for slot in running.values():
+                    d = slot.deadline(self.case_timeout)
+                    if d is not None and slot.ready_at is not None and d <= now:
+                        slot.kill()
+        finally:
+            for slot in slots:
+                slot.stop()
+
+    def _collect(self, slot: _Slot, todo: deque) -> CaseOutcome | None:
+        """The outcome of the slot's finished case, or None when it is tried again."""
+        task, future = slot.task, slot.future
+        slot.task = None
+        try:
+            return future.result()
+        except BrokenProcessPool:
+            killed, seconds = slot.killed, slot.running_for()
+            slot.restart()
+            if killed:
+                return failed(task, TIMEOUT, timeout_reason(self.case_timeout), task.attempt, seconds)
+            if task.attempt == 1:
+                task.attempt = 2
+                todo.appendleft(task)
+                return None
+            return failed(task, WORKER_DIED, died_reason(task.attempt), task.attempt, seconds)
+        except Exception as exc:       # the outcome did not come back (a bug)
+            return failed(task, DONE, f"internal error: {type(exc).__name__}: {exc}")
+
+
+def _dask_task(task: CaseTask) -> CaseOutcome:
+    """What a Dask worker runs: says when the case starts (for the time-out), screens it."""
+    from distributed import get_worker
+    worker = get_worker()
+    worker.log_event(STARTED_TOPIC, {"index": task.index, "key": task.key, "worker": worker.address})
+    return run_task(task, isolated=True, worker=worker.address)
+
+
+class DaskCluster:
+    """The cases as tasks of an existing ``dask.distributed`` cluster (``Client(address)``).
+
+    The scheduler itself retries a case whose worker died (its ``allowed-failures``,
+    default 3), then the case is recorded as WORKER_DIED. The time-out clock of a case
+    starts when a worker begins it (the task says so, topic STARTED_TOPIC) and stops
+    when that worker is gone; a case over its time-out is recorded as TIMEOUT,
+    cancelled, and its worker restarted (Dask cannot stop a running task otherwise)."""
+
+    def __init__(self, address: str, case_timeout: float | None = None):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise UsageError("--scheduler needs dask.distributed: pip install 'snoop-qa[dask]'") from None
+        try:
+            self.client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UsageError(f"--scheduler {address}: cannot connect ({exc})") from None
+        self.case_timeout = case_timeout
+        self.running = {}                # task index -> (time.monotonic() of its start, worker address)
+        self.attempts = {}               # task index -> how often a worker began it
+
+    def _started(self, event) -> None:
+        _, msg = event
+        self.running[msg["index"]] = (time.monotonic(), msg["worker"])
+        self.attempts[msg["index"]] = self.attempts.get(msg["index"], 0) + 1
+
+    def run(self, tasks):
+        from distributed.client import FutureCancelledError
+        from distributed.scheduler import KilledWorker
+
+        self.client.subscribe_topic(STARTED_TOPIC, self._started)
+        finished = queue.Queue()
+        futures = {}
+        for t in tasks:
+            f = self.client.submit(_dask_task, t, key=f"snoop-case-{t.index}-{t.key[7:23]}", pure=False)
+            futures[f] = t
+            f.add_done_callback(finished.put)
+        pending = set(futures)
+        try:
+            while pending:
+                try:
+                    f = finished.get(timeout=self._next_deadline(pending, futures))
+                except queue.Empty:
+                    f = None
+                if f in pending:
+                    pending.discard(f)
+                    task = futures[f]
+                    attempts = max(1, self.attempts.get(task.index, 0))
+                    try:
+                        outcome = f.result()
+                        outcome.attempts = attempts
+                    except KilledWorker:
+                        outcome = failed(task, WORKER_DIED, died_reason(attempts, dask=True), attempts)
+                    except FutureCancelledError:
+                        continue
+                    except Exception as exc:   # the outcome did not come back (a bug)
+                        outcome = failed(task, DONE, f"internal error: {type(exc).__name__}: {exc}")
+                    yield outcome
+                for f in self._overdue(pending, futures):
+                    pending.discard(f)
+                    yield self._stop(f, futures[f])
+        finally:
+            if pending:
+                self.client.cancel(list(pending), force=True)
+            self.client.unsubscribe_topic(STARTED_TOPIC)
+
+    def _next_deadline(self, pending, futures) -> float:
+        """Seconds until the first running case times out (at most POLL)."""
+        ends = [self.running[futures[f].index][0] + self.case_timeout for f in pending
+                if self.case_timeout is not None and futures[f].index in self.running]
+        return min([POLL] + [max(0.01, e - time.monotonic()) for e in ends])
+
+    def _overdue(self, pending, futures) -> list:
+        """The futures past their time-out; a case whose worker no longer runs it (it
+        died, the scheduler gives the case to another) stops its clock instead."""
+        if self.case_timeout is None:
+            return []
+        now = time.monotonic()
+        late = [f for f in pending if futures[f].index in self.running
+                and now - self.running[futures[f].index][0] > self.case_timeout]
+        if not late:
+            return []
+        where = {key: w for w, keys in self.client.processing().items() for key in keys}
+        out = []
+        for f in late:
+            if where.get(f.key) == self.running[futures[f].index][1]:
+                out.append(f)
+            else:
+                self.running.pop(futures[f].index, None)
+        return out
+
+    def _stop(self, future, task) -> CaseOutcome:
+        """Record ``task`` as timed out, cancel it and restart its worker."""
+        start, worker = self.running.pop(task.index)
+        seconds = time.monotonic() - start
+        self.client.cancel([future], force=True)
+        with contextlib.suppress(Exception):
+            self.client.restart_workers([worker], timeout=60)
+        return failed(task, TIMEOUT, timeout_reason(self.case_timeout), self.attempts.get(task.index, 1), seconds)
+
+    def close(self) -> None:
+        self.client.close()
