@@ -319,7 +319,10 @@ def dask_run(tree, hooks_env, tmp_path_factory):
                                                             "pip install -e '.[test]' (or '.[dask]')")
     import dask
     out = tmp_path_factory.mktemp("dask") / "out"
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+    # retry a case once; a worker holds only the case it runs, so a dying or restarted
+    # worker cannot take a waiting case with it
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                          "distributed.scheduler.worker-saturation": 1.0}):
         with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                       dashboard_address=None) as cluster:
             code = _screen(tree, out, "--scheduler", cluster.scheduler_address, "--case-timeout", str(TIMEOUT))

@@ -27,6 +27,7 @@ from snoop.errors import UsageError
 BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 POLL = 0.5                 # seconds between looks at the clock while a worker starts
 CONNECT_TIMEOUT = 30       # seconds to reach a Dask scheduler
+GATHER_TIMEOUT = 30        # seconds to fetch a finished case's outcome from its Dask worker
 STARTED_TOPIC = "snoop-case-started"
 
 
@@ -196,7 +197,7 @@ def _dask_task(task: CaseTask) -> CaseOutcome:
     """What a Dask worker runs: says when the case starts (for the time-out), screens it."""
     from distributed import get_worker
     worker = get_worker()
-    worker.log_event(STARTED_TOPIC, {"index": task.index, "key": task.key, "worker": worker.address})
+    worker.log_event(STARTED_TOPIC, {"task": worker.get_current_task(), "worker": worker.address})
     return run_task(task, isolated=True, worker=worker.address)
 
 
@@ -219,18 +220,15 @@ class DaskCluster:
         except (OSError, TimeoutError, ValueError) as exc:
             raise UsageError(f"--scheduler {address}: cannot connect ({exc})") from None
         self.case_timeout = case_timeout
-        self.running = {}                # task index -> (time.monotonic() of its start, worker address)
-        self.attempts = {}               # task index -> how often a worker began it
+        self.running = {}                # Dask key -> (time.monotonic() of its start, worker address)
+        self.attempts = {}               # Dask key -> how often a worker began it (at least)
 
     def _started(self, event) -> None:
         _, msg = event
-        self.running[msg["index"]] = (time.monotonic(), msg["worker"])
-        self.attempts[msg["index"]] = self.attempts.get(msg["index"], 0) + 1
+        self.running[msg["task"]] = (time.monotonic(), msg["worker"])
+        self.attempts[msg["task"]] = self.attempts.get(msg["task"], 0) + 1
 
     def run(self, tasks):
-        from distributed.client import FutureCancelledError
-        from distributed.scheduler import KilledWorker
-
         self.client.subscribe_topic(STARTED_TOPIC, self._started)
         finished = queue.Queue()
         futures = {}
@@ -242,24 +240,16 @@ class DaskCluster:
         try:
             while pending:
                 try:
-                    f = finished.get(timeout=self._next_deadline(pending, futures))
+                    f = finished.get(timeout=self._next_deadline(pending))
                 except queue.Empty:
                     f = None
                 if f in pending:
-                    pending.discard(f)
-                    task = futures[f]
-                    attempts = max(1, self.attempts.get(task.index, 0))
-                    try:
-                        outcome = f.result()
-                        outcome.attempts = attempts
-                    except KilledWorker:
-                        outcome = failed(task, WORKER_DIED, died_reason(attempts, dask=True), attempts)
-                    except FutureCancelledError:
-                        continue
-                    except Exception as exc:   # the outcome did not come back (a bug)
-                        outcome = failed(task, DONE, f"internal error: {type(exc).__name__}: {exc}")
-                    yield outcome
-                for f in self._overdue(pending, futures):
+                    outcome = self._collect(f, futures[f], finished)
+                    if outcome is not None:
+                        pending.discard(f)
+                        f.release()            # a worker that dies later takes nothing of ours with it
+                        yield outcome
+                for f in self._overdue(pending):
                     pending.discard(f)
                     yield self._stop(f, futures[f])
         finally:
@@ -267,39 +257,67 @@ class DaskCluster:
                 self.client.cancel(list(pending), force=True)
             self.client.unsubscribe_topic(STARTED_TOPIC)
 
-    def _next_deadline(self, pending, futures) -> float:
+    def _collect(self, f, task: CaseTask, finished: queue.Queue) -> CaseOutcome | None:
+        """The outcome of the finished future ``f``; None when its result was lost with
+        its worker before it reached us (Dask computes it again; ``f`` comes back)."""
+        from distributed.client import FutureCancelledError
+        from distributed.scheduler import KilledWorker
+
+        attempts = max(1, self.attempts.get(f.key, 0))
+        try:
+            outcome = f.result(timeout=GATHER_TIMEOUT)
+        except TimeoutError:
+            f.add_done_callback(finished.put)
+            return None
+        except KilledWorker:
+            return failed(task, WORKER_DIED, died_reason(attempts, dask=True), attempts)
+        except FutureCancelledError:
+            return failed(task, DONE, "internal error: its Dask task was cancelled")
+        except Exception as exc:   # the outcome did not come back (a bug)
+            return failed(task, DONE, f"internal error: {type(exc).__name__}: {exc}")
+        outcome.attempts = attempts
+        return outcome
+
+    def _next_deadline(self, pending) -> float:
         """Seconds until the first running case times out (at most POLL)."""
-        ends = [self.running[futures[f].index][0] + self.case_timeout for f in pending
-                if self.case_timeout is not None and futures[f].index in self.running]
+        ends = [self.running[f.key][0] + self.case_timeout for f in pending
+                if self.case_timeout is not None and f.key in self.running]
         return min([POLL] + [max(0.01, e - time.monotonic()) for e in ends])
 
-    def _overdue(self, pending, futures) -> list:
+    def _overdue(self, pending) -> list:
         """The futures past their time-out; a case whose worker no longer runs it (it
         died, the scheduler gives the case to another) stops its clock instead."""
         if self.case_timeout is None:
             return []
         now = time.monotonic()
-        late = [f for f in pending if futures[f].index in self.running
-                and now - self.running[futures[f].index][0] > self.case_timeout]
+        late = [f for f in pending if f.key in self.running and now - self.running[f.key][0] > self.case_timeout]
         if not late:
             return []
         where = {key: w for w, keys in self.client.processing().items() for key in keys}
         out = []
         for f in late:
-            if where.get(f.key) == self.running[futures[f].index][1]:
+            if where.get(f.key) == self.running[f.key][1]:
                 out.append(f)
             else:
-                self.running.pop(futures[f].index, None)
+                self.running.pop(f.key, None)
         return out
 
     def _stop(self, future, task) -> CaseOutcome:
         """Record ``task`` as timed out, cancel it and restart its worker."""
-        start, worker = self.running.pop(task.index)
+        start, worker = self.running.pop(future.key)
         seconds = time.monotonic() - start
         self.client.cancel([future], force=True)
+        self._restart(worker)
+        return failed(task, TIMEOUT, timeout_reason(self.case_timeout), self.attempts.get(future.key, 1), seconds)
+
+    def _restart(self, worker: str) -> None:
+        """Restart ``worker`` through its nanny, without waiting for it to come back
+        (Client.restart_workers waits until the cluster has as many workers as before,
+        which it may not have while other workers are restarting)."""
         with contextlib.suppress(Exception):
-            self.client.restart_workers([worker], timeout=60)
-        return failed(task, TIMEOUT, timeout_reason(self.case_timeout), self.attempts.get(task.index, 1), seconds)
+            self.client.sync(self.client.scheduler.restart_workers, workers=[worker], timeout=30,
+                             wait_for_workers=False, on_error="return",
+                             stimulus_id=f"snoop-case-timeout-{time.time()}")
 
     def close(self) -> None:
         self.client.close()
