@@ -8,6 +8,6 @@ cd "$(dirname "$0")/.." || exit 2
 if [ -z "$SNOOP" ]; then
     if [ -x .venv/bin/snoop ]; then SNOOP=.venv/bin/snoop; else SNOOP=snoop; fi
 fi
-$SNOOP report --all --out reports --quiet
+$SNOOP report --all --report reports --quiet
 code=$?
 [ "$code" -le 1 ] || exit "$code"

@@ -90,7 +90,7 @@ class _Slot:
     dies or is stopped takes only its own case with it."""
 
     def __init__(self):
-        self.executor = self.future = self.task = None
+        self.executor = self.future = self.task = self._pid = None
         self.ready_at = self.submitted_at = None
         self.killed = False
 
