@@ -257,7 +257,12 @@ def test_batch_options_are_checked(tree, tmp_path, capsys, monkeypatch):
     assert "holds the input case" in err and "Traceback" not in err
     monkeypatch.setattr(runners, "CONNECT_TIMEOUT", 1)
     assert main(["screen", case, "--scheduler", "tcp://127.0.0.1:9"]) == 2
-    assert capsys.readouterr().err.count("\n") == 1
+    assert main(["screen", case, "--scheduler", "nonsense"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "cannot connect" in err and "not an address" in err
+    monkeypatch.setitem(sys.modules, "distributed", None)          # dask not installed
+    assert main(["screen", case, "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "pip install 'snoop-qa[dask]'" in capsys.readouterr().err
 
 
 def test_several_cases_json_and_clean_out(tree, tmp_path):

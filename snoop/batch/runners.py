@@ -213,8 +213,15 @@ class DaskCluster:
     def __init__(self, address: str, case_timeout: float | None = None):
         try:
             from distributed import Client
+            from distributed.comm.addressing import parse_address, parse_host_port
         except ImportError:
             raise UsageError("--scheduler needs dask.distributed: pip install 'snoop-qa[dask]'") from None
+        try:       # before Client: a half-made Client hangs at exit
+            scheme, where = parse_address(address, strict=False)
+            if scheme in ("tcp", "tls"):
+                parse_host_port(where)
+        except ValueError as exc:
+            raise UsageError(f"--scheduler {address}: not an address of a scheduler ({exc})") from None
         try:
             self.client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
