@@ -157,10 +157,10 @@ def index_html(records: list, meta: dict) -> str:
             text, sort = cells[name]
             attr = f' data-sort="{e(json.dumps(sort))}"' if numeric and sort is not None else ""
             klass = "num" if numeric else name
-            if name == "case" and _links(rec):
-                content = f'<a href="{e(_links(rec)[0][1])}">{e(text)}</a><br><small>{e(rec.get("path", ""))}</small>'
-            elif name == "case":
-                content = f'{e(text)}<br><small>{e(rec.get("path", ""))}</small>'
+            if name == "case":
+                content = f'<a href="{e(_links(rec)[0][1])}">{e(text)}</a>' if _links(rec) else e(text)
+                if rec.get("case"):                          # the name; the path below it
+                    content += f'<br><small>{e(rec.get("path", ""))}</small>'
             elif name == "files":
                 content = " ".join(f'<a href="{e(href)}">{e(label)}</a>' for label, href in _links(rec))
             elif name == "eliminations" and rec.get("eliminated"):
