@@ -45,8 +45,8 @@ from snoop.adjust import AdjustOptions
 from snoop.problem import Elimination
 from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
-from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.engine import ExactEngine
+from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
