@@ -1,7 +1,7 @@
 """Benchmark: screening 40 mixed cases one after the other, with two worker processes,
 and on a local Dask cluster; the per-case overhead of the worker paths.
 
-    python benchmarks/batch.py [--cases 40] [--keep DIR]
+    python benchmarks/batch.py [--cases 40] [--rounds 2] [--keep DIR]
 
 The cases: planar blocks of 300 to 800 models with 3 to 6 blunders (PAT-M 4) and
 aerial DGAP blocks of 72 to 180 images, written into a temporary directory. Each way
@@ -10,9 +10,10 @@ start of the command and of its workers); the results must be byte-identical. Th
 overhead per case is the wall time of many tiny cases on one worker minus the time
 the worker spent in them, divided by their number.
 
-Two processes get at most what the machine gives them: the benchmark first measures how
-much faster two CPU-bound processes get through the same work than one (on a shared or
-loaded machine far less than 2x) and prints the load average.
+Two processes get at most what the machine gives them: before every round the
+benchmark measures how much faster two CPU-bound processes get through the same work
+than one (on a shared or loaded machine far less than 2x) and prints the load average.
+The three ways take turns, ``--rounds`` times; the best time of each way counts.
 """
 from __future__ import annotations
 
@@ -103,29 +104,34 @@ def overhead(runner, tasks: list) -> float:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=40)
+    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--keep", help="write the cases and outputs here instead of a temporary directory")
     args = ap.parse_args(argv)
     from distributed import LocalCluster
 
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; two processes do "
-          f"{capacity():.2f}x the work of one")
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(args.keep or tmp)
         cases = root / "cases"
         make_cases(cases, args.cases)
         print(f"{args.cases} cases in {cases}")
-        serial = screen(cases, root / "serial", "--jobs", "1")
-        print(f"serial (--jobs 1):        {serial:6.1f} s")
-        pool = screen(cases, root / "pool", "--jobs", "2")
-        print(f"--jobs 2:                 {pool:6.1f} s   ({serial / pool:.2f}x)")
+        best = {"serial": [], "pool": [], "dask": []}
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-            dask = screen(cases, root / "dask", "--scheduler", cluster.scheduler_address)
+            for k in range(args.rounds):
+                print(f"round {k + 1}: load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; two "
+                      f"processes do {capacity():.2f}x the work of one")
+                best["serial"].append(screen(cases, root / "serial", "--jobs", "1", "--force"))
+                best["pool"].append(screen(cases, root / "pool", "--jobs", "2", "--force"))
+                best["dask"].append(screen(cases, root / "dask", "--scheduler", cluster.scheduler_address, "--force"))
+                print("  " + ", ".join(f"{way} {t[-1]:.1f} s" for way, t in best.items()))
+        serial, pool, dask = (min(best[w]) for w in ("serial", "pool", "dask"))
+        print(f"serial (--jobs 1):        {serial:6.1f} s")
+        print(f"--jobs 2:                 {pool:6.1f} s   ({serial / pool:.2f}x)")
         print(f"Dask, 2 workers:          {dask:6.1f} s   ({serial / dask:.2f}x)")
         ref = results(root / "serial")
         same = all(results(root / way) == ref for way in ("pool", "dask"))
         print(f"result.json byte-identical in all three: {same} ({len(ref)} cases)")
-        lines = [json.loads(t) for t in (root / "serial" / "batch.jsonl").read_text().splitlines()]
-        print(f"worker time of the cases: {sum(r['seconds'] for r in lines):.1f} s "
+        lines = [json.loads(t) for t in (root / "serial" / "batch.jsonl").read_text().splitlines()][-args.cases:]
+        print(f"worker time of the cases (last serial run): {sum(r['seconds'] for r in lines):.1f} s "
               f"(largest {max(r['seconds'] for r in lines):.2f} s)")
 
         tasks = tiny_tasks(root / "tiny", 41)
