@@ -290,9 +290,10 @@ verdict = "clean"
 """)
     rep = tmp_path / "rep"
     assert main(["report", str(path), "--out", str(rep), "--manual", str(manual)]) == 1
-    page = (rep / "planted" / "index.html").read_text()
+    here = rep / f"{tmp_path.name}-planted"    # a project file's directory under --out: <dir>-<stem>
+    page = (here / "index.html").read_text()
     assert "distance 1-422" in page and "Network plot" in page
-    assert (rep / "planted" / "overview-run1.png").stat().st_size > 10_000
+    assert (here / "overview-run1.png").stat().st_size > 10_000
     assert main(["compare", str(path), "--manual", str(manual), "--json", str(tmp_path / "c.json")]) == 1
     from snoop.io.manual import read_manual_log
     from snoop.output.compare import compare
