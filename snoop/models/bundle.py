@@ -35,6 +35,7 @@ Points without approximations are intersected from the approximate EOs; with
 from __future__ import annotations
 
 from collections import defaultdict
+from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -1096,51 +1097,68 @@ class BundleBlockModel(FunctionalModel):
         self.case = case
         return rows
 
-    def hypotheses(self, x):
-        """A shift (dx, dy) of every image, and of every class of its marks (the reader's
-        mark classes, control points, check points) that is not the whole image; a fixed
-        control point seen in three or more images, freed (tested as a bias on its fixed
-        coordinates, C = df/dX; accommodated as a check point, its coordinates unknowns)."""
-        from snoop.problem import Hypothesis
-        obs = self.observations
-        m = len(self.obs_rows)
-        n = len(obs)
-        out = []
-        if not m:
-            return out
+    def _shift_hypotheses(self, special: dict, n: int) -> list:
+        """The image and marks shifts (see :meth:`hypotheses`); ``special``: the type of
+        every point that is not a new point ("co", "ch")."""
+        from snoop.problem import Hypothesis   # noqa: F811 (the contract's record)
+        cache = self.__dict__.setdefault("_shift_cache", {})
+
+        def shift(ts, kind, label, image):
+            key = (label, tuple(ts))
+            if key not in cache:
+                ts = np.asarray(ts, np.int64)
+                k = len(ts)
+                rows = np.concatenate([2 * ts, 2 * ts + 1])
+                c = sp.csr_matrix((np.ones(2 * k), (rows, np.repeat([0, 1], k))), shape=(n, 2))
+                cache[key] = Hypothesis(kind, label, rows, c, ("dx", "dy"), "m", tuple(self.display_scale), image)
+            return cache[key]
+
         ips = [self.case.image_points[k] for k in self.obs_rows]
         by_image = defaultdict(list)
         for t, ip in enumerate(ips):
             by_image[ip.image].append(t)
-        classes = [ip.mark_class or "" for ip in ips]
-        types = [self.point_type(ip.point) for ip in ips]
-
-        def shift(ts, kind, label, image):
-            ts = np.asarray(ts, np.int64)
-            k = len(ts)
-            rows = np.concatenate([2 * ts, 2 * ts + 1])
-            c = sp.csr_matrix((np.ones(2 * k), (rows, np.repeat([0, 1], k))), shape=(n, 2))
-            return Hypothesis(kind, label, rows, c, ("dx", "dy"), "m", tuple(self.display_scale), image)
-
+        out = []
         for img, ts in by_image.items():
             if len(ts) < 3:
                 continue
             out.append(shift(ts, "image-shift", f"image {img}", img))
             groups = defaultdict(list)
             for t in ts:
-                if classes[t]:
-                    groups[f"{classes[t]} marks"].append(t)
-                if types[t] == "co":
+                ip = ips[t]
+                if ip.mark_class:
+                    groups[f"{ip.mark_class} marks"].append(t)
+                kind = special.get(ip.point)
+                if kind == "co":
                     groups["control points"].append(t)
-                elif types[t] == "ch":
+                elif kind == "ch":
                     groups["check points"].append(t)
             for cls, sub in groups.items():
                 if 2 <= len(sub) < len(ts):
                     out.append(shift(sub, "marks-shift", f"{cls} in image {img}", img))
+        return out
+
+    def hypotheses(self, x):
+        """A shift (dx, dy) of every image, and of every class of its marks (the reader's
+        mark classes, control points, check points) that is not the whole image; a fixed
+        control point seen in three or more images, freed (tested as a bias on its fixed
+        coordinates, C = df/dX; accommodated as a check point, its coordinates unknowns)."""
+        from snoop.problem import Hypothesis
+        n = len(self.observations)
+        if not len(self.obs_rows):
+            return []
+        # the shifts do not depend on x; the classes of the marks only on the points'
+        # types (a control point eliminated becomes a check point): made again when those change
+        if "_special_points" not in self.__dict__:        # control and check points (they stay so)
+            self.__dict__["_special_points"] = [p for p in self.point_ids if self.point_type(p) != "in"]
+        special = tuple((p, self.point_type(p)) for p in self.__dict__["_special_points"])
+        cached = self.__dict__.get("_shifts")
+        if cached is None or cached[0] != special:
+            self.__dict__["_shifts"] = (special, self._shift_hypotheses(dict(special), n))
+        out = list(self.__dict__["_shifts"][1])
         rr, _, x0, _ = self._rotations(x)
         pts = self.full_points(x)
         c_row = self._row_c(self.full_aps(x) if self.ap_sets else [])    # a Brown set's dc included
-        for p in self.point_ids:
+        for p in self.__dict__["_special_points"]:
             fixed = [k for k in range(3) if self.point_state[p][k] == "fixed"]
             j = self.point_index[p]
             ts = np.flatnonzero(self._img_point == j)
@@ -1164,6 +1182,58 @@ class BundleBlockModel(FunctionalModel):
                                   tuple("XYZ"[k] for k in fixed), "m", tuple(self.display_scales[BundleKind.CONTROL]),
                                   p, Elimination(kind=BundleKind.CONTROL, group="control", point=p,
                                                  component="".join("XYZ"[k] for k in fixed), action=Action.WEIGHT_0)))
+        return out + self._time_tag_hypotheses()
+
+    def _time_tag_hypotheses(self) -> list:
+        """Wrong time tags of a stretch of images (a clock jump): their GNSS projection
+        centres were taken from the trajectory at t + dt, so the observed centres are off
+        by v dt (v the flight velocity, from the observed centres over their times). One
+        parameter dt (s) per stretch: the images of a strip (a position correction, else
+        a run of exposures without a gap of more than three times the median interval)
+        from one image to the strip's end, and (without corrections, where a shift of the
+        whole strip is not absorbed by the drift's a0) from its start to one image, two
+        images or more. The drift polynomials' own change a1 dt is left out (mm/s
+        against tens of m/s)."""
+        from snoop.problem import Hypothesis
+        obs = self.observations
+        n = len(obs)
+        pc = {}
+        for s in self.station_ids:
+            rows = [self.checkable_rows.get(("eo", s, self.eo_names[s][k])) for k in range(3)]
+            if all(r is not None for r in rows) and obs.kind[rows[0]] == BundleKind.PROJECTION_CENTRE \
+                    and obs.active[rows].all() and self.stations[s].time is not None:
+                pc[s] = np.asarray(rows, np.int64)
+        if len(pc) < 4:
+            return []
+        strips = []
+        position = [c for c in self.corrections if c.record.kind == "position"]
+        if position:
+            for cor in position:
+                strips.append((cor.record.id, [self.station_ids[j] for j in cor.stations if self.station_ids[j] in pc]))
+        else:
+            order = sorted(pc, key=lambda s: self.stations[s].time)
+            t = np.array([self.stations[s].time for s in order])
+            gaps = np.diff(t)
+            cut = np.flatnonzero(gaps > 3 * np.median(gaps)) + 1 if len(gaps) else []
+            for k, part in enumerate(np.split(np.array(order, dtype=object), cut)):
+                strips.append((str(k + 1), list(part)))
+        out = []
+        for strip, ids in strips:
+            ids = sorted(ids, key=lambda s: self.stations[s].time)
+            if len(ids) < 4:
+                continue
+            t = np.array([self.stations[s].time for s in ids])
+            xo = np.array([self.stations[s].X0 for s in ids])
+            v = np.gradient(xo, t, axis=0)                   # m/s at every exposure
+            stretches = [(k, len(ids)) for k in range(1, len(ids) - 1)]
+            if not position:
+                stretches += [(0, k) for k in range(2, len(ids))] + [(0, len(ids))]
+            for a, b in stretches:
+                rows = np.concatenate([pc[s] for s in ids[a:b]])
+                c = sp.csr_matrix((v[a:b].ravel(), (rows, np.zeros(len(rows), np.int64))), shape=(n, 1))
+                first, last = self.station_image.get(ids[a], ids[a]), self.station_image.get(ids[b - 1], ids[b - 1])
+                out.append(Hypothesis("time-tag", f"time tags of images {first} to {last}", rows, c, ("dt",), "s",
+                                      (1000.0, "ms"), f"{strip}:{a}:{b}"))
         return out
 
     def variance_groups(self):
@@ -1178,7 +1248,22 @@ class BundleBlockModel(FunctionalModel):
 
     def corrected_case(self, case, hypothesis, estimate):
         """Shifts: the member image points corrected by the estimated offset; a freed
-        control point: a check point."""
+        control point: a check point; wrong time tags: the stretch's observed projection
+        centres moved back by v dt."""
+        if hypothesis.kind == "time-tag":
+            stations = dict(case.stations)
+            col = sp.csc_matrix(hypothesis.columns)
+            rows = np.asarray(hypothesis.rows, np.int64)
+            by_station = {}
+            for r in rows:
+                s = self.observations.point[r]
+                by_station.setdefault(s, []).append(r)
+            dense = col[:, 0].toarray().ravel()
+            for s, rr in by_station.items():
+                st = stations[s]
+                shift = np.array([dense[r] for r in rr]) * float(estimate[0])
+                stations[s] = replace(st, X0=st.X0 - shift)
+            return replace(case, stations=stations)
         if hypothesis.kind in ("image-shift", "marks-shift"):
             rows = np.asarray(hypothesis.rows, np.int64)
             indices = sorted({self.obs_rows[int(t)] for t in rows // 2})

@@ -29,10 +29,15 @@ Safeguards. Components with redundancy number below ``min_redundancy`` (0.1) are
 tested or eliminated: they are reported as not checkable with their MDB. An elimination
 that would leave part of the block undetermined is refused (and reported). Units whose
 tests cannot be told apart (|rho| >= 0.95) are named in ``ambiguous_with``.
+
+Progress: ``screen(..., progress=callable)`` reports the phases of every adjustment,
+each run's size, sigma0 and largest test, and every elimination as it is made
+(records of :mod:`snoop.screening.progress`); None (the default) reports nothing.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Callable
 
 import numpy as np
 
@@ -43,7 +48,9 @@ from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
-from snoop.screening.hypotheses import conditional_ratio, retest_accommodated, rivals, test_hypotheses
+from snoop.screening.hypotheses import (best_member, conditional_ratio, retest_accommodated, rivals,
+                                        test_hypotheses)
+from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
@@ -53,15 +60,16 @@ from snoop.variance import estimate_variance_components
 
 
 def screen(case, settings: ScreenSettings | None = None, *, build_model,
-           options: AdjustOptions | None = None) -> ScreeningResult:
+           options: AdjustOptions | None = None, progress: Callable | None = None) -> ScreeningResult:
     """Screen ``case`` for gross errors; returns the whole history and the clean result.
 
     ``build_model``: case -> functional model (``snoop.registry.build_model``; the
-    top-level :func:`snoop.screen` passes it for you)."""
+    top-level :func:`snoop.screen` passes it for you). ``progress``: called with the
+    records of :mod:`snoop.screening.progress` as the screening goes on."""
     settings = (settings or ScreenSettings()).validate()
-    engine = (ExactEngine if settings.exact else FastEngine)(case, build_model, options)
+    engine = (ExactEngine if settings.exact else FastEngine)(case, watched_build(build_model, progress), options)
     warnings = list(engine.model.warnings)
-    state = _State(engine)
+    state = _State(engine, progress=progress)
     danish_weights = None
     if settings.strategy == Strategy.DANISH:
         # run 1 is the ordinary first adjustment; the reweighting decides its eliminations
@@ -70,6 +78,9 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
         for e in made:
             e.run = 1
         first.eliminated = made
+        state.notify(run_tested(first))
+        for e in made:
+            state.notify(Eliminated(1, e.label, str(e.action)))
         state.runs.append(first)
         state.eliminations.extend(made)
     _loop(state, settings, Strategy.SCHNEIDER if settings.strategy == Strategy.SCHNEIDER else Strategy.ITERATIVE)
@@ -97,10 +108,16 @@ class _State:
     runs: list = field(default_factory=list)
     eliminations: list = field(default_factory=list)
     refused_hypotheses: set = field(default_factory=set)   # keys whose accommodation failed
+    hypothesis_memo: dict = field(default_factory=dict)    # hypotheses tested before (test_hypotheses)
+    progress: Callable | None = None
 
     @property
     def run(self) -> int:
         return self.runs[-1].run if self.runs else 0
+
+    def notify(self, event) -> None:
+        if self.progress is not None:
+            self.progress(event)
 
 
 def _run_record(run: int, engine, tests: RunTests, settings: ScreenSettings) -> RunRecord:
@@ -124,19 +141,22 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
     engine = state.engine
     first = True
     while len(state.runs) < settings.max_runs:
+        state.notify(Phase(TEST))
         tests = test_all(engine.model, engine.result, settings)
         rec = _run_record(state.run + 1, engine, tests, settings)
         if first and reinstated:
             rec.reinstated = list(reinstated)
         first = False
         state.runs.append(rec)
+        state.notify(run_tested(rec))
         kept = sum(1 for e in state.eliminations if not e.reinstated)
         limit_left = None if settings.max_eliminations is None else settings.max_eliminations - kept
         if limit_left is not None and limit_left <= 0:
             break
         candidates = ranked(tests.active_significant())
         elim = None
-        for hypothesis in _winning_hypotheses(engine, tests, settings, rec, candidates, state.refused_hypotheses):
+        for hypothesis in _winning_hypotheses(engine, tests, settings, rec, candidates, state.refused_hypotheses,
+                                              state.hypothesis_memo):
             elim, refusal = _accommodate(engine, hypothesis, rec.run)
             if elim is not None:
                 break
@@ -147,6 +167,7 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
         if elim is not None:
             rec.eliminated = [elim]
             state.eliminations.append(elim)
+            state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
             continue
         if not candidates:
             break
@@ -165,6 +186,7 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
                 rec.refused.append((cand.label(), refusal))
                 continue
             made.append(elim)
+            state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
             if strategy != Strategy.SCHNEIDER:
                 break
         if not made:
@@ -174,25 +196,32 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
 
 
 def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list,
-                        refused=frozenset()) -> list:
+                        refused=frozenset(), memo: dict | None = None) -> list:
     """The tested hypotheses that explain more than any single unit, best first: ratio
-    above 1 and above the largest single ratio, and still significant given blunders in
-    their most suspicious member and in the run's largest unit (:func:`conditional_ratio`).
+    above 1 and above the largest single ratio, and still significant given a blunder in
+    its most suspicious member, and given one in the run's largest unit (each alone,
+    :func:`conditional_ratio`).
     Hypotheses in ``refused`` are not tested. The run records every hypothesis tested."""
     if not settings.hypotheses:
         return []
     stats = observation_statistics(engine.result, settings.bmethod())
     to_beat = candidates[0].ratio if candidates else 0.0
-    tested = [t for t in test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused)]
+    tested = test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused, memo)
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
-                       "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio} for t in tested]
+                       "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio,
+                       "redundancy_number": t.redundancy_number} for t in tested]
     out = []
     for best, record in zip(tested, rec.hypotheses):
         if not best.significant or (candidates and candidates[0].ratio >= best.ratio):
             break                         # a single unit explains as much: it goes first
-        also = [candidates[0].unit] if candidates else []
-        ratio, units = conditional_ratio(best, engine.result, settings, tests, also)
-        record["given_blunders"] = {"units": units, "ratio": ratio}
+        # no single blunder explains it: neither its most suspicious member, nor the
+        # run's largest unit (which would go first)
+        alternatives = list(dict.fromkeys(k for k in (best_member(best, tests),
+                                                      candidates[0].unit if candidates else None)
+                                          if k is not None))
+        ratios = [conditional_ratio(best, engine.result, settings, tests, k) for k in alternatives]
+        ratio = min(ratios, default=best.ratio)
+        record["given_blunder"] = [{"unit": tests.row(k).label(), "ratio": r} for k, r in zip(alternatives, ratios)]
         if np.isfinite(ratio) and ratio > 1.0:
             best.rivals = rivals(best, tested)
             out.append(best)
@@ -223,12 +252,13 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
                        ambiguous_with=[{"kind": "hypothesis", "group": r["kind"], "point": r["label"],
                                         "component": "", "rho": r["rho"]} for r in test.rivals],
                        hypothesis={"type": h.kind, "label": h.label, "parameters": list(h.names), "unit": h.unit,
-                                   "display": list(h.display),
+                                   "display": list(h.display), "redundancy_number": test.redundancy_number,
                                    "accommodated_as": "parameters" if edit is None else edit.label,
                                    "estimate": test.estimate.tolist(), "sigma": test.sigma.tolist(),
                                    "estimate_when_accepted": test.estimate.tolist(),
                                    "sigma_when_accepted": test.sigma.tolist(),
-                                   "observations": len(members), "members": members,
+                                   "observations": int(np.sum(obs.active[np.asarray(h.rows, np.int64)])),
+                                   "members": members,
                                    "rivals": test.rivals}), None
 
 
@@ -332,6 +362,7 @@ def _retest_and_reinstate(state: _State, settings: ScreenSettings) -> list:
     engine = state.engine
 
     def retest_all():
+        state.notify(Phase(RETEST))
         tests = test_all(engine.model, engine.result, settings, include_inactive=True)
         inactive = tests.inactive()
         hyp = retest_accommodated(engine.model, engine.result, settings, tests.tested)
