@@ -55,3 +55,26 @@ def test_camcal_frees_one_corner_of_the_sheet_and_names_the_others_as_rivals():
     assert all("undetermined" in why for why in refused)
     assert [e.group for e in sr.kept_out].count("control-point") == 1          # one corner only
     assert not [e for e in sr.kept_out if e.kind == "image-point" and e.point == freed]
+
+
+def test_sxb_from_dbat_s_own_files_names_the_manual_marks_of_image_5():
+    """Read from DBAT's tables (cases/real/dbat-sxb/case.toml), image 5's marks have two
+    classes: 9 points marked by hand and 180 automatic (smart) points. A shift of either
+    class explains the same (the image's orientation takes up a common shift: rho
+    0.99998); the tie goes to the better controlled hypothesis, the manual marks (r 0.22
+    against 0.04), which is what the DBAT user would check. Its estimate is the DGAP
+    conversion's (+20 um in x), and without hypotheses the same five points go."""
+    toml = Path(__file__).resolve().parents[1] / "cases" / "real" / "dbat-sxb" / "case.toml"
+    if not (REAL / "dbat-sxb" / "raw" / "sxb.xml").exists():
+        pytest.skip(f"{REAL / 'dbat-sxb' / 'raw'} is absent (the real projects stay in ../shared)")
+    sr = snoop.screen(snoop.read_case(toml))
+    first = sr.eliminations[0]
+    assert first.kind == "hypothesis" and first.point == "manual marks in image 5"
+    h = first.hypothesis
+    assert h["observations"] == 18 and h["redundancy_number"] > 0.1
+    assert [(r["label"], r["rho"] > 0.999) for r in h["rivals"]] == [("automatic marks in image 5", True)]
+    est, sig = np.array(h["estimate"]), np.array(h["sigma"])
+    assert 15e-6 < est[0] < 26e-6 and abs(est[0]) > 5 * sig[0] and abs(est[1]) < 3 * sig[1]
+    assert not {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
+    off = snoop.screen(snoop.read_case(toml), ScreenSettings(hypotheses=False))
+    assert [e.point for e in off.eliminations[:5]] == ["563", "552", "351", "651", "607"]

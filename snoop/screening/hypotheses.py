@@ -44,6 +44,8 @@ SUSPICIOUS_W = 2.0          # |w| from which a unit counts as suspicious for the
 PROXY_MARGIN = 0.8          # a candidate is tested when its proxy ratio reaches this share of the ratio to beat
 MAX_TESTED = 8              # hypotheses tested exactly per run (the largest proxy ratios)
 HYPOTHESIS_AMBIGUITY = 0.9  # canonical correlation from which two hypothesis tests cannot be told apart
+TIE_RATIO = 1e-3            # relative difference of ratios below which two equivalent hypotheses tie
+TIE_RHO = 0.999             # ... and the canonical correlation from which they are equivalent
 
 
 @dataclass
@@ -300,6 +302,26 @@ def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUI
         if rho >= limit:
             out.append({"kind": o.hypothesis.kind, "label": o.label, "ratio": o.ratio, "rho": min(rho, 1.0)})
     return out
+
+
+def break_ties(tested: list) -> list:
+    """``tested`` (largest ratio first) with the tie at the top broken: hypotheses the
+    data cannot tell apart (canonical correlation >= TIE_RHO) with ratios equal to within
+    TIE_RATIO explain the data equally well, and the best controlled one (the largest
+    redundancy number: the adjustment absorbs least of it, usually the one that touches
+    fewer observations) goes first. sxb's image 5: a shift of its 5 manual marks and of
+    its 180 automatic marks are one hypothesis up to the image's orientation; the manual
+    marks (r 0.22 against 0.04) are named."""
+    if len(tested) < 2 or not np.isfinite(tested[0].ratio):
+        return tested
+    top = tested[0]
+    near = [t for t in tested[1:] if np.isfinite(t.ratio) and t.ratio >= top.ratio * (1 - TIE_RATIO)]
+    if not near:
+        return tested
+    tied = {r["label"] for r in rivals(top, near, TIE_RHO)}
+    group = [top] + [t for t in near if t.label in tied]
+    best = max(group, key=lambda t: (np.nan_to_num(t.redundancy_number, nan=-1.0), t.ratio))
+    return [best] + [t for t in tested if t is not best]
 
 
 # -- accommodating hypotheses ----------------------------------------------------------

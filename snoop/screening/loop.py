@@ -48,8 +48,8 @@ from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import try_eliminate, unit_correlations
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
-from snoop.screening.hypotheses import (best_member, conditional_ratio, retest_accommodated, rivals,
-                                        test_hypotheses)
+from snoop.screening.hypotheses import (best_member, break_ties, conditional_ratio, retest_accommodated,
+                                        rivals, test_hypotheses)
 from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
@@ -206,7 +206,7 @@ def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord,
         return []
     stats = observation_statistics(engine.result, settings.bmethod())
     to_beat = candidates[0].ratio if candidates else 0.0
-    tested = test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused, memo)
+    tested = break_ties(test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused, memo))
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
                        "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio,
                        "redundancy_number": t.redundancy_number} for t in tested]
