@@ -163,6 +163,9 @@ def _add_screening_options(p):
                    help="test and eliminate whole points (default) or single coordinates")
     p.add_argument("--min-redundancy", type=_fraction, default=d.min_redundancy, metavar="R",
                    help=f"never eliminate observations with redundancy number below R (default {POORLY_CONTROLLED:g})")
+    p.add_argument("--min-hypothesis-redundancy", type=_fraction, default=d.min_hypothesis_redundancy, metavar="R",
+                   help=f"never accept a systematic-error hypothesis whose mean redundancy number is below R "
+                        f"(default {d.min_hypothesis_redundancy:g})")
     p.add_argument("--max-eliminations", type=_count, default=None, metavar="N", help="stop after N eliminations")
     p.add_argument("--correlation-limit", type=_positive, default=d.correlation_limit, metavar="RHO",
                    help=f"schneider strategy: |rho| from which a smaller significant test waits "
@@ -249,6 +252,7 @@ def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
                           correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
                           reinstate=not args.keep_out, alpha_global=args.alpha_global,
                           keep_runs=keep_runs, exact=args.exact, hypotheses=not args.no_hypotheses,
+                          min_hypothesis_redundancy=args.min_hypothesis_redundancy,
                           variance_components=args.variance_components).validate()
 
 

@@ -102,8 +102,8 @@ def test_sxb_report_in_pixels_with_image_5_first(tmp_path):
     flagged = [r for r in rows if r.split("|")[5].strip() != "-" or r.split("|")[6].strip() != "-"]
     assert rows[:len(flagged)] == flagged                      # images with eliminations or shifts first
     five = next(r for r in rows if r.startswith("| 5 |"))
-    # image 5: the shift of one class of its marks (dx about -3 px) accommodated
-    assert five in flagged and "marks in image 5: dx -3." in five and " px" in five
+    # image 5: the shift of its manual marks (dx about +3.4 px) accommodated
+    assert five in flagged and "manual marks in image 5: dx 3." in five and " px" in five
     assert (page.parent / "image-5.png").exists()
     doc = json.loads((page.parent / "result.json").read_text())
     assert doc["final"]["brown_cameras"] == []

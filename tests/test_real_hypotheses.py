@@ -78,3 +78,26 @@ def test_sxb_from_dbat_s_own_files_names_the_manual_marks_of_image_5():
     assert not {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
     off = snoop.screen(snoop.read_case(toml), ScreenSettings(hypotheses=False))
     assert [e.point for e in off.eliminations[:5]] == ["563", "552", "351", "651", "607"]
+
+
+def test_camcal_from_the_photomodeler_export_frees_a_corner_and_removes_a_handful_of_rays():
+    """camcal read from PhotoModeler's export (cases/real/dbat-camcal): the loop (tau)
+    frees one corner of the sheet, then removes single rays, of which at most a handful
+    belong to the other control points (before hypotheses: 20 of 21 rays of 1004, 86
+    runs). A shift of a whole image is not accepted: its orientation absorbs more than
+    99 % of it (mean redundancy number about 1e-3); with the gate off (R = 0) one is."""
+    toml = Path(__file__).resolve().parents[1] / "cases" / "real" / "dbat-camcal" / "case.toml"
+    if not (REAL / "dbat-camcal" / "raw").exists():
+        pytest.skip(f"{REAL / 'dbat-camcal' / 'raw'} is absent (the real projects stay in ../shared)")
+    sr = snoop.screen(snoop.read_case(toml), ScreenSettings(test="tau"))
+    first, rest = sr.eliminations[0], sr.eliminations[1:]
+    assert first.group == "control-point" and first.point.split()[-1] in {"1001", "1002", "1003", "1004"}
+    assert all(e.kind == "image-point" for e in rest) and len(rest) <= 20
+    assert sum(e.point in {"1001", "1002", "1003", "1004"} for e in rest) <= 5
+    tested = [h for rec in sr.runs for h in rec.hypotheses]
+    gated = [h for h in tested if h.get("not_checkable")]
+    assert gated and all(h["mean_redundancy"] < 0.01 and h["kind"] == "image-shift" for h in gated)
+    open_gate = snoop.screen(snoop.read_case(toml), ScreenSettings(test="tau", max_eliminations=2,
+                                                                    min_hypothesis_redundancy=0.0))
+    second = open_gate.eliminations[1]
+    assert second.group == "image-shift" and second.hypothesis["redundancy_number"] < 0.01

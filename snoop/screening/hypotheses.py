@@ -64,6 +64,7 @@ class HypothesisTest:
     _atpc: np.ndarray = field(repr=False, default=None)   # A'PC (u x b)
     rivals: list = field(default_factory=list)            # the hypotheses it cannot be told apart from
     redundancy_number: float = float("nan")   # the share of it the adjustment does not absorb (below)
+    mean_redundancy: float = float("nan")     # the mean share over its directions (below)
 
     @property
     def significant(self) -> bool:
@@ -236,12 +237,14 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> Hypot
     sigma = s0 * np.sqrt(np.maximum(np.diag(ginv), 0.0))
     # the analogue of r_i: the smallest generalised eigenvalue of G against C'PC (1: the
     # adjustment absorbs none of the bias, 0: all of it; its tests lose log10(1/r) digits)
+    # and their mean, the analogue of a unit's mean r (what decides whether it is checkable)
     try:
-        r_h = float(np.min(np.real(scipy.linalg.eigvals(g, cd.T @ cp))))
+        eig = np.real(scipy.linalg.eigvals(g, cd.T @ cp))
+        r_h, r_mean = float(np.min(eig)), float(np.mean(eig))
     except (np.linalg.LinAlgError, ValueError):
-        r_h = float("nan")
+        r_h = r_mean = float("nan")
     return HypothesisTest(h, stat, crit, float(stat / crit) if crit > 0 else np.nan, -ginv_u, sigma, g, cp, z,
-                          atpc, redundancy_number=r_h)
+                          atpc, redundancy_number=r_h, mean_redundancy=r_mean)
 
 
 def best_member(test: HypothesisTest, tests) -> int | None:

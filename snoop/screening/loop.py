@@ -26,7 +26,9 @@ family-wise Sidak level over the run's tests). MDBs always come from the B-metho
 alpha0 and the power, so they stay comparable between blocks.
 
 Safeguards. Components with redundancy number below ``min_redundancy`` (0.1) are never
-tested or eliminated: they are reported as not checkable with their MDB. An elimination
+tested or eliminated: they are reported as not checkable with their MDB; a hypothesis
+whose mean redundancy number is below ``min_hypothesis_redundancy`` (0.01) is not
+accepted. An elimination
 that would leave part of the block undetermined is refused (and reported). Units whose
 tests cannot be told apart (|rho| >= 0.95) are named in ``ambiguous_with``.
 
@@ -209,11 +211,18 @@ def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord,
     tested = break_ties(test_hypotheses(engine.model, engine.result, settings, tests, stats, to_beat, refused, memo))
     rec.hypotheses = [{"kind": t.hypothesis.kind, "label": t.label, "dimension": t.hypothesis.dimension,
                        "statistic": t.statistic, "critical": t.critical, "ratio": t.ratio,
-                       "redundancy_number": t.redundancy_number} for t in tested]
+                       "redundancy_number": t.redundancy_number, "mean_redundancy": t.mean_redundancy}
+                      for t in tested]
     out = []
     for best, record in zip(tested, rec.hypotheses):
         if not best.significant or (candidates and candidates[0].ratio >= best.ratio):
             break                         # a single unit explains as much: it goes first
+        if not best.mean_redundancy >= settings.min_hypothesis_redundancy:
+            # the adjustment absorbs nearly all of it (a shift of a whole image is mostly
+            # its orientation's): like a unit below min_redundancy, it is not checkable;
+            # what it stands for is left to the single units
+            record["not_checkable"] = True
+            continue
         # no single blunder explains it: neither its most suspicious member, nor the
         # run's largest unit (which would go first)
         alternatives = list(dict.fromkeys(k for k in (best_member(best, tests),

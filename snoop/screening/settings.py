@@ -29,6 +29,7 @@ DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustme
 DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
 DANISH_MIN_FACTOR = 1e-8        # smallest weight factor (keeps the weights finite)
 MAX_RUNS = 200                  # safety stop of the loop
+MIN_HYPOTHESIS_REDUNDANCY = 0.01  # a hypothesis the adjustment absorbs 99 % of is not checkable
 FINAL_STEP = 1e-10              # the clean solution of a nonlinear model: iterated until the last
                                 # step changes no computed value by more than this many sigmas
 
@@ -56,6 +57,7 @@ class ScreenSettings:
     keep_runs: bool = False               # keep each run's (model, result) on its RunRecord (reports)
     exact: bool = False                   # the reference loop: rebuild and re-adjust after every edit
     hypotheses: bool = True               # test systematic errors (image shifts, control points, ...) too
+    min_hypothesis_redundancy: float = MIN_HYPOTHESIS_REDUNDANCY   # never accept a hypothesis below this r
     variance_components: bool = False     # estimate a variance factor per observation group in the clean solution
 
     def __post_init__(self):
@@ -72,6 +74,8 @@ class ScreenSettings:
                 raise UsageError(f"--{name.replace('_', '-')} must be between 0 and 1")
         if not 0 <= self.min_redundancy < 1:
             raise UsageError("--min-redundancy must be between 0 and 1")
+        if not 0 <= self.min_hypothesis_redundancy < 1:
+            raise UsageError("--min-hypothesis-redundancy must be between 0 and 1")
         if self.max_eliminations is not None and self.max_eliminations < 0:
             raise UsageError("--max-eliminations must not be negative")
         if not self.correlation_limit > 0:
