@@ -174,6 +174,10 @@ class Batch:
                     e.record, e.resumed = rec, True
         todo = [e.task for e in self.entries if e.task is not None and e.record is None]
         runner = self._runner(todo)          # a scheduler that cannot be reached: nothing written
+        if not isinstance(runner, InProcess):
+            # the largest inputs first (longest processing time first): no big case starts
+            # last while the other workers wait; the results do not depend on the order
+            todo.sort(key=lambda t: (-t.inputs.size, t.index))
         for e in self.entries:
             if e.early is not None and self.store:
                 self.store.append(e.early)
