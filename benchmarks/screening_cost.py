@@ -91,18 +91,21 @@ def peak(fn) -> float:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("blocks", nargs="*", default=list(BLOCKS), choices=list(BLOCKS))
+    ap.add_argument("blocks", nargs="*", metavar="BLOCK", help=f"of {', '.join(BLOCKS)} (default: every block)")
     ap.add_argument("--exact-all", action="store_true", help="run the exact loop on every block (hours on 3000 images)")
     ap.add_argument("--no-memory", action="store_true")
     ap.add_argument("--skip-10000", action="store_true", help="skip the 10 000-image adjustment")
     args = ap.parse_args(argv)
+    unknown = [b for b in args.blocks if b not in BLOCKS]
+    if unknown:
+        ap.error(f"unknown block {unknown[0]!r}: choose from {', '.join(BLOCKS)}")
     tmp = Path(tempfile.mkdtemp(prefix="snoop-cost-"))
     head = (f"{'block':<13} {'obs':>7} {'blund':>5} {'adjust s':>8} {'screen s':>8} {'ratio':>6} "
             f"{'exact s':>8} {'x exact':>7} {'found/false':>11} {'exact f/f':>9} {'mem adj':>8} {'mem scr':>8} "
             f"{'ratio':>5}")
     print(head)
     print("-" * len(head))
-    for name in args.blocks:
+    for name in args.blocks or list(BLOCKS):
         case, truth = make(name, tmp)
         (model, res), t_adj = timed(lambda: snoop.adjust_case(case))
         sr, t_scr = timed(lambda: snoop.screen(case))

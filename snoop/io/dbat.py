@@ -197,6 +197,19 @@ class _Resolver:
         raise self.doc.error(elem, f"file '{name}' not found (looked for {' and '.join(tried)})")
 
 
+POINTS_TABLE_FORMAT = "id,label,x,y,z,sx,sy,sz"
+
+
+def write_points_table(path: Path, points) -> None:
+    """A table of control or check points in :data:`POINTS_TABLE_FORMAT` (metres;
+    sigma 0 where a point has none), as :func:`read_points_table` reads it back."""
+    rows = ["# id, label, x, y, z, sx, sy, sz (m; written by snoop)"]
+    for p in points:
+        s = p.sigma if p.sigma is not None else (0.0, 0.0, 0.0)
+        rows.append(", ".join([p.id, p.label or p.id] + [repr(float(v)) for v in p.xyz] + [repr(float(v)) for v in s]))
+    Path(path).write_text("\n".join(rows) + "\n", encoding="utf-8")
+
+
 def _floats(doc, elem, what, n=None) -> list[float]:
     parts = [p.strip() for p in _text(elem).split(",")]
     if n is not None and len(parts) != n:
@@ -637,15 +650,10 @@ def write_dbat(project: CloseRangeProject, out: Path, removed: set, to_check: se
             continue
         el = ET.Element(tag)
         el.text, el.tail = "\n      ", "\n\n    "
-        f = ET.SubElement(el, "file", {"format": "id,label,x,y,z,sx,sy,sz"})
+        f = ET.SubElement(el, "file", {"format": POINTS_TABLE_FORMAT})
         f.text, f.tail = fname, "\n    "
         inp.insert(pos, el)
-        rows = ["# id, label, x, y, z, sx, sy, sz (m; written by snoop)"]
-        for p in pts:
-            s = p.sigma if p.sigma is not None else (0.0, 0.0, 0.0)
-            rows.append(", ".join([p.id, p.label or p.id] + [repr(float(v)) for v in p.xyz]
-                                  + [repr(float(v)) for v in s]))
-        (out / fname).write_text("\n".join(rows) + "\n", encoding="utf-8")
+        write_points_table(out / fname, pts)
     note = ET.Element("c")
     note.text = (f"\n    Cleaned by snoop from {Path(src['xml']).name}: {len(removed)} image measurement(s) left "
                  f"out" + (f", {len(moved)} corrected by an estimated shift" if moved else "")

@@ -42,7 +42,7 @@ import numpy as np
 
 from snoop.data.closerange import CloseRangeProject, CRCamera, CRMark, CRPhoto, CRPoint
 from snoop.errors import InputError
-from snoop.io.dbat import read_points_table
+from snoop.io.dbat import read_points_table, write_points_table
 from snoop.io.fields import number, point_id, read_text
 from snoop.io.limits import ANGLE, CAMERA_CONSTANT, COORDINATE, PIXEL_COORDINATE, PIXEL_COUNT, PRINCIPAL_POINT, SIGMA
 
@@ -267,12 +267,7 @@ def write_photomodeler(project: CloseRangeProject, out: Path, removed: set, to_c
     ctrl = [p for p in from_files if not p.check and p.id not in to_check]
     chk = [p for p in from_files if p.check or p.id in to_check]
     for fname, pts in (("control.txt", ctrl), ("check.txt", chk)):
-        rows = ["# id, label, x, y, z, sx, sy, sz (m; written by snoop)"]
-        for pt in pts:
-            s = pt.sigma if pt.sigma is not None else (0.0, 0.0, 0.0)
-            rows.append(", ".join([pt.id, pt.label or pt.id] + [repr(float(v)) for v in pt.xyz]
-                                  + [repr(float(v)) for v in s]))
-        (out / fname).write_text("\n".join(rows) + "\n", encoding="utf-8")
+        write_points_table(out / fname, pts)
     est = sorted(next(iter(project.cameras.values())).estimate)
     (out / "case.toml").write_text(
         f'[case]\nname = "{project.name}-cleaned"\nmodel = "bundle"\n\n[files]\nformat = "photomodeler"\n'
