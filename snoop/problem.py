@@ -182,7 +182,7 @@ class Hypothesis:
     kind: str                    # "image-shift", "marks-shift", "control-point", "model-deformation", ...
     label: str                   # "image 12", "manual marks of image 12", "control point 1004", "model 35"
     rows: np.ndarray
-    columns: sp.csr_matrix
+    columns: "sp.csr_matrix | tuple"   # C, or (n, rows, cols, values) of C: made a matrix when needed
     names: tuple
     unit: str = ""
     display: tuple = (1.0, "")   # (factor, label) for listings: the estimate times factor, in label
@@ -196,9 +196,25 @@ class Hypothesis:
     def key(self) -> tuple:
         return (self.kind, self.label)
 
+    def __post_init__(self):
+        if isinstance(self.columns, tuple):
+            # the triplets of C (a model handing out thousands of hypotheses per run
+            # builds no matrix for those the screening does not test)
+            n, r, c, v = self.columns
+            self.__dict__["_triplets"] = (np.asarray(r, np.int64), np.asarray(c, np.int64), np.asarray(v, float))
+            self.__dict__["_n"] = int(n)
+            self.columns = None
+
     @property
     def dimension(self) -> int:
-        return self.columns.shape[1]
+        return len(self.names)
+
+    def matrix(self) -> sp.csr_matrix:
+        """C (n x b), as a sparse matrix."""
+        if self.columns is None:
+            r, c, v = self.__dict__["_triplets"]
+            self.columns = sp.csr_matrix((v, (r, c)), shape=(self.__dict__["_n"], self.dimension))
+        return self.columns
 
 
 # -- tables ---------------------------------------------------------------------------

@@ -422,6 +422,6 @@ def test_control_point_hypothesis_with_a_brown_camera(block):
         fm = model.evaluate(x)[0]
         model.pt_values[j, k] = base
         fd = (fp - fm) / (2 * step)
-        c = h.columns[:, col].toarray().ravel()
+        c = h.matrix()[:, col].toarray().ravel()
         rows = np.asarray(h.rows)
         np.testing.assert_allclose(c[rows], fd[rows], rtol=1e-6, atol=1e-8 * np.abs(fd).max())

@@ -1109,7 +1109,7 @@ class BundleBlockModel(FunctionalModel):
                 ts = np.asarray(ts, np.int64)
                 k = len(ts)
                 rows = np.concatenate([2 * ts, 2 * ts + 1])
-                c = sp.csr_matrix((np.ones(2 * k), (rows, np.repeat([0, 1], k))), shape=(n, 2))
+                c = (n, rows, np.repeat([0, 1], k), np.ones(2 * k))
                 cache[key] = Hypothesis(kind, label, rows, c, ("dx", "dy"), "m", tuple(self.display_scale), image)
             return cache[key]
 
@@ -1177,8 +1177,7 @@ class BundleBlockModel(FunctionalModel):
             cols = np.tile(np.arange(len(fixed)), 2 * len(ts))
             vals = np.concatenate([dxd.ravel(), dyd.ravel()])
             rr_rows = np.repeat(rows, len(fixed))
-            cmat = sp.csr_matrix((vals, (rr_rows, cols)), shape=(n, len(fixed)))
-            out.append(Hypothesis("control-point", f"control point {p}", rows, cmat,
+            out.append(Hypothesis("control-point", f"control point {p}", rows, (n, rr_rows, cols, vals),
                                   tuple("XYZ"[k] for k in fixed), "m", tuple(self.display_scales[BundleKind.CONTROL]),
                                   p, Elimination(kind=BundleKind.CONTROL, group="control", point=p,
                                                  component="".join("XYZ"[k] for k in fixed), action=Action.WEIGHT_0)))
@@ -1230,7 +1229,7 @@ class BundleBlockModel(FunctionalModel):
                 stretches += [(0, k) for k in range(2, len(ids))] + [(0, len(ids))]
             for a, b in stretches:
                 rows = np.concatenate([pc[s] for s in ids[a:b]])
-                c = sp.csr_matrix((v[a:b].ravel(), (rows, np.zeros(len(rows), np.int64))), shape=(n, 1))
+                c = (n, rows, np.zeros(len(rows), np.int64), v[a:b].ravel())
                 first, last = self.station_image.get(ids[a], ids[a]), self.station_image.get(ids[b - 1], ids[b - 1])
                 out.append(Hypothesis("time-tag", f"time tags of images {first} to {last}", rows, c, ("dt",), "s",
                                       (1000.0, "ms"), f"{strip}:{a}:{b}"))
@@ -1252,7 +1251,7 @@ class BundleBlockModel(FunctionalModel):
         centres moved back by v dt."""
         if hypothesis.kind == "time-tag":
             stations = dict(case.stations)
-            col = sp.csc_matrix(hypothesis.columns)
+            col = hypothesis.matrix().tocsc()
             rows = np.asarray(hypothesis.rows, np.int64)
             by_station = {}
             for r in rows:

@@ -706,15 +706,14 @@ class NetworkModel(FunctionalModel):
                     ang = self._angular[rows]
                     d[ang] = _wrap(d[ang])
                     cols.append(d / 2e-3)
-                c = sp.csr_matrix((np.concatenate(cols), (np.tile(rows, 2), np.repeat([0, 1], len(rows)))),
-                                  shape=(n, 2))
+                c = (n, np.tile(rows, 2), np.repeat([0, 1], len(rows)), np.concatenate(cols))
                 out.append(Hypothesis("station-setup", f"set at {cl.label}", rows, c, ("dx", "dy"), "m",
                                       (1000.0, "mm"), cl.from_id))
             elif cl.tag == "vectors":
                 vec = rows[self._kind[rows] == Kind.VECTOR.value]
                 if len(np.unique(self.obs_record[vec])) < 2:
                     continue
-                c = sp.csr_matrix((np.ones(len(vec)), (vec, self._ci[vec])), shape=(n, 3))
+                c = (n, vec, self._ci[vec], np.ones(len(vec)))
                 out.append(Hypothesis("session-bias", f"session {cl.label}", vec, c, ("dx", "dy", "dz"), "m",
                                       (1000.0, "mm"), cl.label))
         return out

@@ -204,22 +204,26 @@ class PlanarBlockModel(FunctionalModel):
         has = rows_x >= 0
         act = self.observations.active
         active[has] = act[rows_x[has]] & act[rows_x[has] + 1]
+        # the active measurements of every model, models in their order, measurements in theirs
+        meas = np.flatnonzero(active)
+        meas = meas[np.argsort(self.measurement_model[meas], kind="stable")]
+        models, start, count = np.unique(self.measurement_model[meas], return_index=True, return_counts=True)
         out = []
-        for k, mid in enumerate(self.model_ids):
-            meas = np.flatnonzero((self.measurement_model == k) & active)
-            if len(meas) < MIN_DEFORMATION_POINTS:
+        for k, first, m in zip(models, start, count):
+            if m < MIN_DEFORMATION_POINTS:
                 continue
+            mk = meas[first:first + m]
             a, b = x[4 * k], x[4 * k + 1]
-            xr, yr = self.reduced_xy[meas, 0], self.reduced_xy[meas, 1]
-            rx, ry = rows_x[meas], rows_x[meas] + 1
+            xr, yr = self.reduced_xy[mk, 0], self.reduced_xy[mk, 1]
+            rx, ry = rows_x[mk], rows_x[mk] + 1
             # the computed values move with the model coordinates (seed 002's observation
             # equations): nabla is the deformation of the measured model coordinates
             vals = np.concatenate([a * xr + b * yr, b * xr - a * yr,       # affinity
                                    a * yr - b * xr, b * yr + a * xr])      # shear
             rows = np.concatenate([rx, ry, rx, ry])
-            cols = np.repeat([0, 0, 1, 1], len(meas))
-            c = sp.csr_matrix((vals, (rows, cols)), shape=(n, 2))
-            out.append(Hypothesis("model-deformation", f"model {mid}", np.concatenate([rx, ry]), c,
+            cols = np.repeat([0, 0, 1, 1], m)
+            mid = self.model_ids[k]
+            out.append(Hypothesis("model-deformation", f"model {mid}", np.concatenate([rx, ry]), (n, rows, cols, vals),
                                   ("affinity", "shear"), "1", (1e6, "ppm"), mid))
         return out
 

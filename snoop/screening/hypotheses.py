@@ -143,7 +143,7 @@ def _triplets(h: Hypothesis) -> tuple:
     same hypotheses run after run)."""
     cached = h.__dict__.get("_triplets")
     if cached is None:
-        coo = sp.coo_matrix(h.columns)
+        coo = h.matrix().tocoo()
         cached = h.__dict__["_triplets"] = (coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data)
     return cached
 
@@ -225,7 +225,7 @@ def _statistic(quad: float, b: int, result, settings: ScreenSettings, extra_b: i
 
 def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> HypothesisTest:
     b = h.dimension
-    cd = sp.csr_matrix(h.columns).toarray()
+    cd = h.matrix().toarray()
     cp, u, atpc, z, g = _parts(cd, result)
     try:
         ginv_u = np.linalg.solve(g, u)
@@ -270,7 +270,7 @@ def conditional_ratio(test: HypothesisTest, result, settings: ScreenSettings, te
     n = len(result.v)
     e = np.zeros((n, len(rows_e)))
     e[rows_e, np.arange(len(rows_e))] = 1.0
-    cd = np.hstack([sp.csr_matrix(h.columns).toarray(), e])
+    cd = np.hstack([h.matrix().toarray(), e])
     _, u, _, _, g = _parts(cd, result)
     b = h.dimension
     try:
@@ -291,7 +291,7 @@ def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUI
         l1 = np.linalg.cholesky(best._g)
     except np.linalg.LinAlgError:
         return out
-    c1 = best.hypothesis.columns
+    c1 = best.hypothesis.matrix()
     for o in others:
         if o is best or o._g is None:
             continue
@@ -340,7 +340,7 @@ class AugmentedModel(FunctionalModel):
     def __init__(self, base: FunctionalModel, hypotheses: list):
         self.__dict__["base"] = base
         self.__dict__["accepted"] = list(hypotheses)
-        cols = [sp.csr_matrix(h.columns) for h in hypotheses]
+        cols = [h.matrix() for h in hypotheses]
         self.__dict__["_extra"] = sp.hstack(cols).tocsr() if cols else sp.csr_matrix((len(base.observations), 0))
         par = base.parameters
         blocks = [f"hypothesis {h.label}" for h in hypotheses for _ in h.names]
