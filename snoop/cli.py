@@ -167,6 +167,8 @@ def _add_screening_options(p):
                    help=f"never accept a systematic-error hypothesis whose mean redundancy number is below R "
                         f"(default {d.min_hypothesis_redundancy:g})")
     p.add_argument("--max-eliminations", type=_count, default=None, metavar="N", help="stop after N eliminations")
+    p.add_argument("--max-runs", type=_count, default=None, metavar="N",
+                   help="stop after N adjustment runs, with a warning if the last still had significant tests")
     p.add_argument("--correlation-limit", type=_positive, default=d.correlation_limit, metavar="RHO",
                    help=f"schneider strategy: |rho| from which a smaller significant test waits "
                         f"(default {d.correlation_limit:g}; above 1: none waits)")
@@ -249,6 +251,7 @@ def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
     return ScreenSettings(strategy=args.strategy, test=args.test, alpha0=args.alpha0, power=args.power,
                           familywise=args.familywise or None, unit=args.unit,
                           min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
+                          max_runs=args.max_runs,
                           correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
                           reinstate=not args.keep_out, alpha_global=args.alpha_global,
                           keep_runs=keep_runs, exact=args.exact, hypotheses=not args.no_hypotheses,

@@ -38,14 +38,16 @@ verdict = "clean"
 # every option of the screening verbs with a valid value (None: a flag)
 OPTIONS = [("--strategy", "schneider"), ("--strategy", "danish"), ("--test", "tau"), ("--familywise", "0"),
            ("--familywise", "0.01"), ("--unit", "component"), ("--min-redundancy", "0.2"),
-           ("--max-eliminations", "1"), ("--correlation-limit", "0.5"), ("--run-fraction", "0.1"),
-           ("--keep-out", None), ("--exact", None), ("--no-hypotheses", None), ("--variance-components", None), ("--approximations", "given"), ("--detach-format", "{point}-{k}"),
+           ("--max-eliminations", "1"), ("--max-runs", "2"), ("--min-hypothesis-redundancy", "0.05"),
+           ("--correlation-limit", "0.5"), ("--run-fraction", "0.1"),
+           ("--keep-out", None), ("--exact", None), ("--no-hypotheses", None), ("--variance-components", None),
+           ("--approximations", "given"), ("--detach-format", "{point}-{k}"),
            ("--alpha0", "0.01"), ("--power", "0.9"), ("--alpha-global", "0.01"), ("--json", "r.json"),
            ("--clean-out", "clean"), ("--report", "rep"), ("--manual", "manual.toml"), ("--worst", "5"),
            ("--quiet", None)]
 BAD = [("--familywise", "2"), ("--alpha0", "1.5"), ("--power", "x"), ("--min-redundancy", "-1"),
        ("--max-eliminations", "-3"), ("--strategy", "guess"), ("--detach-format", "{pt}"),
-       ("--correlation-limit", "0")]
+       ("--correlation-limit", "0"), ("--max-runs", "0"), ("--min-hypothesis-redundancy", "1")]
 
 
 @pytest.fixture(scope="module")

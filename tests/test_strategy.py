@@ -284,3 +284,16 @@ def test_divergence_is_reported_with_exit_3(monkeypatch, tmp_path):
     with pytest.raises(AdjustmentError) as err:
         adjust(model, case.sigma0)
     assert "diverges" in str(err.value) and err.value.exit_code == 3
+
+
+def test_max_runs_stops_with_a_warning_and_the_loop_ends_by_itself_without_it(completed, capsys):
+    """No silent safety stop: without --max-runs the loop runs until nothing is
+    significant (the completed block: 4 runs); with it, it stops there and says so."""
+    full = screen(completed)
+    assert len(full.runs) == 4 and not [w for w in full.warnings if "--max-runs" in w]
+    cut = screen(completed, ScreenSettings(max_runs=2))
+    assert len(cut.runs) == 2 and [e.point for e in cut.eliminations] == ["221", "3142"]
+    assert [w for w in cut.warnings if "stopped after 2 runs (--max-runs)" in w]
+    assert main(["screen", str(Path(__file__).parents[1] / "cases" / "schneider" / "completed"),
+                 "--max-runs", "0"]) == 2
+    assert "--max-runs" in capsys.readouterr().err

@@ -208,23 +208,33 @@ class PlanarBlockModel(FunctionalModel):
         meas = np.flatnonzero(active)
         meas = meas[np.argsort(self.measurement_model[meas], kind="stable")]
         models, start, count = np.unique(self.measurement_model[meas], return_index=True, return_counts=True)
+        keep = count >= MIN_DEFORMATION_POINTS
+        if not keep.any():
+            return []
+        # the triplets of all models at once, each model's block contiguous: its rows
+        # (x rows, y rows, x rows, y rows), columns (affinity, affinity, shear, shear), values
+        group = np.repeat(np.arange(len(models)), count)
+        offset = np.arange(len(meas)) - start[group]
+        m, base = count[group], 4 * start[group]
+        k = models[group]
+        a, b = x[4 * k], x[4 * k + 1]
+        xr, yr = self.reduced_xy[meas, 0], self.reduced_xy[meas, 1]
+        rx = rows_x[meas]
+        rows, cols, vals = (np.empty(4 * len(meas), np.int64), np.empty(4 * len(meas), np.int64),
+                            np.empty(4 * len(meas)))
+        # the computed values move with the model coordinates (seed 002's observation
+        # equations): nabla is the deformation of the measured model coordinates
+        for part, (r, c, v) in enumerate([(rx, 0, a * xr + b * yr), (rx + 1, 0, b * xr - a * yr),       # affinity
+                                          (rx, 1, a * yr - b * xr), (rx + 1, 1, b * yr + a * xr)]):    # shear
+            at = base + part * m + offset
+            rows[at], cols[at], vals[at] = r, c, v
         out = []
-        for k, first, m in zip(models, start, count):
-            if m < MIN_DEFORMATION_POINTS:
-                continue
-            mk = meas[first:first + m]
-            a, b = x[4 * k], x[4 * k + 1]
-            xr, yr = self.reduced_xy[mk, 0], self.reduced_xy[mk, 1]
-            rx, ry = rows_x[mk], rows_x[mk] + 1
-            # the computed values move with the model coordinates (seed 002's observation
-            # equations): nabla is the deformation of the measured model coordinates
-            vals = np.concatenate([a * xr + b * yr, b * xr - a * yr,       # affinity
-                                   a * yr - b * xr, b * yr + a * xr])      # shear
-            rows = np.concatenate([rx, ry, rx, ry])
-            cols = np.repeat([0, 0, 1, 1], m)
-            mid = self.model_ids[k]
-            out.append(Hypothesis("model-deformation", f"model {mid}", np.concatenate([rx, ry]), (n, rows, cols, vals),
-                                  ("affinity", "shear"), "1", (1e6, "ppm"), mid))
+        for g in np.flatnonzero(keep):
+            lo, hi = 4 * start[g], 4 * (start[g] + count[g])
+            mid = self.model_ids[models[g]]
+            out.append(Hypothesis("model-deformation", f"model {mid}", rows[lo:lo + 2 * count[g]],
+                                  (n, rows[lo:hi], cols[lo:hi], vals[lo:hi]), ("affinity", "shear"), "1",
+                                  (1e6, "ppm"), mid))
         return out
 
     def corrected_case(self, case, hypothesis, estimate):

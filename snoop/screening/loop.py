@@ -71,7 +71,7 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
     settings = (settings or ScreenSettings()).validate()
     engine = (ExactEngine if settings.exact else FastEngine)(case, watched_build(build_model, progress), options)
     warnings = list(engine.model.warnings)
-    state = _State(engine, progress=progress)
+    state = _State(engine, warnings, progress=progress)
     danish_weights = None
     if settings.strategy == Strategy.DANISH:
         # run 1 is the ordinary first adjustment; the reweighting decides its eliminations
@@ -107,6 +107,7 @@ class _State:
     """What the loop carries from run to run."""
 
     engine: ExactEngine | FastEngine
+    warnings: list = field(default_factory=list)
     runs: list = field(default_factory=list)
     eliminations: list = field(default_factory=list)
     refused_hypotheses: set = field(default_factory=set)   # keys whose accommodation failed
@@ -142,7 +143,14 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
     """Adjust-test-eliminate until nothing is significant (the runs go to state.runs)."""
     engine = state.engine
     first = True
-    while len(state.runs) < settings.max_runs:
+    # the loop ends by itself: every run eliminates (or accommodates) something that stays
+    # out, and the reinstatement passes are bounded (REINSTATEMENT_ROUNDS)
+    while True:
+        if settings.max_runs is not None and len(state.runs) >= settings.max_runs:
+            note = f"stopped after {settings.max_runs} runs (--max-runs): the last run still had significant tests"
+            if note not in state.warnings:
+                state.warnings.append(note)
+            break
         state.notify(Phase(TEST))
         tests = test_all(engine.model, engine.result, settings)
         rec = _run_record(state.run + 1, engine, tests, settings)

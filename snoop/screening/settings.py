@@ -28,7 +28,6 @@ REINSTATEMENT_ROUNDS = 5        # put back and screen again at most this often
 DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustments
 DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
 DANISH_MIN_FACTOR = 1e-8        # smallest weight factor (keeps the weights finite)
-MAX_RUNS = 200                  # safety stop of the loop
 MIN_HYPOTHESIS_REDUNDANCY = 0.01  # a hypothesis the adjustment absorbs 99 % of is not checkable
 FINAL_STEP = 1e-10              # the clean solution of a nonlinear model: iterated until the last
                                 # step changes no computed value by more than this many sigmas
@@ -53,7 +52,7 @@ class ScreenSettings:
     alpha_global: float = 0.05            # level of the global test
     danish_c: float = 3.0                 # Danish method: weight 1 up to c, then exp decay
     danish_eliminate_below: float = 0.1   # weight factor below which Danish suspects are eliminated
-    max_runs: int = MAX_RUNS
+    max_runs: int | None = None           # stop after this many runs (None: when nothing is significant)
     keep_runs: bool = False               # keep each run's (model, result) on its RunRecord (reports)
     exact: bool = False                   # the reference loop: rebuild and re-adjust after every edit
     hypotheses: bool = True               # test systematic errors (image shifts, control points, ...) too
@@ -78,6 +77,8 @@ class ScreenSettings:
             raise UsageError("--min-hypothesis-redundancy must be between 0 and 1")
         if self.max_eliminations is not None and self.max_eliminations < 0:
             raise UsageError("--max-eliminations must not be negative")
+        if self.max_runs is not None and self.max_runs < 1:
+            raise UsageError("--max-runs must be at least 1")
         if not self.correlation_limit > 0:
             raise UsageError("--correlation-limit must be positive (above 1: never wait)")
         if not 0 <= self.run_fraction <= 1:
