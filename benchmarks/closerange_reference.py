@@ -41,6 +41,9 @@ if str(ROOT) not in sys.path:
 from snoop.geometry.brown import PARAMETERS, BrownCamera, correct, residuals  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "cases" / "real"
+REPORTS = {"camcal": DATA / "dbat-camcal" / "raw" / "camcal-dbatreport.txt",     # DBAT's published results
+           "sxb": DATA / "dbat-sxb" / "raw" / "report.txt",
+           "roma": DATA / "dbat-roma" / "raw" / "report.txt"}
 CAM_NAMES = {"cc": "c", "px": "xp", "py": "yp", "as": "aspect", "sk": "skew", "K1": "K1", "K2": "K2", "K3": "K3",
              "P1": "P1", "P2": "P2"}
 

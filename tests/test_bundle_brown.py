@@ -23,12 +23,9 @@ from snoop.synthetic.aerial import make_aerial_block
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.closerange_reference import DATA, agrees, read_dbat_report  # noqa: E402
+from benchmarks.closerange_reference import DATA, REPORTS, agrees, read_dbat_report  # noqa: E402
 
 CASES = ROOT / "cases" / "real"
-REPORTS = {"camcal": DATA / "dbat-camcal" / "raw" / "camcal-dbatreport.txt",
-           "sxb": DATA / "dbat-sxb" / "raw" / "report.txt",
-           "roma": DATA / "dbat-roma" / "raw" / "report.txt"}
 need_data = pytest.mark.skipif(not all(p.exists() for p in REPORTS.values()),
                                reason=f"DBAT's demo data and reports not found in {DATA} (../shared/cases/real)")
 slow = pytest.mark.skipif(os.environ.get("SNOOP_SLOW") != "1",

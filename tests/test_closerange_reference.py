@@ -12,12 +12,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.closerange_reference import (DATA, Conventions, ReferenceBundle, agrees, load,  # noqa: E402
-                                             read_dbat_report)
+from benchmarks.closerange_reference import (DATA, REPORTS, Conventions, ReferenceBundle, agrees,  # noqa: E402
+                                             load, read_dbat_report)
 
-REPORTS = {"camcal": DATA / "dbat-camcal" / "raw" / "camcal-dbatreport.txt",
-           "sxb": DATA / "dbat-sxb" / "raw" / "report.txt",
-           "roma": DATA / "dbat-roma" / "raw" / "report.txt"}
 pytestmark = pytest.mark.skipif(not all(p.exists() for p in REPORTS.values()),
                                 reason=f"DBAT's demo data and reports not found in {DATA} (../shared/cases/real)")
 slow = pytest.mark.skipif(os.environ.get("SNOOP_SLOW") != "1",

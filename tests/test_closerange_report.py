@@ -4,7 +4,6 @@ image frame and the eliminated points marked, and the hook that lists the screen
 error hypotheses when it has any."""
 import json
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,10 +14,8 @@ from snoop.output.bundle_results import brown_cameras
 from snoop.output.html import write_report
 from snoop.screening import ScreenSettings
 
-ROOT = Path(__file__).resolve().parents[1]
-SXB = ROOT / "cases" / "real" / "dbat-sxb"
-need_data = pytest.mark.skipif(not (ROOT.parent / "shared" / "cases" / "real" / "dbat-sxb" / "raw" / "sxb.xml").exists(),
-                               reason="DBAT's demo data not found in ../shared/cases/real")
+from realdata import SXB, need_sxb as need_data
+
 
 
 @pytest.fixture(scope="module")

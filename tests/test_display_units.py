@@ -3,7 +3,6 @@ observation kind (snoop.output.format.display_scale_of): bundle image points in 
 for pixel projects (CCD cameras with one square pixel size: DBAT, PhotoModeler, DGAP
 camera-ccd) and in micrometres otherwise, control coordinates in the object unit."""
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,10 +15,8 @@ from snoop.output.patm import modern_listing, modern_rows
 from snoop.output.text import adjustment_summary
 from snoop.synthetic.aerial import make_aerial_block
 
-ROOT = Path(__file__).resolve().parents[1]
-SXB = ROOT / "cases" / "real" / "dbat-sxb"
-need_data = pytest.mark.skipif(not (ROOT.parent / "shared" / "cases" / "real" / "dbat-sxb" / "raw" / "sxb.xml").exists(),
-                               reason="DBAT's demo data not found in ../shared/cases/real")
+from realdata import SXB, need_sxb as need_data
+
 
 
 @pytest.fixture(scope="module")
