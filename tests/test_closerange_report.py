@@ -17,7 +17,6 @@ from snoop.screening import ScreenSettings
 from realdata import SXB, need_sxb as need_data
 
 
-
 @pytest.fixture(scope="module")
 def sample(tmp_path_factory):
     plugin = registry.plugin("bundle")

@@ -18,7 +18,6 @@ from snoop.synthetic.aerial import make_aerial_block
 from realdata import SXB, need_sxb as need_data
 
 
-
 @pytest.fixture(scope="module")
 def block(tmp_path_factory):
     return read_dgap_case(make_aerial_block(2, 3, seed=5, directory=tmp_path_factory.mktemp("u"))["cfg"])
