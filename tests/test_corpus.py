@@ -67,7 +67,8 @@ def test_variant(fmt, variant, tmp_path, capfd, monkeypatch, originals):
         got = outcome(doc)
         want = originals[fmt.name]
         assert (got["exit_code"], got["eliminations"]) == (want["exit_code"], want["eliminations"])
-        assert got["sigma0"] == pytest.approx(want["sigma0"], rel=SIGMA0_RTOL)
+        if variant.same_sigma0:
+            assert got["sigma0"] == pytest.approx(want["sigma0"], rel=SIGMA0_RTOL)
         return
     rej = variant.reject
     lines = run.err.strip().splitlines()

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from snoop.errors import InputError
-from snoop.io.text import file_name_problem, read_text
+from snoop.io.text import file_name_problem, read_text, split_lines
 
 CASE_FILE = "case.toml"
 # the bundled default case, relative to the project root (the working directory)
@@ -79,8 +79,10 @@ def locate_case(path, model_types, project_suffixes: dict) -> CaseFile:
 
 
 def line_of(text: str, key: str):
-    """The line (1-based) where ``key = ...`` is set in a TOML text, or None."""
-    for i, line in enumerate(text.splitlines(), 1):
+    """The line (1-based) where ``key = ...`` is set in a TOML text, or None (lines
+    numbered as :func:`snoop.io.text.split_lines` numbers them: a line separator
+    U+2028 in a string does not end a line)."""
+    for i, line in enumerate(split_lines(text), 1):
         if line.strip().startswith(key) and "=" in line:
             return i
     return None

@@ -117,7 +117,10 @@ def read_network_case(directory: Path, spec: dict, toml_path: Path, toml_text: s
 
 
 def _line_of(text: str, key: str):
-    for i, line in enumerate(text.splitlines(), 1):
+    """The line where ``key = ...`` is set in a TOML text, or None (numbered as the
+    reader numbers lines: :func:`split_lines`, not ``str.splitlines``, which also
+    ends a line at U+2028 or a form feed in a string)."""
+    for i, line in enumerate(split_lines(text), 1):
         s = line.strip()
         if s.startswith(key) and "=" in s and s[len(key):].lstrip().startswith("="):
             return i
@@ -235,7 +238,7 @@ def read_plain_network(points_path: Path, obs_path: Path, spec: dict, toml_path:
     net.parameters.sigma_apr = sigma0
     for key, attr, allowed in (("axes-xy", "axes_xy", _AXES), ("angles", "angles", {"left-handed", "right-handed"})):
         if key in section:
-            if section[key] not in allowed:
+            if not isinstance(section[key], str) or section[key] not in allowed:   # a list is unhashable
                 raise InputError(toml_path, _line_of(toml_text, key),
                                  f"[network] {key} = {section[key]!r}: want one of {', '.join(sorted(allowed))}")
             setattr(net, attr, section[key])

@@ -29,11 +29,11 @@ def read_text(path, max_line_length: int | None = MAX_LINE_LENGTH) -> str:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
+        line = _line_number(data[:exc.start].decode("utf-8-sig"))
         raise InputError(path, line, f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
                                      f"save the file as UTF-8") from None
     if "\x00" in text:
-        line = text[:text.index("\x00")].count("\n") + 1
+        line = _line_number(text[:text.index("\x00")])
         raise InputError(path, line, "not a text file (a NUL character); save the file as UTF-8 text")
     if max_line_length is not None and len(text) > max_line_length:
         for lineno, line in enumerate(split_lines(text), 1):
@@ -45,6 +45,12 @@ def read_text(path, max_line_length: int | None = MAX_LINE_LENGTH) -> str:
 
 _NEWLINE = re.compile(r"\r\n|\r|\n")
 _LINE_WITH_END = re.compile(r"[^\r\n]*(?:\r\n|\r|\n)|[^\r\n]+\Z")
+
+
+def _line_number(before: str) -> int:
+    """The line (1-based, numbered as :func:`split_lines` numbers them: CR LF, CR or LF
+    end a line) on which the character after ``before`` stands."""
+    return len(_NEWLINE.findall(before)) + 1
 
 
 def split_lines(text: str, keepends: bool = False) -> list:

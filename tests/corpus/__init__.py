@@ -41,7 +41,9 @@ class Variant:
     path given to snoop relative to the case directory (None: the format's), run from
     inside the case directory when ``relative``. ``edits_files`` is False for variants
     that only change how the case is named. ``check(doc)`` asserts more about an
-    accepted variant's JSON result."""
+    accepted variant's JSON result. ``same_sigma0`` is False for an accepted variant
+    that adds a harmless observation (a repeated measurement): its eliminations must
+    be the original's, its sigma0 may differ."""
 
     name: str
     edit: Callable[[Path], None]
@@ -51,6 +53,7 @@ class Variant:
     edits_files: bool = True
     options: tuple = ()
     check: Callable[[dict], None] | None = None
+    same_sigma0: bool = True
 
 
 @dataclass(frozen=True)
@@ -180,8 +183,8 @@ def permute_rows(name: str, keep_head: int, how: str, seed: int = 0) -> Callable
 
 
 def formats() -> list:
-    from corpus import dgap, gama, planar
-    return [planar.FORMAT, dgap.FORMAT, gama.FORMAT]
+    from corpus import dgap, gama, network_csv, planar
+    return [planar.FORMAT, dgap.FORMAT, gama.FORMAT, network_csv.FORMAT]
 
 
 # -- running snoop in-process ----------------------------------------------------------------

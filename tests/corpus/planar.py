@@ -111,7 +111,7 @@ def variants() -> list:
     r(reject("toml-utf16", set_bytes(T, lambda b: b.decode().encode("utf-16")), 2, T, 1, "not UTF-8"))
     r(reject("toml-utf16-without-bom", set_bytes(T, lambda b: b.decode().encode("utf-16-le")), 2, T, 1,
              "not a text file"))
-    r(reject("toml-binary-junk", set_bytes(T, lambda b: bytes(range(256)) * 4), 2, T, 2, "not UTF-8"))
+    r(reject("toml-binary-junk", set_bytes(T, lambda b: bytes(range(256)) * 4), 2, T, 3, "not UTF-8"))   # LF, CR
     r(reject("toml-nul-bytes", set_bytes(T, lambda b: bytes(64) + b), 2, T, 1, "not a text file"))
     r(reject("toml-latin1-umlaut", set_bytes(T, lambda b: b.replace(b"simulated", "über".encode("latin-1"))),
              2, T, 4, "not UTF-8"))
