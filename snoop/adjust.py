@@ -400,24 +400,8 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     if f < 0:
         raise AdjustmentError(f"fewer observations ({n}) than unknowns ({u}): no adjustment possible")
     h = rne.hat_diagonal()
-    qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
-    r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
-    test_vector = test_cofactor = None
-    if weighting.correlated:
-        r, test_vector, test_cofactor = _correlated_statistics(weighting, rne, v, qvv, r, active)
-    r = np.clip(r, 0.0, 1.0)
-    n_parts, par_part, obs_part = connected_parts(jac, active)
-    par_part, obs_part = canonical_part_numbers(n_parts, par_part, obs_part, par)
-    is_constraint = obs.constraint
-    parts = []
-    for k in range(n_parts):
-        oi = np.flatnonzero(obs_part == k)
-        pi = np.flatnonzero(par_part == k)
-        nk = int(np.sum(active[oi] & ~is_constraint[oi]))
-        fk = int(active[oi].sum()) - len(pi)
-        vk = float(np.sum(p[oi] * v[oi] ** 2)) if not weighting.correlated else float(
-            v[oi] @ weighting.times(v)[oi])
-        parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
+    qvv, r, test_vector, test_cofactor, parts, obs_part, par_part = residual_statistics(
+        weighting, rne, v, h, active, jac, par, obs.constraint)
     return AdjustmentResult(
         model=model, x=x, computed=computed, v=v, weights=p, nominal_weights=nominal,
         sigma0_prior=sigma0, n=n, u=u, redundancy=f, vtpv=vtpv,
@@ -426,6 +410,31 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         part_of_observation=obs_part, part_of_parameter=par_part,
         normal_equations=rne, jacobian=jac, active=active, constraints=n_equations - n, iteration_log=log,
         weighting=weighting, test_vector=test_vector, test_cofactor=test_cofactor)
+
+
+def residual_statistics(weighting: Weights, normals, v, h, active, jac, parameters, constraint) -> tuple:
+    """From the hat diagonal h = diag(A Qxx A'P) (inactive rows: the leave-one-out
+    a Qxx a'): (qvv, r, test_vector, test_cofactor, parts, part_of_observation,
+    part_of_parameter) of an adjustment, as AdjustmentResult holds them. ``normals`` solves with Qxx (correlated weights)."""
+    nominal, p = weighting.nominal, weighting.diagonal
+    qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
+    r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
+    test_vector = test_cofactor = None
+    if weighting.correlated:
+        r, test_vector, test_cofactor = _correlated_statistics(weighting, normals, v, qvv, r, active)
+    r = np.clip(r, 0.0, 1.0)
+    n_parts, par_part, obs_part = connected_parts(jac, active)
+    par_part, obs_part = canonical_part_numbers(n_parts, par_part, obs_part, parameters)
+    parts = []
+    for k in range(n_parts):
+        oi = np.flatnonzero(obs_part == k)
+        pi = np.flatnonzero(par_part == k)
+        nk = int(np.sum(active[oi] & ~constraint[oi]))
+        fk = int(active[oi].sum()) - len(pi)
+        vk = float(np.sum(p[oi] * v[oi] ** 2)) if not weighting.correlated else float(
+            v[oi] @ weighting.times(v)[oi])
+        parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
+    return qvv, r, test_vector, test_cofactor, parts, obs_part, par_part
 
 
 def _correlated_statistics(weighting: Weights, rne, v, qvv, r, active):

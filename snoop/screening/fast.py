@@ -40,9 +40,9 @@ from dataclasses import replace
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
+from snoop.adjust import AdjustmentResult, AdjustOptions, adjust, residual_statistics
 from snoop.errors import AdjustmentError, DatumDefect
-from snoop.problem import Elimination, IndexGroups, canonical_part_numbers, connected_parts
+from snoop.problem import Elimination, IndexGroups
 from snoop.screening.settings import FINAL_STEP
 from snoop.weights import Weights
 
@@ -444,7 +444,6 @@ class FastEngine:
         return self._result
 
     def _current_result(self) -> AdjustmentResult:
-        from snoop.adjust import Part, _correlated_statistics
         model, obs = self.model, self.model.observations
         active = obs.active.copy()
         weighting = self._weights()
@@ -457,24 +456,8 @@ class FastEngine:
         f = n_eq - u
         h = self.h
         normals = _UpdatedNormals(self)
-        qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
-        r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
-        test_vector = test_cofactor = None
-        if weighting.correlated:
-            r, test_vector, test_cofactor = _correlated_statistics(weighting, normals, v, qvv, r, active)
-        r = np.clip(r, 0.0, 1.0)
-        n_parts, par_part, obs_part = connected_parts(self.jac, active)
-        par_part, obs_part = canonical_part_numbers(n_parts, par_part, obs_part, model.parameters)
-        is_constraint = obs.constraint
-        parts = []
-        for k in range(n_parts):
-            oi = np.flatnonzero(obs_part == k)
-            pi = np.flatnonzero(par_part == k)
-            nk = int(np.sum(active[oi] & ~is_constraint[oi]))
-            fk = int(active[oi].sum()) - len(pi)
-            vk = float(np.sum(p[oi] * v[oi] ** 2)) if not weighting.correlated else float(
-                v[oi] @ weighting.times(v)[oi])
-            parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
+        qvv, r, test_vector, test_cofactor, parts, obs_part, par_part = residual_statistics(
+            weighting, normals, v, h, active, self.jac, model.parameters, obs.constraint)
         return AdjustmentResult(
             model=model, x=self.x.copy(), computed=self.computed.copy(), v=v, weights=p, nominal_weights=nominal,
             sigma0_prior=self.case.sigma0, n=n, u=u, redundancy=f, vtpv=vtpv,
