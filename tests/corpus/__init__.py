@@ -182,6 +182,50 @@ def permute_rows(name: str, keep_head: int, how: str, seed: int = 0) -> Callable
     return edit
 
 
+def csv_columns(name: str, change) -> Callable[[Path], None]:
+    """Apply ``change(fields, k) -> fields`` to every line of the CSV ``name`` (k = 0: the header)."""
+    def edit(d):
+        lines = read(d, name).rstrip("\n").split("\n")
+        write(d, name, "\n".join(",".join(change(line.split(","), k)) for k, line in enumerate(lines)) + "\n")
+    return edit
+
+
+def add_column(name: str, header: str, value: str) -> Callable[[Path], None]:
+    return csv_columns(name, lambda f, k: f + [header if k == 0 else value])
+
+
+def drop_lines(name: str, keep) -> Callable[[Path], None]:
+    """Keep the lines of ``name`` for which ``keep(line_number, line)`` holds (some must go)."""
+    def edit(d):
+        lines = read(d, name).rstrip("\n").split("\n")
+        new = [line for k, line in enumerate(lines, 1) if keep(k, line)]
+        assert new != lines
+        write(d, name, "\n".join(new) + "\n")
+    return edit
+
+
+def harmless_text_variants(files: tuple, csv_files: tuple) -> list:
+    """The harmless variants every text format shares: a BOM on each of ``files`` and on
+    all, CR LF, both; and per CSV file of ``csv_files``: CR-only line ends, no final
+    newline, trailing blank lines, comment lines, spaces around fields, quoted fields,
+    an extra column, the rows reversed and shuffled."""
+    v = [accept(f"bom-{name}", set_bytes(name, bom)) for name in files]
+    v += [accept("bom-every-file", every_file(lambda n, b: bom(b))),
+          accept("crlf-every-file", every_file(lambda n, b: crlf(b))),
+          accept("bom-and-crlf-every-file", every_file(lambda n, b: bom(crlf(b))))]
+    for name in csv_files:
+        v += [accept(f"cr-only-{name}", set_bytes(name, lambda b: b.replace(b"\n", b"\r"))),
+              accept(f"no-final-newline-{name}", set_bytes(name, lambda b: b.rstrip(b"\n"))),
+              accept(f"trailing-blank-lines-{name}", set_bytes(name, lambda b: b + b"\n\n\n")),
+              accept(f"comment-lines-{name}", replace(name, "\n", "\n# a comment, with commas\n", 2)),
+              accept(f"spaces-around-fields-{name}", replace(name, ",", " , ", 0)),
+              accept(f"quoted-fields-{name}", csv_columns(name, lambda f, k: [f'"{x}"' for x in f])),
+              accept(f"extra-column-{name}", add_column(name, "operator", "ws")),
+              accept(f"rows-reversed-{name}", permute_rows(name, 1, "reverse")),
+              accept(f"rows-shuffled-{name}", permute_rows(name, 1, "shuffle", seed=7))]
+    return v
+
+
 def formats() -> list:
     from corpus import dgap, gama, network_csv, planar
     return [planar.FORMAT, dgap.FORMAT, gama.FORMAT, network_csv.FORMAT]

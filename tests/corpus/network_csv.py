@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import re
 
-from corpus import (Format, accept, bom, case_named, chain, crlf, every_file, field_on_line, nothing, on_line,
-                    permute_rows, read, reject, replace, set_bytes, write)
+from corpus import (Format, accept, add_column, case_named, chain, csv_columns, field_on_line,
+                    harmless_text_variants, nothing, on_line, read, reject, replace, set_bytes, write)
 from snoop.synthetic.network import Blunder, direction_distance_network
 
 T, P, O = "case.toml", "points.csv", "observations.csv"
@@ -60,38 +60,17 @@ def write_case(d):
 
 
 # -- edits ----------------------------------------------------------------------------------
-def _columns(name, change):
-    """Apply ``change(fields, k) -> fields`` to every line of ``name`` (k = 0: the header)."""
-    def edit(d):
-        lines = read(d, name).rstrip("\n").split("\n")
-        write(d, name, "\n".join(",".join(change(line.split(","), k)) for k, line in enumerate(lines)) + "\n")
-    return edit
-
-
-def _add_column(name, header, value):
-    return _columns(name, lambda f, k: f + [header if k == 0 else value])
-
-
 def _rows(name, change):
     """Apply ``change(fields) -> fields`` to the data rows of ``name`` (header kept)."""
-    return _columns(name, lambda f, k: f if k == 0 else change(list(f)))
+    return csv_columns(name, lambda f, k: f if k == 0 else change(list(f)))
 
 
 def _reorder(name, order):
-    return _columns(name, lambda f, k: [f[i] for i in order])
+    return csv_columns(name, lambda f, k: [f[i] for i in order])
 
 
 def _append(name, text):
     return lambda d: write(d, name, read(d, name) + text)
-
-
-def _drop_lines(name, keep):
-    def edit(d):
-        lines = read(d, name).rstrip("\n").split("\n")
-        new = [line for k, line in enumerate(lines, 1) if keep(k, line)]
-        assert new != lines
-        write(d, name, "\n".join(new) + "\n")
-    return edit
 
 
 def _angles_to_degrees(dms: bool):
@@ -146,28 +125,14 @@ def variants() -> list:
     v = []
     a = r = v.append
     # -- accepted: what a new user's harmless files look like -------------------------------
-    for name in (T, P, O):
-        a(accept(f"bom-{name}", set_bytes(name, bom)))
-    a(accept("bom-every-file", every_file(lambda n, b: bom(b))))
-    a(accept("crlf-every-file", every_file(lambda n, b: crlf(b))))
-    a(accept("bom-and-crlf-every-file", every_file(lambda n, b: bom(crlf(b)))))
-    for name in (P, O):
-        a(accept(f"cr-only-{name}", set_bytes(name, lambda b: b.replace(b"\n", b"\r"))))
-        a(accept(f"no-final-newline-{name}", set_bytes(name, lambda b: b.rstrip(b"\n"))))
-        a(accept(f"trailing-blank-lines-{name}", set_bytes(name, lambda b: b + b"\n\n\n")))
-        a(accept(f"comment-lines-{name}", replace(name, "\n", "\n# a comment, with commas\n", 2)))
-        a(accept(f"spaces-around-fields-{name}", replace(name, ",", " , ", 0)))
-        a(accept(f"quoted-fields-{name}", _columns(name, lambda f, k: [f'"{x}"' for x in f])))
-        a(accept(f"extra-column-{name}", _add_column(name, "operator", "ws")))
-        a(accept(f"rows-reversed-{name}", permute_rows(name, 1, "reverse")))
-        a(accept(f"rows-shuffled-{name}", permute_rows(name, 1, "shuffle", seed=7)))
+    v += harmless_text_variants((T, P, O), (P, O))
     a(accept("blank-lines-between-rows", replace(O, "\n", "\n\n", 5)))
     a(accept("leading-comment-and-blank", set_bytes(O, lambda b: b"# exported 2024-05-01\n\n" + b)))
     a(accept("columns-reordered-observations", _reorder(O, (4, 3, 2, 1, 0))))
     a(accept("columns-reordered-points", _reorder(P, (4, 3, 0, 2, 1))))
-    a(accept("known-empty-columns", chain(_add_column(P, "z", ""), _add_column(O, "set", ""),
-                                          _add_column(O, "from_dh", ""), _add_column(O, "to_dh", ""))))
-    a(accept("set-named-per-stand-point", _add_column(O, "set", "1")))
+    a(accept("known-empty-columns", chain(add_column(P, "z", ""), add_column(O, "set", ""),
+                                          add_column(O, "from_dh", ""), add_column(O, "to_dh", ""))))
+    a(accept("set-named-per-stand-point", add_column(O, "set", "1")))
     a(accept("numbers-in-exponent-notation", _rows(O, lambda f: f[:3] + [format(float(f[3]), ".12e"), f[4]])))
     a(accept("numbers-with-plus-sign", _rows(O, lambda f: f[:4] + ["+" + f[4]])))
     a(accept("trailing-zeros", _rows(P, lambda f: [f[0], f[1] + "00" if f[1] else "", *f[2:]])))
@@ -216,13 +181,13 @@ def variants() -> list:
     r(reject("missing-column-from", replace(O, "kind,from,", "kind,"), 2, O, 1, "missing column(s) from"))
     r(reject("duplicate-column", replace(O, "kind,from,to,val,stdev", "kind,from,to,val,val"), 2, O, 1,
              "duplicate column(s) val"))
-    r(reject("empty-column-name", _add_column(P, "", ""), 2, P, 1, "empty column name"))
+    r(reject("empty-column-name", add_column(P, "", ""), 2, P, 1, "empty column name"))
     r(reject("row-with-missing-field", on_line(O, 12, lambda s: s.rsplit(",", 1)[0]), 2, O, 12,
              "4 fields, the header has 5"))
     r(reject("row-with-extra-field", on_line(P, 6, lambda s: s + ",xy"), 2, P, 6, "6 fields, the header has 5"))
     r(reject("x-not-a-number", field_on_line(P, 2, 1, "81.63.68"), 2, P, 2, "field 'x': '81.63.68' is not a number"))
     r(reject("y-decimal-comma", field_on_line(P, 4, 2, '"791,3761"'), 2, P, 4, "field 'y': '791,3761' is not"))
-    r(reject("z-not-a-number", chain(_add_column(P, "z", ""), field_on_line(P, 5, 5, "high")), 2, P, 5,
+    r(reject("z-not-a-number", chain(add_column(P, "z", ""), field_on_line(P, 5, 5, "high")), 2, P, 5,
              "field 'z'"))
     r(reject("val-not-a-number", field_on_line(O, 5, 3, "483.891l6"), 2, O, 5, "field 'val'"))
     r(reject("direction-not-an-angle", field_on_line(O, 3, 3, "N45E"), 2, O, 3, "field 'val': 'N45E' is not"))
@@ -253,8 +218,8 @@ def variants() -> list:
     r(reject("stdev-1e300", field_on_line(O, 9, 4, "1e300"), 2, O, 9, "plausible range of a standard deviation"))
     r(reject("stdev-empty-without-default", field_on_line(O, 9, 4, ""), 2, O, 9,
              "[network] has no direction-stdev"))
-    r(reject("dist-negative", _add_column(O, "dist", "-1"), 2, O, 2, "field 'dist': must be positive"))
-    r(reject("instrument-height-1e9", chain(_add_column(O, "from_dh", ""), field_on_line(O, 7, 5, "1e9")),
+    r(reject("dist-negative", add_column(O, "dist", "-1"), 2, O, 2, "field 'dist': must be positive"))
+    r(reject("instrument-height-1e9", chain(add_column(O, "from_dh", ""), field_on_line(O, 7, 5, "1e9")),
              2, O, 7, "field 'from_dh'"))
     r(reject("unknown-point-to", field_on_line(O, 10, 2, "P55"), 2, O, 10,
              "field 'to': point 'P55' is not in the points file"))

@@ -4,27 +4,15 @@ control.csv). Line numbers are those of the bundled files: models.csv line 2 is
 13 ``sigma0 = 0.1``."""
 from __future__ import annotations
 
-from corpus import (CASES, Format, accept, bom, case_named, chain, crlf, every_file, field_on_line, nothing, on_line,
-                    permute_rows, read, reject, replace, set_bytes, write)
+from corpus import (CASES, Format, accept, add_column, bom, case_named, chain, csv_columns, drop_lines,
+                    field_on_line, harmless_text_variants, nothing, on_line, read, reject, replace, set_bytes, write)
 
 M, C, T = "models.csv", "control.csv", "case.toml"
 TOML_LINES = 13
 
 
-def _columns(name, change):
-    """Apply ``change(fields) -> fields`` to every CSV line of ``name`` (header included)."""
-    def edit(d):
-        lines = read(d, name).rstrip("\n").split("\n")
-        write(d, name, "\n".join(",".join(change(line.split(","), k)) for k, line in enumerate(lines)) + "\n")
-    return edit
-
-
-def _add_column(name, header, value):
-    return _columns(name, lambda f, k: f + [header if k == 0 else value])
-
-
 def _drop_column(name, index):
-    return _columns(name, lambda f, k: f[:index] + f[index + 1:])
+    return csv_columns(name, lambda f, k: f[:index] + f[index + 1:])
 
 
 def _swap_columns(name, i, j):
@@ -32,7 +20,7 @@ def _swap_columns(name, i, j):
         f = list(f)
         f[i], f[j] = f[j], f[i]
         return f
-    return _columns(name, change)
+    return csv_columns(name, change)
 
 
 def _scale_numbers(name, columns, factor):
@@ -40,62 +28,40 @@ def _scale_numbers(name, columns, factor):
         if k == 0:
             return f
         return [repr(float(v) * factor) if c in columns else v for c, v in enumerate(f)]
-    return _columns(name, change)
+    return csv_columns(name, change)
 
 
 def _numbers_as(name, columns, fmt):
     def change(f, k):
         return f if k == 0 else [format(float(v), fmt) if c in columns else v for c, v in enumerate(f)]
-    return _columns(name, change)
-
-
-def _drop_lines(name, keep):
-    def edit(d):
-        lines = read(d, name).rstrip("\n").split("\n")
-        new = [line for k, line in enumerate(lines, 1) if keep(k, line)]
-        assert new != lines
-        write(d, name, "\n".join(new) + "\n")
-    return edit
+    return csv_columns(name, change)
 
 
 def _only_model_point(model, point):
     """Keep one measurement of ``model`` (a model with a single point)."""
     def keep(k, line):
         return not line.startswith(f"{model},") or line.startswith(f"{model},{point},")
-    return _drop_lines(M, keep)
+    return drop_lines(M, keep)
 
 
 def variants() -> list:
     v = []
     a = r = v.append
     # -- accepted: what a new user's harmless files look like -------------------------------
-    for name in (T, M, C):
-        a(accept(f"bom-{name}", set_bytes(name, bom)))
-    a(accept("bom-every-file", every_file(lambda n, b: bom(b))))
-    a(accept("crlf-every-file", every_file(lambda n, b: crlf(b))))
-    a(accept("bom-and-crlf-every-file", every_file(lambda n, b: bom(crlf(b)))))
+    v += harmless_text_variants((T, M, C), (M, C))
     for name in (M, C):
-        a(accept(f"cr-only-{name}", set_bytes(name, lambda b: b.replace(b"\n", b"\r"))))
-        a(accept(f"no-final-newline-{name}", set_bytes(name, lambda b: b.rstrip(b"\n"))))
-        a(accept(f"trailing-blank-lines-{name}", set_bytes(name, lambda b: b + b"\n\n\n")))
         a(accept(f"blank-lines-between-rows-{name}", replace(name, "\n", "\n\n", 3)))
-        a(accept(f"comment-lines-{name}", replace(name, "\n", "\n# a comment, with commas\n", 2)))
         a(accept(f"leading-comment-{name}", set_bytes(name, lambda b: b"# exported 2024-05-01\n\n" + b)))
-        a(accept(f"spaces-around-fields-{name}", replace(name, ",", " , ", 0)))
         a(accept(f"trailing-spaces-{name}", replace(name, "\n", "   \n", 0)))
-        a(accept(f"quoted-fields-{name}", _columns(name, lambda f, k: [f'"{x}"' for x in f])))
-        a(accept(f"extra-column-{name}", _add_column(name, "operator", "ws")))
-        a(accept(f"rows-reversed-{name}", permute_rows(name, 1, "reverse")))
-        a(accept(f"rows-shuffled-{name}", permute_rows(name, 1, "shuffle", seed=7)))
     a(accept("columns-model-point-swapped", _swap_columns(M, 0, 1)))
     a(accept("columns-x-y-header-order", _swap_columns(C, 1, 2)))
     a(accept("code-and-source-dropped", chain(_drop_column(M, 5), _drop_column(M, 4))))
     a(accept("numbers-in-exponent-notation", _numbers_as(M, (2, 3), ".9e")))
-    a(accept("numbers-with-plus-sign", _columns(C, lambda f, k: f if k == 0 else [f[0], "+" + f[1], "+" + f[2]])))
-    a(accept("trailing-zeros", _columns(C, lambda f, k: f if k == 0 else [f[0], f[1] + "000", f[2] + "0"])))
-    a(accept("sigmas-equal-to-sigma0", chain(_add_column(M, "sx", "0.1"), _add_column(M, "sy", "0.1"))))
-    a(accept("control-group-1-explicit", _add_column(C, "group", "1")))
-    a(accept("use-xy-explicit", _add_column(M, "use", "xy")))
+    a(accept("numbers-with-plus-sign", csv_columns(C, lambda f, k: f if k == 0 else [f[0], "+" + f[1], "+" + f[2]])))
+    a(accept("trailing-zeros", csv_columns(C, lambda f, k: f if k == 0 else [f[0], f[1] + "000", f[2] + "0"])))
+    a(accept("sigmas-equal-to-sigma0", chain(add_column(M, "sx", "0.1"), add_column(M, "sy", "0.1"))))
+    a(accept("control-group-1-explicit", add_column(C, "group", "1")))
+    a(accept("use-xy-explicit", add_column(M, "use", "xy")))
     a(accept("unmeasured-control-point", lambda d: write(d, C, read(d, C) + "9999,775000.0,2052000.0\n")))
     a(accept("toml-sigma0-as-1e-1", replace(T, "sigma0 = 0.1", "sigma0 = 1e-1")))
     a(accept("toml-keys-reordered-comments", lambda d: write(d, T, (
@@ -148,17 +114,17 @@ def variants() -> list:
     r(reject("model-x-arabic-digits", field_on_line(M, 7, 2, "\u0667\u0667\u0661"), 2, M, 7, "is not a number"))
     r(reject("model-x-empty", field_on_line(M, 8, 2, ""), 2, M, 8, "field 'x' is empty"))
     r(reject("all-values-times-1e300", _scale_numbers(M, (2, 3), 1e300), 2, M, 2, "plausible range"))
-    r(reject("sigma-1e-300", chain(_add_column(M, "sx", "0.1"), _add_column(M, "sy", "0.1"),
+    r(reject("sigma-1e-300", chain(add_column(M, "sx", "0.1"), add_column(M, "sy", "0.1"),
                                    field_on_line(M, 9, 6, "1e-300")), 2, M, 9, "field 'sx': 1e-300"))
-    r(reject("sigma-1e7", chain(_add_column(C, "sx", ""), _add_column(C, "sy", ""), field_on_line(C, 3, 4, "1e7")),
+    r(reject("sigma-1e7", chain(add_column(C, "sx", ""), add_column(C, "sy", ""), field_on_line(C, 3, 4, "1e7")),
              2, C, 3, "field 'sy': 1e+07 is outside the plausible range of a standard deviation"))
-    r(reject("sigma-zero", chain(_add_column(C, "sx", ""), _add_column(C, "sy", ""), field_on_line(C, 4, 3, "0")),
+    r(reject("sigma-zero", chain(add_column(C, "sx", ""), add_column(C, "sy", ""), field_on_line(C, 4, 3, "0")),
              2, C, 4, "sigma must be positive"))
-    r(reject("sigma-negative", chain(_add_column(M, "sx", ""), _add_column(M, "sy", ""),
+    r(reject("sigma-negative", chain(add_column(M, "sx", ""), add_column(M, "sy", ""),
                                      field_on_line(M, 10, 7, "-0.1")), 2, M, 10, "sigma must be positive"))
-    r(reject("control-group-3", chain(_add_column(C, "group", "1"), field_on_line(C, 6, 3, "3")), 2, C, 6,
+    r(reject("control-group-3", chain(add_column(C, "group", "1"), field_on_line(C, 6, 3, "3")), 2, C, 6,
              "weight group must be 1"))
-    r(reject("use-z", chain(_add_column(M, "use", "xy"), field_on_line(M, 11, 6, "z")), 2, M, 11,
+    r(reject("use-z", chain(add_column(M, "use", "xy"), field_on_line(M, 11, 6, "z")), 2, M, 11,
              "field 'use'"))
     r(reject("point-twice-in-model", lambda d: write(d, M, read(d, M) + "11,124,1.0,2.0,TP 2,x\n"), 2, M, 110,
              "measured twice in model 11 (first on line 2)"))
@@ -195,9 +161,9 @@ def variants() -> list:
     r(reject("case-directory-without-toml", lambda d: (d / T).unlink(), 2, T, None, "needs a case.toml"))
     # -- rejected: the adjustment cannot be made, exit 3 naming the part --------------------
     r(reject("model-with-one-point", _only_model_point("11", "124"), 3, None, None, "model(s) 11: not determined"))
-    r(reject("one-control-point-only", _drop_lines(C, lambda k, line: k <= 2), 3, None, None,
+    r(reject("one-control-point-only", drop_lines(C, lambda k, line: k <= 2), 3, None, None,
              "datum defect"))
-    r(reject("all-control-weight-0", _add_column(C, "group", "2"), 3, None, None, "datum defect"))
+    r(reject("all-control-weight-0", add_column(C, "group", "2"), 3, None, None, "datum defect"))
     return v
 
 
