@@ -8,7 +8,7 @@ import pytest
 from snoop.cli import main
 from snoop.registry import read_case, screen, write_case
 from snoop.screening import ScreenSettings
-from snoop.synthetic.aerial import make_aerial_block
+from snoop.synthetic.aerial import displaced, make_aerial_block
 
 
 def blundered_block(seed, tmp_path, count=3, lo=8.0, hi=12.0):
@@ -24,13 +24,8 @@ def blundered_block(seed, tmp_path, count=3, lo=8.0, hi=12.0):
     pool = [k for k, ip in enumerate(ips) if rays[ip.point] >= 3]
     bad = set()
     for k in rng.choice(pool, count, replace=False):
-        ip = ips[k]
-        ang = rng.uniform(0, 2 * np.pi)
-        mag = rng.uniform(lo, hi) * ip.sx
-        dx, dy = mag * np.cos(ang), mag * np.sin(ang)
-        raw = (ip.raw[0] + dx / ip.scale, ip.raw[1] + dy / ip.scale) + tuple(ip.raw[2:])
-        ips[k] = dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
-        bad.add((ip.image, ip.point))
+        ips[k] = displaced(ips[k], rng, lo, hi)
+        bad.add((ips[k].image, ips[k].point))
     return dataclasses.replace(case, image_points=ips), bad, blk
 
 

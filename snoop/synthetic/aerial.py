@@ -214,14 +214,19 @@ def inject_image_blunders(case, count: int, seed: int = 0, lo: float = 8.0, hi: 
             break
     bad = set()
     for k in pool:
-        ip = ips[k]
-        ang = rng.uniform(0, 2 * np.pi)
-        mag = rng.uniform(lo, hi) * ip.sx
-        dx, dy = mag * np.cos(ang), mag * np.sin(ang)
-        raw = (ip.raw[0] + dx / ip.scale, ip.raw[1] + dy / ip.scale) + tuple(ip.raw[2:])
-        ips[k] = dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
-        bad.add((ip.image, ip.point))
+        ips[k] = displaced(ips[k], rng, lo, hi)
+        bad.add((ips[k].image, ips[k].point))
     return dataclasses.replace(case, image_points=ips), bad
+
+
+def displaced(ip, rng, lo: float, hi: float):
+    """The image point ``ip`` moved by lo to hi of its sigma in a random direction (its
+    raw file coordinates too)."""
+    ang = rng.uniform(0, 2 * np.pi)
+    mag = rng.uniform(lo, hi) * ip.sx
+    dx, dy = mag * np.cos(ang), mag * np.sin(ang)
+    raw = (ip.raw[0] + dx / ip.scale, ip.raw[1] + dy / ip.scale) + tuple(ip.raw[2:])
+    return dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
 
 
 # -- GNSS/IMU-supported blocks (seed 000 ch. 12) ---------------------------------------------
