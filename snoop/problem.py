@@ -216,6 +216,14 @@ class Hypothesis:
             self.columns = sp.csr_matrix((v, (r, c)), shape=(self.__dict__["_n"], self.dimension))
         return self.columns
 
+    def triplets(self) -> tuple:
+        """(rows, columns, values) of C, kept with it (a model hands out the same
+        hypotheses run after run)."""
+        if "_triplets" not in self.__dict__:
+            coo = self.matrix().tocoo()
+            self.__dict__["_triplets"] = (coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data)
+        return self.__dict__["_triplets"]
+
 
 # -- tables ---------------------------------------------------------------------------
 @dataclass

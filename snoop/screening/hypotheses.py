@@ -101,7 +101,7 @@ def candidates(hyps: list, result, stats, tests) -> list:
     suspicious = act & (np.abs(w) > SUSPICIOUS_W)
     s02 = result.sigma0_prior ** 2
     # all hypotheses at once: their columns side by side (n x sum b), their rows
-    parts = [_triplets(h) for h in hyps]
+    parts = [h.triplets() for h in hyps]
     dims = np.array([h.dimension for h in hyps], np.int64)
     col_start = np.concatenate([[0], np.cumsum(dims)[:-1]])
     rr = np.concatenate([p[0] for p in parts])
@@ -136,16 +136,6 @@ def candidates(hyps: list, result, stats, tests) -> list:
     n_suspicious = np.bincount(pairs[:, 0], minlength=len(hyps)) if len(pairs) else np.zeros(len(hyps), np.int64)
     return [(h, float(t_coherent[k]), float(excess[k]), float(beyond[k]))
             for k, h in enumerate(hyps) if n_suspicious[k] >= 2]
-
-
-def _triplets(h: Hypothesis) -> tuple:
-    """(rows, columns, values) of the hypothesis' C, kept with it (a model hands out the
-    same hypotheses run after run)."""
-    cached = h.__dict__.get("_triplets")
-    if cached is None:
-        coo = h.matrix().tocoo()
-        cached = h.__dict__["_triplets"] = (coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data)
-    return cached
 
 
 def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_beat: float = 0.0,
