@@ -327,6 +327,18 @@ class BundleCase:
         return out
 
     # -- edits ----------------------------------------------------------------------
+    def image_point_rows(self, image: str, point: str) -> list:
+        """The indices into ``image_points`` of point ``point`` in image ``image``. The
+        index belongs to one list object; an edit that only flags points (``apply``,
+        ``revert``) hands it on to the new case's list."""
+        index = self.__dict__.get("_ip_index")
+        if index is None or index[0] is not self.image_points:
+            table = {}
+            for k, ip in enumerate(self.image_points):
+                table.setdefault((ip.image, ip.point), []).append(k)
+            index = self.__dict__["_ip_index"] = (self.image_points, table)
+        return index[1].get((image, point), [])
+
     def apply(self, e: Elimination) -> tuple["BundleCase", Elimination]:
         """A new case with ``e`` made: an image point is removed from its image (it stays
         listed), a control point becomes a check point (all its coordinates), an observed
@@ -372,15 +384,14 @@ class BundleCase:
         new = copy.copy(self)
         kind, group, point = e.kind, str(e.group), str(e.point)
         if kind == BundleKind.IMAGE_POINT:
-            pts, found = [], False
-            for ip in self.image_points:
-                if ip.image == group and ip.point == point:
-                    ip = replace(ip, removed=not undo)
-                    found = True
-                pts.append(ip)
-            if not found:
+            ks = self.image_point_rows(group, point)
+            if not ks:
                 raise ValueError(f"image {group} has no point {point}")
+            pts = list(self.image_points)
+            for k in ks:
+                pts[k] = replace(pts[k], removed=not undo)
             new.image_points = pts
+            new.__dict__["_ip_index"] = (pts, self.__dict__["_ip_index"][1])   # the same points, in the same order
         elif kind == BundleKind.CONTROL:
             if point not in self.points:
                 raise ValueError(f"no object point {point}")

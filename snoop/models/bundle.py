@@ -1055,8 +1055,7 @@ class BundleBlockModel(FunctionalModel):
         to weight 0 (or back). Anything else changes the structure (None)."""
         obs = self.observations
         if e.kind == BundleKind.IMAGE_POINT:
-            k = next((k for k, ip in enumerate(case.image_points) if ip.image == str(e.group) and ip.point == e.point),
-                     None)
+            k = next(iter(case.image_point_rows(str(e.group), e.point)), None)
             row = self._image_row.get(k) if k is not None else None
             if row is None:
                 return None
