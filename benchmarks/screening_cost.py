@@ -6,10 +6,14 @@
 
 Per block, measured in this one process: one adjustment (model build + adjust with all
 r_i, as ``snoop adjust`` does), the whole screening (default: the fast engine), their
-ratio, the exact reference loop (``--exact``: rebuild and re-adjust after every
-elimination) and the ratio fast / exact; the blunders found and the false eliminations
-of both; the peak memory (numpy allocations, tracemalloc) of one adjustment and of the
-screening, in a second pass. Then the adjustment of a 10 000-image block with all r_i.
+ratio, the exact reference loop with the same settings (``--exact``: rebuild and
+re-adjust after every edit) and the ratio exact / fast, the exact loop with one
+elimination per run (``--exact --bulk-from 0``: the loop before issue 9) and its ratio;
+the blunders found and the false eliminations of each; the peak memory (numpy
+allocations, tracemalloc) of one adjustment and of the screening, in a second pass.
+Then the adjustment of a 10 000-image block with all r_i. Blocks whose adjustment takes
+under a second are timed as the best of three runs of the adjustment and of the
+screening (the first call of a process pays for imports and caches).
 
 Aims (issue 9): screening <= 3x one adjustment with 20 blunders, <= 5x with 1 %
 outliers; >= 10x faster than --exact on the 1 000-image block; peak memory <= 1.5x one
@@ -80,6 +84,15 @@ def timed(fn):
     return out, time.perf_counter() - t0
 
 
+def best(fn, repeats: int, t_best: float = float("inf")):
+    """(the result, the shortest of ``repeats`` timings and ``t_best``)."""
+    out = None
+    for _ in range(repeats):
+        out, t = timed(fn)
+        t_best = min(t_best, t)
+    return out, t_best
+
+
 def peak(fn) -> float:
     tracemalloc.start()
     try:
@@ -100,28 +113,34 @@ def main(argv=None):
     if unknown:
         ap.error(f"unknown block {unknown[0]!r}: choose from {', '.join(BLOCKS)}")
     tmp = Path(tempfile.mkdtemp(prefix="snoop-cost-"))
-    head = (f"{'block':<13} {'obs':>7} {'blund':>5} {'adjust s':>8} {'screen s':>8} {'ratio':>6} "
-            f"{'exact s':>8} {'x exact':>7} {'found/false':>11} {'exact f/f':>9} {'mem adj':>8} {'mem scr':>8} "
-            f"{'ratio':>5}")
+    head = (f"{'block':<13} {'obs':>7} {'blund':>5} {'adjust s':>8} {'screen s':>8} {'ratio':>6} {'runs':>4} "
+            f"{'exact s':>8} {'x exact':>7} {'exact1 s':>8} {'x exact1':>8} {'found/false':>11} {'exact f/f':>9} "
+            f"{'exact1 f/f':>10} {'mem adj':>8} {'mem scr':>8} {'ratio':>5}")
     print(head)
     print("-" * len(head))
     for name in args.blocks or list(BLOCKS):
         case, truth = make(name, tmp)
         (model, res), t_adj = timed(lambda: snoop.adjust_case(case))
-        sr, t_scr = timed(lambda: snoop.screen(case))
+        repeats = 3 if t_adj < 1.0 else 1           # small blocks: the best of three of each
+        if repeats > 1:
+            (model, res), t_adj = best(lambda: snoop.adjust_case(case), repeats - 1, t_adj)
+        sr, t_scr = best(lambda: snoop.screen(case), repeats)
         n_bl, found, false = recall(sr, truth)
-        exact_txt, x_txt, exact_ff = "-", "-", "-"
+        exact = {}
         if args.exact_all or name in EXACT_BY_DEFAULT:
-            sre, t_ex = timed(lambda: snoop.screen(case, ScreenSettings(exact=True)))
-            _, fe, fa = recall(sre, truth)
-            exact_txt, x_txt, exact_ff = f"{t_ex:8.1f}", f"{t_ex / t_scr:6.1f}x", f"{fe}/{fa}"
+            for label, kw in (("same", {}), ("one", {"bulk_from": 0})):
+                sre, t_ex = timed(lambda: snoop.screen(case, ScreenSettings(exact=True, **kw)))
+                _, fe, fa = recall(sre, truth)
+                exact[label] = (f"{t_ex:.1f}", f"{t_ex / t_scr:.1f}x", f"{fe}/{fa}")
+        none = ("-", "-", "-")
+        (ex_t, ex_x, ex_ff), (one_t, one_x, one_ff) = exact.get("same", none), exact.get("one", none)
         mem_a = mem_s = float("nan")
         if not args.no_memory:
             mem_a = peak(lambda: snoop.adjust_case(case))
             mem_s = peak(lambda: snoop.screen(case))
-        print(f"{name:<13} {len(res.v):>7} {n_bl:>5} {t_adj:8.1f} {t_scr:8.1f} {t_scr / t_adj:5.1f}x "
-              f"{exact_txt:>8} {x_txt:>7} {f'{found}/{false}':>11} {exact_ff:>9} {mem_a:7.0f}M {mem_s:7.0f}M "
-              f"{mem_s / mem_a:4.2f}x", flush=True)
+        print(f"{name:<13} {len(res.v):>7} {n_bl:>5} {t_adj:8.1f} {t_scr:8.1f} {t_scr / t_adj:5.1f}x {len(sr.runs):>4} "
+              f"{ex_t:>8} {ex_x:>7} {one_t:>8} {one_x:>8} {f'{found}/{false}':>11} {ex_ff:>9} {one_ff:>10} "
+              f"{mem_a:7.0f}M {mem_s:7.0f}M {mem_s / mem_a:4.2f}x", flush=True)
     if not args.skip_10000:
         (blk, t_gen) = timed(lambda: make_aerial_block(50, 200, seed=1, directory=tmp / "aerial-10000"))
         case = read_dgap_case(blk["cfg"])

@@ -39,6 +39,7 @@ from snoop.output.progress import RunLine
 from snoop.output.text import adjustment_tables
 from snoop.output.variance import variance_table
 from snoop.screening import ScreenSettings, Strategy, Unit
+from snoop.screening.settings import BULK_CORRELATION
 from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
 from snoop.variance import estimate_variance_components
 
@@ -171,6 +172,15 @@ def _add_screening_options(p):
                         f"(default {d.correlation_limit:g}; above 1: none waits)")
     p.add_argument("--run-fraction", type=_fraction, default=d.run_fraction, metavar="F",
                    help=f"schneider strategy: tests below F x the run's largest ratio wait (default {d.run_fraction:g})")
+    p.add_argument("--bulk-from", type=_count, default=d.bulk_from, metavar="N",
+                   help=f"iterative strategy: a run with N or more significant units, at most "
+                        f"--bulk-share of the tested ones (scattered blunders of a large block), "
+                        f"eliminates those that do not see each other (|rho| < {BULK_CORRELATION:g}) together "
+                        f"(default {d.bulk_from}; 0: always one per run)")
+    p.add_argument("--bulk-share", type=_fraction, default=d.bulk_share, metavar="F",
+                   help=f"iterative strategy: --bulk-from applies when the significant units are at most F of "
+                        f"the tested ones "
+                        f"(default {d.bulk_share:g})")
     p.add_argument("--keep-out", action="store_true",
                    help="do not put back eliminated observations that the clean solution accepts")
     p.add_argument("--exact", action="store_true",
@@ -250,6 +260,7 @@ def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
                           min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
                           max_runs=args.max_runs,
                           correlation_limit=args.correlation_limit, run_fraction=args.run_fraction,
+                          bulk_from=args.bulk_from, bulk_share=args.bulk_share,
                           reinstate=not args.keep_out, alpha_global=args.alpha_global,
                           keep_runs=keep_runs, exact=args.exact, hypotheses=not args.no_hypotheses,
                           min_hypothesis_redundancy=args.min_hypothesis_redundancy,

@@ -436,7 +436,7 @@ def test_clean_out_in_the_projects_format_reads_back(sxb_copy, tmp_path, capsys)
     _dbat_case(sxb_copy, '[stochastic]\nsigma0 = 1.0\n')
     out = tmp_path / "clean"
     code = main(["screen", str(sxb_copy), "--max-eliminations", "2", "--quiet", "--no-hypotheses",
-                 "--clean-out", str(out)])
+                 "--bulk-from", "0", "--clean-out", str(out)])      # one per run: the two largest marks
     assert code == 1
     case = registry_read(out)
     assert case.origin.format == "dbat" and (out / "sxb.xml").exists()

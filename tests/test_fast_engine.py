@@ -194,3 +194,95 @@ def test_an_edit_whose_refactorisation_fails_is_undone(tmp_path, monkeypatch):
     unit = next(u for u in tests.active_significant() or [tests.row(0)])
     made, why = try_eliminate(engine, engine.result, tests, unit, 1, settings)
     assert made is None and "adjustment fails without it" in why
+
+
+def _control_eliminations(engine):
+    """Eliminations of every control point of the engine's case, as the loop prepares them."""
+    from snoop.screening.eliminate import prepare_elimination
+    from snoop.screening.testing import test_all
+    settings = ScreenSettings().validate()
+    tests = test_all(engine.model, engine.result, settings)
+    units = [u for u in tests.rows(tests.active) if u.kind == "control"]
+    return [prepare_elimination(engine.model, engine.result, tests, u, 1, settings)[0] for u in units]
+
+
+def test_eliminations_that_cannot_be_made_together_are_made_one_by_one(completed):
+    """All nine control points of Schneider's block at once would leave no datum: the
+    joint edit changes nothing, and one by one the first seven are made and the last two
+    refused (a part needs two), by both engines, with the same solution. (The fast
+    engine once made the eighth in place: its low-rank step missed the model's datum
+    rule.)"""
+    from snoop.registry import build_model
+    from snoop.screening.eliminate import make_eliminations
+    from snoop.screening.engine import ExactEngine
+    outcomes = []
+    for engine_type in (ExactEngine, FastEngine):
+        engine = engine_type(completed, build_model, None)
+        elims = _control_eliminations(engine)
+        assert len(elims) == 9
+        x0 = engine.result.x.copy()
+        assert engine.eliminate_together(elims) is None
+        np.testing.assert_array_equal(engine.result.x, x0)                     # no change
+        made = make_eliminations(engine, elims)
+        assert [m is not None for _, m, _ in made] == [True] * 7 + [False] * 2
+        assert all("needs at least 2 control points" in why for _, m, why in made if m is None)
+        outcomes.append((engine.result.sigma0, engine.result.redundancy))
+    assert outcomes[1][1] == outcomes[0][1]
+    assert outcomes[1][0] == pytest.approx(outcomes[0][0], rel=TOL)
+
+
+def test_eliminations_made_together_equal_the_same_made_one_by_one(completed):
+    """Three control points in one rank-k step of the fast engine: the same solution and
+    hat values as the exact loop's adjustment without them, and as three edits."""
+    from snoop.registry import build_model
+    from snoop.screening.engine import ExactEngine
+    from snoop.screening.eliminate import make_eliminations
+    results = []
+    for engine_type, limit in ((ExactEngine, None), (FastEngine, None), (FastEngine, 1)):
+        engine = engine_type(completed, build_model, None)
+        elims = _control_eliminations(engine)[:3]
+        if limit:
+            for e in elims:
+                assert make_eliminations(engine, [e])[0][1] is not None
+        else:
+            assert engine.eliminate_together(elims) is not None
+        results.append(engine.result)
+    for other in results[1:]:
+        np.testing.assert_allclose(other.x, results[0].x, rtol=0, atol=1e-9 * np.abs(results[0].x).max())
+        np.testing.assert_allclose(other.redundancy_numbers, results[0].redundancy_numbers, rtol=0, atol=TOL)
+        assert other.sigma0 == pytest.approx(results[0].sigma0, rel=TOL)
+
+
+def _scattered(tmp_path, seed=3, count=16):
+    """An 84-image block with ``count`` scattered image blunders: enough significant
+    units for the iterative strategy's bulk rule, a small share of the tested ones."""
+    from snoop.synthetic.aerial import inject_image_blunders
+    blk = make_aerial_block(6, 14, seed=seed, directory=tmp_path / f"scattered{seed}")
+    return inject_image_blunders(read_dgap_case(blk["cfg"]), count, seed=seed)
+
+
+def test_the_bulk_rule_takes_scattered_blunders_together(tmp_path):
+    """Scattered blunders of one block, screened with the bulk rule and one per run: the
+    same eliminations (fewer runs), the same clean solution; every blunder is found."""
+    case, truth = _scattered(tmp_path, seed=4)
+    bulk = snoop.screen(case)
+    one = snoop.screen(case, ScreenSettings(bulk_from=0))
+    assert max(len(r.eliminated) for r in bulk.runs) > 1
+    assert all(len(r.eliminated) <= 1 for r in one.runs)
+    assert len(bulk.runs) < len(one.runs) / 2
+    key = lambda e: (str(e.kind), e.group, e.point, e.component)   # noqa: E731
+    assert sorted(map(key, bulk.kept_out)) == sorted(map(key, one.kept_out))
+    # every blunder found, as the point eliminated or one it cannot be told apart from
+    # (another ray of a three-ray point, |rho| 1); nothing else
+    for e in bulk.kept_out:
+        named = {(e.group, e.point)} | {(a["group"], a["point"]) for a in e.ambiguous_with}
+        assert len(named & truth) == 1
+    assert len(bulk.kept_out) == len(truth)
+    assert bulk.final_result.sigma0 == pytest.approx(one.final_result.sigma0, rel=TOL)
+
+
+def test_bulk_runs_against_the_exact_loop(tmp_path):
+    case, _ = _scattered(tmp_path, seed=5)
+    exact, fast = _both(case)
+    assert max(len(r.eliminated) for r in fast.runs) > 1
+    assert_same(exact, fast)

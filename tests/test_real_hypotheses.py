@@ -22,7 +22,7 @@ def _case(name):
 
 def test_sxb_names_the_offset_of_the_marks_in_image_5():
     """Without hypotheses the loop removes image 5's points 563, 552, 351, 651 and 607
-    one by one (x residuals of -12 to -15 um, all in one direction); with them it names
+    one per run (x residuals of -12 to -15 um, all in one direction); with them it names
     the offset of that image's control points (the manually marked ones) as a whole,
     about +20 um in x, and removes none of them."""
     sr = snoop.screen(_case("dbat-sxb"))
@@ -33,8 +33,15 @@ def test_sxb_names_the_offset_of_the_marks_in_image_5():
     assert 15e-6 < est[0] < 26e-6 and abs(est[0]) > 5 * sig[0] and abs(est[1]) < 3 * sig[1]
     removed = {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
     assert not removed & {"563", "552", "651", "607"}
-    off = snoop.screen(_case("dbat-sxb"), ScreenSettings(hypotheses=False))
+    off = snoop.screen(_case("dbat-sxb"), ScreenSettings(hypotheses=False, bulk_from=0))
     assert [e.point for e in off.eliminations[:5]] == ["563", "552", "351", "651", "607"]
+    # the default takes 492 (control) and 422 (image 1), which do not see image 5's tests,
+    # together with 563 in run 1: the same eliminations, in fewer runs
+    bulk = snoop.screen(_case("dbat-sxb"), ScreenSettings(hypotheses=False))
+    assert [e.label for e in bulk.runs[0].eliminated] == ["image 5 point 563 xy", "control 492 XYZ",
+                                                           "image 1 point 422 xy"]
+    assert sorted(e.label for e in bulk.kept_out) == sorted(e.label for e in off.kept_out)
+    assert len(bulk.runs) < len(off.runs)
 
 
 def test_camcal_frees_one_corner_of_the_sheet_and_names_the_others_as_rivals():
@@ -76,7 +83,7 @@ def test_sxb_from_dbat_s_own_files_names_the_manual_marks_of_image_5():
     est, sig = np.array(h["estimate"]), np.array(h["sigma"])
     assert 15e-6 < est[0] < 26e-6 and abs(est[0]) > 5 * sig[0] and abs(est[1]) < 3 * sig[1]
     assert not {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
-    off = snoop.screen(snoop.read_case(toml), ScreenSettings(hypotheses=False))
+    off = snoop.screen(snoop.read_case(toml), ScreenSettings(hypotheses=False, bulk_from=0))
     assert [e.point for e in off.eliminations[:5]] == ["563", "552", "351", "651", "607"]
 
 

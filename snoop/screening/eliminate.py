@@ -12,22 +12,54 @@ from snoop.screening.testing import RunTests, UnitResult
 from snoop.statistics import correlation_columns
 
 
-def unit_correlations(result, unit: UnitResult, others: list) -> np.ndarray:
+def unit_correlations(result, unit: UnitResult, others: list, cache: dict | None = None) -> np.ndarray:
     """max |rho| between the tests of ``unit``'s members and each of ``others``' members."""
-    rho = _rho(result, unit)
+    rho = _rho(result, unit, cache)
     return np.array([rho[o.all_members].max() if o.all_members else 0.0 for o in others])
 
 
-def _rho(result, unit: UnitResult) -> np.ndarray:
-    """max |rho| of the tests of ``unit``'s members with the test of every observation."""
+def _rho(result, unit: UnitResult, cache: dict | None = None) -> np.ndarray:
+    """max |rho| of the tests of ``unit``'s members with the test of every observation
+    (``cache``: a dict for one ``result``, by unit; one solve per unit)."""
+    if cache is not None and unit.unit in cache:
+        return cache[unit.unit]
     cols = correlation_columns(result, unit.members or unit.all_members)
-    return np.max(np.abs(cols), axis=1)
+    rho = np.max(np.abs(cols), axis=1)
+    if cache is not None:
+        cache[unit.unit] = rho
+    return rho
 
 
-def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float) -> list:
+PREFETCH_ENTRIES = 4_000_000     # prefetch_correlations: at most this many n x k entries at a time
+
+
+def prefetch_correlations(result, units: list, cache: dict) -> None:
+    """Fill ``cache`` (see :func:`_rho`) for ``units`` with one multi-column solve per
+    chunk instead of one solve per unit (the chunks keep n x k below PREFETCH_ENTRIES);
+    the correlation column of each unit's dominant observation goes to
+    ``cache[("column", j)]``."""
+    todo = [u for u in units if u.unit not in cache and (u.members or u.all_members)]
+    per_chunk = max(1, PREFETCH_ENTRIES // max(len(result.v), 1))
+    while todo:
+        part, width = [], 0
+        while todo and (not part or width + len(todo[0].members or todo[0].all_members) <= per_chunk):
+            u = todo.pop(0)
+            part.append(u)
+            width += len(u.members or u.all_members)
+        members = [u.members or u.all_members for u in part]
+        cols = correlation_columns(result, [j for m in members for j in m])
+        k = 0
+        for u, m in zip(part, members):
+            cache[u.unit] = np.max(np.abs(cols[:, k:k + len(m)]), axis=1)
+            if u.dominant_index in m:           # its signed column (Schneider's conditional test)
+                cache[("column", u.dominant_index)] = cols[:, k + m.index(u.dominant_index)].copy()
+            k += len(m)
+
+
+def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float, cache: dict | None = None) -> list:
     """The active units whose tests cannot be told apart from ``chosen``'s (|rho| >= limit),
     in the canonical order of units (not the order of the input rows)."""
-    rho = tests.unit_maxima(_rho(result, chosen))
+    rho = tests.unit_maxima(_rho(result, chosen, cache))
     sel = np.flatnonzero(tests.active & (rho >= limit) & (np.arange(len(tests)) != chosen.unit))
     return [{**tests.row(k).describe(), "rho": float(rho[k])} for k in sorted(map(int, sel), key=tests.sort_key)]
 
@@ -43,18 +75,54 @@ def _elimination(model, unit: UnitResult, run: int, ambiguous: list, reason: str
                        dominant_component=unit.dominant, run=run, ambiguous_with=ambiguous, reason=reason)
 
 
-def try_eliminate(engine, result, tests: RunTests, unit: UnitResult, run: int, settings: ScreenSettings,
-                  reason: str = "") -> tuple[Elimination | None, str | None]:
-    """Eliminate ``unit`` (tested in ``tests`` of adjustment ``result``) if the model
-    allows it and the block stays determined; returns (the elimination as made, None)
-    or (None, why it was refused)."""
-    amb = _ambiguous(result, unit, tests, settings.ambiguity_limit)
-    elim = _elimination(engine.model, unit, run, amb, reason)
+def prepare_elimination(model, result, tests: RunTests, unit: UnitResult, run: int, settings: ScreenSettings,
+                        reason: str = "", cache: dict | None = None) -> tuple[Elimination | None, str | None]:
+    """The record of eliminating ``unit`` (tested in ``tests`` of adjustment ``result``)
+    before it is made: (elimination, None), or (None, why the model does not allow it)."""
+    elim = _elimination(model, unit, run, _ambiguous(result, unit, tests, settings.ambiguity_limit, cache), reason)
     if elim is None:
         return None, "this kind of observation cannot be eliminated"
+    return elim, None
+
+
+def make_elimination(engine, elim: Elimination) -> tuple[Elimination | None, str | None]:
+    """Make ``elim`` on the engine if the block stays determined: (as made, None) or
+    (None, why it was refused; nothing changed)."""
     try:
         return engine.eliminate(elim), None
     except DatumDefect as exc:
         return None, f"would leave the block undetermined: {exc}"
     except AdjustmentError as exc:
         return None, f"the adjustment fails without it: {exc}"
+
+
+def make_eliminations(engine, elims: list, limit: int | None = None) -> list:
+    """Make several eliminations of one run, at most ``limit`` of them: (elimination,
+    as made or None, refusal) for each one tried. All at once (one edit of the engine)
+    when the block stays determined with all of them; else one by one, each refused
+    that would leave the block undetermined given the ones before it (what one by one
+    gives anyway)."""
+    take = elims if limit is None else elims[:limit]
+    if len(take) > 1:
+        made = engine.eliminate_together(take)
+        if made is not None:
+            return [(e, m, None) for e, m in zip(take, made)]
+    out, count = [], 0
+    for e in elims:
+        if limit is not None and count >= limit:
+            break
+        m, refusal = make_elimination(engine, e)
+        count += m is not None
+        out.append((e, m, refusal))
+    return out
+
+
+def try_eliminate(engine, result, tests: RunTests, unit: UnitResult, run: int, settings: ScreenSettings,
+                  reason: str = "", cache: dict | None = None) -> tuple[Elimination | None, str | None]:
+    """Eliminate ``unit`` (tested in ``tests`` of adjustment ``result``) if the model
+    allows it and the block stays determined; returns (the elimination as made, None)
+    or (None, why it was refused)."""
+    elim, refusal = prepare_elimination(engine.model, result, tests, unit, run, settings, reason, cache)
+    if elim is None:
+        return None, refusal
+    return make_elimination(engine, elim)

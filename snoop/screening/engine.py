@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from snoop.adjust import AdjustOptions, adjust
-from snoop.errors import DatumDefect
+from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Elimination
 from snoop.screening.settings import FINAL_STEP
 
@@ -58,6 +58,20 @@ class ExactEngine:
         DatumDefect (and no change) when the result cannot be adjusted."""
         case, made = self.case.apply(elimination)
         model, result = self._adjust(case)
+        self.case, self.model, self.result = case, model, result
+        return made
+
+    def eliminate_together(self, eliminations: list) -> list | None:
+        """Make all of ``eliminations`` with one adjustment; returns them as made, or None
+        (and no change) when the block cannot be adjusted without all of them."""
+        case, made = self.case, []
+        for e in eliminations:
+            case, m = case.apply(e)
+            made.append(m)
+        try:
+            model, result = self._adjust(case)
+        except AdjustmentError:
+            return None
         self.case, self.model, self.result = case, model, result
         return made
 

@@ -49,9 +49,16 @@ from snoop.weights import Weights
 MAX_RANK = 256              # refactorise when more rows than this differ from the base
 JACOBIAN_CHANGE = 1e-3      # refactorise when a Jacobian row has changed by this share of its norm
 SINGULAR = 1e-9             # an edit whose (I + H dP) has a smaller singular value changes the rank
+CACHED_ENTRIES = 16_000_000  # columns Qxx A_i' kept between edits: at most this many numbers (128 MB)
 POLISH_ITERATIONS = 20      # simplified Gauss-Newton steps after an edit (nonlinear models)
 POLISH_STEP = 1e-3          # ... until a step changes no computed value by more than this many sigmas
                             # (the accuracy of the statistics between refactorisations, JACOBIAN_CHANGE)
+
+
+def _rowwise(a: np.ndarray, m: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a_i M b_i' for every row i (n x k, k x k, n x k): one matrix product, then rowwise
+    sums (a three-operand einsum loops over k^2 per row)."""
+    return np.einsum("ik,ik->i", a @ m, b)
 
 
 class _UpdatedNormals:
@@ -94,7 +101,7 @@ class _UpdatedNormals:
         eng = self.engine
         if eng.rows.size:
             z0 = base.solve(eng.a_rows.T.toarray())
-            d = d - np.einsum("ik,kl,il->i", z0, eng.k_r, z0)
+            d = d - _rowwise(z0, eng.k_r, z0)
         return d
 
 
@@ -164,17 +171,34 @@ class FastEngine:
 
     # -- solves with the updated normals --------------------------------------------
     def _solve_rows(self, rows) -> tuple:
-        """(Qxx_0 A_rows', Qxx A_rows') at the current state, kept until the next edit:
-        the ambiguity check and the elimination of the same unit share them."""
-        key = tuple(int(r) for r in rows)
-        if key not in self._cache:
-            base = self.base.normal_equations
-            z0 = base.solve(self.jac[list(key)].T.toarray())
-            z = z0
-            if self.rows.size:
-                z = z0 - base.solve(self.a_rows.T @ (self.k_r @ (self.a_rows @ z0)))
-            self._cache[key] = (z0, z)
-        return self._cache[key]
+        """(Qxx_0 A_rows', Qxx A_rows') at the current state. The columns are kept per
+        row until the next edit (at most CACHED_ENTRIES numbers): the correlations of a
+        run's candidates, the ambiguity check and the elimination of the same rows
+        share them; the missing ones come from one multi-column solve."""
+        rows = [int(r) for r in rows]
+        missing = list(dict.fromkeys(r for r in rows if r not in self._cache))
+        if missing:
+            per_row = 2 * self.jac.shape[1]
+            if (len(self._cache) + len(missing)) * per_row > CACHED_ENTRIES:
+                self._cache = {}
+                missing = list(dict.fromkeys(rows))
+            z0, z = self._columns(missing)
+            if len(missing) * per_row > CACHED_ENTRIES:       # too wide to keep
+                pos = {r: t for t, r in enumerate(missing)}
+                idx = [pos[r] for r in rows]
+                return z0[:, idx], z[:, idx]
+            for t, r in enumerate(missing):
+                self._cache[r] = (z0[:, t], z[:, t])
+        pairs = [self._cache[r] for r in rows]
+        return np.column_stack([p[0] for p in pairs]), np.column_stack([p[1] for p in pairs])
+
+    def _columns(self, rows: list) -> tuple:
+        base = self.base.normal_equations
+        z0 = base.solve(self.jac[rows].T.toarray())
+        z = z0
+        if self.rows.size:
+            z = z0 - base.solve(self.a_rows.T @ (self.k_r @ (self.a_rows @ z0)))
+        return z0, z
 
     def _solve(self, rhs):
         base = self.base.normal_equations
@@ -230,9 +254,9 @@ class FastEngine:
             raise DatumDefect("the edit would leave the block undetermined", [])
         m = dp @ np.linalg.inv(core)                              # dP (I + H dP)^-1
         az = np.asarray(self.jac @ z)                             # A Z  (n x k)
-        self.h = self.h - np.einsum("ik,kl,il->i", az, m, az)
+        self.h = self.h - _rowwise(az, m, az)
         if len(self.pair_i):
-            self.pair_h = self.pair_h - np.einsum("ik,kl,il->i", az[self.pair_i], m, az[self.pair_j])
+            self.pair_h = self.pair_h - _rowwise(az[self.pair_i], m, az[self.pair_j])
         v_k = (self.computed - self.model.observations.observed)[rows]
         self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
         self._extend_rows(rows, dp, z0)
@@ -391,6 +415,44 @@ class FastEngine:
     def eliminate(self, elimination: Elimination) -> Elimination:
         case, made = self.case.apply(elimination)
         self._edit(case, made, undo=False)
+        return made
+
+    def eliminate_together(self, eliminations: list) -> list | None:
+        """Make all of ``eliminations`` as one rank-k step (one polish); returns them as
+        made, or None (and no change) when one of them changes the structure or the block
+        cannot be adjusted without all of them (the caller then makes them one by one)."""
+        case, made = self.case, []
+        for e in eliminations:
+            case, m = case.apply(e)
+            made.append(m)
+        old_case, x_old = self.case, self.x.copy()
+        p_old = self._weights()
+        applied, rows = [], []
+
+        def undo():
+            for m in reversed(applied):
+                self.model.apply_edit(old_case, m, True)
+
+        for m in made:
+            r = self.model.apply_edit(case, m, False)
+            if r is None:
+                undo()
+                return None
+            applied.append(m)
+            rows.append(np.asarray(r, np.int64))
+        try:
+            self._weight_step(self._changed_rows(np.concatenate(rows)), p_old, self._weights())
+        except DatumDefect:
+            undo()
+            return None
+        self.case = case
+        try:
+            self._after_edit()
+        except AdjustmentError:
+            undo()
+            self.case = old_case
+            self._refactor(x_old)
+            return None
         return made
 
     def reinstate(self, eliminations: list) -> list:

@@ -6,7 +6,10 @@ the clean solution and puts back what is no longer significant. Every run is kep
 
 Strategies
   iterative  each run eliminates the one most significant unit (largest ratio of its
-             statistic to its critical value), then everything is re-tested.
+             statistic to its critical value), then everything is re-tested. A run with
+             many significant units that are a small share of the tested ones
+             (``bulk_from``, ``bulk_share``: scattered blunders of a large block) takes
+             the ones that do not see each other together (:func:`_bulk`).
   schneider  several eliminations per run, as Schneider did by hand in his run 1:
              every significant unit of the same order as the largest (ratio at least
              ``run_fraction`` = 30 % of it) that is not strongly correlated (|rho| >=
@@ -47,14 +50,16 @@ from snoop.adjust import AdjustOptions
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Action, Elimination, HypothesisKind
 from snoop.screening.danish import danish_pass
-from snoop.screening.eliminate import try_eliminate, unit_correlations
+from snoop.screening.eliminate import (make_eliminations, prefetch_correlations, prepare_elimination, try_eliminate,
+                                      unit_correlations)
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
 from snoop.screening.hypotheses import (best_member, break_ties, conditional_ratio, retest_accommodated,
                                         rivals, test_hypotheses)
 from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
-from snoop.screening.settings import REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES, ScreenSettings, Strategy
+from snoop.screening.settings import (BULK_CORRELATION, BULK_FRACTION, REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES,
+                                     ScreenSettings, Strategy)
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
 from snoop.statistics import (UNCONTROLLED, CriticalValues, Statistic, correlation_column, discrepancy_cofactor,
                               global_test, normal_critical, observation_statistics)
@@ -181,28 +186,63 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
             continue
         if not candidates:
             break
-        if strategy == Strategy.SCHNEIDER:
-            chosen, waiting = _select_uncorrelated(engine.result, candidates, settings, tests.alpha)
+        rho_cache = {}                    # max |rho| columns of this run's units (one solve each)
+        several = strategy == Strategy.SCHNEIDER or _bulk(tests, candidates, settings)
+        if several:
+            rule = settings if strategy == Strategy.SCHNEIDER else \
+                replace(settings, correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
+            chosen, waiting = _select_uncorrelated(engine.result, candidates, rule, tests.alpha, rho_cache)
             rec.waiting = [c.label() for c in waiting]
-        else:
-            chosen = candidates
         made = []
         result_of_run = engine.result
-        for cand in chosen:
-            if limit_left is not None and len(made) >= limit_left:
-                break
-            elim, refusal = try_eliminate(engine, result_of_run, tests, cand, rec.run, settings)
-            if elim is None:
-                rec.refused.append((cand.label(), refusal))
-                continue
-            made.append(elim)
-            state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
-            if strategy != Strategy.SCHNEIDER:
+        if several:
+            prepared, labels = [], {}
+            for cand in chosen:
+                elim, refusal = prepare_elimination(engine.model, result_of_run, tests, cand, rec.run, settings,
+                                                    cache=rho_cache)
+                if elim is None:
+                    rec.refused.append((cand.label(), refusal))
+                    continue
+                labels[id(elim)] = cand.label()
+                prepared.append(elim)
+            for elim, m, refusal in make_eliminations(engine, prepared, limit_left):
+                if m is None:
+                    rec.refused.append((labels[id(elim)], refusal))
+                    continue
+                made.append(m)
+                state.notify(Eliminated(rec.run, m.label, str(m.action)))
+        if not made and strategy != Strategy.SCHNEIDER:
+            # one per run: the most significant unit the model lets go (in a bulk run whose
+            # chosen units were all refused, the first of the others that can go)
+            tried = {c.unit for c in chosen} if several else set()
+            for cand in candidates:
+                if cand.unit in tried:
+                    continue
+                elim, refusal = try_eliminate(engine, result_of_run, tests, cand, rec.run, settings, cache=rho_cache)
+                if elim is None:
+                    rec.refused.append((cand.label(), refusal))
+                    continue
+                made.append(elim)
+                state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
                 break
         if not made:
             break
         rec.eliminated = made
         state.eliminations.extend(made)
+
+
+def _bulk(tests: RunTests, candidates: list, settings: ScreenSettings) -> bool:
+    """The iterative strategy takes several units in one run when the run has many
+    significant units but they are a small share of the tested ones (``bulk_from``,
+    ``bulk_share``): scattered blunders of a large block (automatic tie points bring 1 %
+    and more). Those that do not see each other are eliminated together by Schneider's
+    rule (:func:`_select_uncorrelated`); eliminating them one per run would only repeat
+    the same decisions at the cost of a run each. When a large share is significant,
+    one error (or a wrong a priori sigma) spreads through the block, and the loop goes
+    one unit at a time."""
+    if not settings.bulk_from or len(candidates) < settings.bulk_from:
+        return False
+    return len(candidates) <= settings.bulk_share * max(tests.tested, 1)
 
 
 def _winning_hypotheses(engine, tests, settings: ScreenSettings, rec: RunRecord, candidates: list,
@@ -279,7 +319,8 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
                                    "rivals": test.rivals}), None
 
 
-def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float) -> tuple[list, list]:
+def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float,
+                         rho_cache: dict | None = None) -> tuple[list, list]:
     """Schneider's rule, made objective: a significant unit is eliminated in this run
     unless (0) its ratio is below ``run_fraction`` of the run's largest (errors of a
     smaller order hide next to large ones and are decided in a later run: Schneider's
@@ -294,10 +335,14 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
     chosen, waiting = [], []
     cols = {}
     crit1 = normal_critical(alpha)
+    if rho_cache is not None:
+        prefetch_correlations(result, [c for c in top if c.ratio >= settings.run_fraction * top[0].ratio],
+                              rho_cache)
 
     def column(i):
         if i not in cols:
-            cols[i] = correlation_column(result, i)
+            cached = rho_cache.get(("column", i)) if rho_cache is not None else None
+            cols[i] = correlation_column(result, i) if cached is None else cached
         return cols[i]
 
     for k, cand in enumerate(top):
@@ -305,7 +350,7 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
         if larger and cand.ratio < settings.run_fraction * top[0].ratio:
             waiting.append(cand)
             continue
-        if larger and np.any(unit_correlations(result, cand, larger) >= settings.correlation_limit):
+        if larger and np.any(unit_correlations(result, cand, larger, rho_cache) >= settings.correlation_limit):
             waiting.append(cand)
             continue
         if chosen:

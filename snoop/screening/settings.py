@@ -9,7 +9,8 @@ from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
 
 
 class Strategy(StrEnum):
-    ITERATIVE = "iterative"     # one elimination per run, the most significant unit
+    ITERATIVE = "iterative"     # one elimination per run, the most significant unit (several
+                                # separated ones when many scattered units are significant: bulk_from)
     SCHNEIDER = "schneider"     # several uncorrelated eliminations per run, as Schneider did by hand
     DANISH = "danish"           # robust reweighting, then a confirming iterative pass
 
@@ -24,6 +25,12 @@ AMBIGUITY_LIMIT = 0.95          # |rho| from which two tests cannot be told apar
 TIE_TOLERANCE = 1e-6            # ratios this close (relative) are the same test seen twice
 SCHNEIDER_CANDIDATES = 40       # schneider: the largest significant units considered per run (each
                                 # costs a correlation column, one solve); the rest wait
+BULK_FROM = 10                  # iterative: a run with this many significant units ...
+BULK_SHARE = 0.05               # ... that are at most this share of the tested ones eliminates the
+                                # separated ones together (Schneider's rule); see loop._bulk
+BULK_CORRELATION = 0.1          # ... Schneider's rule with this correlation limit (his 0.3 let
+                                # the real projects sxb and camcal lose other rays than one per run)
+BULK_FRACTION = 0.3             # ... and this run fraction
 REINSTATEMENT_ROUNDS = 5        # put back and screen again at most this often
 DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustments
 DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
@@ -47,6 +54,8 @@ class ScreenSettings:
     max_eliminations: int | None = None
     correlation_limit: float = 0.3        # schneider: |rho| from which a smaller test waits
     run_fraction: float = 0.3             # schneider: ratios below this share of the largest wait
+    bulk_from: int = BULK_FROM            # iterative: from this many significant units in a run (and
+    bulk_share: float = BULK_SHARE        # at most this share of the tested ones) several per run; 0: never
     ambiguity_limit: float = AMBIGUITY_LIMIT
     reinstate: bool = True                # put back what the clean solution no longer rejects
     alpha_global: float = 0.05            # level of the global test
@@ -81,6 +90,10 @@ class ScreenSettings:
             raise UsageError("--max-runs must be at least 1")
         if not self.correlation_limit > 0:
             raise UsageError("--correlation-limit must be positive (above 1: never wait)")
+        if self.bulk_from < 0:
+            raise UsageError("--bulk-from must not be negative (0: always one elimination per run)")
+        if not 0 < self.bulk_share <= 1:
+            raise UsageError("--bulk-share must be above 0 and at most 1")
         if not 0 <= self.run_fraction <= 1:
             raise UsageError("--run-fraction must be between 0 and 1")
         return self
