@@ -38,8 +38,9 @@ def _potrs(lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matrix
 NULL_SPACE = 1e-8         # eigenvalues below this share of the largest span a datum defect
 MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
-SOLVE_COLUMNS = 32        # right-hand sides per sweep: wider blocks made the threaded BLAS of the
-                          # 2-core machine 15x slower (166 columns: 1.26 s against 0.07 s in chunks)
+SOLVE_COLUMNS = 32        # right-hand sides per sweep, in one BLAS thread: threaded, 16 columns
+                          # took 2.0 s on the 10 000-model block against 0.09 s in one thread
+                          # (166 columns at once on 2 000 models: 1.26 s against 0.07 s in chunks)
 DENSE_INVERSE = 1000      # reduced systems up to this size also keep their dense inverse
 
 
@@ -222,9 +223,10 @@ class BlockTridiagonalFactor:
         """x = M^-1 rhs for a vector or a matrix of right-hand sides (rows = unknowns);
         many right-hand sides go SOLVE_COLUMNS at a time."""
         rhs = np.asarray(rhs, float)
-        if rhs.ndim == 2 and rhs.shape[1] > SOLVE_COLUMNS:
+        if rhs.ndim == 1 or rhs.shape[1] == 1:
+            return self._solve(rhs)
+        with threadpool_limits(1, user_api="blas"):
             return np.hstack([self._solve(rhs[:, k:k + SOLVE_COLUMNS]) for k in range(0, rhs.shape[1], SOLVE_COLUMNS)])
-        return self._solve(rhs)
 
     def _solve(self, rhs: np.ndarray) -> np.ndarray:
         vec = rhs.ndim == 1
