@@ -357,6 +357,12 @@ class FunctionalModel:
         be built again from ``case``. The default: always None."""
         return None
 
+    def check_edits(self) -> None:
+        """After in-place edits (:meth:`apply_edit`): raise DatumDefect when the model's
+        own datum rules, which its build applies, no longer hold (the normal equations
+        may stay numerically regular). The default: nothing to check."""
+        return None
+
     def snapshot(self) -> "FunctionalModel":
         """A copy that later in-place edits do not change (for the records of a run)."""
         import copy

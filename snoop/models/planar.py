@@ -162,18 +162,6 @@ class PlanarBlockModel(FunctionalModel):
         if len(case.measurements) != len(self.case.measurements) or \
                 [c.point for c in case.control] != [c.point for c in self.case.control]:
             return None                        # not a weight edit: build the model again
-        before = (obs.active.copy(), obs.point.copy(), dict(self.control), self.case)
-        rows = self._edit_rows(case, e)
-        if rows is not None and not undo:
-            try:
-                self._check_datum()            # the rule the build applies (2 control points per part, ...)
-            except DatumDefect:
-                obs.active[:], obs.point[:], self.control, self.case = before
-                return None                    # the build decides, and names the defect
-        return rows
-
-    def _edit_rows(self, case, e):
-        obs = self.observations
         if e.kind == PlanarKind.CONTROL:
             if e.point not in self.observation_of_control:
                 return None
@@ -196,6 +184,11 @@ class PlanarBlockModel(FunctionalModel):
             return None
         self.case = case
         return rows
+
+    def check_edits(self):
+        """The rules the build applies (a similarity per model, 2 control points of
+        normal weight per part), after in-place edits."""
+        self._check_datum()
 
     def snapshot(self):
         new = super().snapshot()

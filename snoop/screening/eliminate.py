@@ -30,16 +30,16 @@ def _rho(result, unit: UnitResult, cache: dict | None = None) -> np.ndarray:
     return rho
 
 
-PREFETCH_ENTRIES = 4_000_000     # prefetch_correlations: at most this many n x k entries at a time
+PREFETCH_COLUMNS = 32            # prefetch_correlations: columns per solve (the solver's own chunk)
 
 
 def prefetch_correlations(result, units: list, cache: dict) -> None:
     """Fill ``cache`` (see :func:`_rho`) for ``units`` with one multi-column solve per
-    chunk instead of one solve per unit (the chunks keep n x k below PREFETCH_ENTRIES);
+    chunk of PREFETCH_COLUMNS instead of one solve per unit;
     the correlation column of each unit's dominant observation goes to
     ``cache[("column", j)]``."""
     todo = [u for u in units if u.unit not in cache and (u.members or u.all_members)]
-    per_chunk = max(1, PREFETCH_ENTRIES // max(len(result.v), 1))
+    per_chunk = PREFETCH_COLUMNS
     while todo:
         part, width = [], 0
         while todo and (not part or width + len(todo[0].members or todo[0].all_members) <= per_chunk):

@@ -35,6 +35,7 @@ When to refactorise (a documented rule, :data:`MAX_RANK` and :data:`JACOBIAN_CHA
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import replace
 
 import numpy as np
@@ -59,6 +60,35 @@ def _rowwise(a: np.ndarray, m: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a_i M b_i' for every row i (n x k, k x k, n x k): one matrix product, then rowwise
     sums (a three-operand einsum loops over k^2 per row)."""
     return np.einsum("ik,ik->i", a @ m, b)
+
+
+class _SharedColumns:
+    """The base's normal equations as its result hands them out: everything as the
+    solver's own, except that ``solve_rows`` (the correlation columns of a run's
+    candidates) goes through the engine's column cache, which the edit of the same rows
+    then reuses."""
+
+    def __init__(self, engine: "FastEngine", solver):
+        self._engine, self._solver = weakref.ref(engine), solver
+
+    def solve_rows(self, rows, jacobian=None):
+        engine = self._engine()
+        if engine is None or engine.base is None or engine.base.normal_equations is not self._solver \
+                or engine.rows.size:
+            return self._solver.solve_rows(rows, jacobian)     # the engine has moved on (or is gone)
+        return engine._solve_rows(rows)[1]
+
+    def __getattr__(self, name):
+        if name.startswith("__") or name in ("_engine", "_solver"):
+            raise AttributeError(name)
+        return getattr(self._solver, name)
+
+    def __reduce__(self):                     # a pickled result carries the plain solver
+        return _itself, (self._solver,)
+
+
+def _itself(x):
+    return x
 
 
 class _UpdatedNormals:
@@ -140,12 +170,24 @@ class FastEngine:
         self.dp = np.zeros((0, 0))                    # P - P_0 on R
         self.h0_rr = np.zeros((0, 0))                 # A_R Qxx_0 A_R'
         self.k_r = np.zeros((0, 0))                   # dP (I + H_0 dP)^-1
-        self._build_pair_table()
-        self._result = base
+        self.pair_h = None                            # made by the first edit (_pair_values)
+        self._result = replace(base, normal_equations=_SharedColumns(self, base.normal_equations))
 
-    def _build_pair_table(self) -> None:
-        """Hat values h_ij = a_i Qxx a_j' of every pair inside a test unit or a
-        correlated cluster, kept up to date by every edit (the group tests need them)."""
+    def _pair_values(self) -> None:
+        """Hat values h_ij = a_i Qxx a_j' of every pair inside a test unit or a correlated
+        cluster, kept up to date by every edit (the group tests need them). Made from the
+        base before the first edit after a refactorisation; until then the base itself
+        gives them (a clean solution that is not edited again never needs the table)."""
+        if self.pair_h is not None:
+            return
+        if getattr(self, "_pair_model", None) is not self.model:
+            self._pair_structure()
+            self._pair_model = self.model
+        self.pair_h = (self.base.normal_equations.hat_pairs(self.pair_i, self.pair_j) if len(self.pair_keys)
+                       else np.zeros(0))
+
+    def _pair_structure(self) -> None:
+        """The pairs of the table (they depend on the model only)."""
         obs = self.model.observations
         tu = obs.test_unit
         order = np.argsort(tu, kind="stable")
@@ -167,7 +209,6 @@ class FastEngine:
         keys, first = np.unique(i * n + j, return_index=True)
         self.pair_keys = keys
         self.pair_i, self.pair_j = i[first], j[first]
-        self.pair_h = self.base.normal_equations.hat_pairs(self.pair_i, self.pair_j) if len(keys) else np.zeros(0)
 
     # -- solves with the updated normals --------------------------------------------
     def _solve_rows(self, rows) -> tuple:
@@ -210,6 +251,8 @@ class FastEngine:
         return w - corr
 
     def _pairs(self, i, j):
+        if self.pair_h is None:                       # not edited since the base
+            return self.base.normal_equations.hat_pairs(i, j)
         n = len(self.h)
         out = np.empty(len(i))
         same = i == j
@@ -253,6 +296,7 @@ class FastEngine:
         if np.linalg.svd(core, compute_uv=False).min() < SINGULAR:
             raise DatumDefect("the edit would leave the block undetermined", [])
         m = dp @ np.linalg.inv(core)                              # dP (I + H dP)^-1
+        self._pair_values()                                       # at the state before this edit
         az = np.asarray(self.jac @ z)                             # A Z  (n x k)
         self.h = self.h - _rowwise(az, m, az)
         if len(self.pair_i):
@@ -336,6 +380,12 @@ class FastEngine:
         old_case, x_old = self.case, self.x.copy()
         p_old = self._weights()
         rows = self.model.apply_edit(case, elimination, undo)
+        if rows is not None and not undo:
+            try:
+                self.model.check_edits()        # the model's datum rules (the step may not see them)
+            except DatumDefect:
+                self.model.apply_edit(old_case, elimination, not undo)
+                raise                           # as the build would: nothing changed
         if rows is None:
             self._rebuild(case)
             return
@@ -441,6 +491,7 @@ class FastEngine:
             applied.append(m)
             rows.append(np.asarray(r, np.int64))
         try:
+            self.model.check_edits()
             self._weight_step(self._changed_rows(np.concatenate(rows)), p_old, self._weights())
         except DatumDefect:
             undo()
