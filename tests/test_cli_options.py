@@ -39,15 +39,16 @@ verdict = "clean"
 OPTIONS = [("--strategy", "schneider"), ("--strategy", "danish"), ("--test", "tau"), ("--familywise", "0"),
            ("--familywise", "0.01"), ("--unit", "component"), ("--min-redundancy", "0.2"),
            ("--max-eliminations", "1"), ("--max-runs", "2"), ("--min-hypothesis-redundancy", "0.05"),
-           ("--correlation-limit", "0.5"), ("--run-fraction", "0.1"),
-           ("--keep-out", None), ("--exact", None), ("--no-hypotheses", None), ("--variance-components", None),
+           ("--correlation-limit", "0.5"), ("--run-fraction", "0.1"), ("--bulk-from", "0"), ("--bulk-from", "2"),
+           ("--bulk-share", "0.5"), ("--keep-out", None), ("--exact", None), ("--no-hypotheses", None), ("--variance-components", None),
            ("--approximations", "given"), ("--detach-format", "{point}-{k}"),
            ("--alpha0", "0.01"), ("--power", "0.9"), ("--alpha-global", "0.01"), ("--json", "r.json"),
            ("--clean-out", "clean"), ("--report", "rep"), ("--manual", "manual.toml"), ("--worst", "5"),
            ("--quiet", None)]
 BAD = [("--familywise", "2"), ("--alpha0", "1.5"), ("--power", "x"), ("--min-redundancy", "-1"),
        ("--max-eliminations", "-3"), ("--strategy", "guess"), ("--detach-format", "{pt}"),
-       ("--correlation-limit", "0"), ("--max-runs", "0"), ("--min-hypothesis-redundancy", "1")]
+       ("--correlation-limit", "0"), ("--max-runs", "0"), ("--min-hypothesis-redundancy", "1"),
+       ("--bulk-from", "-1"), ("--bulk-share", "0")]
 
 
 @pytest.fixture(scope="module")
@@ -114,13 +115,14 @@ def test_the_verbs_parse_the_same_settings(case_dir):
     parser = build_parser()
     argv = ["--strategy", "schneider", "--test", "tau", "--familywise", "0.01", "--unit", "component",
             "--min-redundancy", "0.2", "--max-eliminations", "4", "--correlation-limit", "0.5",
-            "--run-fraction", "0.2", "--keep-out", "--exact", "--no-hypotheses", "--variance-components", "--alpha0", "0.01", "--power", "0.9", "--alpha-global", "0.02",
+            "--run-fraction", "0.2", "--bulk-from", "3", "--bulk-share", "0.2", "--keep-out", "--exact", "--no-hypotheses", "--variance-components", "--alpha0", "0.01", "--power", "0.9", "--alpha-global", "0.02",
             "--approximations", "auto", "--detach-format", "{point}.{k}"]
     parsed = [parser.parse_args([verb, str(case_dir / "case"), *argv]) for verb in SCREENING_VERBS]
     settings = [settings_from_args(a) for a in parsed]
     assert settings[0] == settings[1] == settings[2]
     assert settings[0].strategy == "schneider" and settings[0].reinstate is False
     assert settings[0].hypotheses is False and settings[0].variance_components is True
+    assert (settings[0].bulk_from, settings[0].bulk_share) == (3, 0.2)
     assert len({read_options_from_args(a) for a in parsed}) == 1
     options = [{act.dest for act in parser._subparsers._group_actions[0].choices[v]._actions} for v in SCREENING_VERBS]
     assert options[0] == options[2] and options[1] == options[0] | {"all"}
