@@ -50,7 +50,7 @@ from snoop.weights import Weights
 MAX_RANK = 256              # refactorise when more rows than this differ from the base
 JACOBIAN_CHANGE = 1e-3      # refactorise when a Jacobian row has changed by this share of its norm
 SINGULAR = 1e-9             # an edit whose (I + H dP) has a smaller singular value changes the rank
-CACHED_ENTRIES = 16_000_000  # columns Qxx A_i' kept between edits: at most this many numbers (128 MB)
+CACHED_ENTRIES = 12_000_000  # columns Qxx A_i' kept between edits: at most this many numbers (96 MB)
 POLISH_ITERATIONS = 20      # simplified Gauss-Newton steps after an edit (nonlinear models)
 POLISH_STEP = 1e-3          # ... until a step changes no computed value by more than this many sigmas
                             # (the accuracy of the statistics between refactorisations, JACOBIAN_CHANGE)
@@ -76,7 +76,7 @@ class _SharedColumns:
         if engine is None or engine.base is None or engine.base.normal_equations is not self._solver \
                 or engine.rows.size:
             return self._solver.solve_rows(rows, jacobian)     # the engine has moved on (or is gone)
-        return engine._solve_rows(rows)[1]
+        return engine._solve_rows(rows)
 
     def __getattr__(self, name):
         if name.startswith("__") or name in ("_engine", "_solver"):
@@ -104,7 +104,7 @@ class _UpdatedNormals:
         return self.engine._solve(rhs)
 
     def solve_rows(self, rows, jacobian=None):
-        return self.engine._solve_rows(rows)[1]
+        return self.engine._solve_rows(rows)
 
     def hat_diagonal(self):
         return self.engine.h.copy()
@@ -211,35 +211,33 @@ class FastEngine:
         self.pair_i, self.pair_j = i[first], j[first]
 
     # -- solves with the updated normals --------------------------------------------
-    def _solve_rows(self, rows) -> tuple:
-        """(Qxx_0 A_rows', Qxx A_rows') at the current state. The columns are kept per
-        row until the next edit (at most CACHED_ENTRIES numbers): the correlations of a
-        run's candidates, the ambiguity check and the elimination of the same rows
-        share them; the missing ones come from one multi-column solve."""
+    def _solve_rows(self, rows) -> np.ndarray:
+        """Qxx A_rows' (u x k) at the current state. The columns are kept per row until
+        the next edit (at most CACHED_ENTRIES numbers): the correlations of a run's
+        candidates, the ambiguity check and the elimination of the same rows share
+        them; the missing ones come from one multi-column solve."""
         rows = [int(r) for r in rows]
         missing = list(dict.fromkeys(r for r in rows if r not in self._cache))
         if missing:
-            per_row = 2 * self.jac.shape[1]
+            per_row = self.jac.shape[1]
             if (len(self._cache) + len(missing)) * per_row > CACHED_ENTRIES:
                 self._cache = {}
                 missing = list(dict.fromkeys(rows))
-            z0, z = self._columns(missing)
+            z = self._columns(missing)
             if len(missing) * per_row > CACHED_ENTRIES:       # too wide to keep
                 pos = {r: t for t, r in enumerate(missing)}
-                idx = [pos[r] for r in rows]
-                return z0[:, idx], z[:, idx]
+                return z[:, [pos[r] for r in rows]]
             for t, r in enumerate(missing):
-                self._cache[r] = (z0[:, t], z[:, t])
-        pairs = [self._cache[r] for r in rows]
-        return np.column_stack([p[0] for p in pairs]), np.column_stack([p[1] for p in pairs])
+                self._cache[r] = z[:, t]
+        return np.column_stack([self._cache[r] for r in rows])
 
-    def _columns(self, rows: list) -> tuple:
+    def _columns(self, rows: list) -> np.ndarray:
+        """Qxx A_rows' = Z0 - Z0_R K A_R Z0 (Woodbury), Z0 = Qxx_0 A_rows'."""
         base = self.base.normal_equations
         z0 = base.solve(self.jac[rows].T.toarray())
-        z = z0
-        if self.rows.size:
-            z = z0 - base.solve(self.a_rows.T @ (self.k_r @ (self.a_rows @ z0)))
-        return z0, z
+        if not self.rows.size:
+            return z0
+        return z0 - base.solve(self.a_rows.T @ (self.k_r @ (self.a_rows @ z0)))
 
     def _solve(self, rhs):
         base = self.base.normal_equations
@@ -289,7 +287,7 @@ class FastEngine:
         rows = np.unique(rows)
         dp = _dense_weights(p_new, rows) - _dense_weights(p_old, rows)
         a_k = self.jac[rows]
-        z0, z = self._solve_rows(rows)                            # Qxx_0 A_k', Qxx A_k' (u x k)
+        z = self._solve_rows(rows)                                # Qxx A_k' (u x k)
         hk = np.asarray(a_k @ z)                                  # A_k Qxx A_k'
         k = len(rows)
         core = np.eye(k) + hk @ dp
@@ -303,19 +301,23 @@ class FastEngine:
             self.pair_h = self.pair_h - _rowwise(az[self.pair_i], m, az[self.pair_j])
         v_k = (self.computed - self.model.observations.observed)[rows]
         self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
-        self._extend_rows(rows, dp, z0)
+        self._extend_rows(rows, dp, z)
         self._cache = {}
 
-    def _extend_rows(self, rows: np.ndarray, dp: np.ndarray, z0_rows: np.ndarray) -> None:
-        """Add ``rows`` (weight change ``dp``; Qxx_0 A_rows' = ``z0_rows``) to R;
-        recompute dP (I + H_0 dP)^-1."""
+    def _extend_rows(self, rows: np.ndarray, dp: np.ndarray, z_rows: np.ndarray) -> None:
+        """Add ``rows`` (weight change ``dp``; Qxx A_rows' = ``z_rows`` before the edit)
+        to R; recompute dP (I + H_0 dP)^-1. The base's A_R Qxx_0 A_new' follows from the
+        current columns: A_R Z0 = (I + H_0 dP) A_R Z and A_new Z0 = A_new Z +
+        (A_R Z0)' K (A_R Z0), so no column of the base is solved for or kept."""
         old, new = self.rows, np.setdiff1d(rows, self.rows)
         all_rows = np.concatenate([old, new])
         if len(new):
             a_new = self.jac[new]
-            z0 = z0_rows[:, np.searchsorted(rows, new)]
+            z = z_rows[:, np.searchsorted(rows, new)]
             a_all = sp.vstack([self.a_rows, a_new]).tocsr()
-            h_cross = np.asarray(a_all @ z0)                      # (|R| + k) x k
+            r_z0 = (np.eye(len(old)) + self.h0_rr @ self.dp) @ np.asarray(self.a_rows @ z)
+            new_z0 = np.asarray(a_new @ z) + r_z0.T @ self.k_r @ r_z0
+            h_cross = np.vstack([r_z0, new_z0])                   # (|R| + k) x k: A_all Qxx_0 A_new'
             h0 = np.zeros((len(all_rows), len(all_rows)))
             h0[:len(old), :len(old)] = self.h0_rr
             h0[:, len(old):] = h_cross
