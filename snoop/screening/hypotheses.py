@@ -180,7 +180,10 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
                     continue
             kept.append((proxy, h, crit))
         ranked_cands = kept
-    out = [_test(h, result, settings, crit) for _, h, crit in ranked_cands[:MAX_TESTED]]
+    chosen = ranked_cands[:MAX_TESTED]
+    dense = [h.matrix().toarray() for _, h, _ in chosen]
+    parts = _parts_many(dense, result)
+    out = [_test(h, result, settings, crit, cd, pt) for (_, h, crit), cd, pt in zip(chosen, dense, parts)]
     if memo is not None:
         for t in out:
             if np.isfinite(t.ratio):
@@ -192,14 +195,27 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
 
 def _parts(cd: np.ndarray, result) -> tuple:
     """P C, u = C'P v, A'PC, Qxx A'PC and G = C'P Qvv P C for dense columns ``cd``."""
-    b = cd.shape[1]
-    cp = np.column_stack([result.weighting.times(cd[:, k]) if result.weighting is not None
-                          else result.weights * cd[:, k] for k in range(b)])
-    u = cp.T @ result.v
-    atpc = np.asarray(result.jacobian.T @ cp)
-    z = result.normal_equations.solve(atpc)
-    g = cd.T @ cp - atpc.T @ z
-    return cp, u, atpc, z, 0.5 * (g + g.T)
+    return _parts_many([cd], result)[0]
+
+
+def _parts_many(dense: list, result) -> list:
+    """:func:`_parts` of several hypotheses, with one multi-column solve for all."""
+    if not dense:
+        return []
+    firsts = []
+    for cd in dense:
+        b = cd.shape[1]
+        cp = np.column_stack([result.weighting.times(cd[:, k]) if result.weighting is not None
+                              else result.weights * cd[:, k] for k in range(b)])
+        firsts.append((cp, cp.T @ result.v, np.asarray(result.jacobian.T @ cp)))
+    z_all = result.normal_equations.solve(np.hstack([atpc for _, _, atpc in firsts]))
+    out, k = [], 0
+    for cd, (cp, u, atpc) in zip(dense, firsts):
+        z = z_all[:, k:k + atpc.shape[1]]
+        k += atpc.shape[1]
+        g = cd.T @ cp - atpc.T @ z
+        out.append((cp, u, atpc, z, 0.5 * (g + g.T)))
+    return out
 
 
 def _statistic(quad: float, b: int, result, settings: ScreenSettings, extra_b: int = 0) -> float:
@@ -213,10 +229,14 @@ def _statistic(quad: float, b: int, result, settings: ScreenSettings, extra_b: i
     return float(np.sqrt(max(ext, 0.0))) if np.isfinite(ext) else np.nan
 
 
-def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float) -> HypothesisTest:
+def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: np.ndarray | None = None,
+          parts: tuple | None = None) -> HypothesisTest:
+    """The test of ``h`` (``cd``, ``parts``: its dense columns and :func:`_parts`, when
+    made already)."""
     b = h.dimension
-    cd = h.matrix().toarray()
-    cp, u, atpc, z, g = _parts(cd, result)
+    if cd is None:
+        cd = h.matrix().toarray()
+    cp, u, atpc, z, g = _parts(cd, result) if parts is None else parts
     try:
         ginv_u = np.linalg.solve(g, u)
         ginv = np.linalg.inv(g)
