@@ -379,34 +379,52 @@ class FastEngine:
     def _edit(self, case, elimination: Elimination, undo: bool) -> None:
         """Make an edit in place with a low-rank step, or rebuild when the structure
         changes; DatumDefect (state unchanged) when it would leave the block undetermined."""
+        if not self._in_place(case, [elimination], undo):
+            self._rebuild(case)        # the exact path decides: a new structure, or a datum defect
+
+    def _in_place(self, case, edits: list, undo: bool) -> bool:
+        """Bring the model to ``case`` = the current case with ``edits`` made (``undo``:
+        put back) by one low-rank step and one polish. False (nothing changed) when an
+        edit changes the structure or the step would make the normal equations
+        singular. DatumDefect when the model's datum rules fail, AdjustmentError when
+        the refactorisation after the step fails: in both, everything is as before."""
         old_case, x_old = self.case, self.x.copy()
         p_old = self._weights()
-        rows = self.model.apply_edit(case, elimination, undo)
-        if rows is not None and not undo:
+        applied, rows = [], []
+
+        def undo_applied():
+            for e in reversed(applied):
+                self.model.apply_edit(old_case, e, not undo)
+
+        for e in edits:
+            r = self.model.apply_edit(case, e, undo)
+            if r is None:
+                undo_applied()
+                return False
+            applied.append(e)
+            rows.append(np.asarray(r, np.int64))
+        if not undo:
             try:
                 self.model.check_edits()        # the model's datum rules (the step may not see them)
             except DatumDefect:
-                self.model.apply_edit(old_case, elimination, not undo)
+                undo_applied()
                 raise                           # as the build would: nothing changed
-        if rows is None:
-            self._rebuild(case)
-            return
         try:
-            self._weight_step(self._changed_rows(np.asarray(rows, np.int64)), p_old, self._weights())
+            self._weight_step(self._changed_rows(np.concatenate(rows)), p_old, self._weights())
         except DatumDefect:
-            self.model.apply_edit(old_case, elimination, not undo)
-            self._rebuild(case)        # the exact path decides: a new structure, or a datum defect
-            return
+            undo_applied()
+            return False
         self.case = case
         try:
             self._after_edit()
         except AdjustmentError:
             # the refactorisation found what the low-rank step did not (a datum defect, a
             # diverging Gauss-Newton): undo, as before the edit
-            self.model.apply_edit(old_case, elimination, not undo)
+            undo_applied()
             self.case = old_case
             self._refactor(x_old)
             raise
+        return True
 
     def _rebuild(self, case) -> None:
         """Build the model again from ``case``, warm-started from the current solution
@@ -477,36 +495,10 @@ class FastEngine:
         for e in eliminations:
             case, m = case.apply(e)
             made.append(m)
-        old_case, x_old = self.case, self.x.copy()
-        p_old = self._weights()
-        applied, rows = [], []
-
-        def undo():
-            for m in reversed(applied):
-                self.model.apply_edit(old_case, m, True)
-
-        for m in made:
-            r = self.model.apply_edit(case, m, False)
-            if r is None:
-                undo()
-                return None
-            applied.append(m)
-            rows.append(np.asarray(r, np.int64))
         try:
-            self.model.check_edits()
-            self._weight_step(self._changed_rows(np.concatenate(rows)), p_old, self._weights())
-        except DatumDefect:
-            undo()
+            return made if self._in_place(case, made, undo=False) else None
+        except AdjustmentError:                 # DatumDefect included
             return None
-        self.case = case
-        try:
-            self._after_edit()
-        except AdjustmentError:
-            undo()
-            self.case = old_case
-            self._refactor(x_old)
-            return None
-        return made
 
     def reinstate(self, eliminations: list) -> list:
         put_back = []
