@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as la
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
@@ -38,6 +38,18 @@ def _potrs(lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 PIVOT_TOLERANCE = 1e-10   # smallest admissible pivot of the Jacobi-scaled matrix
 NULL_SPACE = 1e-8         # eigenvalues below this share of the largest span a datum defect
 MIN_LEVEL_SIZE = 48       # merge BFS levels into blocks of at least this many unknowns
+_CONTROLLER: list = []
+
+
+def _one_blas_thread():
+    """A context with BLAS limited to one thread. The controller is made once, on first
+    use: threadpool_limits inspects the loaded libraries on every call (0.14 ms against
+    0.01 ms), and multi-column solves are on the screening's hot path."""
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+
+
 SOLVE_COLUMNS = 32        # right-hand sides per sweep, in one BLAS thread: threaded, 16 columns
                           # took 2.0 s on the 10 000-model block against 0.09 s in one thread
                           # (166 columns at once on 2 000 models: 1.26 s against 0.07 s in chunks)
@@ -166,7 +178,7 @@ class BlockTridiagonalFactor:
         self._upper = [scaled[self.index[k]][:, self.index[k + 1]].toarray()
                        for k in range(self.n_blocks - 1)]
         # the blocks are small (a few hundred): BLAS threads cost more than they bring
-        with threadpool_limits(1, user_api="blas"):
+        with _one_blas_thread():
             self._factor()
 
     # -- naming -----------------------------------------------------------------
@@ -225,7 +237,7 @@ class BlockTridiagonalFactor:
         rhs = np.asarray(rhs, float)
         if rhs.ndim == 1 or rhs.shape[1] == 1:
             return self._solve(rhs)
-        with threadpool_limits(1, user_api="blas"):
+        with _one_blas_thread():
             return np.hstack([self._solve(rhs[:, k:k + SOLVE_COLUMNS]) for k in range(0, rhs.shape[1], SOLVE_COLUMNS)])
 
     def _solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -249,7 +261,7 @@ class BlockTridiagonalFactor:
         """Blocks of M^-1 (scaled): diagonal blocks G_kk and upper blocks G_k,k+1."""
         if hasattr(self, "_g_diag"):
             return self._g_diag, self._g_up
-        with threadpool_limits(1, user_api="blas"):
+        with _one_blas_thread():
             return self._selected_inverse()
 
     def _selected_inverse(self):
@@ -277,7 +289,7 @@ class BlockTridiagonalFactor:
         if self.n > DENSE_INVERSE:
             return None
         if not hasattr(self, "_dense_inverse"):
-            with threadpool_limits(1, user_api="blas"):
+            with _one_blas_thread():
                 inv = self.solve(np.eye(self.n))
             self._dense_inverse = 0.5 * (inv + inv.T)
         return self._dense_inverse
@@ -653,7 +665,7 @@ class _Groups:
         block is gathered once; groups with the same support size and row count are
         evaluated together as batched matrix products (one BLAS thread: the products
         are small, and threads spinning on a busy machine made them 10 times slower)."""
-        with threadpool_limits(1, user_api="blas"):
+        with _one_blas_thread():
             return self._quadratic(mat1, rows1, groups, mat2, rows2)
 
     def _quadratic(self, mat1, rows1, groups, mat2, rows2) -> np.ndarray:
