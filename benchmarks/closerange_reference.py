@@ -73,28 +73,16 @@ def rotation(angles):
     o, p, k = a[:, 0], a[:, 1], a[:, 2]
     n = len(a)
 
-    def rx(t):
+    def elementary(t, axis, i, j):
+        """The rotation by t about ``axis`` (i, j the other two, in the order that gives
+        +sin at (j, i)) and its derivative."""
         c, s = np.cos(t), np.sin(t)
         m = np.zeros((n, 3, 3)); d = np.zeros((n, 3, 3))
-        m[:, 0, 0] = 1; m[:, 1, 1] = c; m[:, 1, 2] = -s; m[:, 2, 1] = s; m[:, 2, 2] = c
-        d[:, 1, 1] = -s; d[:, 1, 2] = -c; d[:, 2, 1] = c; d[:, 2, 2] = -s
+        m[:, axis, axis] = 1; m[:, i, i] = c; m[:, i, j] = -s; m[:, j, i] = s; m[:, j, j] = c
+        d[:, i, i] = -s; d[:, i, j] = -c; d[:, j, i] = c; d[:, j, j] = -s
         return m, d
 
-    def ry(t):
-        c, s = np.cos(t), np.sin(t)
-        m = np.zeros((n, 3, 3)); d = np.zeros((n, 3, 3))
-        m[:, 1, 1] = 1; m[:, 0, 0] = c; m[:, 0, 2] = s; m[:, 2, 0] = -s; m[:, 2, 2] = c
-        d[:, 0, 0] = -s; d[:, 0, 2] = c; d[:, 2, 0] = -c; d[:, 2, 2] = -s
-        return m, d
-
-    def rz(t):
-        c, s = np.cos(t), np.sin(t)
-        m = np.zeros((n, 3, 3)); d = np.zeros((n, 3, 3))
-        m[:, 2, 2] = 1; m[:, 0, 0] = c; m[:, 0, 1] = -s; m[:, 1, 0] = s; m[:, 1, 1] = c
-        d[:, 0, 0] = -s; d[:, 0, 1] = -c; d[:, 1, 0] = c; d[:, 1, 1] = -s
-        return m, d
-
-    (mx, dx), (my, dy), (mz, dz) = rx(o), ry(p), rz(k)
+    (mx, dx), (my, dy), (mz, dz) = elementary(o, 0, 1, 2), elementary(p, 1, 2, 0), elementary(k, 2, 0, 1)
     r = mx @ my @ mz
     dr = np.stack([dx @ my @ mz, mx @ dy @ mz, mx @ my @ dz], axis=1)
     return r, dr

@@ -19,7 +19,7 @@ from snoop.io.dgap import read_dgap_case
 from snoop.screening import ScreenSettings
 from snoop.screening.fast import FastEngine
 from snoop.statistics import observation_statistics
-from snoop.synthetic.aerial import make_aerial_block
+from snoop.synthetic.aerial import displaced, make_aerial_block
 from snoop.synthetic.planar import inject_blunders, make_planar_block, mdb_sizes
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -100,12 +100,7 @@ def _aerial(seed, tmp_path, count=4, two_ray=False):
     ips = list(case.image_points)
     pool = [k for k, ip in enumerate(ips) if (rays[ip.point] == 2) == two_ray]
     for k in rng.choice(pool, count, replace=False):
-        ip = ips[k]
-        ang = rng.uniform(0, 2 * np.pi)
-        mag = rng.uniform(8, 12) * ip.sx
-        dx, dy = mag * np.cos(ang), mag * np.sin(ang)
-        raw = (ip.raw[0] + dx / ip.scale, ip.raw[1] + dy / ip.scale) + tuple(ip.raw[2:])
-        ips[k] = dataclasses.replace(ip, x=ip.x + dx, y=ip.y + dy, raw=raw)
+        ips[k] = displaced(ips[k], rng, 8, 12)
     return dataclasses.replace(case, image_points=ips)
 
 
