@@ -328,9 +328,11 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
     correlation_limit) with that of a larger significant one, or (b) it is no longer
     significant once the effect of the units already chosen is taken out of it: with w
     the dominant components' w-values and R their correlations,
-    w_j|S = (w_j - R_jS R_SS^-1 w_S) / sqrt(1 - R_jS R_SS^-1 R_Sj), tested at the run's
-    one-dimensional level. Those wait for the next run, and so do the candidates beyond
-    the SCHNEIDER_CANDIDATES largest."""
+    w_j|S = (w_j - R_jS R_SS^-1 w_S) / sqrt(1 - R_jS R_SS^-1 R_Sj), and the unit's ratio
+    reduced in the same proportion, ratio_j |w_j|S| / |w_j|, is at most 1 (for a
+    one-dimensional w-test: |w_j|S| at most the run's critical value; a 2-D unit is
+    judged by its own test, not its dominant component's). Those wait for the next run,
+    and so do the candidates beyond the SCHNEIDER_CANDIDATES largest."""
     top = candidates[:SCHNEIDER_CANDIDATES]
     chosen, waiting = [], []
     cols = {}
@@ -360,7 +362,10 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
             w_s = np.array([c.w for c in chosen])
             coef = np.linalg.lstsq(r_ss, r_js, rcond=None)[0]
             w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, UNCONTROLLED))
-            if abs(w_cond) <= crit1:
+            # the unit's own test, reduced as its dominant component's w is: a 2-D unit
+            # is significant with a dominant |w| below the one-dimensional critical value
+            ratio_cond = cand.ratio * abs(w_cond) / abs(cand.w) if cand.w else abs(w_cond) / crit1
+            if ratio_cond <= 1.0:
                 waiting.append(cand)
                 continue
         chosen.append(cand)
