@@ -47,7 +47,7 @@ from snoop.problem import Elimination, IndexGroups
 from snoop.screening.settings import FINAL_STEP
 from snoop.weights import Weights
 
-MAX_RANK = 256              # refactorise when more rows than this differ from the base
+MAX_RANK = 1024             # refactorise when more rows than this differ from the base
 JACOBIAN_CHANGE = 1e-3      # refactorise when a Jacobian row has changed by this share of its norm
 SINGULAR = 1e-9             # an edit whose (I + H dP) has a smaller singular value changes the rank
 CACHED_ENTRIES = 12_000_000  # columns Qxx A_i' kept between edits: at most this many numbers (96 MB)
@@ -206,6 +206,8 @@ class FastEngine:
         n = len(obs)
         i = np.concatenate(ii) if ii else np.zeros(0, np.int64)
         j = np.concatenate(jj) if jj else np.zeros(0, np.int64)
+        upper = i < j                         # h is symmetric, and h_ii is the hat diagonal
+        i, j = i[upper], j[upper]
         keys, first = np.unique(i * n + j, return_index=True)
         self.pair_keys = keys
         self.pair_i, self.pair_j = i[first], j[first]
@@ -257,7 +259,7 @@ class FastEngine:
         out[same] = self.h[i[same]]
         rest = np.flatnonzero(~same)
         if len(rest):
-            keys = i[rest] * n + j[rest]
+            keys = np.minimum(i[rest], j[rest]) * n + np.maximum(i[rest], j[rest])
             pos = np.searchsorted(self.pair_keys, keys)
             ok = (pos < len(self.pair_keys)) & (self.pair_keys[np.minimum(pos, len(self.pair_keys) - 1)] == keys)
             out[rest[ok]] = self.pair_h[pos[ok]]
@@ -296,9 +298,10 @@ class FastEngine:
         m = dp @ np.linalg.inv(core)                              # dP (I + H dP)^-1
         self._pair_values()                                       # at the state before this edit
         az = np.asarray(self.jac @ z)                             # A Z  (n x k)
-        self.h = self.h - _rowwise(az, m, az)
+        azm = az @ m                                              # (M is symmetric)
+        self.h = self.h - np.einsum("ik,ik->i", azm, az)
         if len(self.pair_i):
-            self.pair_h = self.pair_h - _rowwise(az[self.pair_i], m, az[self.pair_j])
+            self.pair_h = self.pair_h - np.einsum("ik,ik->i", azm[self.pair_i], az[self.pair_j])
         v_k = (self.computed - self.model.observations.observed)[rows]
         self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
         self._extend_rows(rows, dp, z)
@@ -341,7 +344,9 @@ class FastEngine:
         else:
             self._polish()
         if self.rows.size > MAX_RANK or (not model.linear and self._jacobian_change() > JACOBIAN_CHANGE):
-            self._refactor(self.x)
+            # at the polished solution: one factorisation, no Gauss-Newton step (the
+            # polish has converged it to POLISH_STEP; finalize converges it further)
+            self._refactor(self.x, max_iterations=0)
         self._result = None
 
     def _polish(self, step: float = None) -> None:
