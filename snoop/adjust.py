@@ -140,7 +140,17 @@ class AdjustmentResult:
         js = [int(j) for j in js]
         z = self.normal_equations.solve_rows(js, self.jacobian)
         hs = np.asarray(self.jacobian @ z)
-        return np.column_stack([self._qvv_column_from(j, hs[:, t]) for t, j in enumerate(js)])
+        if self.correlated:
+            return np.column_stack([self._qvv_column_from(j, hs[:, t]) for t, j in enumerate(js)])
+        # uncorrelated: -h between active rows, +h between inactive ones, 0 between an
+        # active and an inactive one; plus 1/p_j on the diagonal (in place: n x k is large)
+        act, cols = self.active, np.arange(len(js))
+        act_j = act[js]
+        hs[act] *= -1.0
+        hs[np.ix_(act, ~act_j)] = 0.0
+        hs[np.ix_(~act, act_j)] = 0.0
+        hs[js, cols] += 1.0 / self.nominal_weights[js]
+        return hs
 
     def _qvv_column_from(self, j: int, h: np.ndarray) -> np.ndarray:
         col = np.where(self.active, -h, h) if self.active[j] else np.where(self.active, 0.0, h)

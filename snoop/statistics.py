@@ -231,10 +231,16 @@ def correlation_columns(result, js) -> np.ndarray:
     if result.correlated and any(result.active[j] for j in js):
         return np.column_stack([correlation_column_correlated(result, j) if result.active[j]
                                 else _plain_correlation(result, j) for j in js])
-    cols = result.qvv_columns(js)
+    rho = result.qvv_columns(js)
     with np.errstate(invalid="ignore", divide="ignore"):
-        rho = cols / np.sqrt(result.qvv[:, None] * result.qvv[js][None, :])
-    return np.clip(np.nan_to_num(rho), -1.0, 1.0)
+        if np.all(result.qvv[js] >= 0):
+            scale = 1.0 / np.sqrt(result.qvv)         # in place: n x k is large
+            rho *= scale[:, None]
+            rho *= scale[js][None, :]
+        else:
+            rho = rho / np.sqrt(result.qvv[:, None] * result.qvv[js][None, :])
+    np.nan_to_num(rho, copy=False)
+    return np.clip(rho, -1.0, 1.0, out=rho)
 
 
 def _plain_correlation(result, j: int) -> np.ndarray:

@@ -50,9 +50,14 @@ def prefetch_correlations(result, units: list, cache: dict) -> None:
         cols = correlation_columns(result, [j for m in members for j in m])
         k = 0
         for u, m in zip(part, members):
-            cache[u.unit] = np.max(np.abs(cols[:, k:k + len(m)]), axis=1)
             if u.dominant_index in m:           # its signed column (Schneider's conditional test)
                 cache[("column", u.dominant_index)] = cols[:, k + m.index(u.dominant_index)].copy()
+            k += len(m)
+        np.abs(cols, out=cols)
+        k = 0
+        for u, m in zip(part, members):
+            cache[u.unit] = cols[:, k].copy() if len(m) == 1 else np.maximum.reduce(
+                [cols[:, t] for t in range(k, k + len(m))])
             k += len(m)
 
 
