@@ -59,7 +59,7 @@ class HypothesisTest:
     estimate: np.ndarray          # nabla, units of the parameters
     sigma: np.ndarray             # a posteriori standard deviations of nabla
     _g: np.ndarray = field(repr=False, default=None)
-    _cp: np.ndarray = field(repr=False, default=None)     # P C (n x b)
+    _cp: sp.spmatrix = field(repr=False, default=None)    # P C (n x b, sparse)
     _z: np.ndarray = field(repr=False, default=None)      # Qxx A'PC (u x b)
     _atpc: np.ndarray = field(repr=False, default=None)   # A'PC (u x b)
     rivals: list = field(default_factory=list)            # the hypotheses it cannot be told apart from
@@ -181,9 +181,9 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
             kept.append((proxy, h, crit))
         ranked_cands = kept
     chosen = ranked_cands[:MAX_TESTED]
-    dense = [h.matrix().toarray() for _, h, _ in chosen]
-    parts = _parts_many(dense, result)
-    out = [_test(h, result, settings, crit, cd, pt) for (_, h, crit), cd, pt in zip(chosen, dense, parts)]
+    columns = [h.matrix() for _, h, _ in chosen]
+    parts = _parts_many(columns, result)
+    out = [_test(h, result, settings, crit, cd, pt) for (_, h, crit), cd, pt in zip(chosen, columns, parts)]
     if memo is not None:
         for t in out:
             if np.isfinite(t.ratio):
@@ -193,27 +193,33 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
     return out
 
 
-def _parts(cd: np.ndarray, result) -> tuple:
-    """P C, u = C'P v, A'PC, Qxx A'PC and G = C'P Qvv P C for dense columns ``cd``."""
+def _parts(cd: sp.spmatrix, result) -> tuple:
+    """P C (sparse), u = C'P v, A'PC, Qxx A'PC and G = C'P Qvv P C for the columns
+    ``cd`` (sparse n x b: a hypothesis touches a few rows of a large block)."""
     return _parts_many([cd], result)[0]
 
 
-def _parts_many(dense: list, result) -> list:
+def _dense(m) -> np.ndarray:
+    return m.toarray() if sp.issparse(m) else np.asarray(m)
+
+
+def _parts_many(columns: list, result) -> list:
     """:func:`_parts` of several hypotheses, with one multi-column solve for all."""
-    if not dense:
+    if not columns:
         return []
+    pmat = result.weighting.matrix() if result.weighting is not None else result.weights
+    if not sp.issparse(pmat):
+        pmat = sp.diags(np.asarray(pmat, float))          # diagonal weights: the vector
     firsts = []
-    for cd in dense:
-        b = cd.shape[1]
-        cp = np.column_stack([result.weighting.times(cd[:, k]) if result.weighting is not None
-                              else result.weights * cd[:, k] for k in range(b)])
-        firsts.append((cp, cp.T @ result.v, np.asarray(result.jacobian.T @ cp)))
+    for cd in columns:
+        cp = sp.csc_matrix(pmat @ sp.csc_matrix(cd))
+        firsts.append((cp, _dense(cp.T @ result.v).ravel(), _dense(result.jacobian.T @ cp)))
     z_all = result.normal_equations.solve(np.hstack([atpc for _, _, atpc in firsts]))
     out, k = [], 0
-    for cd, (cp, u, atpc) in zip(dense, firsts):
+    for cd, (cp, u, atpc) in zip(columns, firsts):
         z = z_all[:, k:k + atpc.shape[1]]
         k += atpc.shape[1]
-        g = cd.T @ cp - atpc.T @ z
+        g = _dense(sp.csc_matrix(cd).T @ cp) - atpc.T @ z
         out.append((cp, u, atpc, z, 0.5 * (g + g.T)))
     return out
 
@@ -229,13 +235,13 @@ def _statistic(quad: float, b: int, result, settings: ScreenSettings, extra_b: i
     return float(np.sqrt(max(ext, 0.0))) if np.isfinite(ext) else np.nan
 
 
-def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: np.ndarray | None = None,
+def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: sp.spmatrix | None = None,
           parts: tuple | None = None) -> HypothesisTest:
-    """The test of ``h`` (``cd``, ``parts``: its dense columns and :func:`_parts`, when
+    """The test of ``h`` (``cd``, ``parts``: its columns C and :func:`_parts`, when
     made already)."""
     b = h.dimension
     if cd is None:
-        cd = h.matrix().toarray()
+        cd = h.matrix()
     cp, u, atpc, z, g = _parts(cd, result) if parts is None else parts
     try:
         ginv_u = np.linalg.solve(g, u)
@@ -249,7 +255,7 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: np.n
     # adjustment absorbs none of the bias, 0: all of it; its tests lose log10(1/r) digits)
     # and their mean, the analogue of a unit's mean r (what decides whether it is checkable)
     try:
-        eig = np.real(scipy.linalg.eigvals(g, cd.T @ cp))
+        eig = np.real(scipy.linalg.eigvals(g, _dense(sp.csc_matrix(cd).T @ cp)))
         r_h, r_mean = float(np.min(eig)), float(np.mean(eig))
     except (np.linalg.LinAlgError, ValueError):
         r_h = r_mean = float("nan")
@@ -278,9 +284,8 @@ def conditional_ratio(test: HypothesisTest, result, settings: ScreenSettings, te
     h = test.hypothesis
     rows_e = np.unique(np.asarray(tests._tested[unit], np.int64))
     n = len(result.v)
-    e = np.zeros((n, len(rows_e)))
-    e[rows_e, np.arange(len(rows_e))] = 1.0
-    cd = np.hstack([h.matrix().toarray(), e])
+    e = sp.csc_matrix((np.ones(len(rows_e)), (rows_e, np.arange(len(rows_e)))), shape=(n, len(rows_e)))
+    cd = sp.hstack([h.matrix(), e]).tocsc()
     _, u, _, _, g = _parts(cd, result)
     b = h.dimension
     try:
@@ -309,7 +314,7 @@ def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUI
             l2 = np.linalg.cholesky(o._g)
         except np.linalg.LinAlgError:
             continue
-        k12 = np.asarray(c1.T @ o._cp) - best._atpc.T @ o._z
+        k12 = _dense(c1.T @ o._cp) - best._atpc.T @ o._z
         m = np.linalg.solve(l1, k12) @ np.linalg.inv(l2).T
         rho = float(np.linalg.svd(m, compute_uv=False).max()) if m.size else 0.0
         if rho >= limit:
