@@ -525,11 +525,13 @@ class ReducedNormalEquations:
         return self.factor.inverse_entries(rows, cols)
 
     def hat_diagonal(self) -> np.ndarray:
-        """h_i = a_i Qxx a_i' for every row of A (active or not)."""
+        """h_i = a_i Qxx a_i' for every row of A (active or not). The same pass keeps the
+        reduced part of t_i Qrr t_j' for every pair of rows of one group (the products are
+        made per group anyway): the test units' pairs then cost a lookup (hat_pairs)."""
         h = np.asarray(self._e_rows.multiply(self.a_e).sum(axis=1)).ravel()
         if len(self.r):
             rows = np.arange(self.t.shape[0])
-            h += self._groups.quadratic(self.t, rows, self._row_group, self.t, rows)
+            h += self._groups.quadratic(self.t, rows, self._row_group, self.t, rows, keep_pairs=True)
         return h
 
     def hat_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -541,7 +543,9 @@ class ReducedNormalEquations:
         if len(self.r):
             same = self._row_group[i] == self._row_group[j]
             if same.any():
-                h[same] += self._groups.quadratic(self.t, i[same], self._row_group[i[same]], self.t, j[same])
+                kept = self._groups.kept_pairs(i[same], j[same])
+                h[same] += kept if kept is not None else \
+                    self._groups.quadratic(self.t, i[same], self._row_group[i[same]], self.t, j[same])
             if (~same).any():
                 h[~same] += self._quadratic_rows(self.t[i[~same]], self.t[j[~same]])
         return h
@@ -659,22 +663,39 @@ class _Groups:
         out[sub.row, pos] = sub.data
         return out
 
-    def quadratic(self, mat1, rows1, groups, mat2, rows2) -> np.ndarray:
+    def kept_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray | None:
+        """t_i Qrr t_j' for rows i, j of one group, from the pass of the hat diagonal
+        (None before it)."""
+        if getattr(self, "pair_values", None) is None:
+            return None
+        r = self.pair_rows[i]
+        return self.pair_values[self.pair_base[i] + self.pair_local[i] * r + self.pair_local[j]]
+
+    def quadratic(self, mat1, rows1, groups, mat2, rows2, keep_pairs: bool = False) -> np.ndarray:
         """t1_k Qrr t2_k' for row pairs (rows1[k] of mat1, rows2[k] of mat2) that both
         belong to group groups[k]. Rows are sorted by group so that each group's Qrr
         block is gathered once; groups with the same support size and row count are
         evaluated together as batched matrix products (one BLAS thread: the products
         are small, and threads spinning on a busy machine made them 10 times slower)."""
         with _one_blas_thread():
-            return self._quadratic(mat1, rows1, groups, mat2, rows2)
+            return self._quadratic(mat1, rows1, groups, mat2, rows2, keep_pairs)
 
-    def _quadratic(self, mat1, rows1, groups, mat2, rows2) -> np.ndarray:
+    def _quadratic(self, mat1, rows1, groups, mat2, rows2, keep_pairs: bool = False) -> np.ndarray:
+        """``keep_pairs`` (every row of mat1 = mat2, each with its group): keep the products
+        of all pairs of rows of one group too (:meth:`kept_pairs`)."""
         rows1 = np.asarray(rows1, np.int64)
         rows2 = np.asarray(rows2, np.int64)
         groups = np.asarray(groups, np.int64)
         out = np.zeros(len(rows1))
         sizes = self.size[groups]
         same = mat1 is mat2 and np.array_equal(rows1, rows2)
+        keep = keep_pairs and same and np.array_equal(rows1, np.arange(len(rows1)))
+        if keep:
+            n_rows = len(rows1)
+            base = np.zeros(n_rows, np.int64)
+            local = np.zeros(n_rows, np.int64)
+            width = np.ones(n_rows, np.int64)
+            values, used = [np.zeros(1)], 1      # slot 0: rows without reduced support (0)
         for s in np.unique(sizes):
             if s == 0:
                 continue
@@ -693,5 +714,19 @@ class _Groups:
                 sel = np.flatnonzero(count == r)
                 idx = first[sel][:, None] + np.arange(r)[None, :]          # (G_r, r) rows of k
                 a1, a2 = d1[idx], d2[idx]                                   # (G_r, r, s)
-                out[k[idx]] = np.einsum("grs,grs->gr", np.matmul(a1, q[sel]), a2)
+                a1q = np.matmul(a1, q[sel])
+                if keep:                                                    # all pairs of each group
+                    full = np.matmul(a1q, a2.transpose(0, 2, 1))            # (G_r, r, r)
+                    out[k[idx]] = np.diagonal(full, axis1=1, axis2=2)
+                    rows = rows1[k[idx]]
+                    base[rows] = used + (np.arange(len(sel)) * r * r)[:, None]
+                    local[rows] = np.arange(r)[None, :]
+                    width[rows] = r
+                    values.append(full.ravel())
+                    used += full.size
+                else:
+                    out[k[idx]] = np.einsum("grs,grs->gr", a1q, a2)
+        if keep:
+            self.pair_values = np.concatenate(values)
+            self.pair_base, self.pair_local, self.pair_rows = base, local, width
         return out

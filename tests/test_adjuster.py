@@ -136,3 +136,26 @@ def test_rank_defect_is_named():
     with pytest.raises(DatumDefect) as err:
         adjust(LinearModel(x, np.arange(10.0)), 1.0)
     assert "not determined" in str(err.value)
+
+
+def test_hat_pairs_kept_from_the_diagonal_pass_match_dense(tmp_path):
+    """The hat diagonal's pass keeps t_i Qrr t_j' of every pair of rows of one group
+    (the rays of one point); hat_pairs then looks them up: equal to the dense A Qxx A'
+    for every such pair, on a bundle block (points with 2-4 rays) and a planar one."""
+    from snoop.io.dgap import read_dgap_case
+    from snoop.synthetic.aerial import make_aerial_block
+    blk = make_aerial_block(3, 5, seed=2, directory=tmp_path / "aerial")
+    for case in (read_dgap_case(blk["cfg"]), make_planar_block(3, 5, seed=11).case):
+        res = adjust(build_model(case), case.sigma0)
+        ne = res.normal_equations
+        assert ne._groups.kept_pairs(np.array([0]), np.array([0])) is not None
+        a, p, q, h = dense_pieces(res)
+        grp = ne._row_group
+        i, j = np.nonzero(grp[:, None] == grp[None, :])
+        assert np.any(i != j)
+        kept = ne.hat_pairs(i, j)
+        # the dense inverse of the bundle's normals (condition ~1e12) is good to ~1e-10
+        np.testing.assert_allclose(kept, h[i, j], rtol=1e-6, atol=1e-9 * np.abs(h).max())
+        groups, ne._groups.pair_values = ne._groups.pair_values, None     # the products made anew
+        np.testing.assert_allclose(kept, ne.hat_pairs(i, j), rtol=1e-9, atol=1e-12 * np.abs(h).max())
+        ne._groups.pair_values = groups
