@@ -21,8 +21,10 @@ gradient J(x)' P v and the updated Qxx (the fixed point is the least-squares sol
 of the edited problem); the statistics keep the base Jacobian.
 
 When to refactorise (a documented rule, :data:`MAX_RANK` and :data:`JACOBIAN_CHANGE`):
-- the rows changed since the base exceed MAX_RANK (the cost of a solve and the rounding
-  of the chained updates grow with it);
+- the rows changed since the base exceed MAX_RANK (the Woodbury terms are |R| x |R|
+  and the rounding of the chained updates grows with |R|; a solve costs two solves with
+  the base factor at any |R| > 0); the factorisation is then made once at the polished
+  solution;
 - for a nonlinear model, some row of the Jacobian at the current x differs from the
   base Jacobian's by more than JACOBIAN_CHANGE of its norm (the hat values, redundancy
   numbers and test statistics, which come from the base Jacobian, are then no longer
@@ -226,6 +228,12 @@ class FastEngine:
                 self._cache = {}
                 missing = list(dict.fromkeys(rows))
             z = self._columns(missing)
+            if missing == rows:                               # all new, in order: no gather
+                if len(missing) * per_row <= CACHED_ENTRIES:
+                    z.flags.writeable = False                 # the cache holds views of it
+                    for t, r in enumerate(missing):
+                        self._cache[r] = z[:, t]
+                return z
             if len(missing) * per_row > CACHED_ENTRIES:       # too wide to keep
                 pos = {r: t for t, r in enumerate(missing)}
                 return z[:, [pos[r] for r in rows]]
