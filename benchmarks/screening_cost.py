@@ -102,6 +102,20 @@ def peak(fn) -> float:
         tracemalloc.stop()
 
 
+def warm_up(directory: Path) -> None:
+    """One small adjustment and screening of each kind first: the first call of a
+    process pays for imports and caches, which would otherwise land on the first
+    block's adjustment."""
+    for kind, small in (("aerial", ("aerial", (3, 5), 2)), ("planar", ("planar", 30, 2))):
+        BLOCKS["_warm"] = small
+        try:
+            case, _ = make("_warm", directory / f"warm-{kind}")
+            snoop.adjust_case(case)
+            snoop.screen(case)
+        finally:
+            del BLOCKS["_warm"]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("blocks", nargs="*", metavar="BLOCK", help=f"of {', '.join(BLOCKS)} (default: every block)")
@@ -113,6 +127,7 @@ def main(argv=None):
     if unknown:
         ap.error(f"unknown block {unknown[0]!r}: choose from {', '.join(BLOCKS)}")
     tmp = Path(tempfile.mkdtemp(prefix="snoop-cost-"))
+    warm_up(tmp)
     head = (f"{'block':<13} {'obs':>7} {'blund':>5} {'adjust s':>8} {'screen s':>8} {'ratio':>6} {'runs':>4} "
             f"{'exact s':>8} {'x exact':>7} {'exact1 s':>8} {'x exact1':>8} {'found/false':>11} {'exact f/f':>9} "
             f"{'exact1 f/f':>10} {'mem adj':>8} {'mem scr':>8} {'ratio':>5}")
