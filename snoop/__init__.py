@@ -9,7 +9,7 @@ The entry points (resolved on first use, from :mod:`snoop.registry`)::
     sr = snoop.screen(case, snoop.ScreenSettings())  # the data-snooping loop
     print(sr.summary())
 """
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _API = {"read_case": "snoop.registry", "adjust_case": "snoop.registry", "screen": "snoop.registry",
         "build_model": "snoop.registry", "write_case": "snoop.registry", "ReadOptions": "snoop.registry",

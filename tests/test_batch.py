@@ -136,6 +136,17 @@ def test_packed_case_reads_back_with_the_same_name_and_its_key_follows_the_conte
     assert key != content_key(inputs, {"strategy": "schneider"})
     edited = dataclasses.replace(inputs, files={**inputs.files, "models.csv": inputs.files["models.csv"] + b"\n"})
     assert key != content_key(edited, settings)
+    # ... and snoop's version (the source tree's, the one pyproject.toml declares)
+    import tomllib
+    import snoop.batch.pack as pack_module
+    declared = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["version"]
+    assert pack_module.SNOOP_VERSION == declared
+    monkey = pack_module.SNOOP_VERSION
+    try:
+        pack_module.SNOOP_VERSION = monkey + ".next"
+        assert content_key(inputs, settings) != key
+    finally:
+        pack_module.SNOOP_VERSION = monkey
 
 
 # -- serial run, --out -------------------------------------------------------------------

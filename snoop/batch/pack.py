@@ -15,23 +15,18 @@ import hashlib
 import json
 import os
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path, PurePosixPath
 
-from snoop import registry
+from snoop import __version__, registry
 from snoop.batch.discover import named_files, skipped
 from snoop.errors import InputError
 from snoop.io.case import CASE_FILE, CaseFile, locate_case
 
 
-def _version() -> str:
-    try:
-        return metadata.version("snoop-qa")
-    except metadata.PackageNotFoundError:        # a source tree that is not installed
-        return "unknown"
-
-
-SNOOP_VERSION = _version()
+# the source tree's own version (an editable install's metadata keeps the version it was
+# installed with): a change of what the screening decides bumps it, so that a resumed
+# batch does not take results of the older loop for the new one
+SNOOP_VERSION = __version__
 
 
 @dataclass(frozen=True)
