@@ -281,3 +281,29 @@ def test_bulk_runs_against_the_exact_loop(tmp_path):
     exact, fast = _both(case)
     assert max(len(r.eliminated) for r in fast.runs) > 1
     assert_same(exact, fast)
+
+
+def test_a_bulk_run_takes_more_units_than_schneiders_forty(tmp_path):
+    """60 blunders in a 128-image block: the first run eliminates more than the 40
+    candidates the schneider strategy considers (the bulk rule looks at BULK_CANDIDATES),
+    and the screening keeps out what one per run does, up to rays of one point that the
+    data cannot tell apart (|rho| >= 0.95, named in each other's ambiguous_with)."""
+    from snoop.screening.settings import BULK_CANDIDATES, SCHNEIDER_CANDIDATES
+    from snoop.synthetic.aerial import inject_image_blunders
+    blk = make_aerial_block(8, 16, seed=2, directory=tmp_path / "sixty")
+    case, truth = inject_image_blunders(read_dgap_case(blk["cfg"]), 60, seed=2)
+    bulk = snoop.screen(case)
+    one = snoop.screen(case, ScreenSettings(bulk_from=0))
+    assert SCHNEIDER_CANDIDATES < len(bulk.runs[0].eliminated) <= BULK_CANDIDATES
+    assert len(bulk.runs) < len(one.runs) / 5
+    key = lambda e: (e.group, e.point)                               # noqa: E731
+    named = lambda e: {key(e)} | {(a["group"], a["point"]) for a in e.ambiguous_with}   # noqa: E731
+    bulk_keys, one_keys = {key(e) for e in bulk.kept_out}, {key(e) for e in one.kept_out}
+    assert len(bulk_keys) == len(one_keys)
+    for e in bulk.kept_out:
+        assert named(e) & one_keys
+    for e in one.kept_out:
+        assert named(e) & bulk_keys
+    assert len(bulk_keys ^ one_keys) <= 4
+    # a swapped ray leaves slightly other residuals than the one it stands for
+    assert bulk.final_result.sigma0 == pytest.approx(one.final_result.sigma0, rel=1e-3)
