@@ -140,29 +140,21 @@ class AdjustmentResult:
         js = [int(j) for j in js]
         z = self.normal_equations.solve_rows(js, self.jacobian)
         hs = np.asarray(self.jacobian @ z)
-        if self.correlated:
-            return np.column_stack([self._qvv_column_from(j, hs[:, t]) for t, j in enumerate(js)])
-        # uncorrelated: -h between active rows, +h between inactive ones, 0 between an
-        # active and an inactive one; plus 1/p_j on the diagonal (in place: n x k is large)
-        act, cols = self.active, np.arange(len(js))
-        act_j = act[js]
+        # -h between active rows, +h between inactive ones (their discrepancies), 0
+        # between an active and an inactive one (in place: n x k is large) ...
+        act, act_j = self.active, self.active[js]
         hs[act] *= -1.0
         hs[np.ix_(act, ~act_j)] = 0.0
         hs[np.ix_(~act, act_j)] = 0.0
-        hs[js, cols] += 1.0 / self.nominal_weights[js]
+        # ... plus Q_ll: 1/p_j, or the column of j's correlated cluster (same activity)
+        for t, j in enumerate(js):
+            if self.correlated and self.weighting.cluster_of[j] >= 0:
+                c = self.weighting.clusters[self.weighting.cluster_of[j]]
+                same = c.indices[c.active == bool(act[j])]
+                hs[same, t] += self.weighting.cofactor_pairs(same, np.full(len(same), j))
+            else:
+                hs[j, t] += 1.0 / self.nominal_weights[j]
         return hs
-
-    def _qvv_column_from(self, j: int, h: np.ndarray) -> np.ndarray:
-        col = np.where(self.active, -h, h) if self.active[j] else np.where(self.active, 0.0, h)
-        if self.active[j]:
-            col[~self.active] = 0.0
-        if self.correlated and self.weighting.cluster_of[j] >= 0:
-            c = self.weighting.clusters[self.weighting.cluster_of[j]]
-            same = c.indices[c.active == bool(self.active[j])]
-            col[same] += self.weighting.cofactor_pairs(same, np.full(len(same), j))
-        else:
-            col[j] += 1.0 / self.nominal_weights[j]
-        return col
 
     def test_cofactor_column(self, j: int) -> np.ndarray:
         """Column j of P Qvv P for the active observations (0 for inactive ones), one solve:
