@@ -38,15 +38,14 @@ def prefetch_correlations(result, units: list, cache: dict) -> None:
     chunk of PREFETCH_COLUMNS instead of one solve per unit;
     the correlation column of each unit's dominant observation goes to
     ``cache[("column", j)]``."""
-    todo = [u for u in units if u.unit not in cache and (u.members or u.all_members)]
-    per_chunk = PREFETCH_COLUMNS
+    todo = [(u, u.members or u.all_members) for u in units if u.unit not in cache and (u.members or u.all_members)]
     while todo:
-        part, width = [], 0
-        while todo and (not part or width + len(todo[0].members or todo[0].all_members) <= per_chunk):
-            u = todo.pop(0)
-            part.append(u)
-            width += len(u.members or u.all_members)
-        members = [u.members or u.all_members for u in part]
+        width, n_part = 0, 0
+        while n_part < len(todo) and (not n_part or width + len(todo[n_part][1]) <= PREFETCH_COLUMNS):
+            width += len(todo[n_part][1])
+            n_part += 1
+        part, members = [u for u, _ in todo[:n_part]], [m for _, m in todo[:n_part]]
+        todo = todo[n_part:]
         cols = correlation_columns(result, [j for m in members for j in m])
         k = 0
         for u, m in zip(part, members):

@@ -335,24 +335,21 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
     and so do the candidates beyond the SCHNEIDER_CANDIDATES largest."""
     top = candidates[:SCHNEIDER_CANDIDATES]
     chosen, waiting = [], []
-    cols = {}
     crit1 = normal_critical(alpha)
-    if rho_cache is not None:
-        prefetch_correlations(result, [c for c in top if c.ratio >= settings.run_fraction * top[0].ratio],
-                              rho_cache)
+    cache = {} if rho_cache is None else rho_cache
+    prefetch_correlations(result, [c for c in top if c.ratio >= settings.run_fraction * top[0].ratio], cache)
 
     def column(i):
-        if i not in cols:
-            cached = rho_cache.get(("column", i)) if rho_cache is not None else None
-            cols[i] = correlation_column(result, i) if cached is None else cached
-        return cols[i]
+        if ("column", i) not in cache:
+            cache[("column", i)] = correlation_column(result, i)
+        return cache[("column", i)]
 
     for k, cand in enumerate(top):
         larger = top[:k]
         if larger and cand.ratio < settings.run_fraction * top[0].ratio:
             waiting.append(cand)
             continue
-        if larger and np.any(unit_correlations(result, cand, larger, rho_cache) >= settings.correlation_limit):
+        if larger and np.any(unit_correlations(result, cand, larger, cache) >= settings.correlation_limit):
             waiting.append(cand)
             continue
         if chosen:
