@@ -212,14 +212,14 @@ def _parts_many(columns: list, result) -> list:
         pmat = sp.diags(np.asarray(pmat, float))          # diagonal weights: the vector
     firsts = []
     for cd in columns:
-        cp = sp.csc_matrix(pmat @ sp.csc_matrix(cd))
+        cp = sp.csc_matrix(pmat @ cd)
         firsts.append((cp, _dense(cp.T @ result.v).ravel(), _dense(result.jacobian.T @ cp)))
     z_all = result.normal_equations.solve(np.hstack([atpc for _, _, atpc in firsts]))
     out, k = [], 0
     for cd, (cp, u, atpc) in zip(columns, firsts):
         z = z_all[:, k:k + atpc.shape[1]]
         k += atpc.shape[1]
-        g = _dense(sp.csc_matrix(cd).T @ cp) - atpc.T @ z
+        g = _dense(cd.T @ cp) - atpc.T @ z
         out.append((cp, u, atpc, z, 0.5 * (g + g.T)))
     return out
 
@@ -255,7 +255,7 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: sp.s
     # adjustment absorbs none of the bias, 0: all of it; its tests lose log10(1/r) digits)
     # and their mean, the analogue of a unit's mean r (what decides whether it is checkable)
     try:
-        eig = np.real(scipy.linalg.eigvals(g, _dense(sp.csc_matrix(cd).T @ cp)))
+        eig = np.real(scipy.linalg.eigvals(g, _dense(cd.T @ cp)))
         r_h, r_mean = float(np.min(eig)), float(np.mean(eig))
     except (np.linalg.LinAlgError, ValueError):
         r_h = r_mean = float("nan")
