@@ -49,9 +49,14 @@ EXACT_BY_DEFAULT = {"aerial-1000", "aerial-300", "planar-2000", "planar-10000"}
 
 
 def make(name: str, directory: Path):
-    kind, size, blunders = BLOCKS[name]
+    return make_block(BLOCKS[name], directory / name)
+
+
+def make_block(spec: tuple, directory: Path):
+    """(case, truth) of a block (kind, size, blunders) as in BLOCKS."""
+    kind, size, blunders = spec
     if kind == "aerial":
-        blk = make_aerial_block(*size, seed=1, directory=directory / name)
+        blk = make_aerial_block(*size, seed=1, directory=directory)
         case = read_dgap_case(blk["cfg"])
         count = blunders if isinstance(blunders, int) else int(round(blunders * len(case.image_points)))
         case, truth = inject_image_blunders(case, count, seed=1)
@@ -106,14 +111,10 @@ def warm_up(directory: Path) -> None:
     """One small adjustment and screening of each kind first: the first call of a
     process pays for imports and caches, which would otherwise land on the first
     block's adjustment."""
-    for kind, small in (("aerial", ("aerial", (3, 5), 2)), ("planar", ("planar", 30, 2))):
-        BLOCKS["_warm"] = small
-        try:
-            case, _ = make("_warm", directory / f"warm-{kind}")
-            snoop.adjust_case(case)
-            snoop.screen(case)
-        finally:
-            del BLOCKS["_warm"]
+    for small in (("aerial", (3, 5), 2), ("planar", 30, 2)):
+        case, _ = make_block(small, directory / f"warm-{small[0]}")
+        snoop.adjust_case(case)
+        snoop.screen(case)
 
 
 def main(argv=None):
