@@ -230,6 +230,13 @@ class BlockTridiagonalFactor:
                        f"the part has {len(members)} unknowns)", involved),
             self._names(involved))
 
+    @property
+    def entries(self) -> int:
+        """The numbers the factorisation keeps: the pivot factors and the W_k and B_k
+        blocks (what one solve reads)."""
+        return int(sum(c[0].size for c in self._chol) + sum(w.size for w in self._w)
+                   + sum(b.size for b in self._upper))
+
     # -- solves -----------------------------------------------------------------
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """x = M^-1 rhs for a vector or a matrix of right-hand sides (rows = unknowns);
@@ -511,15 +518,28 @@ class ReducedNormalEquations:
         rhs = np.asarray(rhs, float)
         vec = rhs.ndim == 1
         rhs = rhs.reshape(self.u, -1)
-        b_e, b_r = rhs[self.e], rhs[self.r]
-        x = np.empty_like(rhs)
-        if len(self.r):
-            x_r = self.factor.solve(b_r - self.m.T @ b_e)
+        x_r = self.factor.solve(self.reduced_rhs(rhs)) if len(self.r) else None
+        x = self.complete(rhs, x_r)
+        return x[:, 0] if vec else x
+
+    def reduced_rhs(self, rhs: np.ndarray) -> np.ndarray:
+        """b_r - M' b_e (u_r x k) for rhs (u x k): the right-hand side of the reduced
+        system S x_r = b_r - M' b_e. For rhs = A_rows', this is T_rows'."""
+        return rhs[self.r] - self.m.T @ rhs[self.e]
+
+    def complete(self, rhs: np.ndarray, x_r: np.ndarray | None) -> np.ndarray:
+        """The whole solution x (u x k) of N x = rhs from its reduced part x_r = S^-1
+        (b_r - M' b_e): the point unknowns by back-substitution, x_e = N_ee^-1 (b_e -
+        N_er x_r). ``x_r`` may come from elsewhere than the factor (a product of kept
+        columns S^-1 T_R' with coefficients, in the screening's low-rank updates)."""
+        b_e = rhs[self.e]
+        x = np.empty((self.u, rhs.shape[1]), np.result_type(rhs, float))
+        if x_r is not None and len(self.r):
             x[self.r] = x_r
             x[self.e] = self.n_ee_inv @ (b_e - self.n_er @ x_r)
         else:
             x[self.e] = self.n_ee_inv @ b_e
-        return x[:, 0] if vec else x
+        return x
 
     def _qrr_entries(self, rows, cols):
         return self.factor.inverse_entries(rows, cols)

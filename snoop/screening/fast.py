@@ -9,7 +9,11 @@ weights differ from the base. With Z_0 = Qxx_0 A_R' and H_0 = A_R Qxx_0 A_R':
 
     Qxx = Qxx_0 - Z_0 dP (I + H_0 dP)^-1 Z_0'        (Woodbury; k solves with the factor)
 
-so a solve costs two solves with the base factor, and the step of one edit of rows k
+The reduced part of Z_0, Y_R = (Qxx_0 A_R')_r = S_0^-1 T_R' (u_r x |R|, S_0 the reduced
+normals), is kept: the columns of the rows an edit adds follow from their current
+columns, Z_0 = Z + Z_0R K (A_R Z_0), with no solve. So a solve costs one solve with the
+base factor and a product with Y_R (the point unknowns by back-substitution), and the
+step of one edit of rows k
 (Z = Qxx A_k', H = A_k Z, v_k their residuals) is
 
     x  <- x - Z (I + dP H)^-1 dP v_k
@@ -22,8 +26,9 @@ of the edited problem); the statistics keep the base Jacobian.
 
 When to refactorise (a documented rule, :data:`MAX_RANK` and :data:`JACOBIAN_CHANGE`):
 - the rows changed since the base exceed MAX_RANK (the Woodbury terms are |R| x |R|
-  and the rounding of the chained updates grows with |R|; a solve costs two solves with
-  the base factor at any |R| > 0); the factorisation is then made once at the polished
+  and the rounding of the chained updates grows with |R|), or the kept columns Y_R
+  would hold more numbers than the base factor (the memory of a screening stays that
+  of about one adjustment); the factorisation is then made once at the polished
   solution;
 - for a nonlinear model, some row of the Jacobian at the current x differs from the
   base Jacobian's by more than JACOBIAN_CHANGE of its norm (the hat values, redundancy
@@ -132,7 +137,7 @@ class _UpdatedNormals:
         d = base.qxx_diagonal()
         eng = self.engine
         if eng.rows.size:
-            z0 = base.solve(eng.a_rows.T.toarray())
+            z0 = eng._base_columns_times(np.eye(eng.rows.size))
             d = d - _rowwise(z0, eng.k_r, z0)
         return d
 
@@ -158,7 +163,7 @@ class FastEngine:
         # the old factorisation goes before the new one is made (the peak memory of a
         # screening stays that of one adjustment)
         self.base = self._result = None
-        self._cache = {}
+        self._cache, self._reduced_cache = {}, {}
         base = adjust(self.model, self.case.sigma0, opts, x0=x0, ordering=self.ordering)
         self.refactorisations += 1
         self.base = base
@@ -172,6 +177,8 @@ class FastEngine:
         self.dp = np.zeros((0, 0))                    # P - P_0 on R
         self.h0_rr = np.zeros((0, 0))                 # A_R Qxx_0 A_R'
         self.k_r = np.zeros((0, 0))                   # dP (I + H_0 dP)^-1
+        self._dp_diagonal = True
+        self.y_blocks = []                            # Y_R = (Qxx_0 A_R')_r, by edit (_base_columns_times)
         self.pair_h = None                            # made by the first edit (_pair_values)
         self._result = replace(base, normal_equations=_SharedColumns(self, base.normal_equations))
 
@@ -225,7 +232,7 @@ class FastEngine:
         if missing:
             per_row = self.jac.shape[1]
             if (len(self._cache) + len(missing)) * per_row > CACHED_ENTRIES:
-                self._cache = {}
+                self._cache, self._reduced_cache = {}, {}
                 missing = list(dict.fromkeys(rows))
             z = self._columns(missing)
             if missing == rows:                               # all new, in order: no gather
@@ -247,16 +254,40 @@ class FastEngine:
         z0 = base.solve(self.jac[rows].T.toarray())
         if not self.rows.size:
             return z0
-        return z0 - base.solve(self.a_rows.T @ (self.k_r @ (self.a_rows @ z0)))
+        if len(base.r) and len(rows) * len(base.r) <= CACHED_ENTRIES:
+            # their reduced base columns, for Y_R should these rows be edited next
+            y0 = np.asfortranarray(z0[base.r])
+            for t, r in enumerate(rows):
+                self._reduced_cache[r] = y0[:, t]
+        z0 -= self._base_columns_times(self.k_r @ (self.a_rows @ z0))
+        return z0
 
     def _solve(self, rhs):
-        base = self.base.normal_equations
-        w = base.solve(rhs)
+        """Qxx rhs at the current state (Woodbury: one solve with the base factor)."""
+        w = self.base.normal_equations.solve(rhs)
         if not self.rows.size:
             return w
-        t = self.a_rows @ w
-        corr = base.solve(self.a_rows.T @ (self.k_r @ t))
-        return w - corr
+        corr = self._base_columns_times(self.k_r @ (self.a_rows @ w).reshape(self.rows.size, -1))
+        return w - (corr[:, 0] if w.ndim == 1 else corr)
+
+    def _base_columns_times(self, c: np.ndarray) -> np.ndarray:
+        """Z0_R c = Qxx_0 A_R' c (u x k, ``c``: |R| x k) without a solve with the factor:
+        its reduced part is Y_R c with the kept columns Y_R = (Qxx_0 A_R')_r = S_0^-1 T_R'
+        (u_r x |R|), the point unknowns follow by back-substitution. A product of
+        u_r |R| k flops against a solve's 2 nnz(L) k at a BLAS-3 rate a few times lower."""
+        return self.base.normal_equations.complete(np.asarray(self.a_rows.T @ c), self._reduced_times(c))
+
+    def _reduced_times(self, c: np.ndarray) -> np.ndarray | None:
+        """Y_R c (u_r x k), the kept columns by the blocks they were added in."""
+        y_c, k0 = None, 0
+        for y in self.y_blocks:
+            part = y @ c[k0:k0 + y.shape[1]]
+            k0 += y.shape[1]
+            if y_c is None:
+                y_c = part
+            else:
+                y_c += part
+        return y_c
 
     def _pairs(self, i, j):
         if self.pair_h is None:                       # not edited since the base
@@ -313,7 +344,7 @@ class FastEngine:
         v_k = (self.computed - self.model.observations.observed)[rows]
         self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
         self._extend_rows(rows, dp, z)
-        self._cache = {}
+        self._cache, self._reduced_cache = {}, {}
 
     def _extend_rows(self, rows: np.ndarray, dp: np.ndarray, z_rows: np.ndarray) -> None:
         """Add ``rows`` (weight change ``dp``; Qxx A_rows' = ``z_rows`` before the edit)
@@ -326,8 +357,20 @@ class FastEngine:
             a_new = self.jac[new]
             z = z_rows[:, np.searchsorted(rows, new)]
             a_all = sp.vstack([self.a_rows, a_new]).tocsr()
-            r_z0 = (np.eye(len(old)) + self.h0_rr @ self.dp) @ np.asarray(self.a_rows @ z)
+            a_r_z = np.asarray(self.a_rows @ z)
+            r_z0 = a_r_z + self._times_dp(self.h0_rr) @ a_r_z
             new_z0 = np.asarray(a_new @ z) + r_z0.T @ self.k_r @ r_z0
+            # the new rows' base columns, reduced part: Z0 = Z + Z0_R K (A_R Z0)
+            base = self.base.normal_equations
+            if not len(base.r):
+                y_new = np.zeros((0, len(new)))
+            elif all(int(r) in self._reduced_cache for r in new):      # solved for as base columns
+                y_new = np.column_stack([self._reduced_cache[int(r)] for r in new])
+            else:
+                y_new = np.ascontiguousarray(z[base.r])
+                if len(old):
+                    y_new += self._reduced_times(self.k_r @ r_z0)
+            self.y_blocks.append(y_new)
             h_cross = np.vstack([r_z0, new_z0])                   # (|R| + k) x k: A_all Qxx_0 A_new'
             h0 = np.zeros((len(all_rows), len(all_rows)))
             h0[:len(old), :len(old)] = self.h0_rr
@@ -342,7 +385,19 @@ class FastEngine:
         idx = np.array([pos[int(r)] for r in rows])
         self.dp[np.ix_(idx, idx)] += dp
         n = len(all_rows)
-        self.k_r = self.dp @ np.linalg.inv(np.eye(n) + self.h0_rr @ self.dp)
+        off = self.dp.copy()
+        off.flat[::n + 1] = 0.0
+        self._dp_diagonal = not off.any()         # uncorrelated observations: dP is diagonal
+        core = self._times_dp(self.h0_rr)
+        core.flat[::n + 1] += 1.0
+        inv = np.linalg.inv(core)
+        self.k_r = inv * np.diag(self.dp)[:, None] if self._dp_diagonal else self.dp @ inv
+
+    def _times_dp(self, m: np.ndarray) -> np.ndarray:
+        """m dP (dP diagonal: a scaling of the columns, not a product)."""
+        if self._dp_diagonal:
+            return m * np.diag(self.dp)[None, :]
+        return m @ self.dp
 
     def _after_edit(self) -> None:
         """Polish the solution of a nonlinear model, refactorise when the rule asks."""
@@ -351,11 +406,19 @@ class FastEngine:
             self.computed = model.evaluate(self.x)[0]
         else:
             self._polish()
-        if self.rows.size > MAX_RANK or (not model.linear and self._jacobian_change() > JACOBIAN_CHANGE):
+        if self.rows.size > MAX_RANK or self._kept_entries() > self._factor_entries() \
+                or (not model.linear and self._jacobian_change() > JACOBIAN_CHANGE):
             # at the polished solution: one factorisation, no Gauss-Newton step (the
             # polish has converged it to POLISH_STEP; finalize converges it further)
             self._refactor(self.x, max_iterations=0)
         self._result = None
+
+    def _kept_entries(self) -> int:
+        return sum(y.size for y in self.y_blocks)
+
+    def _factor_entries(self) -> int:
+        factor = self.base.normal_equations.factor
+        return factor.entries if factor is not None else 0
 
     def _polish(self, step: float = None) -> None:
         step = POLISH_STEP if step is None else step
