@@ -305,3 +305,63 @@ def test_sixty_blunders_bulk_against_one_per_run(tmp_path):
     assert len(bulk_keys ^ one_keys) <= 4
     # a swapped ray leaves slightly other residuals than the one it stands for
     assert bulk.final_result.sigma0 == pytest.approx(one.final_result.sigma0, rel=1e-3)
+
+
+def test_the_low_rank_state_against_dense_normals(tmp_path):
+    """After two bulk edits of a bundle block (the second's columns come from the first's
+    kept base columns Y_R), the engine's solves, hat values and run correlations equal
+    those of the dense normals N = A0' P A0 with the edited weights (A0 the base
+    Jacobian, which the engine's statistics keep): the Woodbury state is the edited
+    problem's, not an approximation of it."""
+    from snoop.registry import build_model
+    from snoop.screening.eliminate import RunCorrelations, prepare_elimination
+    from snoop.screening.testing import ranked, test_all
+    from snoop.synthetic.aerial import inject_image_blunders
+    blk = make_aerial_block(4, 8, seed=7, directory=tmp_path / "dense")
+    case, _ = inject_image_blunders(read_dgap_case(blk["cfg"]), 12, seed=7)
+    settings = ScreenSettings()
+    engine = FastEngine(case, build_model, None)
+    tests = test_all(engine.model, engine.result, settings)
+    cands, points = [], set()
+    for c in ranked(tests.active_significant()):          # one ray per point: no point loses its rays
+        if c.kind == "image-point" and c.point not in points:
+            cands.append(c)
+            points.add(c.point)
+    assert len(cands) >= 8
+    elims = [prepare_elimination(engine.model, engine.result, tests, c, 1, settings)[0] for c in cands[:8]]
+    for part in (elims[:4], elims[4:]):
+        assert engine.eliminate_together(part) is not None
+    assert engine.rows.size >= 16 and len(engine.y_blocks) == 2 and engine.refactorisations == 1
+    a0 = engine.jac.toarray()
+    p = engine._weights().diagonal
+    q = np.linalg.inv(a0.T @ (p[:, None] * a0))
+    rng = np.random.default_rng(7)
+    b = rng.standard_normal((a0.shape[1], 3))
+    np.testing.assert_allclose(engine._solve(b), q @ b, rtol=0, atol=1e-8 * np.abs(q @ b).max())
+    h = np.einsum("ij,jk,ik->i", a0, q, a0)
+    nominal = engine.result.nominal_weights
+    np.testing.assert_allclose(nominal * engine.h, nominal * h, rtol=0, atol=1e-9)    # 1 - r_i
+    # the correlations of the next run's tests
+    result = engine.result
+    tests = test_all(engine.model, result, settings)
+    act = result.active
+    qvv = -(a0 @ q @ a0.T)
+    qvv[np.diag_indices_from(qvv)] += np.where(act, 1.0 / result.nominal_weights, 0.0)
+    d = np.sqrt(np.abs(np.diag(qvv)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = np.nan_to_num(qvv / np.outer(d, d))
+    correlations = RunCorrelations(result, tests)
+    units = ranked(tests.active_significant())[:3] or [tests.row(0), tests.row(1)]
+    correlations.prefetch(units)
+    members = [tests.row(k).all_members for k in range(len(tests))]
+    # units with a member of r below 1e-3: their rho is rounding noise (as w in assert_same)
+    r = 1.0 - nominal * h
+    controlled = tests.active & np.array([r[m].min() >= 1e-3 for m in members])
+    assert controlled.sum() > 0.5 * tests.active.sum()
+    for u in units:
+        expect = np.array([np.abs(rho[np.ix_(u.members, m)]).max() for m in members])
+        got = correlations.unit_maxima(u)
+        np.testing.assert_allclose(got[controlled], expect[controlled], rtol=0, atol=1e-9)
+        for o in units:
+            assert correlations.between(u.dominant_index, o.dominant_index) == \
+                pytest.approx(rho[u.dominant_index, o.dominant_index], abs=1e-9)

@@ -21,14 +21,27 @@ def _unit(k, members, ratio, w):
                       order=k)
 
 
+class _GivenCorrelations:
+    """The run's correlations (RunCorrelations' interface) from a given matrix ``rho``
+    of the observations' tests (n x n, signed); the units are those of ``units``."""
+
+    def __init__(self, rho, units):
+        self.rho, self.units = rho, units
+
+    def prefetch(self, units):
+        pass
+
+    def unit_maxima(self, unit):
+        return np.array([np.abs(self.rho[np.ix_(unit.members, u.members)]).max() for u in self.units])
+
+    def between(self, i, j):
+        return float(self.rho[i, j])
+
+
 def _select(units, rho):
     """``rho``: the signed correlations of the observations' tests (n x n)."""
-    cache = {}
-    for u in units:
-        cache[u.unit] = np.max(np.abs(rho[:, u.members]), axis=1)
-        cache[("column", u.dominant_index)] = rho[:, u.dominant_index]
     rule = ScreenSettings(correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
-    chosen, waiting = _select_uncorrelated(None, units, rule, ALPHA, cache)
+    chosen, waiting = _select_uncorrelated(None, units, rule, ALPHA, _GivenCorrelations(rho, units))
     return [u.unit for u in chosen], [u.unit for u in waiting]
 
 

@@ -12,58 +12,91 @@ from snoop.screening.testing import RunTests, UnitResult
 from snoop.statistics import correlation_columns
 
 
-def unit_correlations(result, unit: UnitResult, others: list, cache: dict | None = None) -> np.ndarray:
-    """max |rho| between the tests of ``unit``'s members and each of ``others``' members."""
-    rho = _rho(result, unit, cache)
+def unit_correlations(result, unit: UnitResult, others: list, cache: "RunCorrelations | None" = None) -> np.ndarray:
+    """max |rho| between the tests of ``unit``'s members and each of ``others``' members
+    (``cache``: the run's correlations; without one, ``others`` must be rows of a
+    RunTests whose members are given by their ``all_members``)."""
+    if cache is not None:
+        return cache.unit_maxima(unit)[[o.unit for o in others]]
+    rho = _rho(result, unit)
     return np.array([rho[o.all_members].max() if o.all_members else 0.0 for o in others])
 
 
-def _rho(result, unit: UnitResult, cache: dict | None = None) -> np.ndarray:
-    """max |rho| of the tests of ``unit``'s members with the test of every observation
-    (``cache``: a dict for one ``result``, by unit; one solve per unit)."""
-    if cache is not None and unit.unit in cache:
-        return cache[unit.unit]
+def _rho(result, unit: UnitResult) -> np.ndarray:
+    """max |rho| of the tests of ``unit``'s members with the test of every observation."""
     cols = correlation_columns(result, unit.members or unit.all_members)
-    rho = np.max(np.abs(cols), axis=1)
-    if cache is not None:
-        cache[unit.unit] = rho
-    return rho
+    return np.max(np.abs(cols), axis=1)
 
 
-PREFETCH_COLUMNS = 32            # prefetch_correlations: columns per solve (the solver's own chunk)
+PREFETCH_COLUMNS = 32            # RunCorrelations.prefetch: columns per solve (the solver's own chunk)
 
 
-def prefetch_correlations(result, units: list, cache: dict) -> None:
-    """Fill ``cache`` (see :func:`_rho`) for ``units`` with one multi-column solve per
-    chunk of PREFETCH_COLUMNS instead of one solve per unit;
-    the correlation column of each unit's dominant observation goes to
-    ``cache[("column", j)]``."""
-    todo = [(u, u.members or u.all_members) for u in units if u.unit not in cache and (u.members or u.all_members)]
-    while todo:
-        width, n_part = 0, 0
-        while n_part < len(todo) and (not n_part or width + len(todo[n_part][1]) <= PREFETCH_COLUMNS):
-            width += len(todo[n_part][1])
-            n_part += 1
-        part, members = [u for u, _ in todo[:n_part]], [m for _, m in todo[:n_part]]
-        todo = todo[n_part:]
-        cols = correlation_columns(result, [j for m in members for j in m])
-        k = 0
-        for u, m in zip(part, members):
-            if u.dominant_index in m:           # its signed column (Schneider's conditional test)
-                cache[("column", u.dominant_index)] = cols[:, k + m.index(u.dominant_index)].copy()
-            k += len(m)
-        np.abs(cols, out=cols)
-        k = 0
-        for u, m in zip(part, members):
-            cache[u.unit] = cols[:, k].copy() if len(m) == 1 else np.maximum.reduce(
-                [cols[:, t] for t in range(k, k + len(m))])
-            k += len(m)
+class RunCorrelations:
+    """The correlations of one run's tests that its decisions use, computed once per unit
+    and kept small: per unit, the largest |rho| of its members' tests with each test
+    unit's (one number per unit of the run, not per observation: the ambiguity check and
+    the correlation limit of Schneider's rule), and the signed correlations among the
+    dominant observations of the units prefetched together (his conditional test).
+    ``result`` is the run's adjustment, ``tests`` its RunTests."""
+
+    def __init__(self, result, tests: RunTests):
+        self.result, self.tests = result, tests
+        self._maxima = {}            # unit -> max |rho| per unit of tests
+        self._watch = {}             # observation -> position in the signed rows
+        self._signed = {}            # dominant observation -> rho with the watched ones
+        self._full = {}              # signed columns outside the watched set (rarely needed)
+
+    def unit_maxima(self, unit: UnitResult) -> np.ndarray:
+        if unit.unit not in self._maxima:
+            self.prefetch([unit])
+        return self._maxima[unit.unit]
+
+    def between(self, i: int, j: int) -> float:
+        """The signed rho_ij of the tests of observations i and j."""
+        if i in self._signed and j in self._watch:
+            return float(self._signed[i][self._watch[j]])
+        if i not in self._full:
+            from snoop.statistics import correlation_column
+            self._full[i] = correlation_column(self.result, i)
+        return float(self._full[i][j])
+
+    def prefetch(self, units: list) -> None:
+        """Compute the correlations of ``units`` with one multi-column solve per chunk of
+        PREFETCH_COLUMNS columns (instead of one solve per unit)."""
+        todo = [(u, u.members or u.all_members) for u in units if u.unit not in self._maxima]
+        for u, m in todo:
+            if not m:
+                self._maxima[u.unit] = np.zeros(len(self.tests))
+        todo = [(u, m) for u, m in todo if m]
+        for u, m in todo:
+            if u.dominant_index in m:
+                self._watch.setdefault(u.dominant_index, len(self._watch))
+        watched = np.fromiter(self._watch, np.int64, len(self._watch))
+        while todo:
+            width, n_part = 0, 0
+            while n_part < len(todo) and (not n_part or width + len(todo[n_part][1]) <= PREFETCH_COLUMNS):
+                width += len(todo[n_part][1])
+                n_part += 1
+            part, todo = todo[:n_part], todo[n_part:]
+            cols = correlation_columns(self.result, [j for _, m in part for j in m])
+            k = 0
+            for u, m in part:
+                if u.dominant_index in m:
+                    self._signed[u.dominant_index] = cols[watched, k + m.index(u.dominant_index)]
+                k += len(m)
+            np.abs(cols, out=cols)
+            k = 0
+            for u, m in part:
+                rho = cols[:, k] if len(m) == 1 else np.maximum.reduce([cols[:, t] for t in range(k, k + len(m))])
+                self._maxima[u.unit] = self.tests.unit_maxima(rho)
+                k += len(m)
 
 
-def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float, cache: dict | None = None) -> list:
+def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float,
+               cache: RunCorrelations | None = None) -> list:
     """The active units whose tests cannot be told apart from ``chosen``'s (|rho| >= limit),
     in the canonical order of units (not the order of the input rows)."""
-    rho = tests.unit_maxima(_rho(result, chosen, cache))
+    rho = (cache or RunCorrelations(result, tests)).unit_maxima(chosen)
     sel = np.flatnonzero(tests.active & (rho >= limit) & (np.arange(len(tests)) != chosen.unit))
     return [{**tests.row(k).describe(), "rho": float(rho[k])} for k in sorted(map(int, sel), key=tests.sort_key)]
 
@@ -80,7 +113,7 @@ def _elimination(model, unit: UnitResult, run: int, ambiguous: list, reason: str
 
 
 def prepare_elimination(model, result, tests: RunTests, unit: UnitResult, run: int, settings: ScreenSettings,
-                        reason: str = "", cache: dict | None = None) -> tuple[Elimination | None, str | None]:
+                        reason: str = "", cache: RunCorrelations | None = None) -> tuple[Elimination | None, str | None]:
     """The record of eliminating ``unit`` (tested in ``tests`` of adjustment ``result``)
     before it is made: (elimination, None), or (None, why the model does not allow it)."""
     elim = _elimination(model, unit, run, _ambiguous(result, unit, tests, settings.ambiguity_limit, cache), reason)
@@ -122,7 +155,7 @@ def make_eliminations(engine, elims: list, limit: int | None = None) -> list:
 
 
 def try_eliminate(engine, result, tests: RunTests, unit: UnitResult, run: int, settings: ScreenSettings,
-                  reason: str = "", cache: dict | None = None) -> tuple[Elimination | None, str | None]:
+                  reason: str = "", cache: RunCorrelations | None = None) -> tuple[Elimination | None, str | None]:
     """Eliminate ``unit`` (tested in ``tests`` of adjustment ``result``) if the model
     allows it and the block stays determined; returns (the elimination as made, None)
     or (None, why it was refused)."""

@@ -50,7 +50,7 @@ from snoop.adjust import AdjustOptions
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Action, Elimination, HypothesisKind
 from snoop.screening.danish import danish_pass
-from snoop.screening.eliminate import (make_eliminations, prefetch_correlations, prepare_elimination, try_eliminate,
+from snoop.screening.eliminate import (RunCorrelations, make_eliminations, prepare_elimination, try_eliminate,
                                       unit_correlations)
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
@@ -61,7 +61,7 @@ from snoop.screening.result import Retest, RunRecord, ScreeningResult
 from snoop.screening.settings import (BULK_CORRELATION, BULK_FRACTION, REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES,
                                      ScreenSettings, Strategy)
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
-from snoop.statistics import (UNCONTROLLED, CriticalValues, Statistic, correlation_column, discrepancy_cofactor,
+from snoop.statistics import (UNCONTROLLED, CriticalValues, Statistic, discrepancy_cofactor,
                               global_test, normal_critical, observation_statistics)
 from snoop.variance import estimate_variance_components
 
@@ -186,7 +186,7 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
             continue
         if not candidates:
             break
-        rho_cache = {}                    # max |rho| columns of this run's units (one solve each)
+        rho_cache = RunCorrelations(engine.result, tests)      # this run's correlations, computed once
         several = strategy == Strategy.SCHNEIDER or _bulk(tests, candidates, settings)
         if several:
             rule = settings if strategy == Strategy.SCHNEIDER else \
@@ -320,7 +320,7 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
 
 
 def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float,
-                         rho_cache: dict | None = None) -> tuple[list, list]:
+                         correlations: RunCorrelations) -> tuple[list, list]:
     """Schneider's rule, made objective: a significant unit is eliminated in this run
     unless (0) its ratio is below ``run_fraction`` of the run's largest (errors of a
     smaller order hide next to large ones and are decided in a later run: Schneider's
@@ -332,30 +332,25 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
     reduced in the same proportion, ratio_j |w_j|S| / |w_j|, is at most 1 (for a
     one-dimensional w-test: |w_j|S| at most the run's critical value; a 2-D unit is
     judged by its own test, not its dominant component's). Those wait for the next run,
-    and so do the candidates beyond the SCHNEIDER_CANDIDATES largest."""
+    and so do the candidates beyond the SCHNEIDER_CANDIDATES largest. ``correlations``:
+    the run's (:class:`snoop.screening.eliminate.RunCorrelations`)."""
     top = candidates[:SCHNEIDER_CANDIDATES]
     chosen, waiting = [], []
     crit1 = normal_critical(alpha)
-    cache = {} if rho_cache is None else rho_cache
-    prefetch_correlations(result, [c for c in top if c.ratio >= settings.run_fraction * top[0].ratio], cache)
-
-    def column(i):
-        if ("column", i) not in cache:
-            cache[("column", i)] = correlation_column(result, i)
-        return cache[("column", i)]
+    correlations.prefetch([c for c in top if c.ratio >= settings.run_fraction * top[0].ratio])
 
     for k, cand in enumerate(top):
         larger = top[:k]
         if larger and cand.ratio < settings.run_fraction * top[0].ratio:
             waiting.append(cand)
             continue
-        if larger and np.any(unit_correlations(result, cand, larger, cache) >= settings.correlation_limit):
+        if larger and np.any(unit_correlations(result, cand, larger, correlations) >= settings.correlation_limit):
             waiting.append(cand)
             continue
         if chosen:
             idx = [c.dominant_index for c in chosen]
-            r_ss = np.array([[column(a)[b] for b in idx] for a in idx])
-            r_js = np.array([column(a)[cand.dominant_index] for a in idx])
+            r_ss = np.array([[correlations.between(a, b) for b in idx] for a in idx])
+            r_js = np.array([correlations.between(a, cand.dominant_index) for a in idx])
             w_s = np.array([c.w for c in chosen])
             coef = np.linalg.lstsq(r_ss, r_js, rcond=None)[0]
             w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, UNCONTROLLED))
