@@ -307,7 +307,8 @@ def test_sixty_blunders_bulk_against_one_per_run(tmp_path):
     assert bulk.final_result.sigma0 == pytest.approx(one.final_result.sigma0, rel=1e-3)
 
 
-def test_the_low_rank_state_against_dense_normals(tmp_path):
+@pytest.mark.parametrize("hat_chunk", [None, 3], ids=["whole", "chunks-of-3-rows"])
+def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chunk):
     """After two bulk edits of a bundle block (the second's columns come from the first's
     kept base columns Y_R), the engine's solves, hat values and run correlations equal
     those of the dense normals N = A0' P A0 with the edited weights (A0 the base
@@ -321,6 +322,9 @@ def test_the_low_rank_state_against_dense_normals(tmp_path):
     case, _ = inject_image_blunders(read_dgap_case(blk["cfg"]), 12, seed=7)
     settings = ScreenSettings()
     engine = FastEngine(case, build_model, None)
+    if hat_chunk:                # the hat update 3 rows at a time (edits of 8 rows): pairs straddle chunks
+        import snoop.screening.fast as fast
+        monkeypatch.setattr(fast, "HAT_CHUNK", 8 * hat_chunk)
     tests = test_all(engine.model, engine.result, settings)
     cands, points = [], set()
     for c in ranked(tests.active_significant()):          # one ray per point: no point loses its rays
@@ -341,6 +345,11 @@ def test_the_low_rank_state_against_dense_normals(tmp_path):
     h = np.einsum("ij,jk,ik->i", a0, q, a0)
     nominal = engine.result.nominal_weights
     np.testing.assert_allclose(nominal * engine.h, nominal * h, rtol=0, atol=1e-9)    # 1 - r_i
+    pi, pj = engine.pair_i, engine.pair_j
+    assert len(pi) > 100
+    h_pairs = np.einsum("ij,jk,ik->i", a0[pi], q, a0[pj])
+    np.testing.assert_allclose(np.sqrt(nominal[pi] * nominal[pj]) * engine._pairs(pi, pj),
+                               np.sqrt(nominal[pi] * nominal[pj]) * h_pairs, rtol=0, atol=1e-9)
     # the correlations of the next run's tests
     result = engine.result
     tests = test_all(engine.model, result, settings)
@@ -365,3 +374,4 @@ def test_the_low_rank_state_against_dense_normals(tmp_path):
         for o in units:
             assert correlations.between(u.dominant_index, o.dominant_index) == \
                 pytest.approx(rho[u.dominant_index, o.dominant_index], abs=1e-9)
+

@@ -58,6 +58,7 @@ MAX_RANK = 1024             # refactorise when more rows than this differ from t
 JACOBIAN_CHANGE = 1e-3      # refactorise when a Jacobian row has changed by this share of its norm
 SINGULAR = 1e-9             # an edit whose (I + H dP) has a smaller singular value changes the rank
 CACHED_ENTRIES = 12_000_000  # columns Qxx A_i' kept between edits: at most this many numbers (96 MB)
+HAT_CHUNK = 2_000_000       # the hat values' update goes through A Z in chunks of this many numbers
 POLISH_ITERATIONS = 20      # simplified Gauss-Newton steps after an edit (nonlinear models)
 POLISH_STEP = 1e-3          # ... until a step changes no computed value by more than this many sigmas
                             # (the accuracy of the statistics between refactorisations, JACOBIAN_CHANGE)
@@ -336,15 +337,38 @@ class FastEngine:
             raise DatumDefect("the edit would leave the block undetermined", [])
         m = dp @ np.linalg.inv(core)                              # dP (I + H dP)^-1
         self._pair_values()                                       # at the state before this edit
-        az = np.asarray(self.jac @ z)                             # A Z  (n x k)
-        azm = az @ m                                              # (M is symmetric)
-        self.h = self.h - np.einsum("ik,ik->i", azm, az)
-        if len(self.pair_i):
-            self.pair_h = self.pair_h - np.einsum("ik,ik->i", azm[self.pair_i], az[self.pair_j])
+        self._hat_step(z, m)
         v_k = (self.computed - self.model.observations.observed)[rows]
         self.x = self.x - z @ np.linalg.solve(np.eye(k) + dp @ hk, dp @ v_k)
         self._extend_rows(rows, dp, z)
         self._cache, self._reduced_cache = {}, {}
+
+    def _hat_step(self, z: np.ndarray, m: np.ndarray) -> None:
+        """h_ij <- h_ij - (A Z)_i M (A Z)_j' for the hat diagonal and the pair table, in
+        chunks of rows of A (A Z is n x k: whole, it and (A Z) M would be the largest
+        arrays of a screening). The pair table is sorted by its first row; a pair whose
+        second row lies beyond the chunk takes that row's product again."""
+        n, k = self.jac.shape[0], z.shape[1]
+        step = max(1, HAT_CHUNK // max(k, 1))
+        pair_i, pair_j = self.pair_i, self.pair_j
+        for start in range(0, n, step):
+            stop = min(start + step, n)
+            az = np.asarray(self.jac[start:stop] @ z)             # (A Z) on the chunk's rows
+            azm = az @ m                                          # (M is symmetric)
+            self.h[start:stop] -= np.einsum("ik,ik->i", azm, az)
+            if not len(pair_i):
+                continue
+            lo, hi = np.searchsorted(pair_i, [start, stop])
+            if lo == hi:
+                continue
+            pi, pj = pair_i[lo:hi] - start, pair_j[lo:hi]
+            inside = pj < stop
+            sel = np.flatnonzero(inside)
+            self.pair_h[lo + sel] -= np.einsum("ik,ik->i", azm[pi[sel]], az[pj[sel] - start])
+            sel = np.flatnonzero(~inside)
+            if len(sel):
+                az_j = np.asarray(self.jac[pj[sel]] @ z)
+                self.pair_h[lo + sel] -= np.einsum("ik,ik->i", azm[pi[sel]], az_j)
 
     def _extend_rows(self, rows: np.ndarray, dp: np.ndarray, z_rows: np.ndarray) -> None:
         """Add ``rows`` (weight change ``dp``; Qxx A_rows' = ``z_rows`` before the edit)

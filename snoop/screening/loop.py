@@ -58,8 +58,8 @@ from snoop.screening.hypotheses import (best_member, break_ties, conditional_rat
                                         rivals, test_hypotheses)
 from snoop.screening.progress import RETEST, TEST, Eliminated, Phase, run_tested, watched_build
 from snoop.screening.result import Retest, RunRecord, ScreeningResult
-from snoop.screening.settings import (BULK_CORRELATION, BULK_FRACTION, REINSTATEMENT_ROUNDS, SCHNEIDER_CANDIDATES,
-                                     ScreenSettings, Strategy)
+from snoop.screening.settings import (BULK_CANDIDATES, BULK_CORRELATION, BULK_FRACTION, REINSTATEMENT_ROUNDS,
+                                     SCHNEIDER_CANDIDATES, ScreenSettings, Strategy)
 from snoop.screening.testing import RunTests, UnitResult, ranked, test_all
 from snoop.statistics import (UNCONTROLLED, CriticalValues, Statistic, discrepancy_cofactor,
                               global_test, normal_critical, observation_statistics)
@@ -191,7 +191,9 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
         if several:
             rule = settings if strategy == Strategy.SCHNEIDER else \
                 replace(settings, correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
-            chosen, waiting = _select_uncorrelated(engine.result, candidates, rule, tests.alpha, rho_cache)
+            chosen, waiting = _select_uncorrelated(
+                engine.result, candidates, rule, tests.alpha, rho_cache,
+                SCHNEIDER_CANDIDATES if strategy == Strategy.SCHNEIDER else BULK_CANDIDATES)
             rec.waiting = [c.label() for c in waiting]
         made = []
         result_of_run = engine.result
@@ -320,7 +322,8 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
 
 
 def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float,
-                         correlations: RunCorrelations) -> tuple[list, list]:
+                         correlations: RunCorrelations,
+                         max_candidates: int = SCHNEIDER_CANDIDATES) -> tuple[list, list]:
     """Schneider's rule, made objective: a significant unit is eliminated in this run
     unless (0) its ratio is below ``run_fraction`` of the run's largest (errors of a
     smaller order hide next to large ones and are decided in a later run: Schneider's
@@ -332,9 +335,10 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
     reduced in the same proportion, ratio_j |w_j|S| / |w_j|, is at most 1 (for a
     one-dimensional w-test: |w_j|S| at most the run's critical value; a 2-D unit is
     judged by its own test, not its dominant component's). Those wait for the next run,
-    and so do the candidates beyond the SCHNEIDER_CANDIDATES largest. ``correlations``:
-    the run's (:class:`snoop.screening.eliminate.RunCorrelations`)."""
-    top = candidates[:SCHNEIDER_CANDIDATES]
+    and so do the candidates beyond the ``max_candidates`` largest (SCHNEIDER_CANDIDATES for
+    the schneider strategy, BULK_CANDIDATES for the bulk rule). ``correlations``: the
+    run's (:class:`snoop.screening.eliminate.RunCorrelations`)."""
+    top = candidates[:max_candidates]
     chosen, waiting = [], []
     crit1 = normal_critical(alpha)
     correlations.prefetch([c for c in top if c.ratio >= settings.run_fraction * top[0].ratio])
@@ -361,7 +365,7 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
                 waiting.append(cand)
                 continue
         chosen.append(cand)
-    return chosen, waiting + candidates[SCHNEIDER_CANDIDATES:]
+    return chosen, waiting + candidates[max_candidates:]
 
 
 def _find_unit(units: list, e: Elimination) -> UnitResult | None:

@@ -31,6 +31,8 @@ BULK_SHARE = 0.05               # ... that are at most this share of the tested 
 BULK_CORRELATION = 0.1          # ... Schneider's rule with this correlation limit (his 0.3 let
                                 # the real projects sxb and camcal lose other rays than one per run)
 BULK_FRACTION = 0.3             # ... and this run fraction
+BULK_CANDIDATES = 80            # ... among the largest this many significant units (the columns
+                                # of 160 rows fit the fast engine's cache on a 3 000-image block)
 REINSTATEMENT_ROUNDS = 5        # put back and screen again at most this often
 DANISH_MAX_ADJUSTMENTS = 30     # Danish reweighting: at most this many adjustments
 DANISH_CONVERGENCE = 1e-3       # ... until no weight factor changes by more than this
