@@ -141,11 +141,15 @@ class AdjustmentResult:
         z = self.normal_equations.solve_rows(js, self.jacobian)
         hs = np.asarray(self.jacobian @ z)
         # -h between active rows, +h between inactive ones (their discrepancies), 0
-        # between an active and an inactive one (in place: n x k is large) ...
+        # between an active and an inactive one: one pass per activity of the columns
+        # (in place: n x k is large, and a boolean row index would copy the rows twice)
         act, act_j = self.active, self.active[js]
-        hs[act] *= -1.0
-        hs[np.ix_(act, ~act_j)] = 0.0
-        hs[np.ix_(~act, act_j)] = 0.0
+        for kind, sign in ((True, np.where(act, -1.0, 0.0)), (False, np.where(act, 0.0, 1.0))):
+            cols = np.flatnonzero(act_j == kind)
+            if len(cols) == len(js):
+                hs *= sign[:, None]
+            elif len(cols):
+                hs[:, cols] *= sign[:, None]
         # ... plus Q_ll: 1/p_j, or the column of j's correlated cluster (same activity)
         for t, j in enumerate(js):
             if self.correlated and self.weighting.cluster_of[j] >= 0:

@@ -442,11 +442,13 @@ class IndexGroups:
         return out
 
     def reduce(self, values: np.ndarray, ufunc=np.maximum, empty=np.nan) -> np.ndarray:
-        """``ufunc`` over each group's entries of ``values`` (one per flat entry)."""
-        out = np.full(len(self), empty, dtype=np.result_type(values, float))
+        """``ufunc`` over each group's entries of ``values`` (one per flat entry; a 2-D
+        ``values`` has them along its last axis and gives one row per row)."""
+        values = np.asarray(values)
+        out = np.full(values.shape[:-1] + (len(self),), empty, dtype=np.result_type(values, float))
         ne = self.sizes > 0
         if ne.any():
-            out[ne] = ufunc.reduceat(np.asarray(values), self.start[:-1][ne])
+            out[..., ne] = ufunc.reduceat(values, self.start[:-1][ne], axis=-1)
         return out
 
     def keep(self, mask: np.ndarray) -> "IndexGroups":

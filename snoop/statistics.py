@@ -232,14 +232,17 @@ def correlation_columns(result, js) -> np.ndarray:
         return np.column_stack([correlation_column_correlated(result, j) if result.active[j]
                                 else _plain_correlation(result, j) for j in js])
     rho = result.qvv_columns(js)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         if np.all(result.qvv[js] >= 0):
             scale = 1.0 / np.sqrt(result.qvv)         # in place: n x k is large
             rho *= scale[:, None]
             rho *= scale[js][None, :]
+            finite = bool(np.all(np.isfinite(scale)))
         else:
             rho = rho / np.sqrt(result.qvv[:, None] * result.qvv[js][None, :])
-    np.nan_to_num(rho, copy=False)
+            finite = False
+    if not finite:                                # some qvv_ii <= 0: 0/0 and x/0 there
+        np.nan_to_num(rho, copy=False)
     return np.clip(rho, -1.0, 1.0, out=rho)
 
 

@@ -374,4 +374,10 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
         for o in units:
             assert correlations.between(u.dominant_index, o.dominant_index) == \
                 pytest.approx(rho[u.dominant_index, o.dominant_index], abs=1e-9)
+    dominant = [u.dominant_index for u in units]
+    np.testing.assert_allclose(correlations.among(dominant, dominant), rho[np.ix_(dominant, dominant)],
+                               rtol=0, atol=1e-9)
+    other = [int(i) for i in np.flatnonzero(act)[:2]]            # not watched: full columns
+    np.testing.assert_allclose(correlations.among(dominant, other), rho[np.ix_(dominant, other)],
+                               rtol=0, atol=1e-9)
 

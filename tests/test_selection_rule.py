@@ -37,6 +37,9 @@ class _GivenCorrelations:
     def between(self, i, j):
         return float(self.rho[i, j])
 
+    def among(self, rows, cols):
+        return self.rho[np.ix_(rows, cols)]
+
 
 def _select(units, rho):
     """``rho``: the signed correlations of the observations' tests (n x n)."""

@@ -60,6 +60,15 @@ class RunCorrelations:
             self._full[i] = correlation_column(self.result, i)
         return float(self._full[i][j])
 
+    def among(self, rows: list, cols: list) -> np.ndarray:
+        """The signed rho of the tests of observations ``rows`` with those of ``cols``
+        (len(rows) x len(cols)), for dominant observations of prefetched units one
+        gather (else through :meth:`between`)."""
+        if all(i in self._signed for i in rows) and all(j in self._watch for j in cols):
+            pos = [self._watch[j] for j in cols]
+            return np.array([self._signed[i][pos] for i in rows]).reshape(len(rows), len(cols))
+        return np.array([[self.between(i, j) for j in cols] for i in rows]).reshape(len(rows), len(cols))
+
     def prefetch(self, units: list) -> None:
         """Compute the correlations of ``units`` with one multi-column solve per chunk of
         PREFETCH_COLUMNS columns (instead of one solve per unit)."""
@@ -78,18 +87,19 @@ class RunCorrelations:
                 width += len(todo[n_part][1])
                 n_part += 1
             part, todo = todo[:n_part], todo[n_part:]
-            cols = correlation_columns(self.result, [j for _, m in part for j in m])
+            # one column per row: a column of the n x k result is a strided read
+            cols = np.ascontiguousarray(correlation_columns(self.result, [j for _, m in part for j in m]).T)
             k = 0
             for u, m in part:
                 if u.dominant_index in m:
-                    self._signed[u.dominant_index] = cols[watched, k + m.index(u.dominant_index)]
+                    self._signed[u.dominant_index] = cols[k + m.index(u.dominant_index), watched]
                 k += len(m)
             np.abs(cols, out=cols)
-            k = 0
-            for u, m in part:
-                rho = cols[:, k] if len(m) == 1 else np.maximum.reduce([cols[:, t] for t in range(k, k + len(m))])
-                self._maxima[u.unit] = self.tests.unit_maxima(rho)
-                k += len(m)
+            if width > len(part):                  # units of several members: their maxima first
+                starts = np.cumsum([0] + [len(m) for _, m in part[:-1]])
+                cols = np.maximum.reduceat(cols, starts, axis=0)
+            for u, rho in zip([u for u, _ in part], self.tests.unit_maxima(cols)):
+                self._maxima[u.unit] = rho
 
 
 def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float,

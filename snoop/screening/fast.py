@@ -236,18 +236,27 @@ class FastEngine:
                 self._cache, self._reduced_cache = {}, {}
                 missing = list(dict.fromkeys(rows))
             z = self._columns(missing)
-            if missing == rows:                               # all new, in order: no gather
-                if len(missing) * per_row <= CACHED_ENTRIES:
-                    z.flags.writeable = False                 # the cache holds views of it
-                    for t, r in enumerate(missing):
-                        self._cache[r] = z[:, t]
-                return z
             if len(missing) * per_row > CACHED_ENTRIES:       # too wide to keep
+                if missing == rows:
+                    return z
                 pos = {r: t for t, r in enumerate(missing)}
-                return z[:, [pos[r] for r in rows]]
+                return np.ascontiguousarray(z[:, [pos[r] for r in rows]])
+            z.flags.writeable = False                         # the cache refers to it
             for t, r in enumerate(missing):
-                self._cache[r] = z[:, t]
-        return np.column_stack([self._cache[r] for r in rows])
+                self._cache[r] = (z, t)
+            if missing == rows:                               # all new, in order: no gather
+                return z
+        # the columns by runs of consecutive columns of one solve: block copies (a
+        # column at a time is a strided gather, several times slower)
+        runs = []
+        for r in rows:
+            z, t = self._cache[r]
+            if runs and runs[-1][0] is z and runs[-1][2] == t:
+                runs[-1][2] = t + 1
+            else:
+                runs.append([z, t, t + 1])
+        return np.hstack([z[:, a:b] for z, a, b in runs]) if len(runs) > 1 else \
+            np.ascontiguousarray(runs[0][0][:, runs[0][1]:runs[0][2]])
 
     def _columns(self, rows: list) -> np.ndarray:
         """Qxx A_rows' = Z0 - Z0_R K A_R Z0 (Woodbury), Z0 = Qxx_0 A_rows'."""
@@ -379,7 +388,8 @@ class FastEngine:
         all_rows = np.concatenate([old, new])
         if len(new):
             a_new = self.jac[new]
-            z = z_rows[:, np.searchsorted(rows, new)]
+            # (a column subset is not C-contiguous: the sparse products would copy it)
+            z = z_rows if len(new) == len(rows) else np.ascontiguousarray(z_rows[:, np.searchsorted(rows, new)])
             a_all = sp.vstack([self.a_rows, a_new]).tocsr()
             a_r_z = np.asarray(self.a_rows @ z)
             r_z0 = a_r_z + self._times_dp(self.h0_rr) @ a_r_z

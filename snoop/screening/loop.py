@@ -353,8 +353,8 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
             continue
         if chosen:
             idx = [c.dominant_index for c in chosen]
-            r_ss = np.array([[correlations.between(a, b) for b in idx] for a in idx])
-            r_js = np.array([correlations.between(a, cand.dominant_index) for a in idx])
+            r_ss = correlations.among(idx, idx)
+            r_js = correlations.among(idx, [cand.dominant_index])[:, 0]
             w_s = np.array([c.w for c in chosen])
             coef = np.linalg.lstsq(r_ss, r_js, rcond=None)[0]
             w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, UNCONTROLLED))

@@ -180,8 +180,9 @@ class RunTests:
         return int(np.sum(self.active & self.checkable))
 
     def unit_maxima(self, values: np.ndarray) -> np.ndarray:
-        """max of ``values`` (one per observation) over each unit's members."""
-        return self._members.reduce(np.asarray(values)[self._members.flat], np.maximum, 0.0)
+        """max of ``values`` (one per observation; or rows of them, k x n) over each
+        unit's members."""
+        return self._members.reduce(np.asarray(values)[..., self._members.flat], np.maximum, 0.0)
 
 
 def test_units(model, unit: Unit) -> tuple[IndexGroups, np.ndarray, np.ndarray]:
