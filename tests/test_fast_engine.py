@@ -381,3 +381,51 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
     np.testing.assert_allclose(correlations.among(dominant, other), rho[np.ix_(dominant, other)],
                                rtol=0, atol=1e-9)
 
+
+
+def test_the_kept_columns_are_bounded_by_the_factor(tmp_path, monkeypatch):
+    """Y_R may hold at most as many numbers as the base factor: past that, the edit
+    refactorises (once, at the polished solution) and Y_R starts empty. With a factor
+    budget of a single edit, the second edit refactorises, and the engine's solution
+    and hat values are still those of a fresh adjustment of the edited case."""
+    from snoop.registry import build_model
+    from snoop.screening.engine import ExactEngine
+    from snoop.screening.eliminate import prepare_elimination
+    from snoop.screening.testing import ranked, test_all
+    from snoop.synthetic.aerial import inject_image_blunders
+    blk = make_aerial_block(4, 8, seed=7, directory=tmp_path / "bounded")
+    case, _ = inject_image_blunders(read_dgap_case(blk["cfg"]), 12, seed=7)
+    settings = ScreenSettings()
+    engine = FastEngine(case, build_model, None)
+    tests = test_all(engine.model, engine.result, settings)
+    cands, points = [], set()
+    for c in ranked(tests.active_significant()):
+        if c.kind == "image-point" and c.point not in points:
+            cands.append(c)
+            points.add(c.point)
+    elims = [prepare_elimination(engine.model, engine.result, tests, c, 1, settings)[0] for c in cands[:8]]
+    u_r = len(engine.base.normal_equations.r)
+    monkeypatch.setattr(FastEngine, "_factor_entries", lambda self: 8 * u_r)     # room for one edit of 8 rows
+    assert engine.eliminate_together(elims[:4]) is not None
+    assert engine.refactorisations == 1 and engine._kept_entries() == 8 * u_r
+    assert engine.eliminate_together(elims[4:]) is not None
+    assert engine.refactorisations == 2 and engine.rows.size == 0 and not engine.y_blocks
+    exact = ExactEngine(case, build_model, None)
+    assert exact.eliminate_together(elims) is not None
+    scale = np.abs(exact.result.x).max()
+    np.testing.assert_allclose(engine.result.x, exact.result.x, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(engine.result.redundancy_numbers, exact.result.redundancy_numbers, rtol=0, atol=1e-6)
+
+
+def test_one_percent_outliers_against_the_exact_loop(tmp_path):
+    """A 300-image block with 1 % outliers (59): several bulk runs of dozens of
+    eliminations, so the kept columns Y_R grow over several edits; the fast engine makes
+    the same eliminations in the same order as the exact loop, with the same clean
+    solution."""
+    from snoop.synthetic.aerial import inject_image_blunders
+    blk = make_aerial_block(10, 30, seed=1, directory=tmp_path / "one-percent")
+    case = read_dgap_case(blk["cfg"])
+    case, _ = inject_image_blunders(case, int(round(0.01 * len(case.image_points))), seed=1)
+    exact, fast = _both(case)
+    assert len(fast.runs) >= 4 and max(len(r.eliminated) for r in fast.runs) >= 20
+    assert_same(exact, fast)
