@@ -380,6 +380,13 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
     other = [int(i) for i in np.flatnonzero(act)[:2]]            # not watched: full columns
     np.testing.assert_allclose(correlations.among(dominant, other), rho[np.ix_(dominant, other)],
                                rtol=0, atol=1e-9)
+    # a unit asked for later is prefetched on its own: its dominant joins the watched
+    # set after the first units' signed rows were made
+    later = next(tests.row(k) for k in range(len(tests))
+                 if tests.active[k] and tests.row(k).dominant_index not in dominant)
+    correlations.unit_maxima(later)
+    both = dominant + [later.dominant_index]
+    np.testing.assert_allclose(correlations.among(both, both), rho[np.ix_(both, both)], rtol=0, atol=1e-9)
 
 
 

@@ -9,7 +9,7 @@ from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
-from snoop.statistics import correlation_columns
+from snoop.statistics import correlation_column, correlation_columns
 
 
 def unit_correlations(result, unit: UnitResult, others: list, cache: "RunCorrelations | None" = None) -> np.ndarray:
@@ -51,20 +51,23 @@ class RunCorrelations:
             self.prefetch([unit])
         return self._maxima[unit.unit]
 
+    def _kept(self, i: int, j: int) -> bool:
+        """rho_ij is among the signed rows kept (j was watched when i's row was made)."""
+        return i in self._signed and self._watch.get(j, np.iinfo(np.int64).max) < len(self._signed[i])
+
     def between(self, i: int, j: int) -> float:
         """The signed rho_ij of the tests of observations i and j."""
-        if i in self._signed and j in self._watch:
+        if self._kept(i, j):
             return float(self._signed[i][self._watch[j]])
         if i not in self._full:
-            from snoop.statistics import correlation_column
             self._full[i] = correlation_column(self.result, i)
         return float(self._full[i][j])
 
     def among(self, rows: list, cols: list) -> np.ndarray:
         """The signed rho of the tests of observations ``rows`` with those of ``cols``
-        (len(rows) x len(cols)), for dominant observations of prefetched units one
-        gather (else through :meth:`between`)."""
-        if all(i in self._signed for i in rows) and all(j in self._watch for j in cols):
+        (len(rows) x len(cols)), for dominant observations of units prefetched together
+        one gather (else through :meth:`between`)."""
+        if all(self._kept(i, j) for i in rows for j in cols):
             pos = [self._watch[j] for j in cols]
             return np.array([self._signed[i][pos] for i in rows]).reshape(len(rows), len(cols))
         return np.array([[self.between(i, j) for j in cols] for i in rows]).reshape(len(rows), len(cols))
