@@ -34,6 +34,9 @@ class _GivenCorrelations:
     def unit_maxima(self, unit):
         return np.array([np.abs(self.rho[np.ix_(unit.members, u.members)]).max() for u in self.units])
 
+    def with_units(self, unit, others):
+        return self.unit_maxima(unit)[[o.unit for o in others]]
+
     def between(self, i, j):
         return float(self.rho[i, j])
 
@@ -44,7 +47,7 @@ class _GivenCorrelations:
 def _select(units, rho):
     """``rho``: the signed correlations of the observations' tests (n x n)."""
     rule = ScreenSettings(correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
-    chosen, waiting = _select_uncorrelated(None, units, rule, ALPHA, _GivenCorrelations(rho, units))
+    chosen, waiting = _select_uncorrelated(units, rule, ALPHA, _GivenCorrelations(rho, units))
     return [u.unit for u in chosen], [u.unit for u in waiting]
 
 

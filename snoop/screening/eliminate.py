@@ -12,22 +12,6 @@ from snoop.screening.testing import RunTests, UnitResult
 from snoop.statistics import correlation_column, correlation_columns
 
 
-def unit_correlations(result, unit: UnitResult, others: list, cache: "RunCorrelations | None" = None) -> np.ndarray:
-    """max |rho| between the tests of ``unit``'s members and each of ``others``' members
-    (``cache``: the run's correlations; without one, ``others`` must be rows of a
-    RunTests whose members are given by their ``all_members``)."""
-    if cache is not None:
-        return cache.unit_maxima(unit)[[o.unit for o in others]]
-    rho = _rho(result, unit)
-    return np.array([rho[o.all_members].max() if o.all_members else 0.0 for o in others])
-
-
-def _rho(result, unit: UnitResult) -> np.ndarray:
-    """max |rho| of the tests of ``unit``'s members with the test of every observation."""
-    cols = correlation_columns(result, unit.members or unit.all_members)
-    return np.max(np.abs(cols), axis=1)
-
-
 PREFETCH_COLUMNS = 32            # RunCorrelations.prefetch: columns per solve (the solver's own chunk)
 
 
@@ -47,9 +31,15 @@ class RunCorrelations:
         self._full = {}              # signed columns outside the watched set (rarely needed)
 
     def unit_maxima(self, unit: UnitResult) -> np.ndarray:
+        """max |rho| of ``unit``'s members' tests with each unit's of the run."""
         if unit.unit not in self._maxima:
             self.prefetch([unit])
         return self._maxima[unit.unit]
+
+    def with_units(self, unit: UnitResult, others: list) -> np.ndarray:
+        """max |rho| between the tests of ``unit``'s members and each of ``others``'
+        (units of the same run)."""
+        return self.unit_maxima(unit)[[o.unit for o in others]]
 
     def _kept(self, i: int, j: int) -> bool:
         """rho_ij is among the signed rows kept (j was watched when i's row was made)."""

@@ -255,8 +255,7 @@ class FastEngine:
                 runs[-1][2] = t + 1
             else:
                 runs.append([z, t, t + 1])
-        return np.hstack([z[:, a:b] for z, a, b in runs]) if len(runs) > 1 else \
-            np.ascontiguousarray(runs[0][0][:, runs[0][1]:runs[0][2]])
+        return np.hstack([z[:, a:b] for z, a, b in runs])
 
     def _columns(self, rows: list) -> np.ndarray:
         """Qxx A_rows' = Z0 - Z0_R K A_R Z0 (Woodbury), Z0 = Qxx_0 A_rows'."""

@@ -50,8 +50,7 @@ from snoop.adjust import AdjustOptions
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Action, Elimination, HypothesisKind
 from snoop.screening.danish import danish_pass
-from snoop.screening.eliminate import (RunCorrelations, make_eliminations, prepare_elimination, try_eliminate,
-                                      unit_correlations)
+from snoop.screening.eliminate import RunCorrelations, make_eliminations, prepare_elimination, try_eliminate
 from snoop.screening.engine import ExactEngine
 from snoop.screening.fast import FastEngine
 from snoop.screening.hypotheses import (best_member, break_ties, conditional_ratio, retest_accommodated,
@@ -192,7 +191,7 @@ def _loop(state: _State, settings: ScreenSettings, strategy: Strategy, reinstate
             rule = settings if strategy == Strategy.SCHNEIDER else \
                 replace(settings, correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
             chosen, waiting = _select_uncorrelated(
-                engine.result, candidates, rule, tests.alpha, rho_cache,
+                candidates, rule, tests.alpha, rho_cache,
                 SCHNEIDER_CANDIDATES if strategy == Strategy.SCHNEIDER else BULK_CANDIDATES)
             rec.waiting = [c.label() for c in waiting]
         made = []
@@ -321,7 +320,7 @@ def _accommodate(engine, test, run: int) -> tuple[Elimination | None, str | None
                                    "rivals": test.rivals}), None
 
 
-def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alpha: float,
+def _select_uncorrelated(candidates: list, settings: ScreenSettings, alpha: float,
                          correlations: RunCorrelations,
                          max_candidates: int = SCHNEIDER_CANDIDATES) -> tuple[list, list]:
     """Schneider's rule, made objective: a significant unit is eliminated in this run
@@ -348,7 +347,7 @@ def _select_uncorrelated(result, candidates: list, settings: ScreenSettings, alp
         if larger and cand.ratio < settings.run_fraction * top[0].ratio:
             waiting.append(cand)
             continue
-        if larger and np.any(unit_correlations(result, cand, larger, correlations) >= settings.correlation_limit):
+        if larger and np.any(correlations.with_units(cand, larger) >= settings.correlation_limit):
             waiting.append(cand)
             continue
         if chosen:
