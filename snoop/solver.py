@@ -662,6 +662,8 @@ class _Groups:
         self.q_offset = np.zeros(n_groups + 1, np.int64)
         self.q_offset[1:] = np.cumsum(self.size ** 2)
         self.q = None if self.dense is not None else np.empty(int(self.q_offset[-1]))
+        # the products of all pairs of rows of one group, kept by the hat diagonal's pass
+        self.pair_values = self.pair_base = self.pair_local = self.pair_rows = None
         for s in np.unique(self.size) if self.q is not None else ():
             if s == 0:
                 continue
@@ -686,7 +688,7 @@ class _Groups:
     def kept_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray | None:
         """t_i Qrr t_j' for rows i, j of one group, from the pass of the hat diagonal
         (None before it)."""
-        if getattr(self, "pair_values", None) is None:
+        if self.pair_values is None:
             return None
         r = self.pair_rows[i]
         return self.pair_values[self.pair_base[i] + self.pair_local[i] * r + self.pair_local[j]]
