@@ -219,6 +219,75 @@ def inject_image_blunders(case, count: int, seed: int = 0, lo: float = 8.0, hi: 
     return dataclasses.replace(case, image_points=ips), bad
 
 
+
+def inject_image_pair_blunders(case, count: int, seed: int = 0, lo: float = 8.0, hi: float = 12.0,
+                               min_rays: int = 3) -> tuple:
+    """A copy of a bundle case with ``count`` (even) image-point blunders of ``lo``..``hi``
+    times the point's sigma in random directions (:func:`displaced`), in pairs: two
+    different points of one image, each pair in its own image, every blunder on its own
+    point seen in at least ``min_rays`` images. Returns (case, {(image, point)});
+    deterministic by ``seed``, ``case`` is not modified."""
+    if count < 0 or count % 2:
+        raise ValueError(f"an even number of blunders wanted, not {count}")
+    rays = collections.Counter(ip.point for ip in case.image_points)
+    rng = np.random.default_rng(50_000 + seed)
+    ips = list(case.image_points)
+    rows_of = {}
+    for k, ip in enumerate(ips):
+        if rays[ip.point] >= min_rays:
+            rows_of.setdefault(ip.image, []).append(k)
+    images = sorted(rows_of)
+    pairs, seen = [], set()
+    for t in rng.permutation(len(images)):
+        if len(pairs) == count // 2:
+            break
+        free = [k for k in rows_of[images[int(t)]] if ips[k].point not in seen]
+        if len(free) < 2:
+            continue
+        ks = [free[int(i)] for i in rng.choice(len(free), 2, replace=False)]
+        pairs.append(ks)
+        seen.update(ips[k].point for k in ks)
+    if len(pairs) < count // 2:
+        raise ValueError(f"room for {len(pairs)} of {count // 2} pairs only")
+    bad = set()
+    for ks in pairs:
+        for k in ks:
+            ips[k] = displaced(ips[k], rng, lo, hi)
+            bad.add((ips[k].image, ips[k].point))
+    return dataclasses.replace(case, image_points=ips), bad
+
+
+def image_blunder_mdb_factors(clean, bad_case, bad, bmethod=None) -> dict:
+    """{(image, point): the blunder's length over its MDB} for image-point blunders
+    ``bad`` (a set of (image, point)) of ``bad_case``: the displacement against the
+    ``clean`` case over the larger of the x and y MDBs in the clean adjustment; 0.0
+    where the clean adjustment cannot test it."""
+    from snoop.adjust import adjust
+    from snoop.models.bundle import BundleBlockModel
+    from snoop.statistics import BMethod, observation_statistics
+
+    model = BundleBlockModel(clean)
+    res = adjust(model, clean.sigma0)
+    st = observation_statistics(res, bmethod or BMethod())
+    obs = model.observations
+    rows = {}
+    for i in range(len(obs)):
+        if str(obs.kind[i]) == "image-point":
+            rows.setdefault((str(obs.group[i]), str(obs.point[i])), []).append(i)
+    before = {(ip.image, ip.point): ip for ip in clean.image_points}
+    out = {}
+    for ip in bad_case.image_points:
+        key = (ip.image, ip.point)
+        if key not in bad:
+            continue
+        ref = before[key]
+        idx = rows.get((str(ip.image), str(ip.point)), [])
+        mdb = float(np.max(st.mdb[idx])) if idx else np.inf
+        size = float(np.hypot(ip.x - ref.x, ip.y - ref.y))
+        out[key] = size / mdb if np.isfinite(mdb) and mdb > 0 else 0.0
+    return out
+
+
 def displaced(ip, rng, lo: float, hi: float):
     """The image point ``ip`` moved by lo to hi of its sigma in a random direction (its
     raw file coordinates too)."""

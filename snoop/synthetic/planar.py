@@ -202,3 +202,116 @@ def planar_sample(directory: Path, seed: int = 3) -> Sample:
     """A 2 x 4 model block (sigma 0.1 m) with a 3 m error in one model measurement."""
     block = inject_blunders(make_planar_block(2, 4, seed=seed), 1, 3.0, seed=seed)
     return Sample(block.case, {tuple(b[:3]) for b in block.blunders})
+
+
+def inject_multi_blunders(block: SyntheticPlanar, count: int, lo: float = 1.0, hi: float = 3.0, seed: int = 0,
+                          pair_share: float = 0.4, control_share: float = 0.0,
+                          opposite_share: float = 0.5) -> SyntheticPlanar:
+    """Add ``count`` gross errors of ``lo``..``hi`` ground metres (uniform), some of them
+    two in one model (issue 21: model 304 with +2.81 m and -2.81 m in x on two of its
+    points).
+
+    ``round(pair_share * count / 2)`` pairs: two different points of one model. A pair is
+    "opposite" with probability ``opposite_share`` (one magnitude, along the model's x or
+    y axis, +mag on one point and -mag on the other), else two independent errors in
+    random directions. The remaining errors are single: on control points with
+    probability ``control_share`` (in the given coordinates), else on a model
+    measurement in a random direction. Model errors are made in the model frame as
+    :func:`inject_blunders` makes them (ground length ``mag``). Every error is on its
+    own point (a point hit in one model is not hit in another, nor as control), and only
+    the two errors of a pair share a model. Blunders are listed as inject_blunders lists
+    them (("model-point", model, point, gx, gy) in ground metres, or ("control",
+    "control", point, dX, dY)), a pair's two one after the other. Deterministic by
+    ``seed``; ``block`` is not modified."""
+    if count < 0 or not 0 <= pair_share <= 1 or lo > hi:
+        raise ValueError("count >= 0, 0 <= pair_share <= 1 and lo <= hi wanted")
+    rng = np.random.default_rng(40_000 + seed)
+    ms = list(block.case.measurements)
+    ctrl = list(block.case.control)
+    n_pairs = min(int(round(pair_share * count / 2)), count // 2)
+    n_single = count - 2 * n_pairs
+    by_model = {}
+    for k, m in enumerate(ms):
+        by_model.setdefault(m.model, []).append(k)
+    models_of = {}
+    for m in ms:
+        models_of.setdefault(m.point, set()).add(m.model)
+    model_ids = list(by_model)
+    used_points, used_models = set(), set()
+    blunders = []
+
+    def hit(k, ex, ey):
+        """Add (ex, ey) model-frame metres to measurement k; its blunder record."""
+        m = ms[k]
+        a, b, _, _ = block.similarity[m.model]
+        ms[k] = replace(m, x=m.x + ex, y=m.y + ey)
+        used_points.add(m.point)
+        used_models.add(m.model)
+        return ("model-point", m.model, m.point, float(a * ex - b * ey), float(b * ex + a * ey))
+
+    def random_error(model):
+        a, b, _, _ = block.similarity[model]
+        scale = np.hypot(a, b)
+        mag, ang = rng.uniform(lo, hi), rng.uniform(0, 2 * np.pi)
+        return mag * np.cos(ang) / scale, mag * np.sin(ang) / scale
+
+    tries = 0
+    while len(blunders) < 2 * n_pairs and tries < 100 * count:
+        tries += 1
+        mid = model_ids[int(rng.integers(len(model_ids)))]
+        free = [k for k in by_model[mid] if ms[k].point not in used_points]
+        if mid in used_models or len(free) < 2:
+            continue
+        k1, k2 = (free[int(i)] for i in rng.choice(len(free), 2, replace=False))
+        if rng.random() < opposite_share:
+            a, b, _, _ = block.similarity[mid]
+            mag = rng.uniform(lo, hi) / np.hypot(a, b)
+            axis = int(rng.integers(2))
+            e = (mag, 0.0) if axis == 0 else (0.0, mag)
+            blunders += [hit(k1, *e), hit(k2, -e[0], -e[1])]
+        else:
+            blunders += [hit(k1, *random_error(mid)), hit(k2, *random_error(mid))]
+    tries = 0
+    while len(blunders) < 2 * n_pairs + n_single and tries < 100 * count:
+        tries += 1
+        if ctrl and rng.random() < control_share:
+            k = int(rng.integers(len(ctrl)))
+            c = ctrl[k]
+            if c.point in used_points:
+                continue
+            mag, ang = rng.uniform(lo, hi), rng.uniform(0, 2 * np.pi)
+            ddx, ddy = mag * np.cos(ang), mag * np.sin(ang)
+            ctrl[k] = replace(c, X=c.X + ddx, Y=c.Y + ddy)
+            used_points.add(c.point)
+            blunders.append(("control", "control", c.point, float(ddx), float(ddy)))
+        else:
+            k = int(rng.integers(len(ms)))
+            m = ms[k]
+            if m.point in used_points or m.model in used_models:
+                continue
+            blunders.append(hit(k, *random_error(m.model)))
+    if len(blunders) < count:
+        raise ValueError(f"room for {len(blunders)} of {count} blunders only in {block.case.name}")
+    case = block.case.copy(measurements=ms, control=ctrl, name=block.case.name + f"-multi{count}")
+    return SyntheticPlanar(case, block.truth, block.similarity, blunders)
+
+
+def blunder_mdb_factors(block: SyntheticPlanar, bad, bmethod=None) -> list:
+    """Each blunder's size in MDBs: its ground length over the MDB of the hit unit in
+    the clean ``block`` (the larger of its x and y MDBs, as :func:`mdb_sizes` takes
+    it); ``bad`` is the SyntheticPlanar with the blunders (or their list). In the
+    blunders' order; 0.0 for a unit the clean block cannot test (infinite MDB)."""
+    blunders = bad.blunders if isinstance(bad, SyntheticPlanar) else list(bad)
+    model = PlanarBlockModel(block.case)
+    res = adjust(model, block.case.sigma0)
+    st = observation_statistics(res, bmethod or BMethod())
+    index = {(m.model, m.point): k for k, m in enumerate(block.case.measurements)}
+    out = []
+    for kind, group, point, gx, gy in blunders:
+        if kind == "control":
+            idx = list(model.observation_of_control.get(point, (-1,)))
+        else:
+            idx = list(model.observation_of_measurement[index[(group, point)]])
+        mdb = float(np.max(st.mdb[idx])) if min(idx) >= 0 else np.inf
+        out.append(float(np.hypot(gx, gy) / mdb) if np.isfinite(mdb) and mdb > 0 else 0.0)
+    return out
