@@ -18,10 +18,18 @@ screening (the first call of a process pays for imports and caches).
 Aims (issue 9): screening <= 3x one adjustment with 20 blunders, <= 5x with 1 %
 outliers; >= 10x faster than --exact on the 1 000-image block; peak memory <= 1.5x one
 adjustment; recall and false eliminations not worse than --exact.
+
+Then the blocks with outliers on two-ray points (``aerial-300-2ray``: removing a ray of
+a two-ray point leaves a point the clean solution cannot test): the put-back judgement
+(default) against the reference loop that puts such units back one point per round
+(``judge_untestable=False``), runs, time and whether the eliminations are the same; and
+``snoop adjust --json`` against ``snoop screen --json`` as whole processes (issue 21:
+at most 5 runs and 3x one adjustment, with the same eliminations).
 """
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,6 +39,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import snoop  # noqa: E402
+import snoop.registry  # noqa: E402
 from benchmarks.planar_blocks import shape_for  # noqa: E402
 from snoop.io.dgap import read_dgap_case  # noqa: E402
 from snoop.screening import ScreenSettings  # noqa: E402
@@ -41,6 +50,7 @@ from snoop.synthetic.planar import inject_blunders, make_planar_block, score  # 
 BLOCKS = {
     "aerial-1000": ("aerial", (20, 50), 20),
     "aerial-300": ("aerial", (10, 30), 0.01),
+    "aerial-300-2ray": ("aerial", (10, 30), 0.01, 2),       # outliers on two-ray points too
     "aerial-3000": ("aerial", (30, 100), 0.01),
     "planar-2000": ("planar", 2000, 10),
     "planar-10000": ("planar", 10000, 10),
@@ -54,12 +64,12 @@ def make(name: str, directory: Path):
 
 def make_block(spec: tuple, directory: Path):
     """(case, truth) of a block (kind, size, blunders) as in BLOCKS."""
-    kind, size, blunders = spec
+    kind, size, blunders, *rest = spec
     if kind == "aerial":
         blk = make_aerial_block(*size, seed=1, directory=directory)
         case = read_dgap_case(blk["cfg"])
         count = blunders if isinstance(blunders, int) else int(round(blunders * len(case.image_points)))
-        case, truth = inject_image_blunders(case, count, seed=1)
+        case, truth = inject_image_blunders(case, count, seed=1, min_rays=rest[0] if rest else 3)
         return case, ("aerial", truth)
     strips, per = shape_for(size)
     block = make_planar_block(strips, per, seed=2)
@@ -117,6 +127,34 @@ def warm_up(directory: Path) -> None:
         snoop.screen(case)
 
 
+def two_ray_section(name: str, tmp: Path) -> None:
+    """The put-back judgement against the one-point-per-round reference, in this
+    process; then adjust and screen with --json as whole processes."""
+    case, truth = make(name, tmp / f"{name}-2")
+    (_, res), t_adj = best(lambda: snoop.adjust_case(case), 2)
+    sr, t_new = best(lambda: snoop.screen(case), 2)
+    ref, t_ref = timed(lambda: snoop.screen(case, ScreenSettings(judge_untestable=False)))
+    same = sorted(e.label for e in sr.kept_out) == sorted(e.label for e in ref.kept_out)
+    judged = len(sr.judgements)
+    print(f"\n{name}: adjust {t_adj:.2f} s; screen (judgement) {t_new:.2f} s = {t_new / t_adj:.1f}x in {len(sr.runs)} "
+          f"runs, {judged} judged; one point per round {t_ref:.2f} s = {t_ref / t_adj:.1f}x in {len(ref.runs)} runs; "
+          f"the same eliminations: {'yes' if same else 'NO'} ({len(sr.kept_out)})")
+    out = tmp / f"{name}-files"
+    cfg = snoop.registry.write_case(case, out)
+    exe = [sys.executable, "-m", "snoop.cli"]
+    times = {}
+    for verb in ("adjust", "screen"):
+        best_t = float("inf")
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run(exe + [verb, str(cfg), "--json", str(out / f"{verb}.json")],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+            best_t = min(best_t, time.perf_counter() - t0)
+        times[verb] = best_t
+    print(f"{name}: whole processes with --json: snoop adjust {times['adjust']:.2f} s, snoop screen "
+          f"{times['screen']:.2f} s = {times['screen'] / times['adjust']:.1f}x")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("blocks", nargs="*", metavar="BLOCK", help=f"of {', '.join(BLOCKS)} (default: every block)")
@@ -157,6 +195,8 @@ def main(argv=None):
         print(f"{name:<13} {len(res.v):>7} {n_bl:>5} {t_adj:8.1f} {t_scr:8.1f} {t_scr / t_adj:5.1f}x {len(sr.runs):>4} "
               f"{ex_t:>8} {ex_x:>7} {one_t:>8} {one_x:>8} {f'{found}/{false}':>11} {ex_ff:>9} {one_ff:>10} "
               f"{mem_a:7.0f}M {mem_s:7.0f}M {mem_s / mem_a:4.2f}x", flush=True)
+    for name in [b for b in (args.blocks or list(BLOCKS)) if len(BLOCKS[b]) > 3]:
+        two_ray_section(name, tmp)
     if not args.skip_10000:
         (blk, t_gen) = timed(lambda: make_aerial_block(50, 200, seed=1, directory=tmp / "aerial-10000"))
         case = read_dgap_case(blk["cfg"])

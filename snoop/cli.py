@@ -368,7 +368,7 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
     elif not args.quiet:
         print_screening(sr, console)
     else:
-        console.print(sr.verdict(), highlight=False)
+        console.print(sr.verdict(), highlight=False, markup=False, soft_wrap=True)
     if args.json:
         write_json(screening_document(sr, presenter), args.json)
     if args.clean_out:

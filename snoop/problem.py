@@ -113,6 +113,45 @@ def unit_label(kind, group, point, component) -> str:
 
 
 @dataclass
+class AcceptedHypothesis:
+    """A systematic error the screening accepted (an Elimination of kind ``hypothesis``):
+    the model's :class:`Hypothesis` as accommodated, with its estimate in the units of
+    its parameters (``unit``; true = measured + estimate for an offset of measured
+    coordinates, true = given + estimate for a freed control point). ``estimate`` and
+    ``sigma`` are those of the clean solution's re-test once it is made, the
+    ``*_when_accepted`` ones those of the run that accepted it."""
+
+    type: str                     # the hypothesis kind: image-shift, marks-shift, control-point, ...
+    label: str
+    parameters: list              # the parameter names (dx, dy; X, Y, Z; ...)
+    unit: str                     # unit of the parameters
+    display: tuple                # (factor, unit) the listings show the estimates in
+    redundancy_number: float      # the share of the bias the adjustment does not absorb
+    accommodated_as: str          # "parameters", or the label of the edit that made it
+    estimate: list
+    sigma: list
+    estimate_when_accepted: list
+    sigma_when_accepted: list
+    observations: int             # active observations it touched when accepted
+    members: list                 # their labels
+    rivals: list = field(default_factory=list)   # hypotheses it cannot be told apart from
+
+    @property
+    def key(self) -> tuple:
+        """The model's key of the hypothesis (``Hypothesis.key``)."""
+        return (self.type, self.label)
+
+    def to_dict(self) -> dict:
+        """The JSON record (``docs/result-json.md``: ``eliminations[].hypothesis``)."""
+        return {"type": self.type, "label": self.label, "parameters": list(self.parameters), "unit": self.unit,
+                "redundancy_number": self.redundancy_number, "accommodated_as": self.accommodated_as,
+                "estimate": list(self.estimate), "sigma": list(self.sigma),
+                "estimate_when_accepted": list(self.estimate_when_accepted),
+                "sigma_when_accepted": list(self.sigma_when_accepted), "observations": self.observations,
+                "members": list(self.members), "rivals": list(self.rivals)}
+
+
+@dataclass
 class Elimination:
     """One elimination decided by the screening loop: the unit (kind, group, point,
     component), the test that decided, the action, and its bookkeeping.
@@ -145,7 +184,7 @@ class Elimination:
     code: str | None = None
     reinstated_after_run: int | None = None
     final: bool = False
-    hypothesis: dict | None = None     # kind "hypothesis": type, members, estimate, sigma, rivals
+    hypothesis: AcceptedHypothesis | None = None   # kind "hypothesis": what was accepted
     edit: "Elimination | None" = None  # kind "hypothesis" made as an ordinary edit (a control point freed)
 
     @property

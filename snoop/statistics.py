@@ -150,6 +150,95 @@ class CriticalValues:
 
 
 
+class TauVariant(StrEnum):
+    """Which a posteriori sigma0 a Pope (tau) test of b bias parameters divides by.
+    ``q`` is the quadratic form u'G^-1 u of the parameters (for one observation v^2/qvv),
+    vtPv and f those of the adjustment (or of the unit's part)."""
+
+    INTERNAL = "internal"     # sigma0_hat^2 = vtPv / f of the same adjustment: Pope's tau, tau(f) (b = 1)
+    EXTERNAL = "external"     # sigma0_hat^2 of the adjustment with the b parameters added (the unit
+                              # taken out): (vtPv - q) / (f - b); F = (q / b) / that ~ F(b, f - b)
+    LEAVE_OUT = "leave-out"   # the unit is out of the adjustment already (eliminated at weight 0, or an
+                              # accommodated hypothesis' parameters in it): vtPv / f; F(b, f)
+
+
+def snooping_test(quad, dimension, test: Statistic, levels: CriticalValues, *, sigma0_prior: float,
+                  vtpv=None, redundancy=None, variant: TauVariant = TauVariant.EXTERNAL):
+    """The test of a bias of ``dimension`` b parameters with quadratic form ``quad``
+    (u'G^-1 u; v^2/qvv for one observation): (statistic, critical value), both on the
+    |w| scale, scalars or arrays as ``quad`` is. The one place every decision of the
+    screening takes its statistics and critical values from
+    (:func:`snooping_statistic`, :func:`snooping_critical`)."""
+    stat = snooping_statistic(quad, dimension, test, sigma0_prior=sigma0_prior, vtpv=vtpv,
+                              redundancy=redundancy, variant=variant)
+    return stat, snooping_critical(dimension, test, levels, redundancy=redundancy, variant=variant,
+                                   like=stat)
+
+
+def snooping_statistic(quad, dimension, test: Statistic, *, sigma0_prior: float, vtpv=None, redundancy=None,
+                       variant: TauVariant = TauVariant.EXTERNAL):
+    """The statistic of :func:`snooping_test` on the |w| scale. w test (Baarda, a
+    priori sigma0): sqrt(q / (b sigma0^2)) ~ sqrt(chi2(b)/b), |w| for b = 1. tau test
+    (Pope, a posteriori), by ``variant`` (:class:`TauVariant`), with ``vtpv`` and
+    ``redundancy`` f of the adjustment or of the unit's part: INTERNAL |tau| =
+    sqrt(q f / vtPv); EXTERNAL sqrt(F), F = (q/b) / ((vtPv - q) / (f - b)); LEAVE_OUT
+    sqrt(F), F = (q/b) / (vtPv / f). NaN where it cannot be formed (f too small, vtPv
+    not above q, q NaN)."""
+    scalar = np.ndim(quad) == 0 and np.ndim(dimension) == 0
+    q = np.atleast_1d(np.asarray(quad, float))
+    b = np.broadcast_to(np.asarray(dimension, np.int64), q.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if test == Statistic.W:
+            ratio = q / (b * sigma0_prior ** 2)
+        else:
+            vt = np.broadcast_to(np.asarray(vtpv, float), q.shape)
+            f = np.broadcast_to(np.asarray(redundancy, float), q.shape)
+            if variant == TauVariant.INTERNAL and np.any(b != 1):
+                raise ValueError("Pope's internal tau is a test of one observation (b = 1)")
+            # sigma0_hat^2 of the variant (module doc); not positive: no statistic
+            s2 = (vt - q) / (f - b) if variant == TauVariant.EXTERNAL else vt / f
+            ratio = np.where(s2 > 0, (q / b) / np.where(s2 > 0, s2, 1.0), np.nan)
+        stat = np.where(np.isfinite(ratio), np.sqrt(np.maximum(ratio, 0.0)), np.nan)
+    return float(stat[0]) if scalar else stat
+
+
+def snooping_critical(dimension, test: Statistic, levels: CriticalValues, *, redundancy=None,
+                      variant: TauVariant = TauVariant.EXTERNAL, like=None):
+    """The critical value of :func:`snooping_test` on the |w| scale at the run's levels:
+    w test sqrt(chi2(b)/b) (``levels.critical_w``); tau test Pope's tau(f) quantile
+    (INTERNAL), sqrt(F(b, f - b)) (EXTERNAL), sqrt(F(b, f)) (LEAVE_OUT), the degrees of
+    freedom at least 1. ``like``: the shape of the result (a scalar when None and the
+    arguments are scalars)."""
+    shape = np.shape(like) if like is not None else np.broadcast_shapes(np.shape(dimension), np.shape(redundancy)
+                                                                          if redundancy is not None else ())
+    scalar = shape == ()
+    b = np.broadcast_to(np.asarray(dimension, np.int64), shape if shape else (1,))
+    if test == Statistic.W:
+        crit = _critical(levels.critical_w, b)
+    else:
+        f = np.broadcast_to(np.asarray(redundancy, np.int64), b.shape)
+        if variant == TauVariant.INTERNAL:
+            crit = _critical(levels.critical_tau, f)
+        elif variant == TauVariant.EXTERNAL:
+            crit = _critical(lambda bb, dof: levels.critical_f(bb, max(dof, 1)), b, f - b)
+        else:
+            crit = _critical(lambda bb, dof: levels.critical_f(bb, max(dof, 1)), b, f)
+    return float(crit[0]) if scalar else crit
+
+
+def _critical(fn, *keys) -> np.ndarray:
+    """fn(*key) for every element, once per distinct key (the levels cache them too)."""
+    cols = [np.asarray(k).ravel() for k in keys]
+    out = np.empty(len(cols[0]))
+    if not len(out):
+        return out
+    table = np.column_stack(cols)
+    uniq, inverse = np.unique(table, axis=0, return_inverse=True)
+    vals = np.array([fn(*(int(x) for x in row)) for row in uniq])
+    out[:] = vals[np.asarray(inverse).ravel()]
+    return out
+
+
 # -- single observations ---------------------------------------------------------
 def global_test(vtpv: float, sigma0_prior: float, f: int, alpha: float = 0.05) -> dict:
     """T = vtPv / sigma0^2 against the upper chi2(f) quantile."""
@@ -280,14 +369,41 @@ def discrepancy_cofactor(result, rows) -> np.ndarray:
 
 @dataclass
 class UnitTests:
-    """Tests of groups of observations (a point's coordinates), one row per unit."""
+    """Tests of groups of observations (a point's coordinates), one row per unit: the
+    quadratic form of each unit's bias and the adjustment it is tested in; the
+    statistics follow from :func:`snooping_statistic`."""
 
     members: IndexGroups          # the observations tested (checkable members) of each unit
     dimension: np.ndarray         # b
-    statistic: np.ndarray         # T ~ F(b, inf) with the a priori sigma0
-    statistic_external: np.ndarray  # T with sigma0_hat of the adjustment without the unit
+    quadratic: np.ndarray         # q = v' Qvv^-1 v (u' G^-1 u correlated; the discrepancies inactive); NaN: none
+    vtpv: np.ndarray              # vtPv of the unit's part of the block
+    redundancy: np.ndarray        # f of the unit's part
+    active: np.ndarray            # the unit is in the adjustment (False: eliminated, re-tested leave-one-out)
+    sigma0_prior: float
     nabla: np.ndarray             # estimated errors, one per member (flat, as members.flat)
     checkable: np.ndarray         # False: all members below the minimum redundancy
+
+    @property
+    def variant(self) -> np.ndarray:
+        """The tau test of each unit: EXTERNAL in the adjustment, LEAVE_OUT when out of it."""
+        return np.where(self.active, TauVariant.EXTERNAL, TauVariant.LEAVE_OUT)
+
+    @property
+    def statistic(self) -> np.ndarray:
+        """T = q / (b sigma0^2) ~ chi2(b)/b with the a priori sigma0 (the w test squared)."""
+        return snooping_statistic(self.quadratic, self.dimension, Statistic.W, sigma0_prior=self.sigma0_prior) ** 2
+
+    @property
+    def statistic_external(self) -> np.ndarray:
+        """F with the a posteriori sigma0 of the adjustment without the unit (the tau test
+        squared: F(b, f - b) in the adjustment, F(b, f) out of it)."""
+        out = np.full(len(self.quadratic), np.nan)
+        for variant in (TauVariant.EXTERNAL, TauVariant.LEAVE_OUT):
+            sel = (self.active if variant == TauVariant.EXTERNAL else ~self.active) & (self.dimension > 0)
+            out[sel] = snooping_statistic(self.quadratic[sel], self.dimension[sel], Statistic.TAU,
+                                          sigma0_prior=self.sigma0_prior, vtpv=self.vtpv[sel],
+                                          redundancy=self.redundancy[sel], variant=variant) ** 2
+        return out
 
     def nabla_of(self, k: int) -> np.ndarray:
         """The estimated error vector of unit k (units of the observations)."""
@@ -312,8 +428,7 @@ def unit_tests(result, units, min_redundancy: float = 0.0) -> UnitTests:
     members = units.keep(r[units.flat] >= min_redundancy) if min_redundancy > 0 else units
     m = len(members)
     dim = members.sizes
-    stat = np.full(m, np.nan)
-    stat_ext = np.full(m, np.nan)
+    quadratic = np.full(m, np.nan)
     nabla = np.full(len(members.flat), np.nan)
     s0_hat = result.sigma0_of_observation()
     f_obs = result.redundancy_of_observation()
@@ -331,12 +446,7 @@ def unit_tests(result, units, min_redundancy: float = 0.0) -> UnitTests:
                 continue
             u = result.test_vector[idx]
             sol = np.linalg.solve(g, u)
-            quad = float(u @ sol)
-            f = float(f_obs[idx[0]])
-            s_hat2 = s0_hat[idx[0]] ** 2
-            with np.errstate(invalid="ignore", divide="ignore"):
-                stat_ext[k] = (quad / b) / ((s_hat2 * f - quad) / (f - b))
-            stat[k] = quad / (b * s0 ** 2)
+            quadratic[k] = float(u @ sol)
             nabla[members.start[k]:members.start[k + 1]] = -sol
     for b in np.unique(dim):
         if b == 0:
@@ -355,21 +465,16 @@ def unit_tests(result, units, min_redundancy: float = 0.0) -> UnitTests:
         qs = np.where(ok[:, None, None], q, np.eye(b))
         sol = np.linalg.solve(qs, v[:, :, None])[:, :, 0]          # Q^-1 v
         quad = np.einsum("ki,ki->k", v, sol)
-        t_a = quad / (b * s0 ** 2)
         act = result.active[idx[:, 0]]
         p = result.nominal_weights[idx]
         nab = np.where(act[:, None], -sol / p, -v)
-        f = f_obs[idx[:, 0]].astype(float)
-        s_hat2 = s0_hat[idx[:, 0]] ** 2
-        with np.errstate(invalid="ignore", divide="ignore"):
-            vtpv_part = s_hat2 * f
-            ext_active = (quad / b) / ((vtpv_part - quad) / (f - b))
-            ext_inactive = (quad / b) / s_hat2
-        t_ext = np.where(act, ext_active, ext_inactive)
         good = which[ok]
-        stat[good] = t_a[ok]
-        stat_ext[good] = t_ext[ok]
+        quadratic[good] = quad[ok]
         pos = members.start[good][:, None] + np.arange(b)[None, :]
         nabla[pos] = nab[ok]
     checkable = dim > 0
-    return UnitTests(members, dim, stat, stat_ext, nabla, checkable)
+    at = np.maximum(first, 0)
+    f = f_obs[at].astype(float) if m else np.zeros(0)
+    vtpv = s0_hat[at] ** 2 * f if m else np.zeros(0)
+    active = result.active[at] if m else np.zeros(0, bool)
+    return UnitTests(members, dim, quadratic, vtpv, f, active, s0, nabla, checkable)

@@ -455,15 +455,15 @@ def test_clean_out_writes_the_marks_an_accommodated_shift_corrected(sxb_copy, tm
     _dbat_case(sxb_copy)
     sr = registry.screen(registry.read_case(sxb_copy), ScreenSettings(max_eliminations=1))
     (e,) = sr.kept_out
-    assert e.kind == "hypothesis" and e.hypothesis["label"].endswith("marks in image 5")
+    assert e.kind == "hypothesis" and e.hypothesis.label.endswith("marks in image 5")
     out = registry.write_case(sr.cleaned_case, tmp_path / "clean")        # what --clean-out writes
     again = registry.read_case(out)
     before = {(m.image, m.point): (m.col, m.row) for m in read_dbat(sxb_copy / "sxb.xml").marks}
     after = {(m.image, m.point): (m.col, m.row) for m in again.origin.marks}
     moved = {k for k in before if before[k] != after[k]}
-    assert moved and {i for i, _ in moved} == {"5"} and len(moved) == e.hypothesis["observations"] // 2
+    assert moved and {i for i, _ in moved} == {"5"} and len(moved) == e.hypothesis.observations // 2
     dcol = {round(after[k][0] - before[k][0], 6) for k in moved}
-    assert len(dcol) == 1 and abs(dcol.pop() - e.hypothesis["estimate"][0] / -6e-6) < 1e-6
+    assert len(dcol) == 1 and abs(dcol.pop() - e.hypothesis.estimate[0] / -6e-6) < 1e-6
     _, res = registry.adjust_case(again)
     assert res.vtpv == pytest.approx(sr.final_result.vtpv, rel=1e-6)
     assert res.u == sr.final_result.u - 2

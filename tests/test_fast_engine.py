@@ -46,11 +46,19 @@ def assert_same(exact, fast):
     sa, sb = observation_statistics(ra), observation_statistics(rb)
     np.testing.assert_allclose(sb.redundancy_numbers[ib], sa.redundancy_numbers[ia], rtol=0, atol=TOL)
     ok = sa.redundancy_numbers[ia] >= 1e-3
-    for name, floor in (("w", np.ones(len(ia))), ("nabla", sa.sigma[ia])):
+    # below 1e-9 of the value, the rounding of v = computed - observed itself: 16 ulps of
+    # the larger of the two (a direction of 5e-7 rad computed from coordinates of 1e3 m
+    # has v to about 1e-15 rad; both solutions agree to a few ulps of the coordinates)
+    v_floor = 16 * np.finfo(float).eps * np.maximum(np.abs(ra.computed), np.abs(ra.observations.observed))[ia]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w_floor = v_floor / (ra.sigma0_prior * np.sqrt(np.abs(ra.qvv[ia])))
+        nabla_floor = v_floor / np.maximum(sa.redundancy_numbers[ia], 1e-3)
+    for name, floor, rounding in (("w", np.ones(len(ia)), w_floor), ("nabla", sa.sigma[ia], nabla_floor)):
         x, y = getattr(sa, name)[ia][ok], getattr(sb, name)[ib][ok]
         fin = np.isfinite(x)
         assert np.array_equal(fin, np.isfinite(y))
-        err = np.abs(x[fin] - y[fin]) / np.maximum(np.abs(x[fin]), floor[ok][fin])
+        scale = np.maximum(np.abs(x[fin]), floor[ok][fin])
+        err = np.maximum(np.abs(x[fin] - y[fin]) - rounding[ok][fin], 0.0) / scale
         assert err.max(initial=0.0) <= TOL, (name, err.max())
 
 
@@ -315,7 +323,8 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
     Jacobian, which the engine's statistics keep): the Woodbury state is the edited
     problem's, not an approximation of it."""
     from snoop.registry import build_model
-    from snoop.screening.eliminate import RunCorrelations, prepare_elimination
+    from snoop.screening.correlations import RunCorrelations
+    from snoop.screening.eliminate import prepare_elimination
     from snoop.screening.testing import ranked, test_all
     from snoop.synthetic.aerial import inject_image_blunders
     blk = make_aerial_block(4, 8, seed=7, directory=tmp_path / "dense")

@@ -43,9 +43,9 @@ def test_a_shift_of_the_manual_marks_of_one_image_is_named_not_removed(seed, tmp
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == [f"manual marks in image {image}"], [e.label for e in sr.kept_out]
     h = hyps[0].hypothesis
-    est, sig = np.array(h["estimate"]), np.array(h["sigma"])
+    est, sig = np.array(h.estimate), np.array(h.sigma)
     assert np.all(np.abs(est - shift) <= 3 * sig), (est, shift, sig)
-    assert h["observations"] == 12 and h["parameters"] == ["dx", "dy"]
+    assert h.observations == 12 and h.parameters == ["dx", "dy"]
     # the marks themselves are not removed one by one
     assert not [e for e in sr.kept_out if e.kind == "image-point" and e.group == image]
     assert sr.runs[-1].significant == 0
@@ -69,8 +69,8 @@ def test_a_displaced_fixed_control_point_is_freed(seed, tmp_path):
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == [f"control point {p}"], [e.label for e in sr.kept_out]
     h = hyps[0].hypothesis
-    est, sig = np.array(h["estimate"]), np.array(h["sigma"])
-    assert h["parameters"] == ["X", "Y", "Z"] and h["observations"] == rays[p] * 2
+    est, sig = np.array(h.estimate), np.array(h.sigma)
+    assert h.parameters == ["X", "Y", "Z"] and h.observations == rays[p] * 2
     assert np.all(np.abs(est + delta) <= 3 * sig), (est, delta, sig)     # the correction of the given coordinates
     assert not [e for e in sr.kept_out if e.kind == "image-point" and e.point == p]
     assert sr.runs[-1].significant == 0
@@ -90,7 +90,7 @@ def test_a_deformed_model_of_a_planar_block_is_named(tmp_path):
     sr = snoop.screen(block.case.copy(measurements=deformed))
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == [f"model {target}"], [e.label for e in sr.kept_out]
-    est, sig = np.array(hyps[0].hypothesis["estimate"]), np.array(hyps[0].hypothesis["sigma"])
+    est, sig = np.array(hyps[0].hypothesis.estimate), np.array(hyps[0].hypothesis.sigma)
     assert abs(est[0] - e1) <= 3 * sig[0] and abs(est[1]) <= 3 * sig[1]
     assert len(sr.kept_out) <= 2
 
@@ -130,7 +130,7 @@ def test_the_clean_re_test_of_a_hypothesis_is_its_acceptance_test(tmp_path):
     (rt,) = sr.retests
     assert rt.unit.kind == "hypothesis" and rt.unit.significant
     assert rt.unit.statistic == pytest.approx(e.statistic, rel=1e-4)
-    assert np.allclose(e.hypothesis["estimate"], e.hypothesis["estimate_when_accepted"], rtol=1e-3)
+    assert np.allclose(e.hypothesis.estimate, e.hypothesis.estimate_when_accepted, rtol=1e-3)
 
 
 def test_the_json_and_the_listing_name_the_hypothesis(tmp_path):
@@ -166,7 +166,7 @@ def test_the_cleaned_bundle_case_has_the_offset_taken_out(tmp_path):
     case, image, shift = _marks_shift_block(0, tmp_path)
     sr = snoop.screen(case)
     (e,) = sr.kept_out
-    est = np.array(e.hypothesis["estimate"])
+    est = np.array(e.hypothesis.estimate)
     out = write_case(sr.cleaned_case, tmp_path / "clean")
     back = read_dgap_case(out)
     truth = read_dgap_case(tmp_path / "b0" / "block.cfg")      # the block before the planted offset
@@ -175,7 +175,7 @@ def test_the_cleaned_bundle_case_has_the_offset_taken_out(tmp_path):
         if (ip.image, ip.point) in mine:
             assert ip.x == pytest.approx(mine[ip.image, ip.point].x - est[0], abs=1e-12)
             assert ip.y == pytest.approx(mine[ip.image, ip.point].y - est[1], abs=1e-12)
-            assert abs(ip.x - orig.x) < 3 * e.hypothesis["sigma"][0] + 1e-12
+            assert abs(ip.x - orig.x) < 3 * e.hypothesis.sigma[0] + 1e-12
         else:
             assert (ip.x, ip.y) == pytest.approx((orig.x, orig.y), abs=1e-12)
     again = snoop.screen(back)
@@ -213,7 +213,7 @@ def test_dependent_rays_come_back_only_as_a_group(offset, held, tmp_path):
     they stay out as a group. Without the offset the group passes and comes back."""
     from snoop.problem import Elimination
     from snoop.screening.fast import FastEngine
-    from snoop.screening.loop import _dependent_groups, _find_unit
+    from snoop.screening.reinstate import dependent_groups as _dependent_groups, find_unit as _find_unit
     from snoop.screening.testing import test_all
     from snoop.registry import build_model
     blk = make_aerial_block(3, 8, seed=5, directory=tmp_path / "b")
@@ -302,7 +302,7 @@ def test_a_wrong_time_tag_of_a_stretch_of_images_is_named(seed, tmp_path):
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == [f"time tags of images {order[4]} to {order[7]}"], \
         [e.label for e in sr.kept_out]
-    est, sig = hyps[0].hypothesis["estimate"][0], hyps[0].hypothesis["sigma"][0]
+    est, sig = hyps[0].hypothesis.estimate[0], hyps[0].hypothesis.sigma[0]
     assert abs(est - dt) <= 3 * sig and sig < dt / 5
     assert not [e for e in sr.kept_out if e.kind == "projection-centre" and e.group in order[4:]]
     cleaned = sr.cleaned_case.stations

@@ -20,8 +20,8 @@ def test_a_centring_error_names_the_station_set(seed, tmp_path):
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == ["set at P8"], [e.label for e in sr.kept_out]
     h = hyps[0].hypothesis
-    est, sig = np.array(h["estimate"]), np.array(h["sigma"])
-    assert h["type"] == "station-setup" and h["parameters"] == ["dx", "dy"]
+    est, sig = np.array(h.estimate), np.array(h.sigma)
+    assert h.type == "station-setup" and h.parameters == ["dx", "dy"]
     assert np.all(np.abs(est - delta) <= 3 * sig), (est, delta, sig)
     assert not [e for e in sr.kept_out if e.kind != "hypothesis" and e.group == "P8"]
     assert sr.runs[-1].significant == 0
@@ -37,8 +37,8 @@ def test_a_biased_gnss_session_is_named(seed, tmp_path):
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == ["session vectors 3"], [e.label for e in sr.kept_out]
     h = hyps[0].hypothesis
-    est, sig = np.array(h["estimate"]), np.array(h["sigma"])
-    assert h["type"] == "session-bias" and h["observations"] == 12
+    est, sig = np.array(h.estimate), np.array(h.sigma)
+    assert h.type == "session-bias" and h.observations == 12
     assert np.all(np.abs(est - bias) <= 3 * sig), (est, bias, sig)
     assert len(sr.kept_out) == 1
 

@@ -29,7 +29,7 @@ def test_sxb_names_the_offset_of_the_marks_in_image_5():
     first = sr.eliminations[0]
     assert first.kind == "hypothesis" and first.group == "marks-shift"
     assert first.point == "control points in image 5"
-    est, sig = np.array(first.hypothesis["estimate"]), np.array(first.hypothesis["sigma"])
+    est, sig = np.array(first.hypothesis.estimate), np.array(first.hypothesis.sigma)
     assert 15e-6 < est[0] < 26e-6 and abs(est[0]) > 5 * sig[0] and abs(est[1]) < 3 * sig[1]
     removed = {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
     assert not removed & {"563", "552", "651", "607"}
@@ -55,7 +55,7 @@ def test_camcal_frees_one_corner_of_the_sheet_and_names_the_others_as_rivals():
     assert first.kind == "hypothesis" and first.group == "control-point" and first.run == 1
     freed = first.point.split()[-1]
     assert freed in corners and first.action == "weight-0"
-    rivals = {r["label"].split()[-1]: r["rho"] for r in first.hypothesis["rivals"]}
+    rivals = {r["label"].split()[-1]: r["rho"] for r in first.hypothesis.rivals}
     assert set(rivals) == corners - {freed} and min(rivals.values()) > 0.99
     assert sr.cleaned_case.check_components[freed] == {0, 1, 2}
     refused = [why for rec in sr.runs for label, why in rec.refused if "control-point" in label]
@@ -78,9 +78,9 @@ def test_sxb_from_dbat_s_own_files_names_the_manual_marks_of_image_5():
     first = sr.eliminations[0]
     assert first.kind == "hypothesis" and first.point == "manual marks in image 5"
     h = first.hypothesis
-    assert h["observations"] == 18 and h["redundancy_number"] > 0.1
-    assert [(r["label"], r["rho"] > 0.999) for r in h["rivals"]] == [("automatic marks in image 5", True)]
-    est, sig = np.array(h["estimate"]), np.array(h["sigma"])
+    assert h.observations == 18 and h.redundancy_number > 0.1
+    assert [(r["label"], r["rho"] > 0.999) for r in h.rivals] == [("automatic marks in image 5", True)]
+    est, sig = np.array(h.estimate), np.array(h.sigma)
     assert 15e-6 < est[0] < 26e-6 and abs(est[0]) > 5 * sig[0] and abs(est[1]) < 3 * sig[1]
     assert not {e.point for e in sr.kept_out if e.kind == "image-point" and e.group == "5"}
     off = snoop.screen(snoop.read_case(toml), ScreenSettings(hypotheses=False, bulk_from=0))
@@ -107,4 +107,4 @@ def test_camcal_from_the_photomodeler_export_frees_a_corner_and_removes_a_handfu
     open_gate = snoop.screen(snoop.read_case(toml), ScreenSettings(test="tau", max_eliminations=2,
                                                                     min_hypothesis_redundancy=0.0))
     second = open_gate.eliminations[1]
-    assert second.group == "image-shift" and second.hypothesis["redundancy_number"] < 0.01
+    assert second.group == "image-shift" and second.hypothesis.redundancy_number < 0.01

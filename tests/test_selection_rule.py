@@ -1,10 +1,10 @@
-"""Schneider's rule of several eliminations per run (loop._select_uncorrelated), on test
+"""Schneider's rule of several eliminations per run (eliminate.select_uncorrelated), on test
 units whose correlations are given: which units go together and which wait."""
 from __future__ import annotations
 
 import numpy as np
 
-from snoop.screening.loop import _select_uncorrelated
+from snoop.screening.eliminate import select_uncorrelated as _select_uncorrelated
 from snoop.screening.settings import BULK_CORRELATION, BULK_FRACTION, ScreenSettings
 from snoop.screening.testing import UnitResult
 from snoop.statistics import normal_critical

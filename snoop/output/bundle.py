@@ -139,13 +139,13 @@ def image_shifts(sr) -> dict:
     image-shift and marks-shift: "manual marks in image 5: dx 3.40, dy -0.07 px")."""
     out: dict = {}
     for e in sr.kept_out:
-        h = getattr(e, "hypothesis", None)
-        if not h or h.get("type") not in ("image-shift", "marks-shift"):
+        h = e.hypothesis
+        if h is None or h.type not in ("image-shift", "marks-shift"):
             continue
-        k, unit = h.get("display", (1.0, h.get("unit", "")))
-        text = f"{h['label']}: " + ", ".join(f"{n} {k * v:.2f}" for n, v in zip(h["parameters"], h["estimate"])) \
+        k, unit = h.display
+        text = f"{h.label}: " + ", ".join(f"{n} {k * v:.2f}" for n, v in zip(h.parameters, h.estimate)) \
             + f" {unit}"
-        for img in dict.fromkeys(m.split()[1] for m in h.get("members", []) if m.startswith("image ")):
+        for img in dict.fromkeys(m.split()[1] for m in h.members if m.startswith("image ")):
             out.setdefault(img, []).append(text)
     return out
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 
+import numpy as np
+
 from rich.console import Console
 from rich.table import Table
 
@@ -56,8 +58,8 @@ def _estimated_error(sc, e, u) -> str:
     if u is None:
         return "- ()"
     if u.estimate is not None and e.hypothesis is not None:
-        k, unit = e.hypothesis.get("display", (1.0, e.hypothesis["unit"]))
-        j = list(e.hypothesis["parameters"]).index(u.dominant) if u.dominant in e.hypothesis["parameters"] else 0
+        k, unit = e.hypothesis.display
+        j = list(e.hypothesis.parameters).index(u.dominant) if u.dominant in e.hypothesis.parameters else 0
         return f"{_f(k * u.estimate[j], 2)} {unit} ({u.dominant})"
     return f"{sc.value(e.kind, u.nabla)} ({u.dominant})"
 
@@ -96,14 +98,29 @@ def hypothesis_table(sr) -> Table | None:
                                                     "cannot be told apart from") else "right")
     for e, rt in rows:
         h = e.hypothesis
-        k, unit = h.get("display", (1.0, h["unit"]))
+        k, unit = h.display
         est = ", ".join(f"{n} {_f(k * v, 2)} +- {_f(k * s, 2)}"
-                        for n, v, s in zip(h["parameters"], h["estimate"], h["sigma"]))
+                        for n, v, s in zip(h.parameters, h.estimate, h.sigma))
         u = None if rt is None else rt.unit
         re = "-" if u is None else f"{u.statistic:.2f}/{u.critical:.2f} " + ("yes" if u.significant else "no")
-        t.add_row(str(e.run), f"{h['label']} ({h['type']})", str(h["observations"]), f"{est} {unit}",
+        t.add_row(str(e.run), f"{h.label} ({h.type})", str(h.observations), f"{est} {unit}",
                   f"{e.statistic:.2f}/{e.critical:.2f}", re,
-                  ", ".join(f"{r['label']} (rho {r['rho']:.2f})" for r in h.get("rivals", [])) or "-")
+                  ", ".join(f"{r['label']} (rho {r['rho']:.2f})" for r in h.rivals) or "-")
+    return t
+
+
+def judgement_table(sr) -> Table | None:
+    """The units the clean solution could not test, put back tentatively and judged
+    there (:mod:`snoop.screening.reinstate`): their test then and the verdict."""
+    if not sr.judgements:
+        return None
+    t = Table(title="put back tentatively (the clean solution could not test them) and judged")
+    for col in ("after run", "unit", "stat/crit", "verdict"):
+        t.add_column(col, justify="right" if col == "after run" else "left")
+    for j in sr.judgements:
+        u = j.unit
+        stat = "-" if u is None or not np.isfinite(u.ratio) else f"{u.statistic:.2f}/{u.critical:.2f}"
+        t.add_row(str(j.after_run), j.elimination.label, stat, ("back: " if j.back else "out: ") + j.reason)
     return t
 
 
@@ -143,6 +160,9 @@ def print_screening(sr, console) -> None:
         console.print(elimination_table(sr))
     if sr.retests:
         console.print(retest_table(sr))
+    t = judgement_table(sr)
+    if t is not None:
+        console.print(t)
     t = hypothesis_table(sr)
     if t is not None:
         console.print(t)
@@ -163,7 +183,8 @@ def print_screening(sr, console) -> None:
             t.add_row(unit_label(w["kind"], w["group"], w["point"], w["component"]), f"{w['weight_factor']:.3g}",
                       f"{w['statistic']:.2f}")
         console.print(t)
-    console.print(sr.verdict())
+    # one line, never wrapped or cut: scripts grep it
+    console.print(sr.verdict(), markup=False, soft_wrap=True)
 
 
 def screening_text(sr, width: int = 140) -> str:

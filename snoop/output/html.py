@@ -102,7 +102,7 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
 
     # summary
     s = Section("Summary", anchor="summary")
-    s.blocks.append(("verdict", sr.verdict(), bool(sr.kept_out)))
+    s.blocks.append(("verdict", sr.verdict(), bool(sr.kept_out) or not fin.global_test["passed"]))
     if cmp is not None:
         s.blocks.append(("verdict", "Comparison with the manual Fehlersuche: " + cmp.verdict,
                          bool(cmp.manual_only or cmp.auto_only)))

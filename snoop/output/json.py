@@ -117,7 +117,7 @@ def elimination_record(e: Elimination, extra: dict | None = None) -> dict:
     if e.reinstated_after_run is not None:
         rec["reinstated_after_run"] = e.reinstated_after_run
     if e.hypothesis is not None:
-        rec["hypothesis"] = {k: v for k, v in e.hypothesis.items() if k != "display"}
+        rec["hypothesis"] = e.hypothesis.to_dict()
     if extra:
         rec.update(extra)
     return rec
@@ -151,12 +151,12 @@ def hypothesis_records(sr) -> list:
         h = e.hypothesis
         rt = retest.get(id(e))
         u = None if rt is None else rt.unit
-        out.append({"type": h["type"], "label": h["label"], "parameters": h["parameters"], "unit": h["unit"],
-                    "estimate": h["estimate"], "sigma": h["sigma"], "observations": h["observations"],
+        out.append({"type": h.type, "label": h.label, "parameters": list(h.parameters), "unit": h.unit,
+                    "estimate": list(h.estimate), "sigma": list(h.sigma), "observations": h.observations,
                     "run": e.run, "statistic": None if u is None else u.statistic,
                     "critical": None if u is None else u.critical,
                     "significant": None if u is None else bool(u.significant),
-                    "rivals": [r["label"] for r in h.get("rivals", [])]})
+                    "rivals": [r["label"] for r in h.rivals]})
     return out
 
 
@@ -207,7 +207,8 @@ def screening_document(sr, presenter) -> dict:
            "eliminations": [elim(e) for e in sr.kept_out],
            "reinstated": [elim(e) for e in sr.eliminations if e.reinstated],
            "retests": [retest_record(rt) for rt in sr.retests],
-           "final": final, "exit_code": sr.exit_code}
+           "judgements": [j.record() for j in sr.judgements],
+           "final": final, "verdict": sr.verdict_record(), "exit_code": sr.exit_code}
     if sr.danish_weights is not None:
         doc["danish_weights"] = sr.danish_weights
     return clean(doc)

@@ -10,6 +10,7 @@ from rich.table import Table
 
 from snoop.output.format import ScaledColumns
 from snoop.output.format import fmt as _fmt
+from snoop.screening.result import format_factor, sigma_factor
 from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, normal_critical, observation_statistics
 
 
@@ -27,6 +28,9 @@ def adjustment_tables(result, bmethod: BMethod = BMethod(), worst: int = 10, alp
     head.add_row("vtPv", f"{result.vtpv:.6g}")
     head.add_row("global test", f"T = {gt['statistic']:.4g} vs chi2({result.redundancy}, {1 - alpha_global:.2f}) = "
                                 f"{gt['critical']:.4g}: {'passed' if gt['passed'] else 'REJECTED'}")
+    if not gt["passed"] and result.redundancy > 0:
+        head.add_row("", f"gross errors (snoop screen), or a priori sigmas too optimistic by a factor of "
+                         f"{format_factor(sigma_factor(gt))} (--variance-components)")
     if len(result.parts) > 1:
         head.add_row("parts", f"{len(result.parts)} unconnected parts, adjusted separately: " + "; ".join(
             f"part {p.index + 1}: n {p.n}, u {p.u}, f {p.redundancy}, sigma0 {_fmt(p.sigma0)}"

@@ -1,98 +1,137 @@
-"""How one elimination is made: the action the model allows, the units it cannot be
-told apart from (``ambiguous_with``), and the attempt on the engine (refused when the
-block would be left undetermined)."""
+"""*Decide* what a run eliminates: the unit(s) chosen by the strategy (one per run, the
+bulk rule for scattered blunders, Schneider's rule), the action the model allows, the
+units each cannot be told apart from (``ambiguous_with``), and the attempt on the
+engine (refused when the block would be left undetermined)."""
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Elimination
-from snoop.screening.settings import ScreenSettings
+from snoop.screening.correlations import RunCorrelations
+from snoop.screening.progress import Eliminated
+from snoop.screening.settings import (BULK_CANDIDATES, BULK_CORRELATION, BULK_FRACTION, SCHNEIDER_CANDIDATES,
+                                      ScreenSettings, Strategy)
 from snoop.screening.testing import RunTests, UnitResult
-from snoop.statistics import correlation_column, correlation_columns
+from snoop.statistics import UNCONTROLLED, BMethod, CriticalValues, Statistic, snooping_critical
 
 
-PREFETCH_COLUMNS = 32            # RunCorrelations.prefetch: columns per solve (the solver's own chunk)
+def eliminate_in_run(state, rec, tests: RunTests, candidates: list, settings: ScreenSettings,
+                     strategy: Strategy, limit: int | None) -> list:
+    """Decide and make the eliminations of run ``rec`` (``candidates``: its significant
+    units, ranked; at most ``limit`` of them): several separated units together (the
+    schneider strategy, or a bulk run of the iterative one: :func:`is_bulk_run`,
+    :func:`select_uncorrelated`), else the most significant unit the model lets go.
+    Refusals and the units left waiting go to ``rec``; returns the eliminations made."""
+    engine = state.engine
+    rho_cache = RunCorrelations(engine.result, tests)      # this run's correlations, computed once
+    bulk = strategy != Strategy.SCHNEIDER and is_bulk_run(tests, candidates, settings, state.bulk)
+    state.bulk |= bulk
+    several = strategy == Strategy.SCHNEIDER or bulk
+    made, chosen = [], []
+    result_of_run = engine.result
+    if several:
+        rule = settings if strategy == Strategy.SCHNEIDER else \
+            replace(settings, correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
+        chosen, waiting = select_uncorrelated(
+            candidates, rule, tests.alpha, rho_cache,
+            SCHNEIDER_CANDIDATES if strategy == Strategy.SCHNEIDER else BULK_CANDIDATES)
+        rec.waiting = [c.label() for c in waiting]
+        prepared, labels = [], {}
+        for cand in chosen:
+            elim, refusal = prepare_elimination(engine.model, result_of_run, tests, cand, rec.run, settings,
+                                                cache=rho_cache)
+            if elim is None:
+                rec.refused.append((cand.label(), refusal))
+                continue
+            labels[id(elim)] = cand.label()
+            prepared.append(elim)
+        for elim, m, refusal in make_eliminations(engine, prepared, limit):
+            if m is None:
+                rec.refused.append((labels[id(elim)], refusal))
+                continue
+            made.append(m)
+            state.notify(Eliminated(rec.run, m.label, str(m.action)))
+    if not made and strategy != Strategy.SCHNEIDER:
+        # one per run: the most significant unit the model lets go (in a bulk run whose
+        # chosen units were all refused, the first of the others that can go)
+        tried = {c.unit for c in chosen}
+        for cand in candidates:
+            if cand.unit in tried:
+                continue
+            elim, refusal = try_eliminate(engine, result_of_run, tests, cand, rec.run, settings, cache=rho_cache)
+            if elim is None:
+                rec.refused.append((cand.label(), refusal))
+                continue
+            made.append(elim)
+            state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
+            break
+    return made
 
 
-class RunCorrelations:
-    """The correlations of one run's tests that its decisions use, computed once per unit
-    and kept small: per unit, the largest |rho| of its members' tests with each test
-    unit's (one number per unit of the run, not per observation: the ambiguity check and
-    the correlation limit of Schneider's rule), and the signed correlations among the
-    dominant observations of the units prefetched together (his conditional test).
-    ``result`` is the run's adjustment, ``tests`` its RunTests."""
+def is_bulk_run(tests: RunTests, candidates: list, settings: ScreenSettings, after_bulk: bool = False) -> bool:
+    """The iterative strategy takes several units in one run when the run has many
+    significant units but they are a small share of the tested ones (``bulk_from``,
+    ``bulk_share``): scattered blunders of a large block (automatic tie points bring 1 %
+    and more). Those that do not see each other are eliminated together by Schneider's
+    rule (:func:`select_uncorrelated`); eliminating them one per run would only repeat
+    the same decisions at the cost of a run each. Once a screening has had such a run
+    (``after_bulk``), the block is known to hold scattered blunders, and the rule goes
+    on for the few left (two or more). When a large share is significant, one error (or
+    a wrong a priori sigma) spreads through the block, and the loop goes one unit at a
+    time."""
+    if not settings.bulk_from or len(candidates) < (2 if after_bulk else settings.bulk_from):
+        return False
+    return len(candidates) <= settings.bulk_share * max(tests.tested, 1)
 
-    def __init__(self, result, tests: RunTests):
-        self.result, self.tests = result, tests
-        self._maxima = {}            # unit -> max |rho| per unit of tests
-        self._watch = {}             # observation -> position in the signed rows
-        self._signed = {}            # dominant observation -> rho with the watched ones
-        self._full = {}              # signed columns outside the watched set (rarely needed)
 
-    def unit_maxima(self, unit: UnitResult) -> np.ndarray:
-        """max |rho| of ``unit``'s members' tests with each unit's of the run."""
-        if unit.unit not in self._maxima:
-            self.prefetch([unit])
-        return self._maxima[unit.unit]
+def select_uncorrelated(candidates: list, settings: ScreenSettings, alpha: float,
+                         correlations: RunCorrelations,
+                         max_candidates: int = SCHNEIDER_CANDIDATES) -> tuple[list, list]:
+    """Schneider's rule, made objective: a significant unit is eliminated in this run
+    unless (0) its ratio is below ``run_fraction`` of the run's largest (errors of a
+    smaller order hide next to large ones and are decided in a later run: Schneider's
+    206, 0.17 m next to 3142's 4.8 m), (a) its test is correlated (|rho| >=
+    correlation_limit) with that of a larger significant one, or (b) it is no longer
+    significant once the effect of the units already chosen is taken out of it: with w
+    the dominant components' w-values and R their correlations,
+    w_j|S = (w_j - R_jS R_SS^-1 w_S) / sqrt(1 - R_jS R_SS^-1 R_Sj), and the unit's ratio
+    reduced in the same proportion, ratio_j |w_j|S| / |w_j|, is at most 1 (for a
+    one-dimensional w-test: |w_j|S| at most the run's critical value; a 2-D unit is
+    judged by its own test, not its dominant component's). Those wait for the next run,
+    and so do the candidates beyond the ``max_candidates`` largest (SCHNEIDER_CANDIDATES for
+    the schneider strategy, BULK_CANDIDATES for the bulk rule). ``correlations``: the
+    run's (:class:`snoop.screening.correlations.RunCorrelations`)."""
+    top = candidates[:max_candidates]
+    chosen, waiting = [], []
+    crit1 = snooping_critical(1, Statistic.W, CriticalValues(BMethod(alpha0=alpha), None, 1))
+    correlations.prefetch([c for c in top if c.ratio >= settings.run_fraction * top[0].ratio])
 
-    def with_units(self, unit: UnitResult, others: list) -> np.ndarray:
-        """max |rho| between the tests of ``unit``'s members and each of ``others``'
-        (units of the same run)."""
-        return self.unit_maxima(unit)[[o.unit for o in others]]
-
-    def _kept(self, i: int, j: int) -> bool:
-        """rho_ij is among the signed rows kept (j was watched when i's row was made)."""
-        return i in self._signed and self._watch.get(j, np.iinfo(np.int64).max) < len(self._signed[i])
-
-    def between(self, i: int, j: int) -> float:
-        """The signed rho_ij of the tests of observations i and j."""
-        if self._kept(i, j):
-            return float(self._signed[i][self._watch[j]])
-        if i not in self._full:
-            self._full[i] = correlation_column(self.result, i)
-        return float(self._full[i][j])
-
-    def among(self, rows: list, cols: list) -> np.ndarray:
-        """The signed rho of the tests of observations ``rows`` with those of ``cols``
-        (len(rows) x len(cols)), for dominant observations of units prefetched together
-        one gather (else through :meth:`between`)."""
-        if all(self._kept(i, j) for i in rows for j in cols):
-            pos = [self._watch[j] for j in cols]
-            return np.array([self._signed[i][pos] for i in rows]).reshape(len(rows), len(cols))
-        return np.array([[self.between(i, j) for j in cols] for i in rows]).reshape(len(rows), len(cols))
-
-    def prefetch(self, units: list) -> None:
-        """Compute the correlations of ``units`` with one multi-column solve per chunk of
-        PREFETCH_COLUMNS columns (instead of one solve per unit)."""
-        todo = [(u, u.members or u.all_members) for u in units if u.unit not in self._maxima]
-        for u, m in todo:
-            if not m:
-                self._maxima[u.unit] = np.zeros(len(self.tests))
-        todo = [(u, m) for u, m in todo if m]
-        for u, m in todo:
-            if u.dominant_index in m:
-                self._watch.setdefault(u.dominant_index, len(self._watch))
-        watched = np.fromiter(self._watch, np.int64, len(self._watch))
-        while todo:
-            width, n_part = 0, 0
-            while n_part < len(todo) and (not n_part or width + len(todo[n_part][1]) <= PREFETCH_COLUMNS):
-                width += len(todo[n_part][1])
-                n_part += 1
-            part, todo = todo[:n_part], todo[n_part:]
-            # one column per row: a column of the n x k result is a strided read
-            cols = np.ascontiguousarray(correlation_columns(self.result, [j for _, m in part for j in m]).T)
-            k = 0
-            for u, m in part:
-                if u.dominant_index in m:
-                    self._signed[u.dominant_index] = cols[k + m.index(u.dominant_index), watched]
-                k += len(m)
-            np.abs(cols, out=cols)
-            if width > len(part):                  # units of several members: their maxima first
-                starts = np.cumsum([0] + [len(m) for _, m in part[:-1]])
-                cols = np.maximum.reduceat(cols, starts, axis=0)
-            for u, rho in zip([u for u, _ in part], self.tests.unit_maxima(cols)):
-                self._maxima[u.unit] = rho
+    for k, cand in enumerate(top):
+        larger = top[:k]
+        if larger and cand.ratio < settings.run_fraction * top[0].ratio:
+            waiting.append(cand)
+            continue
+        if larger and np.any(correlations.with_units(cand, larger) >= settings.correlation_limit):
+            waiting.append(cand)
+            continue
+        if chosen:
+            idx = [c.dominant_index for c in chosen]
+            r_ss = correlations.among(idx, idx)
+            r_js = correlations.among(idx, [cand.dominant_index])[:, 0]
+            w_s = np.array([c.w for c in chosen])
+            coef = np.linalg.lstsq(r_ss, r_js, rcond=None)[0]
+            w_cond = (cand.w - coef @ w_s) / np.sqrt(max(1.0 - r_js @ coef, UNCONTROLLED))
+            # the unit's own test, reduced as its dominant component's w is: a 2-D unit
+            # is significant with a dominant |w| below the one-dimensional critical value
+            ratio_cond = cand.ratio * abs(w_cond) / abs(cand.w) if cand.w else abs(w_cond) / crit1
+            if ratio_cond <= 1.0:
+                waiting.append(cand)
+                continue
+        chosen.append(cand)
+    return chosen, waiting + candidates[max_candidates:]
 
 
 def _ambiguous(result, chosen: UnitResult, tests: RunTests, limit: float,

@@ -1,7 +1,10 @@
 """*Edits*: how the loop makes an elimination and gets the next adjustment.
 
 An engine holds the current case, its functional model and its adjustment, and makes
-eliminations and reinstatements on them. :class:`ExactEngine` is the reference: every
+eliminations and reinstatements on them (:class:`Engine`, the protocol the loop and
+the decisions use). Two engines declare it: :class:`snoop.screening.fast.FastEngine`,
+the default (weight edits with low-rank updates on one model, about the cost of one
+adjustment), and :class:`ExactEngine`, the reference (``--exact``): every
 edit goes to the case (``case.apply`` / ``case.revert``, :mod:`snoop.data`), the
 functional model is rebuilt from the edited case and adjusted from a cold start.
 An edit that leaves part of the block undetermined raises DatumDefect and changes
@@ -10,16 +13,57 @@ nothing.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Protocol
 
 import numpy as np
 
-from snoop.adjust import AdjustOptions, adjust
+from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.problem import Elimination
 from snoop.screening.settings import FINAL_STEP
 
 
-class ExactEngine:
+class Engine(Protocol):
+    """What the screening loop needs of an engine. ``case``: the current case (with
+    every edit made); ``model``: its functional model; ``result``: its adjustment. An
+    edit that would leave part of the block undetermined raises DatumDefect (or
+    AdjustmentError) and changes nothing."""
+
+    case: object
+    model: object
+    result: AdjustmentResult      # an attribute, or a property computed on demand
+
+    def eliminate(self, elimination: Elimination) -> Elimination:
+        """Make ``elimination``; returns it as made (a detached point's new number)."""
+
+    def eliminate_together(self, eliminations: list) -> list | None:
+        """Make all of ``eliminations`` as one edit; returns them as made, or None (and
+        no change) when the block cannot be adjusted without all of them."""
+
+    def reinstate(self, eliminations: list) -> list:
+        """Put back those of ``eliminations`` that leave the block determined; returns
+        them (in order)."""
+
+    def accommodate(self, hypothesis) -> None:
+        """Add the parameters of ``hypothesis`` to the model."""
+
+    def release(self, hypothesis) -> None:
+        """Take the parameters of an accommodated ``hypothesis`` out again."""
+
+    def reweighted(self, sigma: np.ndarray) -> AdjustmentResult:
+        """A temporary adjustment with the a priori sigmas ``sigma``; the state is kept."""
+
+    def refresh(self) -> None:
+        """Bring the state back after temporary changes."""
+
+    def finalize(self) -> None:
+        """The clean solution (the statistics of the re-tests and the reports)."""
+
+    def snapshot_model(self):
+        """The model as it is now, unaffected by later edits."""
+
+
+class ExactEngine(Engine):
     """Rebuild and re-adjust after every edit (see the module doc).
 
     ``build_model``: case -> functional model (the registry's factory for the case's

@@ -604,12 +604,30 @@ class FastEngine:
         for e in eliminations:
             case, m = case.apply(e)
             made.append(m)
+        return made if self._together(case, made, undo=False) else None
+
+    def _together(self, case, edits: list, undo: bool) -> bool:
+        """Bring the model to ``case`` (the current case with all of ``edits`` made) as
+        one edit: one low-rank step where the model can make them in place, else one
+        rebuild (an edit that changes the structure: a point losing or regaining its
+        second ray). False, and nothing changed, when the block cannot be adjusted so."""
         try:
-            return made if self._in_place(case, made, undo=False) else None
+            if self._in_place(case, edits, undo):
+                return True
+            self._rebuild(case)
+            return True
         except AdjustmentError:                 # DatumDefect included
-            return None
+            return False
 
     def reinstate(self, eliminations: list) -> list:
+        """Put back those of ``eliminations`` that leave the block determined: all of
+        them as one edit where the block allows it, else one by one."""
+        if len(eliminations) > 1:
+            case = self.case
+            for e in eliminations:
+                case = case.revert(e)
+            if self._together(case, list(eliminations), undo=True):
+                return list(eliminations)
         put_back = []
         for e in eliminations:
             try:

@@ -38,7 +38,8 @@ import scipy.sparse as sp
 
 from snoop.problem import FunctionalModel, Hypothesis, ParameterTable
 from snoop.screening.settings import ScreenSettings
-from snoop.statistics import CriticalValues, Statistic
+from snoop.statistics import (COND_LIMIT, CriticalValues, Statistic, TauVariant, snooping_critical,
+                              snooping_statistic, snooping_test)
 
 SUSPICIOUS_W = 2.0          # |w| from which a unit counts as suspicious for the candidate filter
 PROXY_MARGIN = 0.8          # a candidate is tested when its proxy ratio reaches this share of the ratio to beat
@@ -63,6 +64,7 @@ class HypothesisTest:
     _z: np.ndarray = field(repr=False, default=None)      # Qxx A'PC (u x b)
     _atpc: np.ndarray = field(repr=False, default=None)   # A'PC (u x b)
     rivals: list = field(default_factory=list)            # the hypotheses it cannot be told apart from
+    levels: CriticalValues | None = field(repr=False, default=None)  # the run's levels it was tested at
     redundancy_number: float = float("nan")   # the share of it the adjustment does not absorb (below)
     mean_redundancy: float = float("nan")     # the mean share over its directions (below)
 
@@ -84,7 +86,8 @@ def candidates(hyps: list, result, stats, tests) -> list:
     (sum w^2 - (m - b)) / b (what it could explain if the rest absorbed nothing: a
     stretch of projection centres whose signs a drift polynomial has mixed), also
     without its largest unit's share (what it could explain beyond its best single
-    blunder). Returns [(hypothesis, T~, excess, excess beyond the best unit)]."""
+    blunder). Returns [(hypothesis, the quadratic form of T~ (T~ b sigma0^2), excess,
+    excess beyond the best unit)]."""
     if not hyps:
         return []
     w = np.nan_to_num(stats.w, nan=0.0)
@@ -99,7 +102,6 @@ def candidates(hyps: list, result, stats, tests) -> list:
     unit_of = np.full(n, -1, np.int64)
     unit_of[tests._members.flat] = tests._members.group_of_flat
     suspicious = act & (np.abs(w) > SUSPICIOUS_W)
-    s02 = result.sigma0_prior ** 2
     # all hypotheses at once: their columns side by side (n x sum b), their rows
     parts = [h.triplets() for h in hyps]
     dims = np.array([h.dimension for h in hyps], np.int64)
@@ -111,7 +113,7 @@ def candidates(hyps: list, result, stats, tests) -> list:
     den = np.bincount(cc, weights=vv * vv * q[rr], minlength=int(dims.sum()))
     with np.errstate(invalid="ignore", divide="ignore"):
         t_col = np.where(den > 0, num / den, 0.0)
-    t_coherent = np.add.reduceat(t_col, col_start) / (dims * s02)
+    q_coherent = np.add.reduceat(t_col, col_start)
     mrows = np.concatenate([np.asarray(h.rows, np.int64) for h in hyps])
     mh = np.repeat(np.arange(len(hyps)), [len(h.rows) for h in hyps])
     w2 = (w * w * act)[mrows]
@@ -134,7 +136,7 @@ def candidates(hyps: list, result, stats, tests) -> list:
     sus = suspicious[mrows] & (unit_of[mrows] >= 0)
     pairs = np.unique(np.column_stack([mh[sus], unit_of[mrows[sus]]]), axis=0)
     n_suspicious = np.bincount(pairs[:, 0], minlength=len(hyps)) if len(pairs) else np.zeros(len(hyps), np.int64)
-    return [(h, float(t_coherent[k]), float(excess[k]), float(beyond[k]))
+    return [(h, float(q_coherent[k]), float(excess[k]), float(beyond[k]))
             for k, h in enumerate(hyps) if n_suspicious[k] >= 2]
 
 
@@ -159,13 +161,15 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
     levels = CriticalValues(settings.bmethod(), settings.familywise, tests.tested + len(cands))
     f = max(int(result.redundancy), 1)
     ranked_cands = []
-    for h, t_coherent, t_sum, t_beyond in cands:
+    for h, q_coherent, t_sum, t_beyond in cands:
         b = h.dimension
-        crit = levels.critical_w(b) if settings.test == Statistic.W else levels.critical_f(b, max(f - b, 1))
-        proxy = np.sqrt(t_coherent) / crit
+        crit = snooping_critical(b, settings.test, levels, redundancy=f)
+        # the proxies on the w scale (the a priori sigma0), whichever test decides
+        coherent = snooping_statistic(q_coherent, b, Statistic.W, sigma0_prior=result.sigma0_prior)
+        proxy = coherent / crit
         # it could beat the largest single unit, and could stay significant without its best member
-        if np.sqrt(max(t_coherent, t_sum)) / crit > PROXY_MARGIN * max(to_beat, 1.0) and \
-                np.sqrt(max(t_coherent, t_beyond)) / crit > PROXY_MARGIN:
+        if max(coherent, np.sqrt(t_sum)) / crit > PROXY_MARGIN * max(to_beat, 1.0) and \
+                max(coherent, np.sqrt(t_beyond)) / crit > PROXY_MARGIN:
             ranked_cands.append((proxy, h, crit))
     ranked_cands.sort(key=lambda t: -t[0])           # the coherent proxy decides which are tested
     need = max(to_beat, 1.0)
@@ -184,6 +188,8 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
     columns = [h.matrix() for _, h, _ in chosen]
     parts = _parts_many(columns, result)
     out = [_test(h, result, settings, crit, cd, pt) for (_, h, crit), cd, pt in zip(chosen, columns, parts)]
+    for t in out:
+        t.levels = levels
     if memo is not None:
         for t in out:
             if np.isfinite(t.ratio):
@@ -227,12 +233,8 @@ def _parts_many(columns: list, result) -> list:
 def _statistic(quad: float, b: int, result, settings: ScreenSettings, extra_b: int = 0) -> float:
     """sqrt(T) of a quadratic form u'G^-1u of dimension b (tau: external, over the
     redundancy left after b + extra_b more unknowns)."""
-    if settings.test == Statistic.W:
-        return float(np.sqrt(max(quad / (b * result.sigma0_prior ** 2), 0.0)))
-    f = result.redundancy - extra_b
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ext = (quad / b) / ((result.vtpv - quad) / (f - b))
-    return float(np.sqrt(max(ext, 0.0))) if np.isfinite(ext) else np.nan
+    return snooping_statistic(quad, b, settings.test, sigma0_prior=result.sigma0_prior, vtpv=result.vtpv,
+                              redundancy=result.redundancy - extra_b)
 
 
 def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: sp.spmatrix | None = None,
@@ -263,38 +265,77 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: sp.s
                           atpc, redundancy_number=r_h, mean_redundancy=r_mean)
 
 
-def best_member(test: HypothesisTest, tests) -> int | None:
-    """The RunTests row of the most suspicious unit among those the hypothesis touches
-    (the largest single ratio), or None."""
+def ranked_members(test: HypothesisTest, tests) -> list:
+    """The RunTests rows of the checkable active units among those the hypothesis
+    touches, the most suspicious (largest single ratio) first."""
     rows = np.asarray(test.hypothesis.rows, np.int64)
     unit_of = np.full(len(tests.observations), -1, np.int64)
     unit_of[tests._members.flat] = tests._members.group_of_flat
     units = np.unique(unit_of[rows])
     units = units[(units >= 0)]
     units = units[tests.active[units] & tests.checkable[units] & np.isfinite(tests.ratio[units])]
-    return int(units[np.argmax(tests.ratio[units])]) if len(units) else None
+    order = np.lexsort((units, -tests.ratio[units]))
+    return [int(k) for k in units[order]]
 
 
-def conditional_ratio(test: HypothesisTest, result, settings: ScreenSettings, tests, unit: int) -> float:
-    """The ratio of ``test``'s hypothesis given a single blunder in unit ``unit`` (a
-    RunTests row): the test of C with that unit's rows as further bias parameters E,
-    T = (q([C E]) - q(E)) / (b sigma0^2), q the quadratic form u'G^-1u. Below 1, that
-    one blunder explains what the hypothesis does (a model "deformed" by one bad point,
-    a shifted image by one bad mark), and the blunder goes first."""
+def given_blunders(test: HypothesisTest, result, settings: ScreenSettings, tests, units) -> tuple[float, float]:
+    """``test``'s hypothesis against single blunders in ``units`` (RunTests rows): the
+    ratio of the hypothesis given those blunders, the test of C with the units' rows as
+    further bias parameters E, T = (q([C E]) - q(E)) / (b sigma0^2), q the quadratic
+    form u'G^-1u (below 1: the blunders explain what the hypothesis does, a model
+    "deformed" by two bad points, a shifted image by bad marks; NaN when the hypothesis
+    cannot be estimated once they are taken out); and the ratio of the blunders' own
+    joint test q(E) at the run's level for their dimension (the explanation the
+    hypothesis competes with)."""
     h = test.hypothesis
-    rows_e = np.unique(np.asarray(tests._tested[unit], np.int64))
+    rows_e = np.unique(np.concatenate([np.asarray(tests._tested[k], np.int64) for k in units]))
     n = len(result.v)
     e = sp.csc_matrix((np.ones(len(rows_e)), (rows_e, np.arange(len(rows_e)))), shape=(n, len(rows_e)))
     cd = sp.hstack([h.matrix(), e]).tocsc()
     _, u, _, _, g = _parts(cd, result)
-    b = h.dimension
+    b, d = h.dimension, len(rows_e)
     try:
-        q_full = float(u @ np.linalg.solve(g, u))
         q_e = float(u[b:] @ np.linalg.solve(g[b:, b:], u[b:]))
     except np.linalg.LinAlgError:
-        return np.nan
-    stat = _statistic(q_full - q_e, b, result, settings, extra_b=len(rows_e))
-    return stat / test.critical if test.critical > 0 else np.nan
+        return np.nan, np.nan
+    joint, crit_e = snooping_test(q_e, d, settings.test, test.levels, sigma0_prior=result.sigma0_prior,
+                                  vtpv=result.vtpv, redundancy=int(result.redundancy))
+    joint_ratio = joint / crit_e if np.isfinite(joint) and crit_e > 0 else np.nan
+    if np.linalg.cond(g) >= COND_LIMIT:
+        return np.nan, joint_ratio
+    q_full = float(u @ np.linalg.solve(g, u))
+    stat = _statistic(q_full - q_e, b, result, settings, extra_b=d)
+    return (stat / test.critical if test.critical > 0 else np.nan), joint_ratio
+
+
+def explained_by_blunders(test: HypothesisTest, result, settings: ScreenSettings, tests,
+                          largest: int | None) -> tuple[bool, list]:
+    """Whether single blunders explain what ``test``'s hypothesis of b parameters does,
+    so that they go first and the hypothesis is not accepted. It must stay significant
+    given a blunder in its most suspicious member, and given one in the run's largest
+    unit ``largest`` (a RunTests row or None); and it must explain more than b blunders
+    among its members, its b most suspicious units: its ratio above theirs jointly, or
+    still significant given them (two bad points of one model are two blunders, not a
+    deformed model). Returns (explained, [record per alternative])."""
+    members = ranked_members(test, tests)
+    b = test.hypothesis.dimension
+    checks = []
+    if members:
+        checks.append((members[:1], "conditional"))
+    if len(members) > 1 and b > 1:
+        checks.append((members[:b], "conditional or ratio"))
+    if largest is not None and [largest] != members[:1]:
+        checks.append(([largest], "conditional"))
+    explained, records = False, []
+    for units, rule in checks:
+        given, joint = given_blunders(test, result, settings, tests, units)
+        beaten = not (np.isfinite(given) and given > 1.0)
+        if rule == "conditional or ratio":
+            beaten = beaten and not (np.isfinite(joint) and test.ratio > joint)
+        explained |= beaten
+        records.append({"unit": ", ".join(tests.row(k).label() for k in units), "ratio": given,
+                        "joint_ratio": joint, "explains_it": bool(beaten)})
+    return explained, records
 
 
 def rivals(best: HypothesisTest, others: list, limit: float = HYPOTHESIS_AMBIGUITY) -> list:
@@ -463,13 +504,8 @@ def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> 
             quad = float(est @ np.linalg.solve(q, est))
         except np.linalg.LinAlgError:
             quad = np.nan
-        if settings.test == Statistic.W:
-            stat = np.sqrt(max(quad / (b * result.sigma0_prior ** 2), 0.0)) if np.isfinite(quad) else np.nan
-            crit = levels.critical_w(b)
-        else:
-            s2 = result.vtpv / f if f > 0 else np.nan
-            stat = np.sqrt(max(quad / b / s2, 0.0)) if np.isfinite(quad) and s2 > 0 else np.nan
-            crit = levels.critical_f(b, max(int(f), 1))
+        stat, crit = snooping_test(quad, b, settings.test, levels, sigma0_prior=result.sigma0_prior,
+                                   vtpv=result.vtpv, redundancy=int(f), variant=TauVariant.LEAVE_OUT)
         ratio = stat / crit if np.isfinite(stat) else np.nan
         s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
         sigma = s0 * np.sqrt(np.maximum(np.diag(q), 0.0))

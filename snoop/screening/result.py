@@ -8,11 +8,58 @@ loop or the tests.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
+
+
+class Explanation(StrEnum):
+    """What the verdict of a screening means (``verdict`` in the JSON: ``explanation``)."""
+
+    CONSISTENT = "consistent"                      # nothing found, the global test passed
+    GROSS_ERRORS = "gross-errors"                  # gross errors kept out, the clean solution passes
+    # gross errors kept out, but the clean solution still fails the global test
+    GROSS_ERRORS_REMAINING_MISFIT = "gross-errors-remaining-misfit"
+    # nothing found and no single test significant, but the global test rejects
+    SIGMAS_OR_UNDETECTABLE = "sigmas-too-optimistic-or-undetectable"
+    # the global test rejects and single tests of the last run are still significant (a
+    # limit, --max-eliminations or --max-runs, or a refused elimination stopped the loop)
+    SIGNIFICANT_LEFT = "significant-not-eliminated"
+    NO_REDUNDANCY = "no-redundancy"                # f = 0: there is no global test
+
+
+def sigma_factor(global_test: dict) -> float:
+    """sqrt(T / f) = sigma0 a posteriori / a priori: how much the a priori sigmas would
+    have to grow for the residuals (nan without redundancy)."""
+    vf = global_test.get("variance_factor")
+    if vf is None:
+        f = global_test.get("redundancy") or 0
+        vf = global_test["statistic"] / f if f > 0 else math.nan
+    return math.sqrt(vf) if vf is not None and vf >= 0 else math.nan
+
+
+def format_factor(factor: float) -> str:
+    """The factor as the verdicts print it."""
+    return f"{factor:.3g}"
+
+
+def misfit_hint(factor: float, after_eliminations: bool = False,
+                options=("--test tau", "--variance-components")) -> str:
+    """The explanation of a rejected global test that no single test accounts for."""
+    tried = " or ".join(options)
+    if after_eliminations:
+        text = (f"the remaining misfit means the a priori sigmas look too optimistic by a factor of "
+                f"{format_factor(factor)} (sigma0 a posteriori / a priori), or errors remain that the single "
+                f"tests cannot see (systematic, or in poorly controlled observations)")
+    else:
+        text = (f"the a priori sigmas look too optimistic by a factor of {format_factor(factor)} "
+                f"(sigma0 a posteriori / a priori), or the error is one the single tests cannot see "
+                f"(systematic, or in poorly controlled observations)")
+    return text + (f"; try {tried}" if tried else "")
 
 
 @dataclass
@@ -80,6 +127,7 @@ class ScreeningResult:
     warnings: list = field(default_factory=list)
     cleaned_case: object = None   # final_case with the accommodated systematic errors corrected in its data
     variance_components: object = None   # snoop.variance.VarianceComponents of the clean solution, on request
+    judgements: list = field(default_factory=list)   # reinstate.Judgement: untestable units put back tentatively
 
     def __post_init__(self):
         if self.cleaned_case is None:
@@ -94,15 +142,54 @@ class ScreeningResult:
         return 1 if self.kept_out else 0
 
     def verdict(self) -> str:
-        """One line: what was found, the final sigma0 and the global test."""
+        """One line: what was found, the final sigma0 and the global test; when the global
+        test rejects, what that means (:meth:`verdict_record`)."""
+        return self.verdict_record()["text"]
+
+    def verdict_record(self) -> dict:
+        """The verdict as a record (``verdict`` in the JSON, ``docs/result-json.md``):
+        ``gross_errors`` (how many kept out), ``eliminated`` (their labels),
+        ``global_test_passed`` (the final run's), ``explanation`` (an :class:`Explanation`),
+        ``sigma_factor`` (sigma0 a posteriori / a priori when the global test rejects, else
+        None), ``hint`` (what a rejected global test means, else None) and ``text`` (the
+        verdict line)."""
         fin = self.runs[-1]
         kept = self.kept_out
         gt = fin.global_test
+        passed = bool(gt["passed"])
         head = ("no gross error found" if not kept else
                 f"{len(kept)} gross error(s) found and eliminated: " + ", ".join(e.label for e in kept))
-        return (f"{head}; final sigma0 {fin.sigma0:.4g} (a priori {self.final_result.sigma0_prior:.4g}), "
-                f"global test {'passed' if gt['passed'] else 'REJECTED'} "
+        text = (f"{head}; final sigma0 {fin.sigma0:.4g} (a priori {self.final_result.sigma0_prior:.4g}), "
+                f"global test {'passed' if passed else 'REJECTED'} "
                 f"({gt['statistic']:.1f} vs {gt['critical']:.1f}, f = {fin.redundancy})")
+        factor, hint = None, None
+        if passed:
+            explanation = Explanation.GROSS_ERRORS if kept else Explanation.CONSISTENT
+        elif fin.redundancy <= 0:
+            explanation = Explanation.NO_REDUNDANCY
+        else:
+            factor = sigma_factor(gt)
+            if fin.significant:
+                explanation = Explanation.SIGNIFICANT_LEFT
+                hint = (f"{fin.significant} single test(s) of the last run still significant but not "
+                        f"eliminated (a limit or a refusal stopped the loop: see the warnings)")
+            else:
+                explanation = (Explanation.GROSS_ERRORS_REMAINING_MISFIT if kept
+                               else Explanation.SIGMAS_OR_UNDETECTABLE)
+                hint = misfit_hint(factor, after_eliminations=bool(kept), options=self._untried_options())
+            text += ": " + hint
+        return {"gross_errors": len(kept), "eliminated": [e.label for e in kept],
+                "global_test_passed": passed, "explanation": str(explanation),
+                "sigma_factor": factor, "hint": hint, "text": text}
+
+    def _untried_options(self) -> tuple:
+        """The options a rejected global test points to, less those this screening used."""
+        out = []
+        if self.settings.test != "tau":
+            out.append("--test tau")
+        if not self.settings.variance_components:
+            out.append("--variance-components")
+        return tuple(out)
 
     def summary(self) -> str:
         """Plain text: one line per run and the verdict (the tables of ``snoop screen`` are

@@ -60,6 +60,9 @@ class ScreenSettings:
     bulk_share: float = BULK_SHARE        # at most this share of the tested ones) several per run; 0: never
     ambiguity_limit: float = AMBIGUITY_LIMIT
     reinstate: bool = True                # put back what the clean solution no longer rejects
+    judge_untestable: bool = True         # units the clean solution cannot test: judged together in one
+                                          # step (reinstate.judge_untestable); False: the reference loop,
+                                          # one point per round of putting back and screening again
     alpha_global: float = 0.05            # level of the global test
     danish_c: float = 3.0                 # Danish method: weight 1 up to c, then exp decay
     danish_eliminate_below: float = 0.1   # weight factor below which Danish suspects are eliminated

@@ -19,7 +19,7 @@ import numpy as np
 
 from snoop.problem import IndexGroups, unit_label, unit_sort_key
 from snoop.screening.settings import TIE_TOLERANCE, ScreenSettings, Unit
-from snoop.statistics import CriticalValues, Statistic, observation_statistics, unit_tests
+from snoop.statistics import CriticalValues, Statistic, TauVariant, observation_statistics, snooping_test, unit_tests
 
 
 @dataclass
@@ -214,7 +214,7 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
     n_active = len(active_units)
     ut = unit_tests(result, active_units, settings.min_redundancy)
     tested_units, tested = active_units, ut.members
-    dim, stat_t, stat_e = ut.dimension, ut.statistic, ut.statistic_external
+    dim, quad, vtpv, f = ut.dimension, ut.quadratic, ut.vtpv, ut.redundancy
     if include_inactive:
         # a discrepancy can always be re-tested: its cofactor 1/p + a Qxx a' is positive
         inactive_units = units.take(np.flatnonzero(~any_active))
@@ -222,8 +222,9 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
         tested_units = tested_units.concat(inactive_units)
         tested = tested.concat(ui.members)
         dim = np.concatenate([dim, ui.dimension])
-        stat_t = np.concatenate([stat_t, ui.statistic])
-        stat_e = np.concatenate([stat_e, ui.statistic_external])
+        quad = np.concatenate([quad, ui.quadratic])
+        vtpv = np.concatenate([vtpv, ui.vtpv])
+        f = np.concatenate([f, ui.redundancy])
     st = observation_statistics(result, settings.bmethod())
     m = int(np.sum(ut.dimension > 0))
     levels = CriticalValues(settings.bmethod(), settings.familywise, m)
@@ -245,28 +246,21 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
         hits = np.flatnonzero(absw == best[grp_of])
         groups, first_hit = np.unique(grp_of[hits], return_index=True)
         dominant[groups] = pools.flat[hits[first_hit]]
-    f_obs = result.redundancy_of_observation()
     statistic = np.full(n_units, np.nan)
     critical = np.full(n_units, np.nan)
-    first = tested.first()
-    ok = (dim > 0) & np.isfinite(stat_t)
     is_active = np.arange(n_units) < n_active
-    f = f_obs[np.maximum(first, 0)].astype(int)
-    if settings.test == Statistic.W:
-        statistic[ok] = np.sqrt(np.maximum(stat_t[ok], 0.0))
-        for b in np.unique(dim[ok]):
-            sel = ok & (dim == b)
-            critical[sel] = levels.critical_w(int(b))
-    else:
-        one = ok & (dim == 1) & is_active
-        statistic[one] = np.abs(st.tau[first[one]])
-        for k in np.flatnonzero(one):
-            critical[k] = levels.critical_tau(int(f[k]))
-        grp = ok & ~one
-        statistic[grp] = np.sqrt(np.maximum(stat_e[grp], 0.0))
-        for k in np.flatnonzero(grp):
-            b = int(dim[k])
-            critical[k] = levels.critical_f(b, max(int(f[k]) - b, 1) if is_active[k] else max(int(f[k]), 1))
+    # one component in the adjustment: Pope's tau; a group: the external F; a unit out of
+    # the adjustment (a re-test): leave-one-out (statistics.TauVariant)
+    one = (dim == 1) & is_active
+    variants = [(TauVariant.EXTERNAL, (dim > 0) & is_active & (settings.test == Statistic.W or ~one)),
+                (TauVariant.LEAVE_OUT, (dim > 0) & ~is_active)]
+    if settings.test == Statistic.TAU:
+        variants.append((TauVariant.INTERNAL, (dim > 0) & one))
+    for variant, sel in variants:
+        statistic[sel], critical[sel] = snooping_test(quad[sel], dim[sel], settings.test, levels,
+                                                      sigma0_prior=result.sigma0_prior, vtpv=vtpv[sel],
+                                                      redundancy=f[sel], variant=variant)
+    critical[~np.isfinite(statistic)] = np.nan
     return RunTests(result.observations, tested_units, tested, statistic, critical, dominant, is_active, st,
                     levels.alpha)
 
