@@ -356,6 +356,14 @@ class FunctionalModel:
     # correlated clusters: (row indices, covariance matrix in the observations' units
     # squared); ObservationTable.sigma holds the square roots of their diagonals
     covariance_blocks: tuple = ()
+    accepted: tuple = ()          # the hypotheses accommodated as parameters (models.augmented)
+
+    @property
+    def base_model(self) -> "FunctionalModel":
+        """The model that holds the model-specific bookkeeping (a bundle's stations, a
+        network's points) that presenters read: the model itself; for a model with
+        accommodated hypotheses (:class:`snoop.models.augmented.AugmentedModel`) its base."""
+        return self
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """Computed values f(x) of all n observations and the Jacobian (n x u, sparse)."""

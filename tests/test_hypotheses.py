@@ -261,7 +261,7 @@ def test_the_augmented_model_honours_the_contract(tmp_path):
     (display scales, warnings, groups, actions) is the base model's."""
     from snoop.problem import FunctionalModel
     from snoop.registry import build_model
-    from snoop.screening.hypotheses import AugmentedModel
+    from snoop.models.augmented import AugmentedModel
     case, image, shift = _marks_shift_block(0, tmp_path)
     base = build_model(case)
     h = next(h for h in base.hypotheses(base.parameters.initial) if h.kind == "marks-shift")

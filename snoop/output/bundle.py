@@ -53,7 +53,7 @@ def camera_section(model, result) -> ReportSection | None:
     with a posteriori sigmas (DBAT's terms for CCD cameras: mm from the top-left corner,
     py downwards) and the correlations of the estimated ones; the other AP sets with
     their t-test (seed 000, 11.10). None when the block has no AP set."""
-    if not model.ap_sets:
+    if not model.base_model.ap_sets:
         return None
     sec = ReportSection("Camera", "camera")
     for cam in brown_cameras(model, result):
@@ -112,7 +112,7 @@ def images_section(sr) -> ReportSection:
                       f"shifts accommodated (systematic offsets of an image or of a class of its marks, estimated in "
                       f"the clean solution) are taken out of the points drawn.")
     order = sorted(res, key=lambda i: (i not in removed and i not in shifts,
-                                       model.image_ids.index(i) if i in model.image_ids else 0))
+                                       model.base_model.image_ids.index(i) if i in model.base_model.image_ids else 0))
     rows = []
     for img in order:
         r = res[img]

@@ -43,11 +43,11 @@ def image_figure(model, result, image: str, eliminated=(), control_eliminated=()
     their discrepancies in red); ``control_eliminated``: control points turned into
     check points (orange diamonds)."""
     obs = model.observations
-    case = model.case
+    case = model.base_model.case
     cam = case.cameras[case.images[image].camera]
     to_plot, (u0, w0, width, height), unit, invert = image_frame(cam)
-    rows = np.flatnonzero((obs.kind[:model.n_image_rows] == BundleKind.IMAGE_POINT)
-                          & (obs.group[:model.n_image_rows] == image))
+    rows = np.flatnonzero((obs.kind[:model.base_model.n_image_rows] == BundleKind.IMAGE_POINT)
+                          & (obs.group[:model.base_model.n_image_rows] == image))
     xr, yr = rows[obs.component[rows] == "x"], rows[obs.component[rows] == "y"]
     pts = obs.point[xr]
     u, w = to_plot(obs.observed[xr], obs.observed[yr])

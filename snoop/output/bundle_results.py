@@ -20,28 +20,28 @@ def station_results(model, result) -> dict:
     """Adjusted EO per station: values and sigmas (metres, radians), rotation matrix,
     state of each parameter."""
     sig = result.parameter_sigmas()
-    eo = model.full_eo(result.x)
+    eo = model.base_model.full_eo(result.x)
     out = {}
-    for s in model.station_ids:
-        st = model.stations[s]
-        idx = model.eo_index[s]
+    for s in model.base_model.station_ids:
+        st = model.base_model.stations[s]
+        idx = model.base_model.eo_index[s]
         sg = np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0)
-        states = [model.lsp.state(v) for v in st.file_sigmas()]
-        out[s] = {"values": eo[s], "sigmas": sg, "states": states, "names": model.eo_names[s],
-                  "initial": model.initial_eo(s), "R": rotation_matrix(st.eo_type, eo[s][3:]),
+        states = [model.base_model.lsp.state(v) for v in st.file_sigmas()]
+        out[s] = {"values": eo[s], "sigmas": sg, "states": states, "names": model.base_model.eo_names[s],
+                  "initial": model.base_model.initial_eo(s), "R": rotation_matrix(st.eo_type, eo[s][3:]),
                   "type": st.eo_type}
     return out
 
 
 def point_results(model, result) -> dict:
     sig = result.parameter_sigmas()
-    pts = model.full_points(result.x)
+    pts = model.base_model.full_points(result.x)
     out = {}
-    for j, p in enumerate(model.point_ids):
-        idx = model.pt_index[j]
+    for j, p in enumerate(model.base_model.point_ids):
+        idx = model.base_model.pt_index[j]
         out[p] = {"xyz": pts[j], "sigmas": np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0),
-                  "states": model.point_state[p], "checks": model.point_checks[p],
-                  "type": model.point_type(p)}
+                  "states": model.base_model.point_state[p], "checks": model.base_model.point_checks[p],
+                  "type": model.base_model.point_type(p)}
     return out
 
 
@@ -57,18 +57,18 @@ def stations_json(model, result) -> dict:
     """Xo, Yo, Zo (m) and a1.. (the file's parameterisation, in the .lsp angle unit)."""
     out = {}
     for s, r in station_results(model, result).items():
-        f = model.angle_factor(r["type"])
+        f = model.base_model.angle_factor(r["type"])
         v, sg = r["values"], r["sigmas"]
         rec = {"Xo": v[0], "Yo": v[1], "Zo": v[2], "sXo": sg[0], "sYo": sg[1], "sZo": sg[2]}
         for k in range(3, len(v)):
             rec[f"a{k - 2}"] = v[k] * f
             rec[f"sa{k - 2}"] = sg[k] * f
         rec["rotation_matrix"] = r["R"].tolist()
-        if model.stations[s].time is not None:
-            rec["time"] = model.stations[s].time
+        if model.base_model.stations[s].time is not None:
+            rec["time"] = model.base_model.stations[s].time
         rec["type"] = r["type"]
         rec["parameters"] = r["names"][3:]
-        rec["unit_angle"] = "1" if r["type"] == QUAT else model.lsp.unit_angle
+        rec["unit_angle"] = "1" if r["type"] == QUAT else model.base_model.lsp.unit_angle
         out[s] = rec
     return out
 
@@ -76,21 +76,21 @@ def stations_json(model, result) -> dict:
 def check_point_analysis(model, result) -> dict:
     """Differences DX = X* - X (given minus adjusted, seed 000 eq. 13.3) at check
     coordinates, with count, maximum of |D|, mean and RMS per component (metres)."""
-    pts = model.full_points(result.x)
+    pts = model.base_model.full_points(result.x)
     rows = []
-    for row, j, k, ui in model.coord_rows:
-        p = model.point_ids[j]
-        if k in model.point_checks[p]:
-            rows.append((p, k, model.point_given[p][k] - pts[j, k]))
+    for row, j, k, ui in model.base_model.coord_rows:
+        p = model.base_model.point_ids[j]
+        if k in model.base_model.point_checks[p]:
+            rows.append((p, k, model.base_model.point_given[p][k] - pts[j, k]))
     return _difference_summary(rows, "check")
 
 
 def control_residuals(model, result) -> dict:
     """Residuals v = adjusted - given of observed control coordinates (metres)."""
     rows = []
-    for row, j, k, ui in model.coord_rows:
-        p = model.point_ids[j]
-        if k not in model.point_checks[p]:
+    for row, j, k, ui in model.base_model.coord_rows:
+        p = model.base_model.point_ids[j]
+        if k not in model.base_model.point_checks[p]:
             rows.append((p, k, result.v[row]))
     return _difference_summary(rows, "control")
 
@@ -99,9 +99,9 @@ def additional_parameters(model, result) -> list:
     """Adjusted AP values, sigmas and the t-test of seed 000 11.10: t = (X - X0)/s with
     X0 the file's value; |t| > t_quantile: significant."""
     sig = result.parameter_sigmas()
-    vals = model.full_aps(result.x)
+    vals = model.base_model.full_aps(result.x)
     out = []
-    for a, v, idx in zip(model.ap_sets, vals, model.ap_index):
+    for a, v, idx in zip(model.base_model.ap_sets, vals, model.base_model.ap_index):
         for k, n in enumerate(a.names):
             rec = {"set": a.id, "type": a.type, "camera": a.camera, "parameter": n, "value": v[k],
                    "given": a.values[k]}
@@ -110,7 +110,7 @@ def additional_parameters(model, result) -> list:
             else:
                 s = sig[idx[k]]
                 t = (v[k] - a.values[k]) / s if s > 0 else np.inf
-                rec.update(sigma=s, t=t, state="significant" if abs(t) > model.lsp.t_quantile
+                rec.update(sigma=s, t=t, state="significant" if abs(t) > model.base_model.lsp.t_quantile
                            else "not significant")
             out.append(rec)
     return out
@@ -134,10 +134,10 @@ def brown_cameras(model, result) -> list:
     if not getattr(model, "brown_sets", None):
         return out
     sig = result.parameter_sigmas()
-    aps = model.full_aps(result.x)
-    for k in model.brown_sets:
-        a, idx = model.ap_sets[k], model.ap_index[k]
-        cam = model.brown_camera(k, aps[k])
+    aps = model.base_model.full_aps(result.x)
+    for k in model.base_model.brown_sets:
+        a, idx = model.base_model.ap_sets[k], model.base_model.ap_index[k]
+        cam = model.base_model.brown_camera(k, aps[k])
         values = dict(zip(BROWN_NAMES, cam.vector()))
         by_name = {BROWN_NAMES[q]: j for j, q in enumerate(BROWN_COLUMNS)}      # parameter -> set position
         estimated = [n for n in BROWN_NAMES if idx[by_name[n]] >= 0]
@@ -150,7 +150,7 @@ def brown_cameras(model, result) -> list:
             corr = q / np.outer(d, d)
         rec = {"set": a.id, "camera": a.camera, "values": values, "sigmas": sigmas, "estimated": estimated,
                "correlations": corr}
-        dcam = model.case.cameras[a.camera]
+        dcam = model.base_model.case.cameras[a.camera]
         if dcam.type == "ccd":
             (nc, nr), (sc, sr) = dcam.pixels, dcam.pixel_size
             mm = {n: v * 1e3 ** UNIT_POWER[n] for n, v in values.items()}
@@ -172,19 +172,19 @@ def correction_results(model, result) -> list:
     Arrays (3, n+1): row = component, column = power of dt; metres (radians) per s^j."""
     sig = result.parameter_sigmas()
     out = []
-    for cor, vals in zip(model.corrections, model.full_corrections(result.x)):
+    for cor, vals in zip(model.base_model.corrections, model.base_model.full_corrections(result.x)):
         c = cor.record
         sg = np.where(cor.index >= 0, sig[np.maximum(cor.index, 0)], 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(cor.index >= 0, (vals - c.values) / np.where(sg > 0, sg, np.nan), np.nan)
-        states = [[model.lsp.state(v) for v in row] for row in c.sigmas]
+        states = [[model.base_model.lsp.state(v) for v in row] for row in c.sigmas]
         significance = [["eliminated" if cor.index[i, j] < 0 else
-                         ("significant" if abs(t[i, j]) > model.lsp.t_quantile else "not significant")
+                         ("significant" if abs(t[i, j]) > model.base_model.lsp.t_quantile else "not significant")
                          for j in range(c.degree + 1)] for i in range(3)]
-        out.append({"kind": c.kind, "id": c.id, "images": list(c.images), "t0": model.t0, "degree": c.degree,
+        out.append({"kind": c.kind, "id": c.id, "images": list(c.images), "t0": model.base_model.t0, "degree": c.degree,
                     "components": list(c.components), "names": c.names, "values": vals, "sigmas": sg,
                     "given": c.values, "given_sigmas": c.sigmas, "states": states, "t": t, "significance": significance,
-                    "index": cor.index, "stations": [model.station_ids[j] for j in cor.stations],
+                    "index": cor.index, "stations": [model.base_model.station_ids[j] for j in cor.stations],
                     "dt": cor.dt})
     return out
 
@@ -212,14 +212,14 @@ def orientation_residuals(model, result) -> list:
     take part in the adjustment."""
     obs = model.observations
     out = {}
-    for row, _ in model.param_rows:
+    for row, _ in model.base_model.param_rows:
         if obs.kind[row] not in EO_KINDS:
             continue
         s = str(obs.point[row])
         part = "position" if obs.component[row] in ("Xo", "Yo", "Zo") else "attitude"
-        rec = out.setdefault((s, part), {"station": s, "image": model.station_image.get(s, s), "part": part,
+        rec = out.setdefault((s, part), {"station": s, "image": model.base_model.station_image.get(s, s), "part": part,
                                          "kind": obs.kind[row], "names": [], "observed": [], "v": [],
-                                         "active": True, "time": model.stations[s].time})
+                                         "active": True, "time": model.base_model.stations[s].time})
         rec["names"].append(obs.component[row])
         rec["observed"].append(obs.observed[row])
         rec["v"].append(result.v[row])
@@ -232,12 +232,12 @@ def image_residuals(model, result) -> dict:
     the active residuals; 'all' summarises every image."""
     obs = model.observations
     out, allx, ally = {}, [], []
-    for t in range(model.n_image_rows // 2):
+    for t in range(model.base_model.n_image_rows // 2):
         i = 2 * t
         img = obs.group[i]
         rec = out.setdefault(img, {"rows": []})
         p = obs.point[i]
-        rec["rows"].append((p, result.v[i], result.v[i + 1], bool(obs.active[i]), model.point_type(p)))
+        rec["rows"].append((p, result.v[i], result.v[i + 1], bool(obs.active[i]), model.base_model.point_type(p)))
     for img, rec in out.items():
         act = [(vx, vy) for _, vx, vy, a, _ in rec["rows"] if a]
         arr = np.array(act) if act else np.zeros((0, 2))
@@ -258,21 +258,21 @@ def correlations(model, result, limit=None) -> list:
     between AP sets and the stations of their camera; within each correction, between
     a correction and the stations of its images, and between the position and attitude
     corrections that share images."""
-    limit = model.lsp.ccoef_lim if limit is None else limit
+    limit = model.base_model.lsp.ccoef_lim if limit is None else limit
     groups = []
-    for s in model.station_ids:
-        idx = model.eo_index[s]
+    for s in model.base_model.station_ids:
+        idx = model.base_model.eo_index[s]
         groups.append(idx[idx >= 0])
-    for j in range(len(model.point_ids)):
-        idx = model.pt_index[j]
+    for j in range(len(model.base_model.point_ids)):
+        idx = model.base_model.pt_index[j]
         groups.append(idx[idx >= 0])
-    for a, idx in zip(model.ap_sets, model.ap_index):
+    for a, idx in zip(model.base_model.ap_sets, model.base_model.ap_index):
         own = idx[idx >= 0]
-        for s in model.station_ids:
-            imgs = [i for i in model.image_ids if model.case.images[i].station == s
-                    and model.case.images[i].camera == a.camera]
+        for s in model.base_model.station_ids:
+            imgs = [i for i in model.base_model.image_ids if model.base_model.case.images[i].station == s
+                    and model.base_model.case.images[i].camera == a.camera]
             if imgs:
-                e = model.eo_index[s]
+                e = model.base_model.eo_index[s]
                 groups.append(np.concatenate([own, e[e >= 0]]))
         groups.append(own)
     cors = getattr(model, "corrections", [])
@@ -280,7 +280,7 @@ def correlations(model, result, limit=None) -> list:
         own = cor.index[cor.index >= 0]
         groups.append(own)
         for j in cor.stations:
-            e = model.eo_index[model.station_ids[j]]
+            e = model.base_model.eo_index[model.base_model.station_ids[j]]
             groups.append(np.concatenate([own, e[e >= 0]]))
         for other in cors[k + 1:]:
             if other.record.kind != cor.record.kind and np.intersect1d(other.stations, cor.stations).size:
@@ -346,16 +346,16 @@ def model_json(model, result) -> dict:
                                 for img, r in res["images"].items()},
         "image_residuals_rms_all": {"n": res["all"]["n"], "rms_x": res["all"]["rms"][0],
                                     "rms_y": res["all"]["rms"][1]},
-        "unused_rays": [{"image": model.case.image_points[k].image, "point": model.case.image_points[k].point,
-                         "reason": why} for k, why in model.unused_rays],
+        "unused_rays": [{"image": model.base_model.case.image_points[k].image, "point": model.base_model.case.image_points[k].point,
+                         "reason": why} for k, why in model.base_model.unused_rays],
         "intersected_points": {p: {"X": v[0], "Y": v[1], "Z": v[2], "e": e}
-                               for p, (v, e) in model.approximation_info["intersected"].items()},
-        "approximations": model.case.approximations,
-        "unit_objc": model.lsp.unit_objc, "unit_angle": model.lsp.unit_angle,
+                               for p, (v, e) in model.base_model.approximation_info["intersected"].items()},
+        "approximations": model.base_model.case.approximations,
+        "unit_objc": model.base_model.lsp.unit_objc, "unit_angle": model.base_model.lsp.unit_angle,
         **corrections_json(model, result),
-        "time_interval": {"t_min": model.time_interval[0], "t_max": model.time_interval[1], "t0": model.t0},
+        "time_interval": {"t_min": model.base_model.time_interval[0], "t_max": model.base_model.time_interval[1], "t0": model.base_model.t0},
     }
-    if model.case.correlations:
+    if model.base_model.case.correlations:
         out["correlations"] = correlations(model, result)
     return out
 

@@ -37,14 +37,14 @@ def _type_name(eo_type):
 
 
 def dgap_listing(model, result) -> str:
-    case, lsp = model.case, model.lsp
+    case, lsp = model.base_model.case, model.base_model.lsp
     lu = LENGTH_UNITS[lsp.unit_objc]
     ul = lsp.unit_objc
     out = []
     w = out.append
 
     def angle_f(eo_type):
-        return model.angle_factor(eo_type)
+        return model.base_model.angle_factor(eo_type)
 
     # -- input ----------------------------------------------------------------------
     w(f"snoop bundle adjustment (DGAP project {case.cfg_path})")
@@ -175,14 +175,14 @@ def dgap_listing(model, result) -> str:
         w("Automatic approximations (PAT-B: planar similarity block of the images)")
         w(RULE)
         w(f"{'Image':>10} {'scale':>12} {'kappa':>12} {'Xo':>12} {'Yo':>12} {'Zo':>10}")
-        for i, rec in model.approximation_info.get("planar", {}).items():
+        for i, rec in model.base_model.approximation_info.get("planar", {}).items():
             w(f"{i:>10} {rec['scale']:12.1f} {rec['kappa_rad'] / ANGLE_UNITS[lsp.unit_angle]:12.5f} "
               f"{rec['X0'][0] / lu:12.3f} {rec['X0'][1] / lu:12.3f} {rec['X0'][2] / lu:10.3f}")
         w("")
     w("Calculate object point approximations")
     w(RULE)
     w("(By spatial intersection)")
-    inter = model.approximation_info["intersected"]
+    inter = model.base_model.approximation_info["intersected"]
     if pr.print_intersection and inter:
         w(f"{'':>10} {'X/' + ul:>12} {'Y/' + ul:>12} {'Z/' + ul:>10} {'e/' + ul:>8}")
         for p, (v, e) in inter.items():
@@ -196,41 +196,41 @@ def dgap_listing(model, result) -> str:
     w("Clean up")
     w("(Remove unused object points, EOs, Apsets, etc.)")
     w("Number of removed ...")
-    w(f"- images           : {len(case.images) - len(model.image_ids)}")
-    w(f"- cameras          : {len(case.cameras) - len(model.camera_ids)}")
-    pts_unused = {case.image_points[k].point for k, _ in model.unused_rays}
-    w(f"- object points    : {len(model.removed_points) + len(pts_unused & set(case.points))}")
-    w(f"- EOs              : {len([s for s in case.stations if s not in model.station_ids])}")
-    w(f"- AP sets          : {len(case.ap_sets) - len(model.ap_sets)}")
-    w(f"- Position corr.   : {model.removed_corrections['position']}")
-    w(f"- Attitude corr.   : {model.removed_corrections['attitude']}")
-    if model.unused_rays:
+    w(f"- images           : {len(case.images) - len(model.base_model.image_ids)}")
+    w(f"- cameras          : {len(case.cameras) - len(model.base_model.camera_ids)}")
+    pts_unused = {case.image_points[k].point for k, _ in model.base_model.unused_rays}
+    w(f"- object points    : {len(model.base_model.removed_points) + len(pts_unused & set(case.points))}")
+    w(f"- EOs              : {len([s for s in case.stations if s not in model.base_model.station_ids])}")
+    w(f"- AP sets          : {len(case.ap_sets) - len(model.base_model.ap_sets)}")
+    w(f"- Position corr.   : {model.base_model.removed_corrections['position']}")
+    w(f"- Attitude corr.   : {model.base_model.removed_corrections['attitude']}")
+    if model.base_model.unused_rays:
         w("")
         w("Rays not used (object point with too few rays, no unknowns):")
-        for k, why in model.unused_rays:
+        for k, why in model.base_model.unused_rays:
             ip = case.image_points[k]
             w(f"  image {ip.image} point {ip.point}: {why}")
     w("")
-    t_min, t_max = model.time_interval
+    t_min, t_max = model.base_model.time_interval
     w("Time interval")
     w("")
     w(f"t_min       = {t_min:.4f} s")
     w(f"t_max       = {t_max:.4f} s")
     w(f"duration dt = {t_max - t_min:.4f} s")
     w("")
-    w(f"Reference time t0 (= t_min) = {model.t0:.4f} s")
+    w(f"Reference time t0 (= t_min) = {model.base_model.t0:.4f} s")
     w("")
-    n_ctrl = sum(1 for p in model.point_ids if model.point_type(p) == "co")
-    n_chk = sum(1 for p in model.point_ids if model.point_type(p) == "ch")
+    n_ctrl = sum(1 for p in model.base_model.point_ids if model.base_model.point_type(p) == "co")
+    n_chk = sum(1 for p in model.base_model.point_ids if model.base_model.point_type(p) == "ch")
     w("Data defined for adjustment")
     w(RULE)
-    w(f"Images                    : {len(model.image_ids)}")
-    w(f"Cameras                   : {len(model.camera_ids)}")
-    w(f"Exterior orientations     : {len(model.station_ids)}")
-    w(f"Additional parameter sets : {len(model.ap_sets)}")
-    w(f"Position corrections      : {sum(1 for c in model.corrections if c.record.kind == 'position')}")
-    w(f"Attitude corrections      : {sum(1 for c in model.corrections if c.record.kind == 'attitude')}")
-    w(f"Object points (total)     : {len(model.point_ids)}")
+    w(f"Images                    : {len(model.base_model.image_ids)}")
+    w(f"Cameras                   : {len(model.base_model.camera_ids)}")
+    w(f"Exterior orientations     : {len(model.base_model.station_ids)}")
+    w(f"Additional parameter sets : {len(model.base_model.ap_sets)}")
+    w(f"Position corrections      : {sum(1 for c in model.base_model.corrections if c.record.kind == 'position')}")
+    w(f"Attitude corrections      : {sum(1 for c in model.base_model.corrections if c.record.kind == 'attitude')}")
+    w(f"Object points (total)     : {len(model.base_model.point_ids)}")
     w(f"Control points            : {n_ctrl}")
     w(f"Check points              : {n_chk}")
     w("")
@@ -246,7 +246,7 @@ def dgap_listing(model, result) -> str:
     w(f"Image point coordinates      : {n_img // 2}")
     w(f"Observed object coordinates  : {int(np.sum(act & (kinds == 'control')))}")
     w(f"Observed EO parameters       : {int(np.sum(act & np.isin(kinds, EO_KINDS)))}")
-    if model.corrections:
+    if model.base_model.corrections:
         w(f"Observed correction coefs.   : {int(np.sum(act & np.isin(kinds, CORRECTION_KINDS)))}")
     w(f"Observed additional params.  : {int(np.sum(act & (kinds == 'ap')))}")
     w(f"Total number of observations : {n_tot - n_con}")
@@ -258,10 +258,10 @@ def dgap_listing(model, result) -> str:
                  "eo": int(np.sum(act & np.isin(kinds, EO_KINDS))), "ap": int(np.sum(act & (kinds == BundleKind.AP))),
                  "pos-cor": int(np.sum(act & (kinds == BundleKind.POSITION_CORRECTION))),
                  "att-cor": int(np.sum(act & (kinds == BundleKind.ATTITUDE_CORRECTION)))}
-    n_fixed_pts = int(np.sum(model.pt_index < 0))
-    n_fixed_eo = int(sum(np.sum(model.eo_index[s] < 0) for s in model.station_ids))
-    n_fixed_ap = int(sum(np.sum(i < 0) for i in model.ap_index))
-    n_fixed_cor = {k: int(sum(np.sum(c.index < 0) for c in model.corrections if c.record.kind == kind))
+    n_fixed_pts = int(np.sum(model.base_model.pt_index < 0))
+    n_fixed_eo = int(sum(np.sum(model.base_model.eo_index[s] < 0) for s in model.base_model.station_ids))
+    n_fixed_ap = int(sum(np.sum(i < 0) for i in model.base_model.ap_index))
+    n_fixed_cor = {k: int(sum(np.sum(c.index < 0) for c in model.base_model.corrections if c.record.kind == kind))
                    for k, kind in (("pos-cor", "position"), ("att-cor", "attitude"))}
     rows = (("Object point coordinates", "point", n_fixed_pts), ("Exterior orientations", "eo", n_fixed_eo),
             ("Additional parameters", "ap", n_fixed_ap), ("Position corrections", "pos-cor", n_fixed_cor["pos-cor"]),
@@ -286,18 +286,18 @@ def dgap_listing(model, result) -> str:
         w(f"Iteration number {rec['iteration']}")
         w("")
         if pr.print_unknowns[1]:
-            eo_old, eo_new = model.full_eo(x_old), model.full_eo(x_new)
+            eo_old, eo_new = model.base_model.full_eo(x_old), model.base_model.full_eo(x_new)
             w("Exterior orientations")
             w(RULE)
-            for s in model.station_ids:
-                st = model.stations[s]
+            for s in model.base_model.station_ids:
+                st = model.base_model.stations[s]
                 f = angle_f(st.eo_type)
                 w("")
                 w(f"Station ID : {s}")
                 w(f"Type       : {_type_name(st.eo_type)}")
                 w("")
                 w(f"{'Name':<8}{'State':<7}{'Approx.':>14}{'Change':>12}{'Adjusted':>14}")
-                for k, n in enumerate(model.eo_names[s]):
+                for k, n in enumerate(model.base_model.eo_names[s]):
                     sc = 1 / lu if k < 3 else f
                     fmt = "{:14.3f}{:12.3f}{:14.3f}" if k < 3 else "{:14.5f}{:12.5f}{:14.5f}"
                     state = _state(lsp.state(st.file_sigmas()[k]))
@@ -351,7 +351,7 @@ def dgap_listing(model, result) -> str:
                 continue
             note = ""
             if typ == "co":
-                comps = " ".join("XYZ"[k] for k in range(3) if model.point_state[p][k] != "unknown")
+                comps = " ".join("XYZ"[k] for k in range(3) if model.base_model.point_state[p][k] != "unknown")
                 note = f"  control point for {comps}"
             elif typ == "ch":
                 note = "  check point"
@@ -387,7 +387,7 @@ def dgap_listing(model, result) -> str:
     counts = {"in": 0, "co": 0, "ch": 0}
     for p, r in pres.items():
         counts[r["type"]] += 1
-        given = model.point_sigma[p]
+        given = model.base_model.point_sigma[p]
         w(_point_row(p, r["xyz"] / lu, [f"{v / lu:.1e}" for v in given], r["type"]))
     w("")
     w(_type_counts(counts))
@@ -395,7 +395,7 @@ def dgap_listing(model, result) -> str:
     w("Exterior orientations")
     w(RULE)
     for s, r in sres.items():
-        st = model.stations[s]
+        st = model.base_model.stations[s]
         f = angle_f(r["type"])
         w("")
         w(f"Station ID : {s}")
@@ -420,11 +420,11 @@ def dgap_listing(model, result) -> str:
     w(RULE)
     w(f"{'Point ID':>10} {'X/' + ul:>12} {'Y/' + ul:>12} {'Z/' + ul:>10} {'vX/' + ul:>8} {'vY/' + ul:>8} "
       f"{'vZ/' + ul:>8}")
-    for p in model.point_ids:
-        if model.point_type(p) != "co":
+    for p in model.base_model.point_ids:
+        if model.base_model.point_type(p) != "co":
             continue
         d = cr["points"].get(p, [None, None, None])
-        xyz = model.point_given[p] / lu
+        xyz = model.base_model.point_given[p] / lu
         w(f"{p:>10} {xyz[0]:12.3f} {xyz[1]:12.3f} {xyz[2]:10.3f} " +
           " ".join(f"{v / lu:8.3f}" if v is not None else f"{'---':>8}" for v in d))
     w("")
@@ -452,7 +452,7 @@ def dgap_listing(model, result) -> str:
     w(RULE)
     w(_point_header(ul))
     for p, r in pres.items():
-        sg = [f"{v / lu:.3f}" if model.point_state[p][k] != "fixed" else f"{model.point_sigma[p][k] / lu:.1e}"
+        sg = [f"{v / lu:.3f}" if model.base_model.point_state[p][k] != "fixed" else f"{model.base_model.point_sigma[p][k] / lu:.1e}"
               for k, v in enumerate(r["sigmas"])]
         w(_point_row(p, r["xyz"] / lu, sg, r["type"]))
     w("")
@@ -474,7 +474,7 @@ def dgap_listing(model, result) -> str:
         f = angle_f(r["type"])
         w("")
         w(f"Station ID : {s}")
-        w(f"Exposure time : {model.stations[s].time or 0.0:.4f} s")
+        w(f"Exposure time : {model.base_model.stations[s].time or 0.0:.4f} s")
         w(f"Type       : {_type_name(r['type'])}")
         w("")
         w(f"{'Param.':<8}{'State':<7}{'Value':>14}{'Std.dev.':>12}")
@@ -639,7 +639,7 @@ def _orientation_residuals(w, rows, lsp, model) -> None:
         w(f"{'Station ID':>10} {'Image':>10} {'time/s':>12}  residuals v/{unit}")
         vs = []
         for r in mine:
-            k = f if f is not None else model.angle_factor(model.stations[r["station"]].eo_type)
+            k = f if f is not None else model.base_model.angle_factor(model.base_model.stations[r["station"]].eo_type)
             vals = " ".join(f"{n}={v * k:10.4f}" if part == "position" else f"{n}={v * k:10.6f}"
                             for n, v in zip(r["names"], r["v"]))
             t = f"{r['time']:12.2f}" if r["time"] is not None else f"{'---':>12}"

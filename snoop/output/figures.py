@@ -66,14 +66,14 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
 
     ``flagged``: (model, point) pairs with a CHV digit in this run; ``eliminated``:
     Elimination records to mark (point ids are marked wherever they appear)."""
-    case = model.case
+    case = model.base_model.case
     active = result.active
-    xy = model.transformed(result.x)
+    xy = model.base_model.transformed(result.x)
     fig = Figure(figsize=(8.2, 6.6))
     ax = fig.add_subplot(1, 1, 1)
     ext = float(max(np.ptp(xy[:, 0]), np.ptp(xy[:, 1]), 1.0))
     # model outlines
-    for mid in model.model_ids:
+    for mid in model.base_model.model_ids:
         ks = [k for k, m in enumerate(case.measurements) if m.model == mid]
         hull = _hull(xy[ks])
         if hull is not None:
@@ -83,14 +83,14 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
             ax.text(c[0], c[1], mid, color="#6b7785", fontsize=9, ha="center", va="center", zorder=1)
     # residual vectors of the model points (adjusted = transformed + v)
     base, vec = [], []
-    for k, (ix, iy) in enumerate(model.observation_of_measurement):
+    for k, (ix, iy) in enumerate(model.base_model.observation_of_measurement):
         if ix < 0 or not (active[ix] and active[iy]):
             continue
         base.append(xy[k])
         vec.append((result.v[ix], result.v[iy]))
-    for p, (ix, iy) in model.observation_of_control.items():
+    for p, (ix, iy) in model.base_model.observation_of_control.items():
         if active[ix] and active[iy]:
-            c = model.control[p]
+            c = model.base_model.control[p]
             base.append((c.X, c.Y))
             vec.append((result.v[ix], result.v[iy]))
     base, vec = np.array(base).reshape(-1, 2), np.array(vec).reshape(-1, 2)
@@ -112,18 +112,18 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
             for b, d, L in zip(base[long_], drawn[long_], length[long_]):
                 ax.text(b[0] + d[0], b[1] + d[1], f"{L:.1f} m", color=RED, fontsize=7, zorder=5)
     # points
-    pts = model.point_coordinates(result.x)
-    tie = np.array([xy_ for p, xy_ in pts.items() if p not in model.control]).reshape(-1, 2)
+    pts = model.base_model.point_coordinates(result.x)
+    tie = np.array([xy_ for p, xy_ in pts.items() if p not in model.base_model.control]).reshape(-1, 2)
     ax.plot(tie[:, 0], tie[:, 1], ".", color="black", ms=3, zorder=2, label="tie point")
     for group, face in ((1, "black"), (2, "none")):
-        cp = np.array([pts[p] for p, c in model.control.items() if p in pts and
-                       (active[model.observation_of_control[p][0]] or
-                        active[model.observation_of_control[p][1]]) == (group == 1)]).reshape(-1, 2)
+        cp = np.array([pts[p] for p, c in model.base_model.control.items() if p in pts and
+                       (active[model.base_model.observation_of_control[p][0]] or
+                        active[model.base_model.observation_of_control[p][1]]) == (group == 1)]).reshape(-1, 2)
         if len(cp):
             ax.plot(cp[:, 0], cp[:, 1], "^", mfc=face, mec="black", ms=7, zorder=2,
                     label="control point" if group == 1 else "control point, weight 0")
     singles = [k for k in range(len(case.measurements))
-               if model.observation_of_measurement[k][0] < 0 or case.measurements[k].original_point]
+               if model.base_model.observation_of_measurement[k][0] < 0 or case.measurements[k].original_point]
     if singles:
         ax.plot(xy[singles, 0], xy[singles, 1], "x", color="#555", ms=5, zorder=2, label="single point (SP)")
     # flagged and eliminated

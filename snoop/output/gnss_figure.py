@@ -41,9 +41,9 @@ def drift_figures(model, result) -> list:
         if not mine:
             continue
         if kind == "position":
-            factor, unit = 1.0 / LENGTH_UNITS[model.lsp.unit_objc], model.lsp.unit_objc
+            factor, unit = 1.0 / LENGTH_UNITS[model.base_model.lsp.unit_objc], model.base_model.lsp.unit_objc
         else:
-            factor, unit = 1.0 / ANGLE_UNITS[model.lsp.unit_angle], model.lsp.unit_angle
+            factor, unit = 1.0 / ANGLE_UNITS[model.base_model.lsp.unit_angle], model.base_model.lsp.unit_angle
         fig = Figure(figsize=(7.5, 6.4))
         axes = [fig.add_subplot(3, 1, i + 1) for i in range(3)]
         for n, r in enumerate(mine):
@@ -77,7 +77,7 @@ def drift_figures(model, result) -> list:
             ax.set_ylabel(f"d{comp} [{unit}]", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.2)
-        axes[-1].set_xlabel(f"time since t0 = {model.t0:.3f} s [s]", fontsize=8)
+        axes[-1].set_xlabel(f"time since t0 = {model.base_model.t0:.3f} s [s]", fontsize=8)
         axes[0].set_title(f"{kind} corrections against time", fontsize=10)
         axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         out.append((f"drift-{kind}.png", kind, fig))

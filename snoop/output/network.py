@@ -33,7 +33,7 @@ GAMA_WEAK = 5.0            # f in percent below which Gama calls it weak (and pr
 # -- Gama's numbers ---------------------------------------------------------------------
 def gama_m0(model, result) -> tuple[float, str]:
     """The m0 of Gama's std-residuals (``sigma-act``) and its name."""
-    if model.network.parameters.sigma_act == "apriori" or not np.isfinite(result.sigma0):
+    if model.base_model.network.parameters.sigma_act == "apriori" or not np.isfinite(result.sigma0):
         return result.sigma0_prior, "apriori"
     return float(result.sigma0), "aposteriori"
 
@@ -41,7 +41,7 @@ def gama_m0(model, result) -> tuple[float, str]:
 def gama_critical(model, result) -> float:
     """Gama's critical std-residual: two-sided at conf-pr, N(0, 1) with the a priori m0,
     Student's t(f) with the a posteriori one."""
-    p = model.network.parameters.conf_pr
+    p = model.base_model.network.parameters.conf_pr
     _, which = gama_m0(model, result)
     q = 1 - (1 - p) / 2
     if which == "apriori" or result.redundancy <= 0:
@@ -60,7 +60,7 @@ def gama_numbers(model, result, st=None) -> dict:
         # |v| / (m0 sqrt(qvv)): for uncorrelated observations |w| s0 / m0 (Gama's definition
         # for correlated ones too; its whitened values differ by the correlations)
         std_res = np.abs(result.v) / (m0 * np.sqrt(result.qvv))
-        err_obs = np.where(r > 1e-9, -st.nabla * model.gama_units(), np.nan)
+        err_obs = np.where(r > 1e-9, -st.nabla * model.base_model.gama_units(), np.nan)
     std_res = np.where(f < GAMA_UNCONTROLLED, np.nan, std_res)
     crit = gama_critical(model, result)
     flag = np.where(f < GAMA_UNCONTROLLED, "uncontrolled", np.where(f < GAMA_WEAK, "weak", ""))
@@ -72,41 +72,41 @@ def gama_numbers(model, result, st=None) -> dict:
 
 def _ends(model, i) -> dict:
     if model.observations.kind[i] == Kind.ANGLE:
-        return {"from": model.obs_from[i], "left": model.obs_left[i], "right": model.obs_right[i]}
-    return {"from": model.obs_from[i], "to": model.obs_to[i]}
+        return {"from": model.base_model.obs_from[i], "left": model.base_model.obs_left[i], "right": model.base_model.obs_right[i]}
+    return {"from": model.base_model.obs_from[i], "to": model.base_model.obs_to[i]}
 
 
 def _gama_value(model, i, value) -> float:
     """An observed or adjusted value in Gama's printed unit (m, or gon)."""
-    return value / GON % 400.0 if model._angular[i] else value
+    return value / GON % 400.0 if model.base_model._angular[i] else value
 
 
 # -- the presenter ------------------------------------------------------------------------
 class NetworkPresenter(Presenter):
     def model_json(self, model, result) -> dict:
         sig = result.parameter_sigmas()
-        xyz = model.coordinates(result.x)
+        xyz = model.base_model.coordinates(result.x)
         points = {}
-        for k, pid in enumerate(model.point_ids):
-            p = model.network.points[pid]
+        for k, pid in enumerate(model.base_model.point_ids):
+            p = model.base_model.network.points[pid]
             rec = {}
             for c, comp in enumerate("xyz"):
                 if np.isfinite(xyz[k, c]):
                     rec[comp.upper()] = float(xyz[k, c])
-                    j = model.coordinate_parameter[k, c]
+                    j = model.base_model.coordinate_parameter[k, c]
                     rec["s" + comp.upper()] = float(sig[j]) if j >= 0 else 0.0
             rec["fix"], rec["adj"] = p.fix, p.adj
             points[pid] = rec
         orient = {}
-        for cl, j in model.orientation_parameter.items():
-            orient[model.network.clusters[cl].label] = {"orientation_gon": model.gama_orientation(result.x[j]),
+        for cl, j in model.base_model.orientation_parameter.items():
+            orient[model.base_model.network.clusters[cl].label] = {"orientation_gon": model.base_model.gama_orientation(result.x[j]),
                                                         "s_cc": float(sig[j] / GON * 1e4)}
         return {"points": points, "orientations": orient,
-                "network": {"datum_defect": int(model.defect), "datum": list(model.defect_names),
-                            "axes_xy": model.network.axes_xy, "angles": model.network.angles,
-                            "sigma_apr": model.sigma0_apriori,
-                            "passive": [{"line": model.network.observations[k].line, "reason": why}
-                                        for k, why in model.removed]}}
+                "network": {"datum_defect": int(model.base_model.defect), "datum": list(model.base_model.defect_names),
+                            "axes_xy": model.base_model.network.axes_xy, "angles": model.base_model.network.angles,
+                            "sigma_apr": model.base_model.sigma0_apriori,
+                            "passive": [{"line": model.base_model.network.observations[k].line, "reason": why}
+                                        for k, why in model.base_model.removed]}}
 
     def observation_fields(self, model, result) -> list:
         obs = model.observations
@@ -115,7 +115,7 @@ class NetworkPresenter(Presenter):
         out = []
         for i in range(len(obs)):
             rec = {"kind": str(obs.kind[i]), **_ends(model, i),
-                   "line": int(model.obs_line[i]) if model.obs_line[i] >= 0 else None,
+                   "line": int(model.base_model.obs_line[i]) if model.base_model.obs_line[i] >= 0 else None,
                    "component": json_component(obs.kind[i], obs.component[i])}
             if obs.constraint[i]:
                 rec["component"] = obs.component[i]
@@ -127,7 +127,7 @@ class NetworkPresenter(Presenter):
         return out
 
     def elimination_fields(self, model, elimination) -> dict:
-        case = model.case
+        case = model.base_model.case
         ks = case.records_of(elimination.kind, elimination.group, elimination.point)
         if not ks:
             return {}
@@ -185,18 +185,18 @@ def _who(model, i) -> str:
 
 
 def _head(model, result) -> list:
-    net = model.network
+    net = model.base_model.network
     real = ~model.observations.constraint
     n = int(np.sum(result.active & real))
-    lines = [f"network {model.case.name}: {net.axes_xy} axes, {net.angles} angles",
-             f"observations n = {n}, unknowns u = {result.u}, datum defect d = {model.defect}"
-             + (f" ({', '.join(model.defect_names)}; minimum norm over the constrained points)"
-                if model.defect else "") + f", degrees of freedom f = {result.redundancy}",
+    lines = [f"network {model.base_model.case.name}: {net.axes_xy} axes, {net.angles} angles",
+             f"observations n = {n}, unknowns u = {result.u}, datum defect d = {model.base_model.defect}"
+             + (f" ({', '.join(model.base_model.defect_names)}; minimum norm over the constrained points)"
+                if model.base_model.defect else "") + f", degrees of freedom f = {result.redundancy}",
              f"sigma0 a priori {result.sigma0_prior:.6g}, a posteriori {result.sigma0:.7g}, "
              f"vtPv {result.vtpv:.6g}, {result.iterations} iteration(s)"]
-    if model.removed:
-        lines.append(f"passive (as Gama): {len(model.removed)} observation(s): "
-                     + "; ".join(f"line {net.observations[k].line}: {why}" for k, why in model.removed[:5]))
+    if model.base_model.removed:
+        lines.append(f"passive (as Gama): {len(model.base_model.removed)} observation(s): "
+                     + "; ".join(f"line {net.observations[k].line}: {why}" for k, why in model.base_model.removed[:5]))
     return lines
 
 
@@ -204,12 +204,12 @@ def gama_listing(model, result, st=None) -> str:
     """Every observation in Gama's conventions beside snoop's (module doc)."""
     st = st or observation_statistics(result)
     g = gama_numbers(model, result, st)
-    units = model.gama_units()
+    units = model.base_model.gama_units()
     obs = model.observations
     out = _head(model, result)
     out.append(f"Gama's std-residuals with the {g['m0_name']} m0 = {g['m0']:.7g} (sigma-act), critical "
                f"{g['critical']:.3f} ({'N(0,1)' if g['m0_name'] == 'apriori' else f't({result.redundancy})'}, "
-               f"conf-pr {model.network.parameters.conf_pr:g});")
+               f"conf-pr {model.base_model.network.parameters.conf_pr:g});")
     out.append("f = 100 (1 - sqrt(1 - r)) [%]; std-res = |v| / (m0 sqrt(qvv)); err-obs = v / r [mm|cc] "
                "(Gama's sign, v = adj - obs); snoop: r, w = v / (s0 sqrt(qvv)), nabla = -v / r")
     if result.correlated:
@@ -230,7 +230,7 @@ def gama_listing(model, result, st=None) -> str:
         if result.active[i] and np.nan_to_num(g["std_residual"][i]) > g["critical"]:
             status.append("critical")
         kind = obs.kind[i] + ("" if obs.component[i] == "l" else f" {json_component(obs.kind[i], obs.component[i])}")
-        out.append(f"{i + 1:>4} {model.obs_line[i]:>5} {kind:<11} {_who(model, i)} "
+        out.append(f"{i + 1:>4} {model.base_model.obs_line[i]:>5} {kind:<11} {_who(model, i)} "
                    f"{_gama_value(model, i, obs.observed[i]):15.6f} {_num(result.v[i] * units[i], 10, 3)} "
                    f"{_num(st.redundancy_numbers[i], 7, 4)} {_num(st.w[i], 8, 3)} {_num(g['f'][i], 7, 3)} "
                    f"{_num(g['std_residual'][i], 8, 3)} {_num(g['err_obs'][i], 9, 3)}  {' '.join(status)}")
@@ -243,24 +243,24 @@ def network_listing(model, result) -> str:
     mm / cc."""
     st = observation_statistics(result)
     sig = result.parameter_sigmas()
-    xyz = model.coordinates(result.x)
+    xyz = model.base_model.coordinates(result.x)
     out = _head(model, result)
     out += ["", "adjusted coordinates [m], standard deviations [mm]",
             f"{'point':>10} {'x':>15} {'y':>15} {'z':>12} {'sx':>7} {'sy':>7} {'sz':>7}  status"]
-    for k, pid in enumerate(model.point_ids):
+    for k, pid in enumerate(model.base_model.point_ids):
         if not np.isfinite(xyz[k]).any():
             continue
-        s = [sig[j] * 1e3 if j >= 0 else np.nan for j in model.coordinate_parameter[k]]
-        p = model.network.points[pid]
+        s = [sig[j] * 1e3 if j >= 0 else np.nan for j in model.base_model.coordinate_parameter[k]]
+        p = model.base_model.network.points[pid]
         status = "fixed " + p.fix if p.fix else ("adjusted " + p.adj if p.adj else "")
         out.append(f"{pid:>10} {_num(xyz[k, 0], 15, 4)} {_num(xyz[k, 1], 15, 4)} {_num(xyz[k, 2], 12, 4)} "
                    f"{_num(s[0], 7, 2)} {_num(s[1], 7, 2)} {_num(s[2], 7, 2)}  {status}")
-    if model.orientation_parameter:
+    if model.base_model.orientation_parameter:
         out += ["", "orientations [gon] (Gama's frame), standard deviations [cc]"]
-        for cl, j in model.orientation_parameter.items():
-            out.append(f"{model.network.clusters[cl].label:>10} {model.gama_orientation(result.x[j]):15.6f} "
+        for cl, j in model.base_model.orientation_parameter.items():
+            out.append(f"{model.base_model.network.clusters[cl].label:>10} {model.base_model.gama_orientation(result.x[j]):15.6f} "
                        f"{sig[j] / GON * 1e4:7.2f}")
-    units = model.gama_units()
+    units = model.base_model.gama_units()
     obs = model.observations
     out += ["", "observations: v = computed - observed, nabla = -v / r, MDB [mm|cc]",
             f"{'i':>4} {'line':>5} {'kind':<11} {'from':>8} {'to':<15} {'sigma':>7} {'v':>10} {'r':>7} "
@@ -271,7 +271,7 @@ def network_listing(model, result) -> str:
         status = "weight 0" if not result.active[i] else (
             f"r<{POORLY_CONTROLLED:g}" if st.redundancy_numbers[i] < POORLY_CONTROLLED else "")
         kind = obs.kind[i] + ("" if obs.component[i] == "l" else f" {json_component(obs.kind[i], obs.component[i])}")
-        out.append(f"{i + 1:>4} {model.obs_line[i]:>5} {kind:<11} {_who(model, i)} {_num(obs.sigma[i] * units[i], 7, 2)} "
+        out.append(f"{i + 1:>4} {model.base_model.obs_line[i]:>5} {kind:<11} {_who(model, i)} {_num(obs.sigma[i] * units[i], 7, 2)} "
                    f"{_num(result.v[i] * units[i], 10, 3)} {_num(st.redundancy_numbers[i], 7, 4)} "
                    f"{_num(st.w[i], 8, 3)} {_num(st.nabla[i] * units[i], 9, 2)} {_num(st.mdb[i] * units[i], 9, 2)}"
                    f"  {status}")

@@ -26,7 +26,7 @@ def _plan(model, xyz) -> np.ndarray:
         t = 2 * math.pi * np.arange(n) / max(n, 1)
         return np.column_stack([np.cos(t), np.sin(t)]) * 1000.0
     xy[~np.isfinite(xy).all(axis=1)] = np.nanmean(xy, axis=0)
-    g = model.geometry
+    g = model.base_model.geometry
     dne = xy @ g.m.T          # (north, east)
     return np.column_stack([dne[:, 1], dne[:, 0]])      # plot east to the right, north up
 
@@ -34,15 +34,15 @@ def _plan(model, xyz) -> np.ndarray:
 def network_overview(model, result, title: str, flagged=(), eliminated=()) -> Figure:
     """The plot of one run (module doc). ``flagged``: (kind, group, point, components)
     of this run's suspects; ``eliminated``: Elimination records to mark."""
-    xyz = model.coordinates(result.x)
+    xyz = model.base_model.coordinates(result.x)
     plan = _plan(model, xyz)
     obs = model.observations
     st = observation_statistics(result)
     crit = normal_critical(BMethod().alpha0)
     ext = float(max(np.ptp(plan[:, 0]), np.ptp(plan[:, 1]), 1.0))
-    ifr = np.array([model.point_index.get(p, -1) if p is not None else -1 for p in model.obs_from])
-    ito = np.array([model.point_index.get(p, -1) if p is not None else -1 for p in model.obs_to])
-    iri = np.array([model.point_index.get(p, -1) if p is not None else -1 for p in model.obs_right])
+    ifr = np.array([model.base_model.point_index.get(p, -1) if p is not None else -1 for p in model.base_model.obs_from])
+    ito = np.array([model.base_model.point_index.get(p, -1) if p is not None else -1 for p in model.base_model.obs_to])
+    iri = np.array([model.base_model.point_index.get(p, -1) if p is not None else -1 for p in model.base_model.obs_right])
     ito = np.where(ito >= 0, ito, iri)
     flagged_keys = {(str(k), str(g), str(p)) for k, g, p, _ in flagged}
     elim_keys = {(str(e.kind), str(e.group), str(e.listed_point)) for e in eliminated}
@@ -79,7 +79,7 @@ def network_overview(model, result, title: str, flagged=(), eliminated=()) -> Fi
                 continue
             j = i + 1
             vy = result.v[j] if j < len(obs) and obs.test_unit[j] == obs.test_unit[i] else 0.0
-            dne = model.geometry.m @ np.array([v, vy])
+            dne = model.base_model.geometry.m @ np.array([v, vy])
             base.append(b if kind == Kind.VECTOR else a)
             vec.append(np.array([dne[1], dne[0]]))
         else:
@@ -98,12 +98,12 @@ def network_overview(model, result, title: str, flagged=(), eliminated=()) -> Fi
     if len(base):
         ax.quiver(base[:, 0], base[:, 1], drawn[:, 0], drawn[:, 1], angles="xy", scale_units="xy", scale=1,
                   color=colour, width=0.003, zorder=3)
-    fixed = np.array([bool(model.network.points[p].fix) for p in model.point_ids])
+    fixed = np.array([bool(model.base_model.network.points[p].fix) for p in model.base_model.point_ids])
     ax.plot(plan[~fixed, 0], plan[~fixed, 1], "o", color="black", ms=3, zorder=4, label="adjusted point")
     if fixed.any():
         ax.plot(plan[fixed, 0], plan[fixed, 1], "^", mfc="black", mec="black", ms=7, zorder=4, label="fixed point")
-    if len(model.point_ids) <= 60:
-        for k, pid in enumerate(model.point_ids):
+    if len(model.base_model.point_ids) <= 60:
+        for k, pid in enumerate(model.base_model.point_ids):
             ax.annotate(pid, plan[k], xytext=(3, 3), textcoords="offset points", fontsize=7, zorder=5)
     # scale bar of the residuals
     bar = _nice(0.15 * ext / factor) if factor > 0 else 0.0
@@ -115,6 +115,6 @@ def network_overview(model, result, title: str, flagged=(), eliminated=()) -> Fi
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=10)
     ax.legend(loc="upper right", fontsize=7)
-    ax.set_xlabel("east [m]" if model.network.axes_xy else "")
+    ax.set_xlabel("east [m]" if model.base_model.network.axes_xy else "")
     ax.set_ylabel("north [m]")
     return fig

@@ -132,11 +132,11 @@ def _rms(values) -> tuple[float, int]:
 
 def patm_statistics(model, result) -> PatmStatistics:
     """The STATISTICS block (Abb. 4) of one run of the planar block."""
-    case = model.case
+    case = model.base_model.case
     obs = result.observations
     active = result.active
     mp = (obs.kind == PlanarKind.MODEL_POINT) & active
-    control_points = set(model.control)
+    control_points = set(model.base_model.control)
     in_control = np.array([p in control_points for p in obs.point], bool)
     ctl = obs.kind == PlanarKind.CONTROL
     rms = {}
@@ -164,34 +164,34 @@ def _code(model, m, single: bool) -> str:
         return "SP 1"
     if m.code:
         return m.code
-    n = len(model.models_of_point.get(m.observes, [m.model]))
-    return f"{'HO' if m.observes in model.control else 'TP'} {n}"
+    n = len(model.base_model.models_of_point.get(m.observes, [m.model]))
+    return f"{'HO' if m.observes in model.base_model.control else 'TP'} {n}"
 
 
 def listing_rows(model, result, check_values=None) -> list:
     """Model rows (models in file order, points by number) then control rows."""
-    case = model.case
+    case = model.base_model.case
     obs = result.observations
     if check_values is None:
         check_values = patm_statistics(model, result).check_values
     cx, cy = check_values
-    xy = model.transformed(result.x)
-    by_model = {mid: [] for mid in model.model_ids}
+    xy = model.base_model.transformed(result.x)
+    by_model = {mid: [] for mid in model.base_model.model_ids}
     for k, m in enumerate(case.measurements):
         by_model[m.model].append(k)
     # a tie left with one measurement after its partner was detached is a single point
     # now, as PAT-M lists it (its residuals are zero, r = 0)
     attached = {}
     for k, m in enumerate(case.measurements):
-        if model.observation_of_measurement[k][0] >= 0 and not m.original_point:
+        if model.base_model.observation_of_measurement[k][0] >= 0 and not m.original_point:
             attached[m.point] = attached.get(m.point, 0) + 1
     rows = []
-    for mid in model.model_ids:
+    for mid in model.base_model.model_ids:
         for k in sorted(by_model[mid], key=lambda k: point_sort_key(case.measurements[k].point)):
             m = case.measurements[k]
-            ix, iy = model.observation_of_measurement[k]
+            ix, iy = model.base_model.observation_of_measurement[k]
             single = ix < 0 or bool(m.original_point) or (attached.get(m.point, 0) == 1
-                                                          and m.point not in model.control)
+                                                          and m.point not in model.base_model.control)
             X, Y = float(xy[k, 0]), float(xy[k, 1])
             if single:
                 rows.append(ListingRow("model", mid, m.point, X, Y, _code(model, m, True), None, None, "..", k))
@@ -210,10 +210,10 @@ def listing_rows(model, result, check_values=None) -> list:
     for m in case.measurements:
         if m.code.startswith("HO"):
             codes.setdefault(m.observes, m.code)
-    for p in sorted(model.observation_of_control, key=point_sort_key):
-        c = model.control[p]
-        ix, iy = model.observation_of_control[p]
-        code = codes.get(p) or f"HO {len(model.models_of_point.get(p, []))}"
+    for p in sorted(model.base_model.observation_of_control, key=point_sort_key):
+        c = model.base_model.control[p]
+        ix, iy = model.base_model.observation_of_control[p]
+        code = codes.get(p) or f"HO {len(model.base_model.models_of_point.get(p, []))}"
         act_x, act_y = bool(result.active[ix]), bool(result.active[iy])
         group = "1" if act_x and act_y else "2" if not (act_x or act_y) else ("2y" if act_x else "2x")
         rows.append(ListingRow("control", "", p, float(c.X), float(c.Y), code,

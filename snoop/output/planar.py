@@ -12,21 +12,21 @@ def points_json(model, result) -> dict:
     """Adjusted coordinates and their a posteriori sigmas (metres)."""
     sig = result.parameter_sigmas()
     out = {}
-    for p, (X, Y) in model.point_coordinates(result.x).items():
-        j = model.u_models + 2 * model.point_index[p]
+    for p, (X, Y) in model.base_model.point_coordinates(result.x).items():
+        j = model.base_model.u_models + 2 * model.base_model.point_index[p]
         out[p] = {"X": X, "Y": Y, "sX": sig[j], "sY": sig[j + 1]}
     return out
 
 
 class PlanarPresenter(Presenter):
     def model_json(self, model, result) -> dict:
-        parts = model.model_parts()
+        parts = model.base_model.model_parts()
         return {"points": points_json(model, result),
-                "models": {m: {**model.transformation(result.x, m), "part": int(parts[k]) + 1}
-                           for k, m in enumerate(model.model_ids)},
-                "single_points": [{"model": model.case.measurements[k].model,
-                                   "point": model.case.measurements[k].point}
-                                  for k in model.single_points]}
+                "models": {m: {**model.base_model.transformation(result.x, m), "part": int(parts[k]) + 1}
+                           for k, m in enumerate(model.base_model.model_ids)},
+                "single_points": [{"model": model.base_model.case.measurements[k].model,
+                                   "point": model.base_model.case.measurements[k].point}
+                                  for k in model.base_model.single_points]}
 
     def listing(self, model, result) -> str:
         return patm_listing(model, result)

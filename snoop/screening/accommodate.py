@@ -108,7 +108,7 @@ def cleaned_case(engine, eliminations: list, warnings: list):
     """The final case with the accommodated systematic errors taken out of its data
     (the model's ``corrected_case``): what ``--clean-out`` writes."""
     case = engine.case
-    accepted = {h.key: h for h in getattr(engine.model, "accepted", [])}
+    accepted = {h.key: h for h in engine.model.accepted}
     for e in eliminations:
         if e.reinstated or e.kind != HypothesisKind.HYPOTHESIS or e.edit is not None:
             continue                 # an edit (a freed control point) is in the case already

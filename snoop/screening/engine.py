@@ -19,6 +19,7 @@ import numpy as np
 
 from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
 from snoop.errors import AdjustmentError, DatumDefect
+from snoop.models.augmented import with_hypotheses
 from snoop.problem import Elimination
 from snoop.screening.settings import FINAL_STEP
 
@@ -80,9 +81,8 @@ class ExactEngine(Engine):
         model = self.build_model(case)
         keys = self.accepted if accepted is None else accepted
         if keys:
-            from snoop.screening.hypotheses import AugmentedModel
             available = {h.key: h for h in model.hypotheses(model.parameters.initial)}
-            model = AugmentedModel(model, [available[k] for k in keys if k in available])
+            model = with_hypotheses(model, [available[k] for k in keys if k in available])
         return model, adjust(model, case.sigma0, self.options)
 
     def accommodate(self, hypothesis) -> None:

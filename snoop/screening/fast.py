@@ -50,6 +50,7 @@ import scipy.sparse as sp
 
 from snoop.adjust import AdjustmentResult, AdjustOptions, adjust, residual_statistics
 from snoop.errors import AdjustmentError, DatumDefect
+from snoop.models.augmented import with_hypotheses
 from snoop.problem import Elimination, IndexGroups
 from snoop.screening.settings import FINAL_STEP
 from snoop.weights import Weights
@@ -539,11 +540,10 @@ class FastEngine:
         """Build the model again from ``case``, warm-started from the current solution
         (unknowns matched by their labels)."""
         model = self.build_model(case)
-        from snoop.screening.hypotheses import AugmentedModel
-        if isinstance(self.model, AugmentedModel):        # accommodated hypotheses stay
+        if self.model.accepted:                           # accommodated hypotheses stay
             keys = [h.key for h in self.model.accepted]
             available = {h.key: h for h in model.hypotheses(model.parameters.initial)}
-            model = AugmentedModel(model, [available[k] for k in keys if k in available])
+            model = with_hypotheses(model, [available[k] for k in keys if k in available])
         labels = {self.model.parameters.label(j): j for j in range(len(self.model.parameters))}
         x0 = np.asarray(model.parameters.initial, float).copy()
         for j in range(len(model.parameters)):
@@ -562,12 +562,9 @@ class FastEngine:
     def accommodate(self, hypothesis) -> None:
         """Add the parameters of ``hypothesis`` to the model (a structure change: the
         model is wrapped anew and refactorised, warm; AdjustmentError: nothing changes)."""
-        from snoop.screening.hypotheses import AugmentedModel
-        base = self.model.base if isinstance(self.model, AugmentedModel) else self.model
-        accepted = (self.model.accepted if isinstance(self.model, AugmentedModel) else []) + [hypothesis]
         old = (self.model, self.ordering, self.x)
         x0 = np.concatenate([self.x, np.zeros(hypothesis.dimension)])
-        self.model, self.ordering = AugmentedModel(base, accepted), None
+        self.model, self.ordering = with_hypotheses(self.model, list(self.model.accepted) + [hypothesis]), None
         try:
             self._refactor(x0)
         except AdjustmentError:
@@ -578,7 +575,6 @@ class FastEngine:
     def release(self, hypothesis) -> None:
         """Take the parameters of an accommodated ``hypothesis`` out of the model again
         (a structure change: refactorised, warm from the current solution)."""
-        from snoop.screening.hypotheses import AugmentedModel
         model = self.model
         keep, x0, k = [], [self.x[:model.u_base]], model.u_base
         for h in model.accepted:
@@ -587,7 +583,7 @@ class FastEngine:
                 keep.append(h)
                 x0.append(self.x[k:k + b])
             k += b
-        self.model = AugmentedModel(model.base, keep) if keep else model.base
+        self.model = with_hypotheses(model, keep)
         self.ordering = None
         self._refactor(np.concatenate(x0))
 

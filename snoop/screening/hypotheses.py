@@ -24,9 +24,9 @@ proxy are tested exactly.
 Blocks without systematic errors cost almost nothing extra and their results do not
 change (a single blunder's own test beats every group containing it).
 
-Accepting a hypothesis *accommodates* it: :class:`AugmentedModel` adds its b
-parameters to the functional model (their columns are C), instead of removing
-observation after observation.
+Accepting a hypothesis *accommodates* it (:mod:`snoop.screening.accommodate`):
+:class:`snoop.models.augmented.AugmentedModel` adds its b parameters to the functional
+model (their columns are C), instead of removing observation after observation.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from snoop.problem import FunctionalModel, Hypothesis, ParameterTable
+from snoop.problem import Hypothesis
 from snoop.screening.settings import ScreenSettings
 from snoop.statistics import (COND_LIMIT, CriticalValues, Statistic, TauVariant, snooping_critical,
                               snooping_statistic, snooping_test)
@@ -383,99 +383,6 @@ def break_ties(tested: list) -> list:
     return [best] + [t for t in tested if t is not best]
 
 
-# -- accommodating hypotheses ----------------------------------------------------------
-class AugmentedModel(FunctionalModel):
-    """A functional model with the parameters of accepted hypotheses added: f(x) + C nabla.
-
-    The columns C are fixed when the hypothesis is accepted (exact for shifts and
-    deformations; for a freed control point the derivatives at the solution of the
-    time). Everything else is the base model's (attributes are delegated), so the
-    presenters and the in-place edits work on it as on the base model; per-parameter
-    arrays of the base (``param_kind``, ``convergence_tolerance``) are extended."""
-
-    def __init__(self, base: FunctionalModel, hypotheses: list):
-        self.__dict__["base"] = base
-        self.__dict__["accepted"] = list(hypotheses)
-        cols = [h.matrix() for h in hypotheses]
-        self.__dict__["_extra"] = sp.hstack(cols).tocsr() if cols else sp.csr_matrix((len(base.observations), 0))
-        par = base.parameters
-        blocks = [f"hypothesis {h.label}" for h in hypotheses for _ in h.names]
-        names = [n for h in hypotheses for n in h.names]
-        self.__dict__["parameters"] = ParameterTable(
-            block=np.concatenate([par.block, np.array(blocks, dtype=object)]),
-            name=np.concatenate([par.name, np.array(names, dtype=object)]),
-            initial=np.concatenate([np.asarray(par.initial, float), np.zeros(len(names))]),
-            point_blocks=par.point_blocks)
-        self.__dict__["u_base"] = len(par)
-
-    # attributes of the base model (its tables, its bookkeeping) ---------------------
-    def __getattr__(self, name):
-        return getattr(self.__dict__["base"], name)
-
-    def __setattr__(self, name, value):
-        if name in ("base", "accepted", "_extra", "parameters", "u_base"):
-            self.__dict__[name] = value
-        else:
-            setattr(self.__dict__["base"], name, value)
-
-    @property
-    def convergence_tolerance(self):
-        tol = self.base.convergence_tolerance
-        if tol is None:
-            return None
-        return np.concatenate([tol, np.full(self._extra.shape[1], np.inf)])
-
-    @property
-    def param_kind(self):
-        return np.concatenate([np.asarray(self.base.param_kind, dtype=object),
-                               np.array(["hypothesis"] * self._extra.shape[1], dtype=object)])
-
-    def evaluate(self, x):
-        u0 = self.u_base
-        f, jac = self.base.evaluate(x[:u0])
-        return f + self._extra @ x[u0:], sp.hstack([sp.csr_matrix(jac), self._extra]).tocsr()
-
-    def update(self, x, dx):
-        u0 = self.u_base
-        return np.concatenate([self.base.update(x[:u0], dx[:u0]), x[u0:] + dx[u0:]])
-
-    def hypotheses(self, x):
-        accepted = {h.key for h in self.accepted}
-        return [h for h in self.base.hypotheses(x[:self.u_base]) if h.key not in accepted]
-
-    def snapshot(self):
-        return AugmentedModel(self.base.snapshot(), self.accepted)
-
-    def hypothesis_estimates(self, result) -> list:
-        """[(hypothesis, estimate, sigma)] of the accepted hypotheses in ``result``."""
-        sig = result.parameter_sigmas()
-        out, k = [], self.u_base
-        for h in self.accepted:
-            b = h.dimension
-            out.append((h, result.x[k:k + b].copy(), sig[k:k + b].copy()))
-            k += b
-        return out
-
-
-def _delegate(name):
-    if callable(getattr(FunctionalModel, name, None)):
-        def method(self, *args, **kwargs):
-            return getattr(self.base, name)(*args, **kwargs)
-        method.__name__ = name
-        return method
-    return property(lambda self: getattr(self.base, name))
-
-
-# every other part of the contract (its attributes, its methods with defaults) is the
-# base model's: a subclass attribute of the contract would otherwise hide the base's own
-for _name in vars(FunctionalModel):
-    if not _name.startswith("__") and _name not in vars(AugmentedModel) and _name != "parameters":
-        setattr(AugmentedModel, _name, _delegate(_name))
-for _name in FunctionalModel.__annotations__:
-    if _name not in vars(AugmentedModel) and _name != "parameters":
-        setattr(AugmentedModel, _name, _delegate(_name))
-
-
 # -- the clean solution -----------------------------------------------------------------
 def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> dict:
     """The accommodated hypotheses tested again in the clean solution: their estimate
@@ -485,7 +392,7 @@ def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> 
     number of unit tests of the run (the family-wise cap). Returns {key: UnitResult}
     (kind ``hypothesis``; ``nabla`` and ``mdb`` are vectors there: see ``estimate``)."""
     from snoop.screening.testing import UnitResult
-    if not isinstance(model, AugmentedModel) or not model.accepted:
+    if not model.accepted:
         return {}
     levels = CriticalValues(settings.bmethod(), settings.familywise, tests + len(model.accepted))
     out, k = {}, model.u_base
