@@ -187,7 +187,7 @@ class AdjustmentResult:
         support = np.unique(np.concatenate([w.clusters[w.cluster_of[i]].active_indices if w.cluster_of[i] >= 0
                                             else np.array([i]) for i in idx]))
         k = len(support)
-        p_sk = _dense_weights(w, support)
+        p_sk = dense_weights(w, support)
         h = self.normal_equations.hat_pairs(np.repeat(support, k), np.tile(support, k)).reshape(k, k)
         g = p_sk - p_sk @ h @ p_sk
         pos = np.searchsorted(support, idx)
@@ -248,7 +248,7 @@ class AdjustmentResult:
         return "\n".join(lines)
 
 
-def _dense_weights(weighting: Weights, rows: np.ndarray) -> np.ndarray:
+def dense_weights(weighting: Weights, rows: np.ndarray) -> np.ndarray:
     """P[rows, rows] as a dense matrix (rows sorted)."""
     k = len(rows)
     out = np.diag(weighting.diagonal[rows]).astype(float)

@@ -332,8 +332,8 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
     settings = ScreenSettings()
     engine = FastEngine(case, build_model, None)
     if hat_chunk:                # the hat update 3 rows at a time (edits of 8 rows): pairs straddle chunks
-        import snoop.screening.fast as fast
-        monkeypatch.setattr(fast, "HAT_CHUNK", 8 * hat_chunk)
+        import snoop.screening.lowrank as lowrank
+        monkeypatch.setattr(lowrank, "HAT_CHUNK", 8 * hat_chunk)
     tests = test_all(engine.model, engine.result, settings)
     cands, points = [], set()
     for c in ranked(tests.active_significant()):          # one ray per point: no point loses its rays
@@ -344,20 +344,20 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
     elims = [prepare_elimination(engine.model, engine.result, tests, c, 1, settings)[0] for c in cands[:8]]
     for part in (elims[:4], elims[4:]):
         assert engine.eliminate_together(part) is not None
-    assert engine.rows.size >= 16 and len(engine.y_blocks) == 2 and engine.refactorisations == 1
+    assert engine.lowrank.rows.size >= 16 and len(engine.lowrank.y_blocks) == 2 and engine.refactorisations == 1
     a0 = engine.jac.toarray()
     p = engine._weights().diagonal
     q = np.linalg.inv(a0.T @ (p[:, None] * a0))
     rng = np.random.default_rng(7)
     b = rng.standard_normal((a0.shape[1], 3))
-    np.testing.assert_allclose(engine._solve(b), q @ b, rtol=0, atol=1e-8 * np.abs(q @ b).max())
+    np.testing.assert_allclose(engine.lowrank.solve(b), q @ b, rtol=0, atol=1e-8 * np.abs(q @ b).max())
     h = np.einsum("ij,jk,ik->i", a0, q, a0)
     nominal = engine.result.nominal_weights
-    np.testing.assert_allclose(nominal * engine.h, nominal * h, rtol=0, atol=1e-9)    # 1 - r_i
-    pi, pj = engine.pair_i, engine.pair_j
+    np.testing.assert_allclose(nominal * engine.lowrank.h, nominal * h, rtol=0, atol=1e-9)    # 1 - r_i
+    pi, pj = engine.lowrank.pairs.i, engine.lowrank.pairs.j
     assert len(pi) > 100
     h_pairs = np.einsum("ij,jk,ik->i", a0[pi], q, a0[pj])
-    np.testing.assert_allclose(np.sqrt(nominal[pi] * nominal[pj]) * engine._pairs(pi, pj),
+    np.testing.assert_allclose(np.sqrt(nominal[pi] * nominal[pj]) * engine.lowrank.hat_pairs(pi, pj),
                                np.sqrt(nominal[pi] * nominal[pj]) * h_pairs, rtol=0, atol=1e-9)
     # the correlations of the next run's tests
     result = engine.result
@@ -423,9 +423,9 @@ def test_the_kept_columns_are_bounded_by_the_factor(tmp_path, monkeypatch):
     u_r = len(engine.base.normal_equations.r)
     monkeypatch.setattr(FastEngine, "_factor_entries", lambda self: 8 * u_r)     # room for one edit of 8 rows
     assert engine.eliminate_together(elims[:4]) is not None
-    assert engine.refactorisations == 1 and engine._kept_entries() == 8 * u_r
+    assert engine.refactorisations == 1 and engine.lowrank.kept_entries() == 8 * u_r
     assert engine.eliminate_together(elims[4:]) is not None
-    assert engine.refactorisations == 2 and engine.rows.size == 0 and not engine.y_blocks
+    assert engine.refactorisations == 2 and engine.lowrank.rows.size == 0 and not engine.lowrank.y_blocks
     exact = ExactEngine(case, build_model, None)
     assert exact.eliminate_together(elims) is not None
     scale = np.abs(exact.result.x).max()
