@@ -24,30 +24,17 @@ def eliminate_in_run(state, rec, tests: RunTests, candidates: list, settings: Sc
     units, ranked; at most ``limit`` of them): several separated units together (the
     schneider strategy, or a bulk run of the iterative one: :func:`is_bulk_run`,
     :func:`select_uncorrelated`), else the most significant unit the model lets go.
-    Refusals and the units left waiting go to ``rec``; returns the eliminations made."""
+    Refusals and the units left waiting go to ``rec``; returns the eliminations made.
+
+    The eliminations are prepared (their ambiguities, from the run's correlations)
+    before any is made, and the run's adjustment is let go of then: an edit that
+    changes the structure builds the next factorisation, and two are never kept."""
     engine = state.engine
-    rho_cache = RunCorrelations(engine.result, tests)      # this run's correlations, computed once
     bulk = strategy != Strategy.SCHNEIDER and is_bulk_run(tests, candidates, settings, state.bulk)
     state.bulk |= bulk
-    several = strategy == Strategy.SCHNEIDER or bulk
     made, chosen = [], []
-    result_of_run = engine.result
-    if several:
-        rule = settings if strategy == Strategy.SCHNEIDER else \
-            replace(settings, correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
-        chosen, waiting = select_uncorrelated(
-            candidates, rule, tests.alpha, rho_cache,
-            SCHNEIDER_CANDIDATES if strategy == Strategy.SCHNEIDER else BULK_CANDIDATES)
-        rec.waiting = [c.label() for c in waiting]
-        prepared, labels = [], {}
-        for cand in chosen:
-            elim, refusal = prepare_elimination(engine.model, result_of_run, tests, cand, rec.run, settings,
-                                                cache=rho_cache)
-            if elim is None:
-                rec.refused.append((cand.label(), refusal))
-                continue
-            labels[id(elim)] = cand.label()
-            prepared.append(elim)
+    if strategy == Strategy.SCHNEIDER or bulk:
+        chosen, prepared, labels = _prepare_several(engine, rec, tests, candidates, settings, strategy)
         for elim, m, refusal in make_eliminations(engine, prepared, limit):
             if m is None:
                 rec.refused.append((labels[id(elim)], refusal))
@@ -61,7 +48,9 @@ def eliminate_in_run(state, rec, tests: RunTests, candidates: list, settings: Sc
         for cand in candidates:
             if cand.unit in tried:
                 continue
-            elim, refusal = try_eliminate(engine, result_of_run, tests, cand, rec.run, settings, cache=rho_cache)
+            elim, refusal = prepare_elimination(engine.model, engine.result, tests, cand, rec.run, settings)
+            if elim is not None:
+                elim, refusal = make_elimination(engine, elim)
             if elim is None:
                 rec.refused.append((cand.label(), refusal))
                 continue
@@ -69,6 +58,29 @@ def eliminate_in_run(state, rec, tests: RunTests, candidates: list, settings: Sc
             state.notify(Eliminated(rec.run, elim.label, str(elim.action)))
             break
     return made
+
+
+def _prepare_several(engine, rec, tests: RunTests, candidates: list, settings: ScreenSettings,
+                     strategy: Strategy) -> tuple[list, list, dict]:
+    """The units a run eliminates together (Schneider's rule; the bulk rule with its
+    limits), prepared: (chosen units, eliminations, {id(elimination): unit label}); the
+    ones that wait and the refused go to ``rec``."""
+    result = engine.result
+    correlations = RunCorrelations(result, tests)          # this run's correlations, computed once
+    rule = settings if strategy == Strategy.SCHNEIDER else \
+        replace(settings, correlation_limit=BULK_CORRELATION, run_fraction=BULK_FRACTION)
+    chosen, waiting = select_uncorrelated(candidates, rule, tests.alpha, correlations,
+                                          SCHNEIDER_CANDIDATES if strategy == Strategy.SCHNEIDER else BULK_CANDIDATES)
+    rec.waiting = [c.label() for c in waiting]
+    prepared, labels = [], {}
+    for cand in chosen:
+        elim, refusal = prepare_elimination(engine.model, result, tests, cand, rec.run, settings, cache=correlations)
+        if elim is None:
+            rec.refused.append((cand.label(), refusal))
+            continue
+        labels[id(elim)] = cand.label()
+        prepared.append(elim)
+    return chosen, prepared, labels
 
 
 def is_bulk_run(tests: RunTests, candidates: list, settings: ScreenSettings, after_bulk: bool = False) -> bool:

@@ -236,8 +236,14 @@ class FastEngine:
 
     def _rebuild(self, case) -> None:
         """Build the model again from ``case``, warm-started from the current solution
-        (unknowns matched by their labels)."""
-        model = self.build_model(case)
+        (unknowns matched by their labels). The old factorisation goes first: two
+        models and one factorisation at a time, never two factorisations."""
+        self.base = self._result = self.lowrank = self.jac = None
+        try:
+            model = self.build_model(case)
+        except Exception:
+            self._refactor(self.x)       # as before the edit
+            raise
         if self.model.accepted:                           # accommodated hypotheses stay
             keys = [h.key for h in self.model.accepted]
             available = {h.key: h for h in model.hypotheses(model.parameters.initial)}

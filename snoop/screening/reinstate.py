@@ -162,7 +162,11 @@ def judge_untestable(state, settings: ScreenSettings, untestable: list) -> list:
     if not tried:
         return []
     tests = test_all(engine.model, engine.result, settings)
-    units = {id(e): find_unit(tests.rows(tests.active), e) for e in tried}
+    obs, first = tests.observations, tests.first
+    units = {}
+    for e in tried:               # the units of the same point (a few), not a record of every unit
+        near = np.flatnonzero(tests.active & (obs.point[first] == e.listed_point))
+        units[id(e)] = find_unit([tests.row(int(k)) for k in near], e)
     candidates = ranked(tests.active_significant())
     chosen = []
     if candidates:
