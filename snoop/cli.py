@@ -20,28 +20,26 @@ several cases, the worst code.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 from contextlib import nullcontext
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 
 from snoop import registry
-from snoop.batch import BatchRequest, discover, run_batch
+from snoop.batch import discover
 from snoop.errors import InputError, SnoopError, UsageError, one_line
 from snoop.io.case import DEFAULT_CASE
-from snoop.io.manual import find_manual_log, read_manual_log
-from snoop.output.compare import compare, print_comparison
-from snoop.output.history import print_screening
-from snoop.output.json import adjust_document, screening_document, write_json
-from snoop.output.progress import RunLine
-from snoop.output.text import adjustment_tables
-from snoop.output.variance import variance_table
-from snoop.screening import ScreenSettings, Strategy, Unit
-from snoop.screening.settings import BULK_CORRELATION
-from snoop.statistics import POORLY_CONTROLLED, BMethod, Statistic
-from snoop.variance import estimate_variance_components
+
+if TYPE_CHECKING:
+    from snoop.screening import ScreenSettings
+
+# Start-up: the modules a verb needs are imported where it needs them (the numerical
+# ones by the verbs' options, the outputs by the verbs and options that write them), so
+# that ``snoop --help`` imports neither numpy nor scipy (benchmarks/startup.py).
 
 EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT, EXIT_INTERNAL = 0, 1, 2, 3, 4
 SCREENING_VERBS = ("screen", "report", "compare")
@@ -53,10 +51,56 @@ REPORT_WORST = 30          # observations per run in a report's modern listing
 
 
 class _Parser(argparse.ArgumentParser):
+    """A parser whose options may be added when it is first used (:func:`_when_used`)."""
+
+    def __init__(self, *args, **kwargs):
+        self._pending, self._adding = [], False
+        super().__init__(*args, **kwargs)
+
+    def add_argument(self, *args, **kwargs):
+        if self._pending and not self._adding:      # after deferred options: in their order
+            self._pending.append(functools.partial(argparse.ArgumentParser.add_argument, self, *args, **kwargs))
+            return None
+        return super().add_argument(*args, **kwargs)
+
+    def _add_pending(self):
+        self._adding = True
+        try:
+            while self._pending:
+                self._pending.pop(0)()
+        finally:
+            self._adding = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._add_pending()
+        return super().parse_known_args(args, namespace)
+
+    def format_usage(self):
+        self._add_pending()
+        return super().format_usage()
+
+    def format_help(self):
+        self._add_pending()
+        return super().format_help()
+
     def error(self, message):
         self.print_usage(sys.stderr)
         print(f"snoop: error: {message}", file=sys.stderr)
         raise SystemExit(EXIT_INPUT)
+
+
+def _when_used(add_options):
+    """``add_options(p)`` runs when the verb's parser p is first used (parsed, its usage or
+    help printed), not when the command line's parser is built: the defaults and choices
+    of these options come from snoop.screening and snoop.statistics (numpy, scipy), which
+    ``snoop --help`` does not need."""
+    @functools.wraps(add_options)
+    def add_later(p):
+        if isinstance(p, _Parser) and not p._adding:
+            p._pending.append(functools.partial(add_options, p))
+        else:
+            add_options(p)
+    return add_later
 
 
 def _probability(text):
@@ -127,7 +171,9 @@ def _add_reading_options(p):
                         "(1, 2, ...) and {point}; default PAT-M's '{k}{point:0>6}': 221 -> 1000221")
 
 
+@_when_used
 def _add_test_options(p):
+    from snoop.screening import ScreenSettings
     d = ScreenSettings()
     p.add_argument("--alpha0", type=_probability, default=d.alpha0,
                    help=f"level of the one-dimensional test and of the B-method (default {d.alpha0:g})")
@@ -144,7 +190,11 @@ def _add_variance_option(p):
                         "solution")
 
 
+@_when_used
 def _add_screening_options(p):
+    from snoop.screening import ScreenSettings, Strategy, Unit
+    from snoop.screening.settings import BULK_CORRELATION
+    from snoop.statistics import POORLY_CONTROLLED, Statistic
     d = ScreenSettings()
     p.add_argument("paths", nargs="*", metavar="PATH",
                    help=f"cases (a case directory, a case.toml, a DGAP project .cfg/.prj or a gama-local .gkf; default: the "
@@ -194,6 +244,7 @@ def _add_screening_options(p):
     _add_test_options(p)
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1; "
                                                   "several cases: snoop.batch/1 with one result each)")
+    _add_output_options(p)
     p.add_argument("--clean-out", metavar="DIR", help="write the cleaned case(s) here in their own format "
                                                       "(several cases: one sub-directory each)")
     p.add_argument("--report", nargs="?", const=True, metavar="DIR",
@@ -206,6 +257,15 @@ def _add_screening_options(p):
                    help=f"observations per run in the report's modern listing, worst |w| first (default {REPORT_WORST})")
     p.add_argument("--quiet", action="store_true", help="only the verdict (one case) or the summary table")
     _add_batch_options(p)
+
+
+def _add_output_options(p):
+    p.add_argument("--json-format", choices=("auto", "indented", "compact"), default="auto",
+                   help="the layout of --json: indented (2 spaces), compact (one line), auto (the default): "
+                        "indented up to 10 000 observations, compact beyond")
+    p.add_argument("--table", metavar="FILE",
+                   help="one row per observation (the final solution): FILE.csv, or FILE.parquet (pyarrow, "
+                        "snoop-qa[table]); columns and units in docs/result-json.md")
 
 
 def _add_batch_options(p):
@@ -231,6 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", nargs="?", default=str(DEFAULT_CASE),
                    help=f"case directory, case.toml, DGAP .cfg/.prj or gama-local .gkf (default {DEFAULT_CASE})")
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1)")
+    _add_output_options(p)
     p.add_argument("--worst", type=_count, default=10, help="how many observations to list (default 10)")
     p.add_argument("--listing", action="store_true",
                    help="print the model's full listing (PAT-M 4 for planar blocks, DGAP for bundles)")
@@ -255,6 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def settings_from_args(args, keep_runs: bool = False) -> ScreenSettings:
     """The screening settings of ``screen``, ``report`` and ``compare`` (validated)."""
+    from snoop.screening import ScreenSettings
     return ScreenSettings(strategy=args.strategy, test=args.test, alpha0=args.alpha0, power=args.power,
                           familywise=args.familywise or None, unit=args.unit,
                           min_redundancy=args.min_redundancy, max_eliminations=args.max_eliminations,
@@ -275,6 +337,8 @@ def read_options_from_args(args) -> registry.ReadOptions:
 
 # -- adjust ---------------------------------------------------------------------------
 def cmd_adjust(args, console) -> int:
+    from snoop.output.text import adjustment_tables
+    from snoop.statistics import BMethod
     case = registry.read_case(args.path, read_options_from_args(args))
     model, result = registry.adjust_case(case)
     presenter = registry.presenter_for(case.model_type)
@@ -297,11 +361,18 @@ def cmd_adjust(args, console) -> int:
         console.print(item)
     variance = None
     if args.variance_components:
+        from snoop.output.variance import variance_table
+        from snoop.variance import estimate_variance_components
         variance = estimate_variance_components(model, case.sigma0, x0=result.x)
         console.print(variance_table(variance))
     if args.json:
+        from snoop.output.json import adjust_document, write_json
         settings = {"alpha0": args.alpha0, "power": args.power, "alpha_global": args.alpha_global}
-        write_json(adjust_document(case, model, result, settings, presenter, variance), args.json)
+        write_json(adjust_document(case, model, result, settings, presenter, variance), args.json,
+                   args.json_format)
+    if args.table:
+        from snoop.output.table import observation_table, write_table
+        write_table(observation_table(model, result, bmethod=BMethod(args.alpha0, args.power)), args.table)
     return EXIT_OK
 
 
@@ -316,6 +387,7 @@ def _cases(args, exclude) -> tuple[list, list]:
     for ref in refs:
         manual = Path(args.manual) if args.manual else None
         if manual is None and args.verb == "compare":
+            from snoop.io.manual import find_manual_log
             manual = find_manual_log(ref.path)
             if manual is None:
                 raise InputError(ref.path, None, "no manual log: give --manual FILE (or put manual.toml in the case "
@@ -345,6 +417,10 @@ def cmd_screening(args, console) -> int:
     refs, manuals = _cases(args, [d for d in (args.out, args.clean_out, report_dir) if d])
     if len(refs) == 1 and not (args.out or args.scheduler or args.case_timeout):
         return _screen_one(args, console, refs[0].path, manuals[0], settings, read_options, report_dir)
+    if args.table:
+        raise UsageError(f"--table writes the observations of one case: {len(refs)} cases were given"
+                         if len(refs) > 1 else "--table does not go with --out, --scheduler or --case-timeout")
+    from snoop.batch import BatchRequest, run_batch
     return run_batch(BatchRequest(
         refs, settings, read_options, text="comparison" if args.verb == "compare" else "history",
         summary=args.verb == "screen", jobs=args.jobs, case_timeout=args.case_timeout, scheduler=args.scheduler,
@@ -356,21 +432,33 @@ def cmd_screening(args, console) -> int:
 
 def _screen_one(args, console, path, manual, settings, read_options, report_dir) -> int:
     """One case in this process; errors are raised (one line from main)."""
-    log = read_manual_log(manual) if manual else None     # a bad log fails before screening
+    log = None
+    if manual:                                            # a bad log fails before screening
+        from snoop.io.manual import read_manual_log
+        log = read_manual_log(manual)
     case = registry.read_case(path, read_options)
-    live = RunLine(console, case.name) if console.is_terminal and not args.quiet else None
+    live = None
+    if console.is_terminal and not args.quiet:
+        from snoop.output.progress import RunLine
+        live = RunLine(console, case.name)
     with live or nullcontext():
         sr = registry.screen(case, settings, progress=live)
     presenter = registry.presenter_for(sr.model_type)
     if args.verb == "compare":
+        from snoop.output.compare import compare, print_comparison
         console.print(f"[bold]{sr.case_name}[/bold] against {manual}", highlight=False)
         print_comparison(compare(sr, log, presenter), console)
     elif not args.quiet:
+        from snoop.output.history import print_screening
         print_screening(sr, console)
     else:
         console.print(sr.verdict(), highlight=False, markup=False, soft_wrap=True)
     if args.json:
-        write_json(screening_document(sr, presenter), args.json)
+        from snoop.output.json import screening_document, write_json
+        write_json(screening_document(sr, presenter), args.json, args.json_format)
+    if args.table:
+        from snoop.output.table import observation_table, write_table
+        write_table(observation_table(sr.final_model, sr.final_result, sr, settings.bmethod()), args.table)
     if args.clean_out:
         out = registry.write_case(sr.cleaned_case, Path(args.clean_out))
         console.print(f"cleaned case written to {out}", highlight=False)

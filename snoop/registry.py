@@ -3,38 +3,29 @@ functional model adjusts them, how the outputs present them, and a small sample 
 for the contract tests. Adding a functional model means adding its own modules
 (data, io, model, presenter) and one :class:`ModelPlugin` here; nothing else changes.
 
+A plug-in names its reader, model, writer, presenter and sample by dotted names
+(``"snoop.io.planar:write_planar_case"``), imported when first used: the command line
+loads only the modules of the model it reads (``snoop --help`` none of them).
+
 The top-level entry points :func:`read_case`, :func:`adjust_case` and :func:`screen`
 (also as ``snoop.read_case``, ``snoop.adjust_case``, ``snoop.screen``) wire a case to
 its plug-in.
 """
 from __future__ import annotations
 
+import functools
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
-from snoop.data.linear import LinearCase
 from snoop.errors import InputError, UsageError
 from snoop.io.case import CaseFile, locate_case
-from snoop.io.closerange import read_closerange_bundle, write_bundle_case
-from snoop.io.dgap import read_dgap_case
-from snoop.io.network import read_gama_case, read_network_case, write_network_case
-from snoop.io.planar import read_planar_case, write_planar_case
-from snoop.models.bundle import BundleBlockModel
-from snoop.models.linear import LinearModel
-from snoop.models.network import NetworkModel
-from snoop.models.planar import PlanarBlockModel
-from snoop.output.bundle import BundlePresenter
-from snoop.output.network import NetworkPresenter
-from snoop.output.planar import PlanarPresenter
-from snoop.output.presenter import Presenter
-from snoop.screening import ScreeningResult, ScreenSettings
-from snoop.screening import screen as screen_loop
-from snoop.synthetic.aerial import bundle_sample
-from snoop.synthetic.linear import linear_sample
-from snoop.synthetic.network import network_sample
-from snoop.synthetic.planar import planar_sample
+
+if TYPE_CHECKING:                       # annotations only: imported where they are used
+    from snoop.adjust import AdjustmentResult, AdjustOptions
+    from snoop.output.presenter import Presenter
+    from snoop.screening import ScreeningResult, ScreenSettings
 
 
 @dataclass(frozen=True)
@@ -45,21 +36,45 @@ class ReadOptions:
     detach_format: str | None = None    # planar: new number of a detached tie, "{k}{point:0>6}"
 
 
+def resolve(name: str):
+    """The object a dotted name ``"package.module:attribute"`` (or ``:Class.attribute``)
+    names, its module imported."""
+    module, _, attribute = name.partition(":")
+    return functools.reduce(getattr, attribute.split("."), importlib.import_module(module))
+
+
+_LAZY = frozenset({"read", "build", "write", "presenter", "sample"})
+
+
 @dataclass(frozen=True)
 class ModelPlugin:
-    """Everything snoop knows about one model type."""
+    """Everything snoop knows about one model type.
+
+    ``read``, ``build``, ``write`` and ``sample`` are callables or the dotted names of
+    callables, ``presenter`` a Presenter or the dotted name of its class; a dotted name
+    is imported on first access (the presenter class instantiated) and the object kept."""
 
     model_type: str
     description: str
-    read: Callable | None               # (CaseFile, ReadOptions) -> case; None: Python API only
-    build: Callable                     # case -> FunctionalModel
-    write: Callable | None              # (case, directory) -> path of the written case
-    presenter: Presenter
-    sample: Callable                    # directory -> snoop.synthetic.Sample (contract tests)
+    read: Callable | str | None         # (CaseFile, ReadOptions) -> case; None: Python API only
+    build: Callable | str               # case -> FunctionalModel
+    write: Callable | str | None        # (case, directory) -> path of the written case
+    presenter: Presenter | str
+    sample: Callable | str              # directory -> snoop.synthetic.Sample (contract tests)
     project_suffixes: tuple = ()        # project files that are cases on their own
+
+    def __getattribute__(self, name):
+        value = object.__getattribute__(self, name)
+        if name in _LAZY and isinstance(value, str):
+            value = resolve(value)
+            if name == "presenter":
+                value = value()
+            object.__setattr__(self, name, value)       # resolved once
+        return value
 
 
 def _read_planar(cf: CaseFile, options: ReadOptions):
+    from snoop.io.planar import read_planar_case
     if cf.is_project_file:
         raise InputError(cf.path, None, "a planar block needs a case.toml")
     case = read_planar_case(cf.directory, cf.spec, cf.path, cf.text)
@@ -70,9 +85,11 @@ def _read_planar(cf: CaseFile, options: ReadOptions):
 
 
 def _read_bundle(cf: CaseFile, options: ReadOptions):
+    from snoop.io.dgap import read_dgap_case
     if cf.is_project_file:
         return read_dgap_case(cf.path, options.approximations)
     if isinstance(cf.spec.get("files"), dict) and "format" in cf.spec["files"]:    # PhotoModeler, DBAT
+        from snoop.io.closerange import read_closerange_bundle
         return read_closerange_bundle(cf.path, options.approximations)
     cfg = cf.spec.get("files", {}).get("cfg") if isinstance(cf.spec.get("files"), dict) else None
     if not cfg or not isinstance(cfg, str):
@@ -82,6 +99,7 @@ def _read_bundle(cf: CaseFile, options: ReadOptions):
 
 
 def _read_network(cf: CaseFile, options: ReadOptions):
+    from snoop.io.network import read_gama_case, read_network_case
     if cf.is_project_file:
         return read_gama_case(cf.path)
     return read_network_case(cf.directory, cf.spec, cf.path, cf.text)
@@ -98,14 +116,18 @@ def check_detach_format(fmt: str) -> None:
 
 
 PLUGINS = {p.model_type: p for p in (
-    ModelPlugin("planar-block", "planar independent-model block (PAT-M 4)", _read_planar, PlanarBlockModel,
-                write_planar_case, PlanarPresenter(), planar_sample),
-    ModelPlugin("bundle", "bundle block (DGAP / PAT-B)", _read_bundle, BundleBlockModel, write_bundle_case,
-                BundlePresenter(), bundle_sample, project_suffixes=(".cfg", ".prj")),
-    ModelPlugin("linear", "linear Gauss-Markov model l + v = A x (Python API)", None, LinearModel.from_case,
-                None, Presenter(), linear_sample),
+    ModelPlugin("planar-block", "planar independent-model block (PAT-M 4)", _read_planar,
+                "snoop.models.planar:PlanarBlockModel", "snoop.io.planar:write_planar_case",
+                "snoop.output.planar:PlanarPresenter", "snoop.synthetic.planar:planar_sample"),
+    ModelPlugin("bundle", "bundle block (DGAP / PAT-B)", _read_bundle, "snoop.models.bundle:BundleBlockModel",
+                "snoop.io.closerange:write_bundle_case", "snoop.output.bundle:BundlePresenter",
+                "snoop.synthetic.aerial:bundle_sample", project_suffixes=(".cfg", ".prj")),
+    ModelPlugin("linear", "linear Gauss-Markov model l + v = A x (Python API)", None,
+                "snoop.models.linear:LinearModel.from_case", None, "snoop.output.presenter:Presenter",
+                "snoop.synthetic.linear:linear_sample"),
     ModelPlugin("network", "geodetic network: levelling, 2-D/3-D terrestrial, GNSS (GNU Gama's gama-local XML)",
-                _read_network, NetworkModel, write_network_case, NetworkPresenter(), network_sample,
+                _read_network, "snoop.models.network:NetworkModel", "snoop.io.network:write_network_case",
+                "snoop.output.network:NetworkPresenter", "snoop.synthetic.network:network_sample",
                 project_suffixes=(".gkf",)),
 )}
 
@@ -115,6 +137,19 @@ def plugin(model_type: str) -> ModelPlugin:
         return PLUGINS[model_type]
     except KeyError:
         raise ValueError(f"no model type {model_type!r} (known: {', '.join(PLUGINS)})") from None
+
+
+# the modules the readers above import when they first read a case
+_READER_MODULES = ("snoop.io.planar", "snoop.io.dgap", "snoop.io.closerange", "snoop.io.network")
+
+
+def load_plugins() -> None:
+    """Import every plug-in's reader, model, writer and presenter now, not on first use:
+    for a worker's fork server, so that every worker starts with them imported."""
+    for name in _READER_MODULES:
+        importlib.import_module(name)
+    for p in PLUGINS.values():
+        p.build, p.write, p.presenter       # noqa: B018 (resolved on access)
 
 
 def readable_types() -> list:
@@ -150,6 +185,7 @@ def write_case(case, directory) -> Path:
 
 def adjust_case(case, options: AdjustOptions | None = None) -> tuple[object, AdjustmentResult]:
     """Build and adjust ``case``: (functional model, AdjustmentResult)."""
+    from snoop.adjust import adjust
     model = build_model(case)
     return model, adjust(model, case.sigma0, options)
 
@@ -158,9 +194,17 @@ def screen(case, settings: ScreenSettings | None = None, options: AdjustOptions 
            progress: Callable | None = None) -> ScreeningResult:
     """Screen ``case`` (a case record or a path) for gross errors; ``progress``: see
     :mod:`snoop.screening.progress`."""
+    from snoop.screening import screen as screen_loop
     if isinstance(case, (str, Path)):
         case = read_case(case)
     return screen_loop(case, settings, build_model=build_model, options=options, progress=progress)
+
+
+def __getattr__(name):
+    if name == "LinearCase":            # the linear model's case record, for the Python API
+        from snoop.data.linear import LinearCase
+        return LinearCase
+    raise AttributeError(f"module 'snoop.registry' has no attribute {name!r}")
 
 
 __all__ = ["ModelPlugin", "ReadOptions", "PLUGINS", "plugin", "read_case", "build_model", "presenter_for",

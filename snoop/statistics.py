@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from snoop.problem import IndexGroups
 
@@ -36,9 +36,13 @@ COND_LIMIT = 1e12         # a group's Qvv block with a larger condition number i
 
 
 # -- distributions ---------------------------------------------------------------
+# The quantiles through scipy.special, the functions scipy.stats' distributions call
+# (norm.ppf = ndtri, t.ppf = stdtrit, chi2.isf = chdtri, chi2.sf = chdtrc, F.isf =
+# fdtri at 1 - q, ncx2.ppf = chndtrix): the same numbers without importing
+# scipy.stats (half a second at start-up). tests/test_quantiles.py compares them.
 def normal_critical(alpha: float) -> float:
     """Two-sided critical value of N(0, 1): 3.29 for alpha = 0.001."""
-    return float(stats.norm.ppf(1.0 - alpha / 2.0))
+    return float(special.ndtri(1.0 - alpha / 2.0))
 
 
 def tau_critical(alpha: float, f: int) -> float:
@@ -46,7 +50,7 @@ def tau_critical(alpha: float, f: int) -> float:
     tau = sqrt(f) t / sqrt(f - 1 + t^2), t ~ Student t(f - 1)."""
     if f <= 1:
         return float(np.sqrt(max(f, 0)))
-    t = stats.t.ppf(1.0 - alpha / 2.0, f - 1)
+    t = special.stdtrit(f - 1, 1.0 - alpha / 2.0)
     return float(np.sqrt(f) * t / np.sqrt(f - 1 + t * t))
 
 
@@ -79,7 +83,7 @@ class BMethod:
     @property
     def delta0(self) -> float:
         """Non-centrality (lower bound) of the one-dimensional test: 4.13 for 0.1 %, 80 %."""
-        return float(stats.norm.ppf(1 - self.alpha0 / 2) + stats.norm.ppf(self.beta0))
+        return float(special.ndtri(1 - self.alpha0 / 2) + special.ndtri(self.beta0))
 
     @property
     def lambda0(self) -> float:
@@ -89,8 +93,10 @@ class BMethod:
         """Level of a b-dimensional chi2 test with the same lambda0 and power."""
         if b == 1:
             return self.alpha0
-        crit = stats.ncx2.ppf(1.0 - self.beta0, b, self.lambda0)
-        return float(stats.chi2.sf(crit, b))
+        q = 1.0 - self.beta0
+        # scipy.stats.ncx2.ppf: the central chi2 quantile when lambda0 is 0
+        crit = special.chndtrix(q, b, self.lambda0) if self.lambda0 != 0 else 2 * special.gammaincinv(b / 2, q)
+        return float(special.chdtrc(b, crit))
 
 
 class Statistic(StrEnum):
@@ -131,7 +137,7 @@ class CriticalValues:
         """sqrt(chi2(b)/b) quantile at level(b): the group test with the a priori sigma0."""
         key = ("w", b)
         if key not in self._cache:
-            self._cache[key] = math.sqrt(stats.chi2.isf(self.level(b), b) / b)
+            self._cache[key] = math.sqrt(special.chdtri(b, self.level(b)) / b)
         return self._cache[key]
 
     def critical_tau(self, dof: int) -> float:
@@ -145,7 +151,7 @@ class CriticalValues:
         """sqrt(F(b, dof)) quantile at level(b): the group test with an external sigma0."""
         key = ("F", b, dof)
         if key not in self._cache:
-            self._cache[key] = math.sqrt(stats.f.isf(self.level(b), b, dof))
+            self._cache[key] = math.sqrt(special.fdtri(b, dof, 1.0 - self.level(b)))
         return self._cache[key]
 
 
@@ -243,7 +249,7 @@ def _critical(fn, *keys) -> np.ndarray:
 def global_test(vtpv: float, sigma0_prior: float, f: int, alpha: float = 0.05) -> dict:
     """T = vtPv / sigma0^2 against the upper chi2(f) quantile."""
     stat = vtpv / sigma0_prior ** 2
-    crit = float(stats.chi2.isf(alpha, f)) if f > 0 else float("nan")
+    crit = float(special.chdtri(f, alpha)) if f > 0 else float("nan")
     return {"statistic": float(stat), "critical": crit, "alpha": alpha, "redundancy": int(f),
             "passed": bool(f > 0 and stat <= crit),
             "variance_factor": float(stat / f) if f > 0 else float("nan")}

@@ -41,6 +41,10 @@ from snoop.output.history import print_screening
 from snoop.output.json import screening_document, write_json
 from snoop.screening import ScreenSettings
 
+# the fork server of the local workers imports this module once (snoop.batch.runners):
+# with every model's modules, which the registry otherwise imports on first use
+registry.load_plugins()
+
 DONE, TIMEOUT, WORKER_DIED = "done", "timeout", "worker-died"
 EXIT_INTERNAL = 4
 HOOK_FILE, HOOK_VARIABLE, HOOK_EXIT = "snoop-test-hook", "SNOOP_TEST_HOOKS", 70

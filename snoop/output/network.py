@@ -20,7 +20,7 @@ f and std-residual differ from snoop's textbook r_i = (Qvv P)_ii and w_i = (P v)
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from snoop.data.network import GON, Kind, json_component
 from snoop.output.presenter import Presenter, RunView
@@ -45,8 +45,8 @@ def gama_critical(model, result) -> float:
     _, which = gama_m0(model, result)
     q = 1 - (1 - p) / 2
     if which == "apriori" or result.redundancy <= 0:
-        return float(stats.norm.ppf(q))
-    return float(stats.t.ppf(q, result.redundancy))
+        return float(special.ndtri(q))                  # scipy.stats.norm.ppf
+    return float(special.stdtrit(result.redundancy, q))  # scipy.stats.t.ppf
 
 
 def gama_numbers(model, result, st=None) -> dict:
