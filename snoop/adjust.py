@@ -103,6 +103,9 @@ class AdjustmentResult:
     # inactive rows v_i / qvv_i and 1 / qvv_i (the leave-one-out test of the discrepancy)
     test_vector: np.ndarray | None = field(default=None, repr=False)
     test_cofactor: np.ndarray | None = field(default=None, repr=False)
+    # diag(Qxx) once computed, with the normal equations it came from (a result copied
+    # with other normal equations computes its own)
+    _qxx_diagonal: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def correlated(self) -> bool:
@@ -215,7 +218,13 @@ class AdjustmentResult:
         return self.qxx_pairs(np.repeat(idx, b), np.tile(idx, b)).reshape(b, b)
 
     def qxx_diagonal(self) -> np.ndarray:
-        return self.normal_equations.qxx_diagonal()
+        """diag(Qxx), computed once per result (read-only: every output's parameter
+        sigmas read it)."""
+        if self._qxx_diagonal is None or self._qxx_diagonal[0] is not self.normal_equations:
+            d = np.asarray(self.normal_equations.qxx_diagonal(), float)
+            d.flags.writeable = False
+            self._qxx_diagonal = (self.normal_equations, d)
+        return self._qxx_diagonal[1]
 
     def parameter_sigmas(self) -> np.ndarray:
         """A posteriori standard deviations of the unknowns, sigma0_hat * sqrt(Qxx_ii)

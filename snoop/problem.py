@@ -357,6 +357,7 @@ class FunctionalModel:
     # squared); ObservationTable.sigma holds the square roots of their diagonals
     covariance_blocks: tuple = ()
     accepted: tuple = ()          # the hypotheses accommodated as parameters (models.augmented)
+    observation_unit: str = ""    # the unit of every observation's values where all kinds share one
 
     @property
     def base_model(self) -> "FunctionalModel":

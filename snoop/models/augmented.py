@@ -76,6 +76,10 @@ class AugmentedModel(FunctionalModel):
     def covariance_blocks(self):
         return self.base.covariance_blocks
 
+    @property
+    def observation_unit(self) -> str:
+        return self.base.observation_unit
+
     # -- per parameter: the base's, then the hypotheses' ----------------------------------
     @property
     def convergence_tolerance(self):

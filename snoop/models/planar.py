@@ -38,6 +38,7 @@ MIN_DEFORMATION_POINTS = 6     # a model's deformation is tested from this many 
 
 class PlanarBlockModel(FunctionalModel):
     linear = True
+    observation_unit = "m"        # model and control coordinates
 
     def __init__(self, case: PlanarCase):
         self.case = case

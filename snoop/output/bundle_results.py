@@ -21,6 +21,7 @@ def station_results(model, result) -> dict:
     state of each parameter."""
     sig = result.parameter_sigmas()
     eo = model.base_model.full_eo(result.x)
+    initial = model.base_model.full_eo(model.base_model.parameters.initial)      # once, not once per station
     out = {}
     for s in model.base_model.station_ids:
         st = model.base_model.stations[s]
@@ -28,7 +29,7 @@ def station_results(model, result) -> dict:
         sg = np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0)
         states = [model.base_model.lsp.state(v) for v in st.file_sigmas()]
         out[s] = {"values": eo[s], "sigmas": sg, "states": states, "names": model.base_model.eo_names[s],
-                  "initial": model.base_model.initial_eo(s), "R": rotation_matrix(st.eo_type, eo[s][3:]),
+                  "initial": initial[s], "R": rotation_matrix(st.eo_type, eo[s][3:]),
                   "type": st.eo_type}
     return out
 
@@ -47,10 +48,17 @@ def point_results(model, result) -> dict:
 
 def points_json(model, result) -> dict:
     """Adjusted coordinates and a posteriori sigmas in metres; fixed coordinates carry
-    their given values and sigma 0."""
-    return {p: {"X": r["xyz"][0], "Y": r["xyz"][1], "Z": r["xyz"][2],
-                "sX": r["sigmas"][0], "sY": r["sigmas"][1], "sZ": r["sigmas"][2], "type": r["type"]}
-            for p, r in point_results(model, result).items()}
+    their given values and sigma 0. Column by column (a block has 100 000 points)."""
+    base = model.base_model
+    sig = result.parameter_sigmas()
+    xyz = np.asarray(base.full_points(result.x), float).reshape(-1, 3)
+    idx = np.asarray(base.pt_index, np.int64).reshape(-1, 3)
+    sigmas = np.where(idx >= 0, sig[np.maximum(idx, 0)], 0.0)
+    types = [base.point_type(p) for p in base.point_ids]
+    cols = [xyz[:, 0].tolist(), xyz[:, 1].tolist(), xyz[:, 2].tolist(), sigmas[:, 0].tolist(),
+            sigmas[:, 1].tolist(), sigmas[:, 2].tolist(), types]
+    keys = ("X", "Y", "Z", "sX", "sY", "sZ", "type")
+    return {p: dict(zip(keys, row)) for p, row in zip(base.point_ids, zip(*cols))}
 
 
 def stations_json(model, result) -> dict:
@@ -227,25 +235,36 @@ def orientation_residuals(model, result) -> list:
     return list(out.values())
 
 
-def image_residuals(model, result) -> dict:
-    """Per image: (point, vx, vy, active, control flag) rows and RMS / mean (metres) of
-    the active residuals; 'all' summarises every image."""
+def image_residuals(model, result, rows: bool = True) -> dict:
+    """Per image: RMS and mean (metres) of the active residuals, their count, and with
+    ``rows`` the (point, vx, vy, active, control flag) rows; 'all' summarises every
+    image. Images in the order of their first row."""
     obs = model.observations
+    base = model.base_model
+    n_pairs = base.n_image_rows // 2
+    first = 2 * np.arange(n_pairs)
+    groups = obs.group[first]
+    act = np.asarray(obs.active[first], bool)
+    vx, vy = result.v[first], result.v[first + 1]
+    order = list(dict.fromkeys(groups.tolist()))
+    by_image = {img: [] for img in order}
+    for t, img in enumerate(groups.tolist()):
+        by_image[img].append(t)
     out, allx, ally = {}, [], []
-    for t in range(model.base_model.n_image_rows // 2):
-        i = 2 * t
-        img = obs.group[i]
-        rec = out.setdefault(img, {"rows": []})
-        p = obs.point[i]
-        rec["rows"].append((p, result.v[i], result.v[i + 1], bool(obs.active[i]), model.base_model.point_type(p)))
-    for img, rec in out.items():
-        act = [(vx, vy) for _, vx, vy, a, _ in rec["rows"] if a]
-        arr = np.array(act) if act else np.zeros((0, 2))
+    for img in order:
+        ts = np.asarray(by_image[img], np.int64)
+        rec = {}
+        if rows:
+            rec["rows"] = [(obs.point[2 * t], vx[t], vy[t], bool(act[t]), base.point_type(obs.point[2 * t]))
+                           for t in ts.tolist()]
+        sel = ts[act[ts]]
+        arr = np.column_stack([vx[sel], vy[sel]]) if len(sel) else np.zeros((0, 2))
         rec["n"] = len(arr)
         rec["rms"] = np.sqrt(np.mean(arr ** 2, axis=0)) if len(arr) else np.array([np.nan, np.nan])
         rec["mean"] = np.mean(arr, axis=0) if len(arr) else np.array([np.nan, np.nan])
         allx += list(arr[:, 0])
         ally += list(arr[:, 1])
+        out[img] = rec
     arr = np.column_stack([allx, ally]) if allx else np.zeros((0, 2))
     summary = {"n": len(arr), "rms": np.sqrt(np.mean(arr ** 2, axis=0)) if len(arr) else [np.nan] * 2,
                "mean": np.mean(arr, axis=0) if len(arr) else [np.nan] * 2}
@@ -332,7 +351,7 @@ def iteration_history(model, result) -> list:
 
 def model_json(model, result) -> dict:
     """The bundle block's part of the JSON's ``final``: points, stations and the rest."""
-    res = image_residuals(model, result)
+    res = image_residuals(model, result, rows=False)
     out = {
         "points": points_json(model, result),
         "stations": stations_json(model, result),

@@ -9,22 +9,54 @@ stations, models, ...) come from the model's presenter (:mod:`snoop.output.prese
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
+import orjson
 
 from snoop.problem import Elimination
 from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, observation_statistics
 
 SCHEMA = "snoop.result/1"
 BATCH_SCHEMA = "snoop.batch/1"
+INDENT_UP_TO = 10_000        # --json-format auto: documents of at most this many observations are indented
+
+
+class Records(list):
+    """A list of records that are JSON-safe already (built column by column from
+    arrays): :func:`clean` passes it through instead of walking its items."""
+
+    @classmethod
+    def from_columns(cls, fields: tuple, columns: list, extra: list | None = None) -> "Records":
+        """One record per row of ``columns`` (lists of JSON-safe values, one per field);
+        ``extra``: per row fields added to (or replacing) its record."""
+        out = cls(dict(zip(fields, row)) for row in zip(*columns))
+        if extra is not None:
+            for rec, more in zip(out, extra):
+                rec.update(more)
+        return out
+
+
+class Cleaned(dict):
+    """A dict that is JSON-safe already (:func:`plain`): :func:`clean` passes it through."""
+
+
+def plain(value):
+    """A JSON-safe copy of ``value`` (what :func:`clean` makes) by a round trip through
+    orjson, in C: numpy scalars and arrays to Python numbers and lists, nan and inf to
+    None, keys to strings, enums to their values."""
+    return orjson.loads(orjson.dumps(value, default=_plain, option=orjson.OPT_SERIALIZE_NUMPY
+                                     | orjson.OPT_NON_STR_KEYS))
 
 
 def clean(value):
-    """JSON-safe: numpy scalars to Python, nan/inf to None."""
+    """JSON-safe: numpy scalars to Python, nan/inf to None (a :class:`Records` list and a
+    :class:`Cleaned` dict as they are)."""
+    if isinstance(value, (Records, Cleaned)):
+        return value
     if isinstance(value, dict):
         return {str(k): clean(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -43,27 +75,46 @@ def clean(value):
     return value
 
 
-def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None, extra=None) -> list:
+def _numbers(a) -> list:
+    """Python floats, None for nan and inf (one pass in C)."""
+    a = np.asarray(a, float)
+    out = a.astype(object)
+    out[~np.isfinite(a)] = None
+    return out.tolist()
+
+
+def _texts(a) -> list:
+    """Python strings (enum members by their value, each distinct member converted once)."""
+    values = a.tolist() if isinstance(a, np.ndarray) else list(a)
+    if all(type(v) is str for v in values):
+        return values
+    made = {}
+    return [made[v] if v in made else made.setdefault(v, str(v.value if isinstance(v, Enum) else v))
+            for v in values]
+
+
+OBSERVATION_FIELDS = ("kind", "group", "point", "component", "v", "redundancy_number", "w", "tau", "mdb", "t",
+                      "nabla", "sigma", "external_reliability", "observed", "computed", "status", "part",
+                      "in_adjustment", "poorly_controlled")
+
+
+def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None, extra=None) -> Records:
     """One OBSERVATION record per observation, in the model's order; ``extra``: per row
-    the model's own fields (its presenter's ``observation_fields``)."""
+    the model's own fields (its presenter's ``observation_fields``). Built column by
+    column from the arrays: JSON-safe as they are (:class:`Records`)."""
     obs = result.observations
     st = stats or observation_statistics(result, bmethod)
-    out = []
-    active = result.active
-    for i in range(len(obs)):
-        out.append({"kind": obs.kind[i], "group": str(obs.group[i]), "point": str(obs.point[i]),
-                    "component": obs.component[i], "v": result.v[i],
-                    "redundancy_number": st.redundancy_numbers[i], "w": st.w[i], "tau": st.tau[i],
-                    "mdb": st.mdb[i], "t": st.t[i], "nabla": st.nabla[i], "sigma": st.sigma[i],
-                    "external_reliability": st.external_reliability[i],
-                    "observed": obs.observed[i], "computed": result.computed[i],
-                    "status": status[i] if status is not None else "active",
-                    "part": int(result.part_of_observation[i]) + 1,
-                    "in_adjustment": bool(active[i]),
-                    "poorly_controlled": bool(active[i] and st.redundancy_numbers[i] < POORLY_CONTROLLED)})
-        if extra is not None:
-            out[-1].update(extra[i])
-    return out
+    n = len(obs)
+    active = np.asarray(result.active, bool)
+    r = np.asarray(st.redundancy_numbers, float)
+    with np.errstate(invalid="ignore"):
+        poor = (active & (r < POORLY_CONTROLLED)).tolist()
+    columns = [_texts(obs.kind), _texts(obs.group), _texts(obs.point), _texts(obs.component), _numbers(result.v),
+               _numbers(r), _numbers(st.w), _numbers(st.tau), _numbers(st.mdb), _numbers(st.t), _numbers(st.nabla),
+               _numbers(st.sigma), _numbers(st.external_reliability), _numbers(obs.observed),
+               _numbers(result.computed), list(status) if status is not None else ["active"] * n,
+               (np.asarray(result.part_of_observation, np.int64) + 1).tolist(), active.tolist(), poor]
+    return Records.from_columns(OBSERVATION_FIELDS, columns, None if extra is None else [clean(more) for more in extra])
 
 
 def run_document(run_number: int, result, alpha_global: float = 0.05, eliminated=()) -> dict:
@@ -80,14 +131,17 @@ def run_document(run_number: int, result, alpha_global: float = 0.05, eliminated
             "eliminated": list(eliminated)}
 
 
-def final_document(model, result, presenter, bmethod: BMethod = BMethod(), status=None) -> dict:
+def final_document(model, result, presenter, bmethod: BMethod = BMethod(), status=None) -> Cleaned:
+    """FINAL: the clean solution, its observations and the model's own parts (JSON-safe
+    as it is: :class:`Cleaned`)."""
     rec = {"sigma0": result.sigma0, "sigma0_prior": result.sigma0_prior,
            "redundancy": result.redundancy, "vtpv": result.vtpv, "iterations": result.iterations,
-           "observations_count": result.n, "unknowns": result.u,
-           "observations": observation_records(result, bmethod=bmethod, status=status,
-                                               extra=presenter.observation_fields(model, result)),
+           "observations_count": result.n, "unknowns": result.u, "observations": None,
            "points": {}, "stations": {}}
     rec.update(presenter.model_json(model, result))
+    rec = Cleaned(plain(rec))
+    rec["observations"] = observation_records(result, bmethod=bmethod, status=status,
+                                              extra=presenter.observation_fields(model, result))
     return rec
 
 
@@ -97,7 +151,7 @@ def adjust_document(case, model, result, settings: dict, presenter, variance=Non
     final = final_document(model, result, presenter, BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)))
     if variance is not None:
         from snoop.output.variance import variance_record
-        final["variance_components"] = variance_record(variance)
+        final["variance_components"] = plain(variance_record(variance))
     return clean({"schema": SCHEMA, "case": case.name, "model": case.model_type,
                   "settings": settings, "warnings": list(model.warnings),
                   "runs": [run_document(1, result, settings.get("alpha_global", 0.05))],
@@ -196,12 +250,12 @@ def screening_document(sr, presenter) -> dict:
             "hypotheses": rec.hypotheses})
     final = final_document(sr.final_model, sr.final_result, presenter, sr.settings.bmethod(),
                            status=observation_status(sr))
-    final["global_test"] = global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
-                                       sr.final_result.redundancy, sr.settings.alpha_global)
-    final["hypotheses"] = hypothesis_records(sr)
+    final["global_test"] = plain(global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
+                                             sr.final_result.redundancy, sr.settings.alpha_global))
+    final["hypotheses"] = plain(hypothesis_records(sr))
     if sr.variance_components is not None:
         from snoop.output.variance import variance_record
-        final["variance_components"] = variance_record(sr.variance_components)
+        final["variance_components"] = plain(variance_record(sr.variance_components))
     doc = {"schema": SCHEMA, "case": sr.case_name, "model": sr.model_type, "settings": asdict(sr.settings),
            "warnings": sr.warnings, "runs": runs,
            "eliminations": [elim(e) for e in sr.kept_out],
@@ -218,7 +272,46 @@ def batch_document(documents: list, errors: list) -> dict:
     return {"schema": BATCH_SCHEMA, "results": documents, "errors": errors}
 
 
-def write_json(document: dict, path) -> None:
+class JsonFormat(str, Enum):
+    """How ``--json`` lays out the document (``--json-format``)."""
+
+    AUTO = "auto"            # indented up to INDENT_UP_TO observations, compact beyond
+    INDENTED = "indented"    # two spaces per level
+    COMPACT = "compact"      # one line
+
+
+def document_observations(document: dict) -> int:
+    """The observations a document lists (its final ones; a batch: all of its results)."""
+    if document.get("schema") == BATCH_SCHEMA:
+        return sum(document_observations(d) for d in document.get("results", []))
+    return len((document.get("final") or {}).get("observations") or ())
+
+
+def json_bytes(document: dict, layout: JsonFormat | str = JsonFormat.AUTO) -> bytes:
+    """The bytes of ``document`` as ``--json`` writes them (orjson: numbers in the
+    shortest form that reads back to the same float; the same document gives the same
+    bytes, in this process, in a worker or on a cluster), with a final newline."""
+    layout = JsonFormat(layout)
+    if layout == JsonFormat.AUTO:
+        layout = JsonFormat.INDENTED if document_observations(document) <= INDENT_UP_TO else JsonFormat.COMPACT
+    indented = layout == JsonFormat.INDENTED
+
+    # the builders' documents are clean already (no second walk); numpy values and
+    # nan (null) are orjson's own
+    return orjson.dumps(document, default=_plain, option=(orjson.OPT_INDENT_2 if indented else 0)
+                        | orjson.OPT_APPEND_NEWLINE | orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS)
+
+
+def _plain(value):
+    """What orjson does not serialise itself: numpy scalars it leaves out, enums."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Enum):
+        return value.value
+    raise TypeError(f"not JSON: {type(value).__name__}")
+
+
+def write_json(document: dict, path, layout: JsonFormat | str = JsonFormat.AUTO) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(clean(document), indent=1, allow_nan=False) + "\n")
+    path.write_bytes(json_bytes(document, layout))
