@@ -1,19 +1,25 @@
-"""Benchmark: screening 40 mixed cases one after the other, with two worker processes,
-and on a local Dask cluster; the per-case overhead of the worker paths.
+"""Benchmark: screening a dozen small cases and 40 mixed ones with the default
+``--jobs``, one after the other (``--jobs 1``), with two worker processes and (the 40)
+on a local Dask cluster; the per-case overhead of the worker paths.
 
-    python benchmarks/batch.py [--cases 40] [--rounds 2] [--keep DIR]
+    python benchmarks/batch.py [--cases 40] [--rounds 2] [--small-rounds 5] [--keep DIR]
 
-The cases: planar blocks of 300 to 800 models with 3 to 6 blunders (PAT-M 4) and
-aerial DGAP blocks of 72 to 180 images, written into a temporary directory. Each way
-is one ``snoop screen DIR --out OUT --quiet`` command (its wall time includes the
-start of the command and of its workers); the results must be byte-identical. The
-overhead per case is the wall time of many tiny cases on one worker minus the time
-the worker spent in them, divided by their number.
+The small cases: planar blocks of 12 to 30 models with 1 or 2 blunders and aerial DGAP
+blocks of 8 and 15 images (8-18 kB of input, about a second of work in all). The 40:
+planar blocks of 300 to 800 models with 3 to 6 blunders (PAT-M 4) and aerial DGAP
+blocks of 72 to 180 images. Both are written into a temporary directory. Each way is
+one ``snoop screen DIR --out OUT --quiet`` command (its wall time includes the start of
+the command and of its workers); the results must be byte-identical. The default's
+line says where it screened (snoop.batch.runners.AutoPool: in the command's process,
+or how many cases there before it started how many workers). The overhead per case is
+the wall time of many tiny cases on one worker minus the time the worker spent in
+them, divided by their number.
 
 Two processes get at most what the machine gives them: before every round the
 benchmark measures how much faster two CPU-bound processes get through the same work
 than one (on a shared or loaded machine far less than 2x) and prints the load average.
-The three ways take turns, ``--rounds`` times; the best time of each way counts.
+The ways take turns, ``--rounds`` times (the small cases ``--small-rounds`` times); the
+best time of each way counts.
 """
 from __future__ import annotations
 
@@ -40,6 +46,9 @@ from snoop.synthetic.planar import inject_blunders, make_planar_block  # noqa: E
 
 PLANAR = [(10, 30, 3), (15, 30, 4), (20, 30, 5), (20, 40, 6)]     # strips, models per strip, blunders
 AERIAL = [(6, 12), (8, 15), (10, 18)]                            # strips, images per strip
+SMALL_PLANAR = [(3, 4, 1), (4, 5, 1), (4, 6, 2), (5, 6, 2)]      # the dozen small cases
+SMALL_AERIAL = [(2, 4), (3, 5)]
+SMALL_CASES = 12
 
 
 SPIN = "x = 0\nfor i in range(20_000_000):\n    x += i\n"
@@ -68,14 +77,37 @@ def make_cases(root: Path, count: int) -> None:
                               root / f"planar-{k:02d}")
 
 
-def screen(cases: Path, out: Path, *options) -> float:
+def make_small_cases(root: Path, count: int = SMALL_CASES) -> None:
+    for k in range(count):
+        if k % 3 == 2:
+            s, m = SMALL_AERIAL[k % len(SMALL_AERIAL)]
+            make_aerial_block(s, m, seed=k, directory=root / f"aerial-{k:02d}")
+        else:
+            s, m, b = SMALL_PLANAR[k % len(SMALL_PLANAR)]
+            write_planar_case(inject_blunders(make_planar_block(s, m, seed=k), b, 3.0, seed=k).case,
+                              root / f"planar-{k:02d}")
+
+
+def screen(cases: Path, out: Path, *options) -> tuple:
+    """Wall seconds of one command, and how many of its cases it screened in its own
+    process and on how many worker processes (from batch.jsonl)."""
     t0 = time.perf_counter()
-    run = subprocess.run([sys.executable, "-m", "snoop", "screen", str(cases), "--out", str(out), "--quiet",
-                          *options], capture_output=True, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "snoop", "screen", str(cases), "--out", str(out), "--quiet",
+                             "--force", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, stderr = proc.communicate()
     seconds = time.perf_counter() - t0
-    if run.returncode not in (0, 1):
-        raise SystemExit(f"snoop screen failed ({run.returncode}): {run.stderr.strip()}")
-    return seconds
+    if proc.returncode not in (0, 1):
+        raise SystemExit(f"snoop screen failed ({proc.returncode}): {stderr.strip()}")
+    lines = [json.loads(t) for t in (out / "batch.jsonl").read_text().splitlines()]
+    last = {r["slug"]: r["worker"] for r in lines}           # this run's lines come last
+    here = sum(1 for w in last.values() if w.endswith(f":{proc.pid}"))
+    return seconds, here, len({w for w in last.values() if not w.endswith(f":{proc.pid}")})
+
+
+def where(here: int, workers: int) -> str:
+    if not workers:
+        return "all in its own process"
+    return f"{here} case(s) in its own process, then {workers} workers" if here else f"{workers} workers at once"
 
 
 def results(out: Path) -> dict:
@@ -101,38 +133,66 @@ def overhead(runner, tasks: list) -> float:
     return (time.perf_counter() - t0 - spent) / (len(tasks) - 1)
 
 
+WAYS = {"default": (), "--jobs 1": ("--jobs", "1"), "--jobs 2": ("--jobs", "2")}
+
+
+def _dir(way: str) -> str:
+    return {"default": "default", "--jobs 1": "jobs-1", "--jobs 2": "jobs-2"}.get(way, "dask")
+
+
+def rounds(label: str, cases: Path, root: Path, count: int, dask_address=None) -> dict:
+    """Best wall seconds of each way over ``count`` rounds, and where the default screened."""
+    ways = dict(WAYS)
+    if dask_address:
+        ways["Dask (2)"] = ("--scheduler", dask_address)
+    times, default = {w: [] for w in ways}, None
+    for k in range(count):
+        print(f"{label}, round {k + 1}: load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; two "
+              f"processes do {capacity():.2f}x the work of one")
+        for way, options in ways.items():
+            seconds, here, workers = screen(cases, root / _dir(way), *options)
+            times[way].append(seconds)
+            if way == "default":
+                default = (here, workers)
+        print("  " + ", ".join(f"{way} {t[-1]:.2f} s" for way, t in times.items()))
+    return {"best": {w: min(t) for w, t in times.items()}, "default": default,
+            "same": all(results(root / _dir(w)) == results(root / _dir("--jobs 1")) for w in ways),
+            "n": len(results(root / _dir("--jobs 1")))}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=40)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--small-rounds", type=int, default=5)
     ap.add_argument("--keep", help="write the cases and outputs here instead of a temporary directory")
     args = ap.parse_args(argv)
     from distributed import LocalCluster
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(args.keep or tmp)
-        cases = root / "cases"
-        make_cases(cases, args.cases)
-        print(f"{args.cases} cases in {cases}")
-        best = {"serial": [], "pool": [], "dask": []}
+        make_small_cases(root / "small-cases")
+        small = rounds(f"{SMALL_CASES} small cases", root / "small-cases", root / "small", args.small_rounds)
+        make_cases(root / "cases", args.cases)
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-            for k in range(args.rounds):
-                print(f"round {k + 1}: load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; two "
-                      f"processes do {capacity():.2f}x the work of one")
-                best["serial"].append(screen(cases, root / "serial", "--jobs", "1", "--force"))
-                best["pool"].append(screen(cases, root / "pool", "--jobs", "2", "--force"))
-                best["dask"].append(screen(cases, root / "dask", "--scheduler", cluster.scheduler_address, "--force"))
-                print("  " + ", ".join(f"{way} {t[-1]:.1f} s" for way, t in best.items()))
-        serial, pool, dask = (min(best[w]) for w in ("serial", "pool", "dask"))
-        print(f"serial (--jobs 1):        {serial:6.1f} s")
-        print(f"--jobs 2:                 {pool:6.1f} s   ({serial / pool:.2f}x)")
-        print(f"Dask, 2 workers:          {dask:6.1f} s   ({serial / dask:.2f}x)")
-        ref = results(root / "serial")
-        same = all(results(root / way) == ref for way in ("pool", "dask"))
-        print(f"result.json byte-identical in all three: {same} ({len(ref)} cases)")
-        lines = [json.loads(t) for t in (root / "serial" / "batch.jsonl").read_text().splitlines()][-args.cases:]
-        print(f"worker time of the cases (last serial run): {sum(r['seconds'] for r in lines):.1f} s "
-              f"(largest {max(r['seconds'] for r in lines):.2f} s)")
+            mixed = rounds(f"{args.cases} mixed cases", root / "cases", root / "mixed", args.rounds,
+                           cluster.scheduler_address)
+
+        print()
+        print(f"{'best wall time':24s}" + "".join(f"{w:>11s}" for w in (*WAYS, "Dask (2)")))
+        for label, r in ((f"{SMALL_CASES} small cases", small), (f"{args.cases} mixed cases", mixed)):
+            b = r["best"]
+            print(f"{label:24s}" + "".join(f"{b[w]:9.2f} s" if w in b else f"{'-':>11s}"
+                                           for w in (*WAYS, "Dask (2)")))
+        for label, r in ((f"{SMALL_CASES} small cases", small), (f"{args.cases} mixed cases", mixed)):
+            b = r["best"]
+            print(f"{label}: default / --jobs 1 = {b['default'] / b['--jobs 1']:.2f}, --jobs 1 / --jobs 2 = "
+                  f"{b['--jobs 1'] / b['--jobs 2']:.2f}x; the default screened {where(*r['default'])}; "
+                  f"result.json byte-identical in every way: {r['same']} ({r['n']} cases)")
+        lines = [json.loads(t) for t in (root / "mixed" / _dir("--jobs 1") / "batch.jsonl").read_text().splitlines()]
+        lines = lines[-args.cases:]
+        print(f"worker time of the {args.cases} mixed cases (last --jobs 1 run): "
+              f"{sum(r['seconds'] for r in lines):.1f} s (largest {max(r['seconds'] for r in lines):.2f} s)")
 
         tasks = tiny_tasks(root / "tiny", 41)
         with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
@@ -143,7 +203,7 @@ def main(argv=None) -> None:
                 runner.close()
         print(f"overhead per case, Dask:  {per_case:6.3f} s")
         print(f"overhead per case, local: {overhead(LocalPool(1), tasks):6.3f} s")
-        if not same:
+        if not (small["same"] and mixed["same"]):
             raise SystemExit("results differ between the ways of running")
 
 

@@ -273,9 +273,10 @@ def _add_batch_options(p):
     p.add_argument("--out", metavar="DIR",
                    help="batch results: DIR/<case>/result.json (+ report), batch.jsonl, index.html, summary.md; "
                         "a second run with the same DIR screens only new or changed cases")
-    p.add_argument("--jobs", type=_jobs, default=cores, metavar="N",
-                   help=f"screen N cases at a time in worker processes (default: the cores, {cores}; "
-                        f"1: one after the other in this process)")
+    p.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                   help=f"screen N cases at a time in worker processes (1: one after the other in this process; "
+                        f"default: in this process, adding up to the cores ({cores}) as worker processes once "
+                        f"the work left is worth their start-up)")
     p.add_argument("--case-timeout", type=_positive, default=None, metavar="S",
                    help="record a case that runs longer than S seconds as a time-out and go on")
     p.add_argument("--scheduler", metavar="ADDRESS",

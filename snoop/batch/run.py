@@ -7,6 +7,13 @@ processes or a Dask cluster), writes each case's files and line as it finishes, 
 prints the cases' texts in their order. At the end, also after Ctrl-C, it writes the
 index and the summary and prints the summary table. It returns the worst exit code of
 the cases, 130 after Ctrl-C.
+
+Which runner: ``--scheduler`` a Dask cluster; ``--jobs 1`` this process; ``--jobs N``
+N worker processes (at most one per case); the default (``jobs`` None) up to the cores:
+:class:`~snoop.batch.runners.AutoPool`, which screens in this process and starts workers
+once the work left is worth their start-up (the rule: :mod:`snoop.batch.runners`), or,
+with ``--case-timeout`` (a case in this process cannot be timed out), worker processes
+from the start. A single case without a time-out runs in this process.
 """
 from __future__ import annotations
 
@@ -24,7 +31,7 @@ from rich.text import Text
 from snoop import registry
 from snoop.batch.discover import CaseRef
 from snoop.batch.pack import SNOOP_VERSION, content_key, locate, pack
-from snoop.batch.runners import DaskCluster, InProcess, LocalPool
+from snoop.batch.runners import AutoPool, DaskCluster, InProcess, LocalPool, largest_first
 from snoop.batch.store import INDEX, RESULT, SUMMARY, BatchLine, OutDir, iso
 from snoop.batch.work import DONE, HOOK_VARIABLE, CaseOutcome, CaseTask
 from snoop.errors import InputError, SnoopError, UsageError
@@ -46,7 +53,7 @@ class BatchRequest:
     read_options: registry.ReadOptions
     text: str = "history"                   # each case prints: "history", "comparison" or "" (nothing)
     summary: bool = True                    # the summary table of several cases
-    jobs: int = 1
+    jobs: int | None = None                 # --jobs N; None: the default (up to the cores, AutoPool)
     case_timeout: float | None = None
     scheduler: str | None = None
     out: Path | None = None
@@ -150,9 +157,12 @@ class Batch:
         r = self.req
         if r.scheduler:
             return DaskCluster(r.scheduler, r.case_timeout)
-        if r.case_timeout is None and (r.jobs == 1 or len(todo) <= 1):
+        jobs = r.jobs if r.jobs is not None else os.cpu_count() or 1
+        if r.case_timeout is None and (jobs == 1 or len(todo) <= 1):
             return InProcess()
-        return LocalPool(min(r.jobs, len(todo)), r.case_timeout)
+        if r.jobs is None and r.case_timeout is None:
+            return AutoPool(min(jobs, len(todo)))
+        return LocalPool(min(jobs, len(todo)), r.case_timeout)
 
     def _display(self, runner, todo: list):
         if not self.console.is_terminal or self.req.quiet or not todo:
@@ -174,10 +184,8 @@ class Batch:
                     e.record, e.resumed = rec, True
         todo = [e.task for e in self.entries if e.task is not None and e.record is None]
         runner = self._runner(todo)          # a scheduler that cannot be reached: nothing written
-        if not isinstance(runner, InProcess):
-            # the largest inputs first (longest processing time first): no big case starts
-            # last while the other workers wait; the results do not depend on the order
-            todo.sort(key=lambda t: (-t.inputs.size, t.index))
+        if isinstance(runner, (LocalPool, DaskCluster)):
+            todo = largest_first(todo)       # AutoPool: so the cases it hands to its workers
         for e in self.entries:
             if e.early is not None and self.store:
                 self.store.append(e.early)

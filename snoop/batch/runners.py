@@ -1,8 +1,21 @@
 """Where the cases of a batch run: :class:`InProcess` (``--jobs 1``), :class:`LocalPool`
-(``--jobs N``: worker processes on this machine) or :class:`DaskCluster`
-(``--scheduler ADDRESS``). Each runner's :meth:`run` takes the tasks and yields one
-:class:`~snoop.batch.work.CaseOutcome` per task as the cases finish; all of them run
-:func:`snoop.batch.work.run_task`.
+(``--jobs N``: worker processes on this machine), :class:`AutoPool` (the default
+``--jobs``) or :class:`DaskCluster` (``--scheduler ADDRESS``). Each runner's :meth:`run`
+takes the tasks and yields one :class:`~snoop.batch.work.CaseOutcome` per task as the
+cases finish; all of them run :func:`snoop.batch.work.run_task`.
+
+The default ``--jobs`` (:class:`AutoPool`) starts in this process and starts worker
+processes only when the work left is worth their start-up, which takes
+WORKER_START_SECONDS (a worker's fork server imports snoop first). Before each case it
+estimates the work left: CASE_SECONDS + CASE_SECONDS_PER_BYTE x input bytes per case
+(:func:`estimated_seconds`), scaled by measured / estimated time of the cases already
+screened here (so the first case's time corrects the size estimate). When k workers
+(the cores, at most one per case left) would finish sooner, WORKER_START_SECONDS +
+work / (k x WORKER_SHARE) < work (:func:`workers_worth`), the cases left go to a
+:class:`LocalPool` of k workers; otherwise the next case runs here. A batch of large
+cases so starts its workers at once, a dozen small ones (about a second of work) never.
+With ``case_timeout`` the default keeps workers from the start (a case in this process
+cannot be timed out): :mod:`snoop.batch.run` gives it a :class:`LocalPool`.
 
 Failures stay with their case. A worker process that dies (killed, out of memory) is
 replaced and its case tried once more, then recorded as WORKER_DIED; a case running
@@ -30,6 +43,15 @@ CONNECT_TIMEOUT = 30       # seconds to reach a Dask scheduler
 GATHER_TIMEOUT = 30        # seconds to fetch a finished case's outcome from its Dask worker
 STARTED_TOPIC = "snoop-case-started"
 
+# The default --jobs (AutoPool, see the module doc), measured on the development machine
+# (2 cores, shared; python benchmarks/batch.py):
+WORKER_START_SECONDS = 1.5      # starting the workers until they screen: 1.4-1.6 s from LocalPool.run to
+                                # the first outcome of a tiny case (the fork server imports snoop)
+WORKER_SHARE = 0.8              # the share of a core a worker gets: two processes do 1.5-1.8x the work of one
+CASE_SECONDS = 0.02             # a case's time apart from its size (reading, writing its result) ...
+CASE_SECONDS_PER_BYTE = 3.5e-6  # ... plus this per byte of its input files: planar and aerial cases of
+                                # 8-180 kB took 2.2-6.9 us per byte (0.05-1.1 s), mean 3.5
+
 
 def timeout_reason(seconds: float) -> str:
     return f"time-out: still running after {seconds:g} s (--case-timeout); its worker was stopped"
@@ -46,6 +68,27 @@ def failed(task: CaseTask, status: str, reason: str, attempts: int = 1, seconds:
                        seconds=seconds, started=time.time() - seconds if seconds else 0.0)
 
 
+def largest_first(tasks) -> list:
+    """The tasks by input size, the largest first (longest processing time first: no big
+    case starts last while the other workers wait; results do not depend on the order)."""
+    return sorted(tasks, key=lambda t: (-t.inputs.size, t.index))
+
+
+def estimated_seconds(task: CaseTask) -> float:
+    """A case's screening time in one process, estimated from its input bytes."""
+    return CASE_SECONDS + CASE_SECONDS_PER_BYTE * task.inputs.size
+
+
+def workers_worth(seconds: float, cases: int, most: int) -> int:
+    """How many worker processes to start for ``cases`` cases that take ``seconds`` in
+    this process, at most ``most``: 0 when screening them here is as fast."""
+    k = min(most, cases)
+    speed = k * WORKER_SHARE
+    if k < 2 or speed <= 1:
+        return 0
+    return k if WORKER_START_SECONDS + seconds / speed < seconds else 0
+
+
 class InProcess:
     """Every case in this process, one after the other (``--jobs 1``); ``progress``:
     task -> the screening's progress callback, or None."""
@@ -56,6 +99,33 @@ class InProcess:
     def run(self, tasks):
         for task in tasks:
             yield run_task(task, progress=self.progress(task) if self.progress else None)
+
+
+class AutoPool:
+    """The default ``--jobs``: the cases in this process until the work left is worth
+    starting worker processes, then the rest on at most ``jobs`` of them (see the module
+    doc). ``in_process``: how many cases ran here; ``workers``: how many workers were
+    started (0: none)."""
+
+    def __init__(self, jobs: int):
+        self.jobs, self.in_process, self.workers = jobs, 0, 0
+
+    def run(self, tasks):
+        todo = deque(tasks)
+        spent = guessed = 0.0              # measured and estimated seconds of the cases run here
+        while todo:
+            left = sum(estimated_seconds(t) for t in todo)
+            if guessed > 0:
+                left *= spent / guessed
+            self.workers = workers_worth(left, len(todo), self.jobs)
+            if self.workers:
+                yield from LocalPool(self.workers).run(largest_first(todo))
+                return
+            task = todo.popleft()
+            outcome = run_task(task)
+            self.in_process += 1
+            spent, guessed = spent + outcome.seconds, guessed + estimated_seconds(task)
+            yield outcome
 
 
 def _context():
