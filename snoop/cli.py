@@ -369,7 +369,7 @@ def cmd_adjust(args, console) -> int:
     if args.json:
         from snoop.output.json import adjust_document, write_json
         settings = {"alpha0": args.alpha0, "power": args.power, "alpha_global": args.alpha_global}
-        write_json(adjust_document(case, model, result, settings, presenter, variance), args.json,
+        write_json(adjust_document(case, model, result, settings, presenter, variance, columns=True), args.json,
                    args.json_format)
     if args.table:
         from snoop.output.table import observation_table, write_table
@@ -456,7 +456,7 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
         console.print(sr.verdict(), highlight=False, markup=False, soft_wrap=True)
     if args.json:
         from snoop.output.json import screening_document, write_json
-        write_json(screening_document(sr, presenter), args.json, args.json_format)
+        write_json(screening_document(sr, presenter, columns=True), args.json, args.json_format)
     if args.table:
         from snoop.output.table import observation_table, write_table
         write_table(observation_table(sr.final_model, sr.final_result, sr, settings.bmethod()), args.table)

@@ -43,7 +43,7 @@ def _old_clean(value):
     return value
 
 
-def _old_observation_records(result, stats=None, bmethod=BMethod(), status=None, extra=None):
+def _old_observation_records(result, stats=None, bmethod=BMethod(), status=None, extra=None, columns=False):
     obs = result.observations
     st = stats or observation_statistics(result, bmethod)
     out = []
@@ -181,3 +181,17 @@ def test_the_csv_writes_numbers_that_read_back_exactly(tmp_path):
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
     assert [float(r["v"]) for r in rows] == list(table["v"])
+
+
+def test_the_streamed_document_is_the_same_bytes(tmp_path, monkeypatch):
+    """A compact document with its observations as columns is written in pieces of
+    STREAM_ROWS records: the bytes are those of the whole document at once."""
+    sr = snoop.screen(snoop.read_case(CASES[2]))
+    presenter = plugin(sr.model_type).presenter
+    monkeypatch.setattr(sj, "STREAM_ROWS", 7)
+    whole = json_bytes(screening_document(sr, presenter), JsonFormat.COMPACT)
+    streamed = tmp_path / "s.json"
+    sj.write_json(screening_document(sr, presenter, columns=True), streamed, JsonFormat.COMPACT)
+    assert streamed.read_bytes() == whole
+    sj.write_json(screening_document(sr, presenter, columns=True), tmp_path / "i.json", JsonFormat.INDENTED)
+    assert (tmp_path / "i.json").read_bytes() == json_bytes(screening_document(sr, presenter), JsonFormat.INDENTED)

@@ -168,7 +168,7 @@ def _screen(task: CaseTask, case_file: Path, scratch: Path, progress) -> CaseOut
     case = registry.read_case(case_file, task.read_options)
     sr = registry.screen(case, task.settings, progress=progress)
     presenter = registry.presenter_for(sr.model_type)
-    write_json(screening_document(sr, presenter), scratch / "result.json")
+    write_json(screening_document(sr, presenter, columns=True), scratch / "result.json")
     fin = sr.runs[-1]
     out = CaseOutcome(task.index, DONE, sr.exit_code, result_json=(scratch / "result.json").read_bytes(),
                       summary=CaseSummary(sr.case_name, sr.model_type, int(sr.runs[0].n), len(sr.runs),

@@ -410,7 +410,7 @@ def write_report(sr, out_dir, presenter: Presenter | None = None, manual=None, w
                 (d / b.name).write_bytes(b.png)
     (d / "report.md").write_text(render_markdown(sr, sections), encoding="utf-8")
     (d / "listings.txt").write_text(listings, encoding="utf-8")
-    write_json(screening_document(sr, presenter), d / "result.json")
+    write_json(screening_document(sr, presenter, columns=True), d / "result.json")
     page = d / "index.html"
     page.write_text(render_html(sr, sections), encoding="utf-8")
     return page

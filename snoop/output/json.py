@@ -55,7 +55,7 @@ def plain(value):
 def clean(value):
     """JSON-safe: numpy scalars to Python, nan/inf to None (a :class:`Records` list and a
     :class:`Cleaned` dict as they are)."""
-    if isinstance(value, (Records, Cleaned)):
+    if isinstance(value, (Records, Cleaned, ObservationColumns)):
         return value
     if isinstance(value, dict):
         return {str(k): clean(v) for k, v in value.items()}
@@ -98,23 +98,46 @@ OBSERVATION_FIELDS = ("kind", "group", "point", "component", "v", "redundancy_nu
                       "in_adjustment", "poorly_controlled")
 
 
-def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None, extra=None) -> Records:
+class ObservationColumns:
+    """The OBSERVATION records of a document as columns (numbers as arrays), for a
+    writer that streams them (:func:`write_json`): a 180 000-observation block then
+    never holds its records as Python dicts at once. ``rows(start, stop)`` makes the
+    records of a slice; :func:`json_bytes` makes all of them."""
+
+    def __init__(self, columns: list, extra: list | None):
+        self.columns, self.extra = columns, extra
+
+    def __len__(self) -> int:
+        return len(self.columns[0])
+
+    def rows(self, start: int = 0, stop: int | None = None) -> Records:
+        stop = len(self) if stop is None else min(stop, len(self))
+        cols = [_numbers(c[start:stop]) if isinstance(c, np.ndarray) and c.dtype.kind == "f"
+                else (c[start:stop].tolist() if isinstance(c, np.ndarray) else c[start:stop]) for c in self.columns]
+        return Records.from_columns(OBSERVATION_FIELDS, cols, None if self.extra is None else self.extra[start:stop])
+
+
+def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status=None, extra=None,
+                        columns: bool = False) -> Records | ObservationColumns:
     """One OBSERVATION record per observation, in the model's order; ``extra``: per row
     the model's own fields (its presenter's ``observation_fields``). Built column by
-    column from the arrays: JSON-safe as they are (:class:`Records`)."""
+    column from the arrays: JSON-safe as they are (:class:`Records`); with ``columns``
+    the columns themselves, for the streaming writer (:class:`ObservationColumns`)."""
     obs = result.observations
     st = stats or observation_statistics(result, bmethod)
     n = len(obs)
     active = np.asarray(result.active, bool)
     r = np.asarray(st.redundancy_numbers, float)
     with np.errstate(invalid="ignore"):
-        poor = (active & (r < POORLY_CONTROLLED)).tolist()
-    columns = [_texts(obs.kind), _texts(obs.group), _texts(obs.point), _texts(obs.component), _numbers(result.v),
-               _numbers(r), _numbers(st.w), _numbers(st.tau), _numbers(st.mdb), _numbers(st.t), _numbers(st.nabla),
-               _numbers(st.sigma), _numbers(st.external_reliability), _numbers(obs.observed),
-               _numbers(result.computed), list(status) if status is not None else ["active"] * n,
-               (np.asarray(result.part_of_observation, np.int64) + 1).tolist(), active.tolist(), poor]
-    return Records.from_columns(OBSERVATION_FIELDS, columns, None if extra is None else [clean(more) for more in extra])
+        poor = active & (r < POORLY_CONTROLLED)
+    numbers = [result.v, r, st.w, st.tau, st.mdb, st.t, st.nabla, st.sigma, st.external_reliability, obs.observed,
+               result.computed]
+    cols = ([_texts(obs.kind), _texts(obs.group), _texts(obs.point), _texts(obs.component)]
+            + [np.asarray(a, float) for a in numbers]
+            + [list(status) if status is not None else ["active"] * n,
+               np.asarray(result.part_of_observation, np.int64) + 1, active, poor])
+    table = ObservationColumns(cols, None if extra is None else [clean(more) for more in extra])
+    return table if columns else table.rows()
 
 
 def run_document(run_number: int, result, alpha_global: float = 0.05, eliminated=()) -> dict:
@@ -131,7 +154,8 @@ def run_document(run_number: int, result, alpha_global: float = 0.05, eliminated
             "eliminated": list(eliminated)}
 
 
-def final_document(model, result, presenter, bmethod: BMethod = BMethod(), status=None) -> Cleaned:
+def final_document(model, result, presenter, bmethod: BMethod = BMethod(), status=None,
+                   columns: bool = False) -> Cleaned:
     """FINAL: the clean solution, its observations and the model's own parts (JSON-safe
     as it is: :class:`Cleaned`)."""
     rec = {"sigma0": result.sigma0, "sigma0_prior": result.sigma0_prior,
@@ -141,14 +165,15 @@ def final_document(model, result, presenter, bmethod: BMethod = BMethod(), statu
     rec.update(presenter.model_json(model, result))
     rec = Cleaned(plain(rec))
     rec["observations"] = observation_records(result, bmethod=bmethod, status=status,
-                                              extra=presenter.observation_fields(model, result))
+                                              extra=presenter.observation_fields(model, result), columns=columns)
     return rec
 
 
-def adjust_document(case, model, result, settings: dict, presenter, variance=None) -> dict:
+def adjust_document(case, model, result, settings: dict, presenter, variance=None, columns: bool = False) -> dict:
     """The JSON of ``snoop adjust``: one run, no eliminations (``variance``: the
     variance components, when estimated)."""
-    final = final_document(model, result, presenter, BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)))
+    final = final_document(model, result, presenter, BMethod(settings.get("alpha0", 0.001), settings.get("power", 0.8)),
+                           columns=columns)
     if variance is not None:
         from snoop.output.variance import variance_record
         final["variance_components"] = plain(variance_record(variance))
@@ -226,9 +251,10 @@ def observation_status(sr) -> list:
             else "active" for i in range(len(obs))]
 
 
-def screening_document(sr, presenter) -> dict:
+def screening_document(sr, presenter, columns: bool = False) -> dict:
     """The JSON of ``snoop screen``: every run, every elimination, the re-tests, the
-    clean solution."""
+    clean solution. ``columns``: the observations as :class:`ObservationColumns`, for
+    :func:`write_json` to stream (the document is for writing, not for reading)."""
     def elim(e):
         return elimination_record(e, presenter.elimination_fields(sr.final_model, e))
 
@@ -249,7 +275,7 @@ def screening_document(sr, presenter) -> dict:
             "waiting": rec.waiting, "reinstated": rec.reinstated, "parts": rec.parts,
             "hypotheses": rec.hypotheses})
     final = final_document(sr.final_model, sr.final_result, presenter, sr.settings.bmethod(),
-                           status=observation_status(sr))
+                           status=observation_status(sr), columns=columns)
     final["global_test"] = plain(global_test(sr.final_result.vtpv, sr.final_result.sigma0_prior,
                                              sr.final_result.redundancy, sr.settings.alpha_global))
     final["hypotheses"] = plain(hypothesis_records(sr))
@@ -308,10 +334,36 @@ def _plain(value):
         return value.item()
     if isinstance(value, Enum):
         return value.value
+    if isinstance(value, ObservationColumns):
+        return value.rows()
     raise TypeError(f"not JSON: {type(value).__name__}")
 
 
+STREAM_ROWS = 20_000          # write_json: observation records made and written this many at a time
+_PLACEHOLDER = "\x00snoop-observations\x00"
+
+
 def write_json(document: dict, path, layout: JsonFormat | str = JsonFormat.AUTO) -> None:
+    """Write ``document`` as :func:`json_bytes` does. A compact document whose
+    observations are :class:`ObservationColumns` is streamed: the rest first, the
+    records STREAM_ROWS at a time (the same bytes, without the whole in memory)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(json_bytes(document, layout))
+    layout = JsonFormat(layout)
+    if layout == JsonFormat.AUTO:
+        layout = JsonFormat.INDENTED if document_observations(document) <= INDENT_UP_TO else JsonFormat.COMPACT
+    final = document.get("final") if isinstance(document.get("final"), dict) else None
+    table = final.get("observations") if final is not None else None
+    if layout != JsonFormat.COMPACT or not isinstance(table, ObservationColumns):
+        path.write_bytes(json_bytes(document, layout))
+        return
+    final["observations"] = _PLACEHOLDER
+    try:
+        head, tail = json_bytes(document, layout).split(orjson.dumps(_PLACEHOLDER), 1)
+    finally:
+        final["observations"] = table
+    with path.open("wb") as fh:
+        fh.write(head + b"[")
+        for start in range(0, len(table), STREAM_ROWS):
+            fh.write((b"," if start else b"") + orjson.dumps(table.rows(start, start + STREAM_ROWS))[1:-1])
+        fh.write(b"]" + tail)
