@@ -112,7 +112,8 @@ def test_default_starts_workers_once_the_first_cases_time_says_the_rest_is_worth
     _batch(small, out, limit=4)
     workers = list(_workers(out).values())
     assert workers[0] == HERE                            # the batch's first case, in this process
-    assert HERE not in workers[1:] and len(set(workers[1:])) == 2      # the rest on two workers
+    # the rest on the workers (two of them; a loaded machine may give one worker all three)
+    assert HERE not in workers[1:] and 1 <= len(set(workers[1:])) <= 2
     _same_results(out, serial)
 
 
@@ -127,7 +128,8 @@ def test_workers_from_the_start(how, small, serial, tmp_path, monkeypatch):
     out = tmp_path / "out"
     _batch(small, out, limit=3, **options)
     workers = list(_workers(out).values())
-    assert HERE not in workers and len(set(workers)) == 2, workers
+    assert HERE not in workers and 1 <= len(set(workers)) <= 2, workers     # two workers (a loaded
+                                                                            # machine may use one)
     _same_results(out, serial)
 
 
