@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import re
 import sys
 from contextlib import nullcontext
 from pathlib import Path
@@ -32,7 +33,7 @@ from rich.console import Console
 from snoop import registry
 from snoop.batch import discover
 from snoop.errors import InputError, SnoopError, UsageError, one_line
-from snoop.io.case import DEFAULT_CASE
+from snoop.io.case import CASE_FILE, DEFAULT_CASE, no_cases_below
 
 if TYPE_CHECKING:
     from snoop.screening import ScreenSettings
@@ -50,8 +51,40 @@ DEFAULT_REPORT_DIR = "reports"
 REPORT_WORST = 30          # observations per run in a report's modern listing
 
 
+def installed_version() -> str:
+    """snoop's version: the installed package's metadata, else the source tree's
+    pyproject.toml, else ``snoop.__version__``."""
+    from importlib import metadata
+    try:
+        return metadata.version("snoop-qa")
+    except metadata.PackageNotFoundError:
+        pass
+    import tomllib
+    try:
+        pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
+        return tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["version"]
+    except (OSError, ValueError, KeyError, TypeError):
+        from snoop import __version__
+        return __version__
+
+
+class _Version(argparse.Action):
+    """``--version``: ``snoop <version>`` (looked up only when asked for)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"snoop {installed_version()}")
+        parser.exit(EXIT_OK)
+
+
 class _Parser(argparse.ArgumentParser):
-    """A parser whose options may be added when it is first used (:func:`_when_used`)."""
+    """A parser whose options may be added when it is first used (:func:`_when_used`).
+    Errors are one line on stderr, ``snoop: error: --alpha0: 2 is not between 0 and 1;
+    snoop screen --help lists the options``, exit 2, without the usage block."""
+
+    verbs: tuple = ()       # the command line's own parser: its verbs, one of which it needs
 
     def __init__(self, *args, **kwargs):
         self._pending, self._adding = [], False
@@ -73,7 +106,17 @@ class _Parser(argparse.ArgumentParser):
 
     def parse_known_args(self, args=None, namespace=None):
         self._add_pending()
-        return super().parse_known_args(args, namespace)
+        namespace, extras = super().parse_known_args(args, namespace)
+        if self.verbs and getattr(namespace, "verb", None) is None:
+            self.error("give a verb: " + ", ".join(self.verbs[:-1]) + " or " + self.verbs[-1])
+        return namespace, extras
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:              # a verb's unknown option: point to the verb's help
+            verb = getattr(namespace, "verb", None)
+            self._fail(f"unrecognized arguments: {' '.join(extras)}", f"{self.prog} {verb}" if verb else self.prog)
+        return namespace
 
     def format_usage(self):
         self._add_pending()
@@ -84,8 +127,18 @@ class _Parser(argparse.ArgumentParser):
         return super().format_help()
 
     def error(self, message):
-        self.print_usage(sys.stderr)
-        print(f"snoop: error: {message}", file=sys.stderr)
+        self._fail(message, self.prog)
+
+    def _fail(self, message, prog):
+        # argparse says "argument --alpha0: ..." and "argument verb: invalid choice: 'x' (choose from ...)"
+        unknown_verb = re.match(r"argument verb: invalid choice: (\S+)", message)
+        if unknown_verb and self.verbs:
+            message = f"unknown verb {unknown_verb.group(1)}: give " + ", ".join(self.verbs[:-1]) + " or " + \
+                self.verbs[-1]
+        message = re.sub(r"^argument ([^:]+): ", r"\1: ", message)
+        pointer = f"{prog} --help says what each does" if prog == self.prog and self.verbs else \
+            f"{prog} --help lists the options"
+        print(f"snoop: error: {one_line(message)}; {pointer}", file=sys.stderr)
         raise SystemExit(EXIT_INPUT)
 
 
@@ -286,7 +339,9 @@ def _add_batch_options(p):
 
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="snoop", description="Automatic blunder detection (data snooping) in block adjustments.")
-    sub = ap.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    ap.verbs = ("adjust", *SCREENING_VERBS)
+    ap.add_argument("--version", action=_Version, help="print snoop's version and exit")
+    sub = ap.add_subparsers(dest="verb", parser_class=_Parser)   # required: _Parser.verbs says which
 
     p = sub.add_parser("adjust", help="adjust one case and print the test statistics")
     p.add_argument("path", nargs="?", default=str(DEFAULT_CASE),
@@ -384,6 +439,9 @@ def _cases(args, exclude) -> tuple[list, list]:
         pairs = [(ref, Path(m) if m else None) for c, m in BUNDLED for ref in discover([c])]
         return [r for r, _ in pairs], [m for _, m in pairs]
     refs = discover(args.paths or [str(DEFAULT_CASE)], exclude)
+    for ref in refs:       # a directory with no case below it: before a batch starts (nothing written)
+        if ref.path.is_dir() and not (ref.path / CASE_FILE).exists():
+            raise no_cases_below(ref.path, registry.project_suffixes())
     manuals = []
     for ref in refs:
         manual = Path(args.manual) if args.manual else None

@@ -4,25 +4,23 @@ A path on the command line is a case as before (a case directory, a ``case.toml`
 project file such as a DGAP ``*.cfg``), or a directory without a ``case.toml``: then
 every case below it is screened, every ``case.toml`` and every project file of a
 registered format (:func:`snoop.registry.project_suffixes`, so a new format is found
-once its plug-in registers it); a directory with no case below it is taken as a case
-directory (and fails as one without its case.toml). A project file that a ``case.toml`` names in its
-``[files]`` is that case's input, not a case of its own. Hidden directories and the
+once its plug-in registers it); a directory with no case below it is given back as it
+is, and fails as one: "no cases found below DIR" (:func:`snoop.io.case.locate_case`; the
+command line says so before a batch starts). A project file that a ``case.toml`` names
+in its ``[files]`` is that case's input, not a case of its own. Hidden directories and the
 batch's own output directories are not searched. Cases below a directory come in
 sorted order, the paths on the command line in their order; a case given twice is
 screened once.
 """
 from __future__ import annotations
 
-import os
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from snoop import registry
-from snoop.io.case import CASE_FILE
-
-SKIPPED_DIRS = {"__pycache__", "node_modules"}
+from snoop.io.case import CASE_FILE, SKIPPED_DIRS, named_files, skipped  # noqa: F401 (pack uses them from here)
+from snoop.io.case import cases_below as case_files_below
 
 
 @dataclass(frozen=True)
@@ -38,40 +36,10 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-.") or "case"
 
 
-def _is_project_file(name: str, suffixes) -> bool:
-    return Path(name).suffix.lower() in suffixes
-
-
-def named_files(toml_path: Path) -> set:
-    """The files a case.toml names in its [files] table (resolved; empty if it does not
-    parse: the case then fails on its own)."""
-    try:
-        spec = tomllib.loads(toml_path.read_text(encoding="utf-8", errors="replace"))
-    except (OSError, tomllib.TOMLDecodeError):
-        return set()
-    files = spec.get("files")
-    if not isinstance(files, dict):
-        return set()
-    return {(toml_path.parent / v).resolve() for v in files.values() if isinstance(v, str)}
-
-
-def skipped(path: Path, exclude) -> bool:
-    return path.name.startswith(".") or path.name in SKIPPED_DIRS or path.resolve() in exclude
-
-
 def cases_below(root: Path, exclude=frozenset()) -> list:
-    """Every case file below ``root``, sorted (see the module doc)."""
-    suffixes = registry.project_suffixes()
-    tomls, projects, named = [], [], set()
-    for dirpath, dirnames, filenames in os.walk(root):
-        here = Path(dirpath)
-        dirnames[:] = sorted(d for d in dirnames if not skipped(here / d, exclude))
-        if CASE_FILE in filenames:
-            tomls.append(here / CASE_FILE)
-            named |= named_files(here / CASE_FILE)
-        projects += [here / f for f in filenames if _is_project_file(f, suffixes) and not f.startswith(".")]
-    found = tomls + [p for p in projects if p.resolve() not in named]
-    return sorted(found, key=lambda p: p.as_posix())
+    """Every case file below ``root``, sorted (see the module doc): the one rule of every
+    verb, :func:`snoop.io.case.cases_below`, with the registry's project files."""
+    return case_files_below(root, registry.project_suffixes(), exclude)
 
 
 def _location(case_file: Path) -> Path:
