@@ -53,7 +53,7 @@ REPORT_WORST = 30          # observations per run in a report's modern listing
 
 def installed_version() -> str:
     """snoop's version: the installed package's metadata, else the source tree's
-    pyproject.toml, else ``snoop.__version__``."""
+    pyproject.toml, else "unknown"."""
     from importlib import metadata
     try:
         return metadata.version("snoop-qa")
@@ -64,8 +64,7 @@ def installed_version() -> str:
         pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
         return tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["version"]
     except (OSError, ValueError, KeyError, TypeError):
-        from snoop import __version__
-        return __version__
+        return "unknown"
 
 
 class _Version(argparse.Action):

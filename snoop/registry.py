@@ -91,6 +91,8 @@ def _read_bundle(cf: CaseFile, options: ReadOptions):
     if isinstance(cf.spec.get("files"), dict) and "format" in cf.spec["files"]:    # PhotoModeler, DBAT
         from snoop.io.closerange import read_closerange_bundle
         return read_closerange_bundle(cf.path, options.approximations)
+    from snoop.io.keys import check_dgap_case_toml
+    check_dgap_case_toml(cf.path, cf.text, cf.spec)
     cfg = cf.spec.get("files", {}).get("cfg") if isinstance(cf.spec.get("files"), dict) else None
     if not cfg or not isinstance(cfg, str):
         raise InputError(cf.path, None, "[files] needs 'cfg' (the DGAP project file) or 'format' "

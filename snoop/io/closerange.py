@@ -26,6 +26,7 @@ from snoop.geometry.dgap_tables import AP_TYPES
 from snoop.io.dbat import read_dbat, write_dbat
 from snoop.io.dgap import write_dgap_case
 from snoop.io.fields import number, point_id, read_text  # noqa: F401
+from snoop.io.keys import CASE_KEYS, check_case_toml, check_keys, check_tables
 from snoop.io.photomodeler import read_photomodeler, write_photomodeler
 
 FIXED, FREE = 1e-31, 1e31      # DGAP sigmas of a fixed / free parameter (below smin, above smax)
@@ -264,6 +265,12 @@ def read_closerange_bundle(path, approximations: str | None = None) -> BundleCas
 
 # -- case.toml --------------------------------------------------------------------------------------
 FORMATS = ("photomodeler", "dbat")
+#: the keys of [files] per format ("paths": the sub-table [files.paths], any XML path = file)
+FILES_KEYS = {"photomodeler": frozenset({"format", "export", "control", "control_format", "check", "check_format"}),
+              "dbat": frozenset({"format", "project", "paths"})}
+#: the other tables and keys of a close-range case.toml (:func:`snoop.io.keys.check_case_toml`)
+CASE_TOML = {"case": CASE_KEYS, "camera": frozenset({"estimate"}),
+             "stochastic": frozenset({"sigma0", "image_sigma_px"}), "files.paths": None}
 
 
 def read_closerange_case(path) -> CloseRangeProject:
@@ -281,14 +288,27 @@ def read_closerange_case(path) -> CloseRangeProject:
                          f"TOML: {str(exc).split(' (at line')[0]}") from None
     files = spec.get("files")
     if not isinstance(files, dict):
+        if files is None:            # a misspelt [files] is named as such
+            tables = {"files": None, **{k: v for k, v in CASE_TOML.items() if "." not in k}}
+            check_tables(toml_path, text, spec, tables, line_of=lambda key: _line_of(lines, key))
         raise InputError(toml_path, None, "missing table [files]")
     fmt = files.get("format")
     if fmt not in FORMATS:
+        every = frozenset().union(*FILES_KEYS.values())
+        check_keys(toml_path, text, "files", files, every, line_of=lambda key: _line_of(lines, key))
         raise InputError(toml_path, _line_of(lines, "format"),
                          f"[files] format: want one of {', '.join(FORMATS)}, got {fmt!r}")
     case = spec.get("case", {})
     if not isinstance(case, dict):
         raise InputError(toml_path, _line_of(lines, "[case]"), "[case] must be a table")
+    for table in ("camera", "stochastic"):
+        if not isinstance(spec.get(table, {}), dict):
+            raise InputError(toml_path, _line_of(lines, f"[{table}]") or _line_of(lines, table),
+                             f"[{table}] must be a table")
+    others = frozenset().union(*(k for f, k in FILES_KEYS.items() if f != fmt)) - FILES_KEYS[fmt]
+    check_case_toml(toml_path, text, spec, {**CASE_TOML, "files": FILES_KEYS[fmt]},
+                    line_of=lambda key: _line_of(lines, key), context={"files": f" for format '{fmt}'"},
+                    suggest={"files": others})
     name = str(case.get("name", toml_path.parent.name))
     base = toml_path.parent
 
@@ -303,8 +323,6 @@ def read_closerange_case(path) -> CloseRangeProject:
         return base / v
 
     camera = spec.get("camera", {})
-    if not isinstance(camera, dict):
-        raise InputError(toml_path, _line_of(lines, "[camera]"), "[camera] must be a table")
     estimate = camera.get("estimate")
     if estimate is not None:
         if not isinstance(estimate, list) or not all(isinstance(e, str) for e in estimate):
@@ -315,8 +333,6 @@ def read_closerange_case(path) -> CloseRangeProject:
                              f"[camera] estimate: unknown parameter(s) {', '.join(bad)} "
                              f"(known: {', '.join(DBAT_PARAMETERS)})")
     stoch = spec.get("stochastic", {})
-    if not isinstance(stoch, dict):
-        raise InputError(toml_path, _line_of(lines, "[stochastic]"), "[stochastic] must be a table")
     image_sigma = stoch.get("image_sigma_px")
     if image_sigma is not None and (not isinstance(image_sigma, (int, float)) or isinstance(image_sigma, bool)
                                     or not image_sigma > 0):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 from snoop.errors import InputError
+from snoop.io.csvfile import number_hint
 from snoop.io.limits import MAX_LINE_LENGTH, Range, check_length, parse_number
 from snoop.io.text import read_text as _read_text
 from snoop.io.text import split_lines
@@ -34,7 +35,7 @@ def number(path, line: int, what: str, text: str, plausible: Range | None = None
     else:
         v = parse_number(text)
     if v is None:
-        raise InputError(path, line, f"{what}: '{text.strip()}' is not a number")
+        raise InputError(path, line, f"{what}: '{text.strip()}' is not a number{number_hint(text)}")
     if not math.isfinite(v):
         raise InputError(path, line, f"{what}: '{text.strip()}' is not a finite number")
     if plausible is not None:                    # inline for the common case; check() words the message

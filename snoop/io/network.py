@@ -31,7 +31,11 @@ orientation unknown per ``from`` and ``set``; without it one set per stand-point
 angles give ``bs`` and ``fs`` instead of ``to``; ``dist`` the levelling section in km
 (sigma = sigma0 sqrt(dist) mm); vectors ``dx,dy,dz`` with ``sdx,sdy,sdz`` (mm,
 uncorrelated: correlated clusters need Gama's XML); observed coordinates ``from`` the
-point and any of ``x,y,z`` with ``sx,sy,sz``. Other columns are kept.
+point and any of ``x,y,z`` with ``sx,sy,sz``. Other columns are kept, unless their name
+is close to one of these that the file lacks (``value``, ``fixed``: a misspelling, exit
+2 on line 1, :mod:`snoop.io.csvfile`). A table or key of case.toml that is not one of
+the above is an error with a "did you mean" (:mod:`snoop.io.keys`); a gama-local case
+(``[files] gkf``) has no ``[network]`` or ``[stochastic]``: the XML sets them.
 
 Bad input: :class:`snoop.errors.InputError` naming file, line and field (exit 2).
 Input files are never modified.
@@ -51,8 +55,9 @@ from snoop.data.network import (ARCSEC, CC, GON, MM, GamaCluster, GamaNetwork, G
                                 NetworkCase)
 from snoop.errors import InputError
 from snoop.io import limits
-from snoop.io.csvfile import csv_rows
+from snoop.io.csvfile import csv_rows, number_hint
 from snoop.io.gama import DEGREES_PER_GON, read_gama, write_gama
+from snoop.io.keys import CASE_KEYS, check_case_toml, check_tables, key_line, table_line
 from snoop.io.text import read_text, split_lines
 
 __all__ = ["read_network_case", "read_gama_case", "read_plain_network", "write_network_case"]
@@ -73,6 +78,9 @@ KM_LENGTH = limits.Range("a length", None, limits.LENGTH.high * 1e-3, "km", abso
 _DMS = re.compile(r"^([+-]?)(\d+)-(\d+)-(\d+\.?\d*|\.\d+)$")
 _NETWORK_KEYS = {"axes-xy", "angles", "angle-unit", "distance-stdev", "direction-stdev", "angle-stdev",
                  "zenith-angle-stdev", "azimuth-stdev"}
+#: the tables and keys of a network case.toml (:func:`snoop.io.keys.check_case_toml`)
+CASE_TOML = {"case": CASE_KEYS, "files": frozenset({"gkf", "points", "observations"}),
+             "network": frozenset(_NETWORK_KEYS), "stochastic": frozenset({"sigma0"})}
 
 
 # -- reading ------------------------------------------------------------------------------
@@ -89,13 +97,17 @@ def read_network_case(directory: Path, spec: dict, toml_path: Path, toml_text: s
     ``[files] points = ..., observations = ...`` (the plain format)."""
     files = spec.get("files")
     if not isinstance(files, dict):
+        if files is None:            # a misspelt [files] is named as such
+            check_tables(toml_path, toml_text, spec, CASE_TOML, line_of=lambda key: _line_of(toml_text, key))
         raise InputError(toml_path, None, "missing table [files] (gkf = ..., or points = ... and observations = ...)")
+    for table in ("network", "stochastic"):
+        if not isinstance(spec.get(table, {}), dict):
+            raise InputError(toml_path, _line_of(toml_text, table), f"[{table}] must be a table")
+    check_case_toml(toml_path, toml_text, spec, CASE_TOML, line_of=lambda key: _line_of(toml_text, key),
+                    context={"files": " for model 'network'"})
     for key, value in files.items():
-        if key not in ("gkf", "points", "observations"):
-            raise InputError(toml_path, _line_of(toml_text, key), f"[files] {key}: unknown file for model 'network' "
-                                                                  "(gkf, points, observations)")
         if not isinstance(value, str) or not value.strip():
-            raise InputError(toml_path, _line_of(toml_text, key), f"[files] {key} must be a file name")
+            raise InputError(toml_path, key_line(toml_text, "files", key), f"[files] {key} must be a file name")
     name = spec["case"].get("name", directory.name)
     if not isinstance(name, str):
         raise InputError(toml_path, _line_of(toml_text, "name"), "[case] name must be a string")
@@ -103,6 +115,11 @@ def read_network_case(directory: Path, spec: dict, toml_path: Path, toml_text: s
         if "points" in files or "observations" in files:
             raise InputError(toml_path, _line_of(toml_text, "gkf"),
                              "[files]: give either gkf or points and observations, not both")
+        for table, where in (("stochastic", "sigma-apr"), ("network", "<points-observations>")):
+            if table in spec:
+                raise InputError(toml_path, table_line(toml_text, table),
+                                 f"[{table}]: not read for a gama-local case ([files] gkf): the XML's {where} "
+                                 "says it; remove the table")
         case = read_gama_case(directory / files["gkf"])
         case.name, case.toml_text = name, toml_text
         return case
@@ -130,20 +147,34 @@ def _line_of(text: str, key: str):
 
 
 def _rows(path: Path, required: tuple, known: tuple):
-    """(header, [(line, {column: text})]) of a CSV file with a header line; blank lines
-    and lines starting with # are skipped (:func:`snoop.io.csvfile.csv_rows`)."""
-    _, header, rows = csv_rows(path, required)
-    return header, rows
+    """(header line, header, [(line, {column: text})]) of a CSV file with a header line;
+    blank lines and lines starting with # are skipped, a column close to a known one
+    that the header lacks is an error (:func:`snoop.io.csvfile.csv_rows`)."""
+    return csv_rows(path, required, known)
 
 
 class _Fields:
-    """Typed access to one CSV row with errors naming file, line and field."""
+    """Typed access to one CSV row with errors naming file, line and field; a field
+    the row needs whose column the header lacks is named on the header's line."""
 
-    def __init__(self, path, line, row):
-        self.path, self.line, self.row = path, line, row
+    def __init__(self, path, line, row, header_line=1, what="row"):
+        self.path, self.line, self.row, self.header_line, self.what = path, line, row, header_line, what
 
     def error(self, message):
         raise InputError(self.path, self.line, message)
+
+    def missing_column(self, names, why=""):
+        """InputError on the header line: the columns ``names`` are missing, which the
+        row on this line needs."""
+        names = [names] if isinstance(names, str) else list(names)
+        why = why or f"the {self.what} on line {self.line} needs {'it' if len(names) == 1 else 'them'}"
+        raise InputError(self.path, self.header_line, f"missing column {' or '.join(names)} ({why}; "
+                                                      f"header has {', '.join(self.row)})")
+
+    def need(self, name):
+        """The column ``name`` must be in the header (InputError on its line)."""
+        if name not in self.row:
+            self.missing_column(name)
 
     def text(self, name) -> str:
         return self.row.get(name, "")
@@ -155,11 +186,12 @@ class _Fields:
         t = self.text(name)
         if not t:
             if required:
+                self.need(name)
                 self.error(f"field '{name}' is empty")
             return None
         v = limits.parse_number(t)
         if v is None:
-            self.error(f"field '{name}': '{t}' is not a number")
+            self.error(f"field '{name}': '{t}' is not a number{number_hint(t)}")
         if not math.isfinite(v):
             self.error(f"field '{name}': '{t}' is not a finite number")
         if positive and not v > 0:
@@ -172,6 +204,7 @@ class _Fields:
         """(radians, arc seconds as the sigma unit) of an angle field."""
         t = self.text(name)
         if not t:
+            self.need(name)
             self.error(f"field '{name}' is empty")
         m = _DMS.match(t)
         if m:
@@ -252,11 +285,11 @@ def read_plain_network(points_path: Path, obs_path: Path, spec: dict, toml_path:
 
 
 def _read_points(path, net):
-    _, rows = _rows(path, ("id",), POINT_COLUMNS)
+    header_line, _, rows = _rows(path, ("id",), POINT_COLUMNS)
     if not rows:
         raise InputError(path, None, "no points")
     for line, r in rows:
-        f = _Fields(path, line, r)
+        f = _Fields(path, line, r, header_line, "point")
         pid = r["id"]
         if not pid:
             f.error("field 'id' is empty")
@@ -272,7 +305,7 @@ def _read_points(path, net):
 
 
 def _read_observations(path, net, defaults, degrees):
-    _, rows = _rows(path, ("kind", "from"), OBS_COLUMNS)
+    header_line, _, rows = _rows(path, ("kind", "from"), OBS_COLUMNS)
     if not rows:
         raise InputError(path, None, "no observations")
     clusters: dict = {}
@@ -289,8 +322,8 @@ def _read_observations(path, net, defaults, degrees):
         return clusters[key]
 
     for line, r in rows:
-        f = _Fields(path, line, r)
         kind_text = r["kind"]
+        f = _Fields(path, line, r, header_line, kind_text or "observation")
         frm = r["from"]
         if not frm:
             f.error("field 'from' is empty")
@@ -334,12 +367,15 @@ def _scalar(f: _Fields, kind, element, comp, frm, degrees, net, defaults) -> Gam
                         dist_km=f.number("dist", positive=True, plausible=KM_LENGTH, unit="km"))
     if kind == Kind.ANGLE:
         if not f.text("bs") or not f.text("fs"):
-            f.error("an angle needs fields 'bs' and 'fs' (backsight and foresight)")
+            lacking = [c for c in ("bs", "fs") if c not in f.row]
+            f.error("an angle needs fields 'bs' and 'fs' (backsight and foresight" +
+                    (f"; the header has no column {' and '.join(lacking)})" if lacking else ")"))
         if f.text("bs") == f.text("fs"):
             f.error(f"fields 'bs' and 'fs' are the same point {f.text('bs')!r}")
         o.left_id, o.right_id = f.text("bs"), f.text("fs")
     else:
         if not f.text("to"):
+            f.need("to")
             f.error("field 'to' is empty")
         o.to_id = f.text("to")
     if frm in (o.to_id, o.left_id, o.right_id):
@@ -349,11 +385,16 @@ def _scalar(f: _Fields, kind, element, comp, frm, degrees, net, defaults) -> Gam
         o.sigma, o.sigma_source = np.array([s * scale]), "stdev"
     elif kind == Kind.HEIGHT_DIFF:
         if o.dist_km is None:
+            if "stdev" not in f.row and "dist" not in f.row:
+                f.missing_column(("stdev", "dist"), f"the height difference on line {f.line} needs one of them")
             f.error("field 'stdev' is empty (a height difference needs stdev or dist)")
         o.sigma, o.sigma_source = np.array([net.parameters.sigma_apr * math.sqrt(o.dist_km) * MM]), "dist"
     else:
         d = defaults.get(_DEFAULT_ATTR[kind])
         if d is None:
+            if "stdev" not in f.row:
+                f.missing_column("stdev", f"the {f.what} on line {f.line} has no stdev and [network] has no "
+                                          f"{_DEFAULT_ATTR[kind]}")
             f.error(f"field 'stdev' is empty and [network] has no {_DEFAULT_ATTR[kind]}")
         if kind in (Kind.DISTANCE, Kind.S_DISTANCE):
             a, b, c = d
@@ -367,6 +408,7 @@ def _scalar(f: _Fields, kind, element, comp, frm, degrees, net, defaults) -> Gam
 def _vector(f: _Fields, frm) -> GamaObservation:
     to = f.text("to")
     if not to:
+        f.need("to")
         f.error("field 'to' is empty")
     if to == frm:
         f.error(f"fields 'from' and 'to' are the same point {frm!r}")
@@ -382,6 +424,8 @@ def _vector(f: _Fields, frm) -> GamaObservation:
 def _coordinate(f: _Fields, frm) -> GamaObservation:
     comps = tuple(c for c in "xyz" if f.text(c))
     if not comps:
+        if not any(c in f.row for c in "xyz"):
+            f.missing_column(tuple("xyz"), f"the coordinate on line {f.line} needs at least one of them")
         f.error("an observed coordinate needs at least one of the fields 'x', 'y', 'z'")
     if ("x" in comps) != ("y" in comps):
         f.error("fields 'x' and 'y' must be given together")

@@ -5,7 +5,11 @@ models.csv:  ``model,point,x,y[,code][,sx,sy]``  model coordinates in metres; ``
              models); optional sigmas in metres (default: the case's sigma0, weight 1).
 control.csv: ``point,X,Y[,sx,sy][,group]``  given ground coordinates; ``group`` is PAT-M's
              weight group: 1 normal weight, 2 weight 0 (check point, carried along).
-Other columns are kept and written back unchanged by :func:`write_planar_case`.
+Other columns are kept and written back unchanged by :func:`write_planar_case`, unless
+their name is close to one of these that the file lacks (``orig_point``: a misspelling,
+exit 2 on line 1, :mod:`snoop.io.csvfile`). case.toml: [case] name, model, description;
+[files] models, control; [stochastic] sigma0; anything else is an error with a "did you
+mean" (:mod:`snoop.io.keys`).
 """
 from __future__ import annotations
 
@@ -17,8 +21,15 @@ from pathlib import Path
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
 from snoop.io.case import line_of
-from snoop.io.csvfile import csv_rows
+from snoop.io.csvfile import csv_rows, number_hint
+from snoop.io.keys import CASE_KEYS, check_case_toml, key_line
 from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, as_float, parse_number
+
+
+#: the tables and keys of a planar case.toml (:func:`snoop.io.keys.check_case_toml`)
+CASE_TOML = {"case": CASE_KEYS, "files": frozenset({"models", "control"}), "stochastic": frozenset({"sigma0"})}
+MODEL_COLUMNS = (["model", "point", "x", "y"], ["code", "sx", "sy", "use", "original_point"])
+CONTROL_COLUMNS = (["point", "X", "Y"], ["sx", "sy", "group", "use"])
 
 
 def _number(path, line, field_name, text, required=True, plausible: Range | None = None):
@@ -29,7 +40,7 @@ def _number(path, line, field_name, text, required=True, plausible: Range | None
         return None
     value = parse_number(text)
     if value is None:
-        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number")
+        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number{number_hint(text)}")
     if not math.isfinite(value):
         raise InputError(path, line, f"field '{field_name}': '{text}' is not a finite number")
     if plausible is not None:
@@ -51,13 +62,13 @@ def _sigma(path, line, name, text):
 
 
 def _rows(path: Path, required: list, optional: list):
-    _, header, rows = csv_rows(path, required)
-    known = set(required) | set(optional)
+    known = list(required) + list(optional)
+    _, header, rows = csv_rows(path, required, known)
     return header, rows, [h for h in header if h not in known]
 
 
 def read_models(path: Path) -> tuple[list, list]:
-    header, rows, extra_cols = _rows(path, ["model", "point", "x", "y"], ["code", "sx", "sy", "use", "original_point"])
+    header, rows, extra_cols = _rows(path, *MODEL_COLUMNS)
     out, seen = [], {}
     for line, r in rows:
         if not r["model"]:
@@ -82,7 +93,7 @@ def read_models(path: Path) -> tuple[list, list]:
 
 
 def read_control(path: Path) -> tuple[list, list]:
-    header, rows, extra_cols = _rows(path, ["point", "X", "Y"], ["sx", "sy", "group", "use"])
+    header, rows, extra_cols = _rows(path, *CONTROL_COLUMNS)
     out, seen = [], {}
     for line, r in rows:
         if not r["point"]:
@@ -120,18 +131,20 @@ def read_planar_case(directory: Path, spec: dict, toml_path: Path, toml_text: st
     files = spec.get("files", {})
     if not isinstance(files, dict):
         raise InputError(toml_path, None, "'files' must be a table [files]")
+    stoch = spec.get("stochastic", {})
+    if not isinstance(stoch, dict):
+        raise InputError(toml_path, None, "'stochastic' must be a table [stochastic]")
+    check_case_toml(toml_path, toml_text, spec, CASE_TOML, line_of=lambda key: line_of(toml_text, key),
+                    context={"files": " for model 'planar-block'"})
     for key in ("models", "control"):
         if key not in files:
             raise InputError(toml_path, None, f"[files] needs '{key}'")
         if not isinstance(files[key], str) or not files[key].strip():
             raise InputError(toml_path, None, f"[files] {key} must be a file name (a string), got {files[key]!r}")
-    stoch = spec.get("stochastic", {})
-    if not isinstance(stoch, dict):
-        raise InputError(toml_path, None, "'stochastic' must be a table [stochastic]")
     if not isinstance(spec["case"].get("name", ""), str):
         raise InputError(toml_path, None, f"[case] name must be a string, got {spec['case']['name']!r}")
     sigma0 = stoch.get("sigma0", 1.0)
-    line = line_of(toml_text, "sigma0")
+    line = key_line(toml_text, "stochastic", "sigma0") or line_of(toml_text, "sigma0")
     value = as_float(sigma0)
     if value is None or not value > 0:
         raise InputError(toml_path, line, f"[stochastic] sigma0 must be a positive number, got {sigma0!r}")

@@ -177,6 +177,20 @@ def variants() -> list:
                                                '<distance to="P44" val="255.09896"'), 2, NET, 21, "P44"))
     r(reject("case-path-missing", nothing, 2, "other.gkf", None, "no such project file", target="other.gkf",
              edits_files=False))
+    # -- rejected: a case.toml around the network with a table or key no reader reads (issue 23) ----
+    toml = '[case]\nname = "net"\nmodel = "network"\n[files]\ngkf = "net.gkf"\n'
+    for name, text, line, message in (
+            ("case-toml-gkf-misspelt", toml.replace("gkf =", "gfk ="), 5,
+             "[files] gfk: unknown setting for model 'network' (known: gkf, observations, points); "
+             "did you mean 'gkf'?"),
+            ("case-toml-name-misspelt", toml.replace("name =", "nmae ="), 2, "did you mean 'name'?"),
+            ("case-toml-stochastic-table-misspelt", toml + "[stocastic]\nsigma0 = 1.0\n", 6,
+             "[stocastic]: unknown table (known: case, files, network, stochastic); did you mean [stochastic]?"),
+            ("case-toml-sigma0-not-read-from-toml", toml + "[stochastic]\nsigma0 = 3.0\n", 6,
+             "[stochastic]: not read for a gama-local case ([files] gkf): the XML's sigma-apr says it"),
+            ("case-toml-network-not-read-from-toml", toml + '[network]\nangle-unit = "deg"\n', 6,
+             "[network]: not read for a gama-local case ([files] gkf)")):
+        r(reject(name, lambda d, text=text: write(d, "case.toml", text), 2, "case.toml", line, message, target="."))
     # -- rejected: exit 3 ----------------------------------------------------------------------
     r(reject("no-fixed-points", replace(NET, 'fix="xy"', 'adj="xy"', 0), 3, None, None, "datum defect"))
     return v

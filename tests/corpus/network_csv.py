@@ -144,7 +144,6 @@ def variants() -> list:
     a(accept("toml-without-network-table", replace(T, '[network]\naxes-xy = "ne"\nangles = "left-handed"\n'
                                                       'angle-unit = "gon"\n\n', "")))
     a(accept("toml-sigma0-integer", replace(T, "sigma0 = 1.0", "sigma0 = 1")))
-    a(accept("toml-unknown-case-key", replace(T, 'model = "network"', 'model = "network"\nauthor = "W. S."')))
     a(accept("toml-keys-reordered-comments", lambda d: write(d, T, (
         '# written by hand\n[stochastic]\nsigma0 = 1.0   # Gama\'s sigma-apr\n\n[files]\n'
         'observations = "observations.csv"\npoints = "points.csv"  # id,x,y,fix,adj\n\n'
@@ -162,7 +161,6 @@ def variants() -> list:
                  check=_observations(52)))
     a(accept("height-diff-without-heights-is-passive", _append(O, "height-diff,P1,P2,1.0,1.0\n"),
              check=_passive(54, "coordinate z neither fixed")))
-    a(accept("toml-unknown-table", _append(T, '\n[survey]\nteam = "B"\n')))
     a(accept("case-given-as-toml-file", nothing, target=T, edits_files=False))
     a(accept("case-given-relative", nothing, target=".", relative=True, edits_files=False,
              check=case_named("grid-plain")))
@@ -256,7 +254,7 @@ def variants() -> list:
                                                     'observations = "observations.csv"\n', ""), 2, T, None,
              "missing table [files]"))
     r(reject("toml-unknown-file-entry", replace(T, 'points = "points.csv"', 'points = "points.csv"\nheights = "h.csv"'),
-             2, T, 8, "[files] heights: unknown file"))
+             2, T, 8, "[files] heights: unknown setting for model 'network' (known: gkf, observations, points)"))
     r(reject("toml-gkf-and-points", replace(T, 'points = "points.csv"', 'gkf = "net.gkf"\npoints = "points.csv"'),
              2, T, 7, "give either gkf or points"))
     r(reject("toml-points-not-a-string", replace(T, 'points = "points.csv"', "points = 1"), 2, T, 7,
@@ -292,6 +290,53 @@ def variants() -> list:
     r(reject("toml-line-separator-then-bad-sigma0", chain(replace(T, "synthetic", "synthetic\u2028grid"),
                                                           replace(T, "sigma0 = 1.0", "sigma0 = -1")), 2, T, 16,
              "positive number"))
+    # -- rejected: a table or key that no reader reads (issue 23, item 2), with "did you mean" --------
+    r(reject("toml-unknown-case-key", replace(T, 'model = "network"', 'model = "network"\nauthor = "W. S."'), 2, T, 4,
+             "[case] author: unknown setting (known: description, model, name)"))
+    r(reject("toml-case-key-misspelt", replace(T, 'name = "grid-plain"', 'nmae = "grid-plain"'), 2, T, 2,
+             "[case] nmae: unknown setting (known: description, model, name); did you mean 'name'?"))
+    r(reject("toml-files-key-misspelt", replace(T, 'points = "points.csv"', 'point = "points.csv"'), 2, T, 7,
+             "[files] point: unknown setting for model 'network' (known: gkf, observations, points); "
+             "did you mean 'points'?"))
+    r(reject("toml-network-key-misspelt", replace(T, 'angle-unit = "gon"', 'angle_unit = "gon"'), 2, T, 13,
+             "[network] angle_unit: unknown setting (known: angle-stdev, angle-unit, angles, axes-xy, "
+             "azimuth-stdev, direction-stdev, distance-stdev, zenith-angle-stdev); did you mean 'angle-unit'?"))
+    r(reject("toml-stochastic-key-misspelt", replace(T, "sigma0 = 1.0", "sigam0 = 1.0"), 2, T, 16,
+             "[stochastic] sigam0: unknown setting (known: sigma0); did you mean 'sigma0'?"))
+    r(reject("toml-stochastic-table-misspelt", replace(T, "[stochastic]", "[stocastic]"), 2, T, 15,
+             "[stocastic]: unknown table (known: case, files, network, stochastic); did you mean [stochastic]?"))
+    r(reject("toml-network-table-misspelt", replace(T, "[network]", "[netwrok]"), 2, T, 10,
+             "[netwrok]: unknown table (known: case, files, network, stochastic); did you mean [network]?"))
+    r(reject("toml-files-table-misspelt", replace(T, "[files]", "[file]"), 2, T, 6,
+             "[file]: unknown table (known: case, files, network, stochastic); did you mean [files]?"))
+    r(reject("toml-unknown-table", _append(T, '\n[survey]\nteam = "B"\n'), 2, T, 18,
+             "[survey]: unknown table (known: case, files, network, stochastic)"))
+    r(reject("toml-key-outside-any-table", lambda d: write(d, T, "sigma0 = 1.0\n" + read(d, T)), 2, T, 1,
+             "sigma0: unknown setting outside any table (known tables: case, files, network, stochastic); "
+             "it belongs in a table: [stochastic] sigma0"))
+    # -- rejected: the CSV header (issue 23, item 7): the column named on line 1 -------------------
+    r(reject("header-value-for-val", replace(O, "kind,from,to,val,stdev", "kind,from,to,value,stdev"), 2, O, 1,
+             "column 'value': unknown (known: kind, from, to, val, stdev, "))
+    r(reject("header-value-for-val-did-you-mean", replace(O, "kind,from,to,val,stdev", "kind,from,to,value,stdev"),
+             2, O, 1, "; did you mean 'val'?"))
+    r(reject("header-stddev-for-stdev", replace(O, "kind,from,to,val,stdev", "kind,from,to,val,stddev"), 2, O, 1,
+             "column 'stddev': unknown (known: "))
+    r(reject("header-fixed-for-fix", replace(P, "id,x,y,fix,adj", "id,x,y,fixed,adj"), 2, P, 1,
+             "column 'fixed': unknown (known: id, x, y, z, fix, adj); did you mean 'fix'?"))
+    r(reject("header-capitalised", replace(O, "kind,from,to,val,stdev", "Kind,From,To,Val,Stdev"), 2, O, 1,
+             "missing column(s) kind, from (header has Kind, From, To, Val, Stdev); "
+             "did you mean 'kind' for 'Kind', 'from' for 'From'?"))
+    r(reject("header-without-stdev", _reorder(O, (0, 1, 2, 3)), 2, O, 1,
+             "missing column stdev (the direction on line 2 has no stdev and [network] has no direction-stdev; "
+             "header has kind, from, to, val)"))
+    r(reject("header-without-val", _reorder(O, (0, 1, 2, 4)), 2, O, 1,
+             "missing column val (the direction on line 2 needs it; header has kind, from, to, stdev)"))
+    r(reject("semicolons", replace(O, ",", ";", 0), 2, O, 1, "the header is separated by semicolons, not commas"))
+    r(reject("tabs", replace(P, ",", "\t", 0), 2, P, 1, "the header is separated by tabs, not commas"))
+    r(reject("decimal-commas", on_line(P, 2, lambda s: s.replace(".", ",")), 2, P, 2,
+             "7 fields, the header has 5 (decimal commas? write numbers as 12.5, not 12,5"))
+    r(reject("stdev-decimal-comma-quoted", field_on_line(O, 6, 4, '"2,510"'), 2, O, 6,
+             "field 'stdev': '2,510' is not a number (a decimal comma? write 2.510)"))
     r(reject("case-directory-without-toml", lambda d: (d / T).unlink(), 2, T, None, "needs a case.toml"))
     r(reject("case-path-is-a-csv", nothing, 2, O, None, "not a case", target=O, edits_files=False))
     # -- rejected: the adjustment cannot be made, exit 3 ----------------------------------------

@@ -159,6 +159,45 @@ def variants() -> list:
     r(reject("case-path-missing", nothing, 2, "nothing-here", None, "no such case", target="nothing-here",
              edits_files=False))
     r(reject("case-directory-without-toml", lambda d: (d / T).unlink(), 2, T, None, "needs a case.toml"))
+    # -- rejected: a table or key that no reader reads (issue 23, item 2), with "did you mean" --------
+    r(reject("toml-case-key-misspelt", replace(T, 'name = "schneider-completed"', 'nmae = "schneider-completed"'),
+             2, T, 2, "[case] nmae: unknown setting (known: description, model, name); did you mean 'name'?"))
+    r(reject("toml-unknown-case-key", replace(T, 'model = "planar-block"', 'model = "planar-block"\nauthor = "S."'),
+             2, T, 4, "[case] author: unknown setting (known: description, model, name)"))
+    r(reject("toml-files-key-misspelt", replace(T, 'control = "control.csv"', 'contol = "control.csv"'), 2, T, 8,
+             "[files] contol: unknown setting for model 'planar-block' (known: control, models); "
+             "did you mean 'control'?"))
+    r(reject("toml-sigma_0", replace(T, "sigma0 = 0.1", "sigma_0 = 0.1"), 2, T, TOML_LINES,
+             "[stochastic] sigma_0: unknown setting (known: sigma0); did you mean 'sigma0'?"))
+    r(reject("toml-sigam0", replace(T, "sigma0 = 0.1", "sigam0 = 0.1"), 2, T, TOML_LINES,
+             "[stochastic] sigam0: unknown setting (known: sigma0); did you mean 'sigma0'?"))
+    r(reject("toml-stochastic-table-misspelt", replace(T, "[stochastic]", "[stocastic]"), 2, T, 10,
+             "[stocastic]: unknown table (known: case, files, stochastic); did you mean [stochastic]?"))
+    r(reject("toml-files-table-misspelt", replace(T, "[files]", "[fils]"), 2, T, 6,
+             "[fils]: unknown table (known: case, files, stochastic); did you mean [files]?"))
+    r(reject("toml-unknown-table", lambda d: write(d, T, read(d, T) + '\n[survey]\nteam = "B"\n'), 2, T,
+             TOML_LINES + 2, "[survey]: unknown table (known: case, files, stochastic)"))
+    r(reject("toml-key-outside-any-table", lambda d: write(d, T, "sigma0 = 0.1\n" + read(d, T)), 2, T, 1,
+             "sigma0: unknown setting outside any table (known tables: case, files, stochastic); "
+             "it belongs in a table: [stochastic] sigma0"))
+    # -- rejected: the CSV header (issue 23, item 7): the column named on line 1 -------------------
+    r(reject("header-codes-for-code", replace(M, "model,point,x,y,code,", "model,point,x,y,codes,"), 2, M, 1,
+             "column 'codes': unknown (known: model, point, x, y, code, sx, sy, use, original_point); "
+             "did you mean 'code'?"))
+    r(reject("header-lower-case-X-Y", replace(C, "point,X,Y", "point,x,y"), 2, C, 1,
+             "missing column(s) X, Y (header has point, x, y); did you mean 'X' for 'x', 'Y' for 'y'?"))
+    r(reject("missing-column-y-did-you-mean", replace(M, "model,point,x,y,", "model,point,x,yy,"), 2, M, 1,
+             "did you mean 'y' for 'yy'?"))
+    r(reject("header-semicolons-models", replace(M, ",", ";", 0), 2, M, 1,
+             "the header is separated by semicolons, not commas: write the file comma-separated, "
+             "with '.' as the decimal point"))
+    r(reject("header-semicolons-decimal-commas-control", chain(replace(C, ",", ";", 0), replace(C, ".", ",", 0)),
+             2, C, 1, "the header is separated by semicolons"))
+    r(reject("header-tabs-control", replace(C, ",", "\t", 0), 2, C, 1, "the header is separated by tabs"))
+    r(reject("control-decimal-commas", on_line(C, 3, lambda s: s.replace(".", ",")), 2, C, 3,
+             "5 fields, the header has 3 (decimal commas? write numbers as 12.5, not 12,5"))
+    r(reject("model-x-decimal-comma-hint", field_on_line(M, 7, 2, '"771494,012"'), 2, M, 7,
+             "field 'x': '771494,012' is not a number (a decimal comma? write 771494.012)"))
     # -- rejected: the adjustment cannot be made, exit 3 naming the part --------------------
     r(reject("model-with-one-point", _only_model_point("11", "124"), 3, None, None, "model(s) 11: not determined"))
     r(reject("one-control-point-only", drop_lines(C, lambda k, line: k <= 2), 3, None, None,
