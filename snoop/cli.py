@@ -5,7 +5,8 @@ screen, present) with the same options, parsed once (:func:`settings_from_args`,
 :func:`read_options_from_args`); they differ in what they print and write by default:
 ``screen`` the history, ``report`` the report files (``--out``, default reports/),
 ``compare`` the comparison with a manual Fehlersuche (its log defaults to
-``manual.toml`` in the case directory or its parent).
+``manual.toml`` in the case directory or its parent; ``report`` adds the comparison
+when it finds one).
 
 One case is screened here, in this process, with a live line per run on a terminal.
 Several cases (or ``--out``, ``--scheduler``, ``--case-timeout``) are a batch
@@ -303,8 +304,8 @@ def _add_screening_options(p):
                    help=f"write HTML and Markdown reports, one sub-directory per case: into DIR (snoop report: "
                         f"default {DEFAULT_REPORT_DIR}/), or with --out into each case's directory there")
     p.add_argument("--manual", metavar="FILE",
-                   help="manual Fehlersuche log to compare with (report and compare; compare's default: "
-                        "manual.toml in the case directory or its parent)")
+                   help="manual Fehlersuche log to compare with (report and compare; default: manual.toml in "
+                        "the case directory or its parent; report without one: no comparison)")
     p.add_argument("--worst", type=_count, default=REPORT_WORST, metavar="N",
                    help=f"observations per run in the report's modern listing, worst |w| first (default {REPORT_WORST})")
     p.add_argument("--quiet", action="store_true", help="only the verdict (one case) or the summary table")
@@ -444,10 +445,10 @@ def _cases(args, exclude) -> tuple[list, list]:
     manuals = []
     for ref in refs:
         manual = Path(args.manual) if args.manual else None
-        if manual is None and args.verb == "compare":
+        if manual is None and args.verb in ("compare", "report"):   # report: compared when there is a log
             from snoop.io.manual import find_manual_log
             manual = find_manual_log(ref.path)
-            if manual is None:
+            if manual is None and args.verb == "compare":
                 raise InputError(ref.path, None, "no manual log: give --manual FILE (or put manual.toml in the case "
                                                  "directory or its parent)")
         manuals.append(manual)
@@ -527,9 +528,17 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
     return sr.exit_code
 
 
+def _columns() -> int | None:
+    """The width COLUMNS asks for, or None."""
+    try:
+        return int(os.environ.get("COLUMNS", "")) or None
+    except ValueError:
+        return None
+
+
 def main(argv=None) -> int:
-    # wide enough for the tables when the output goes to a file or a pipe
-    console = Console(highlight=False, width=None if sys.stdout.isatty() else 150)
+    # wide enough for the tables when the output goes to a file or a pipe (COLUMNS, when set, wins)
+    console = Console(highlight=False, width=None if sys.stdout.isatty() or _columns() else 150)
     try:
         args = build_parser().parse_args(argv)
         if args.verb == "adjust":

@@ -229,7 +229,9 @@ def summary_table(records: list) -> Table:
     """The terminal's "screening summary" of several cases."""
     t = Table(title="screening summary")
     for col in ("case", "runs", "eliminated", "final sigma0", "global test", "exit", "time [s]"):
-        t.add_column(col, justify="right" if col in ("runs", "final sigma0", "exit", "time [s]") else "left")
+        # paths and reasons are folded, never cut: the file a reason names must show
+        t.add_column(escape(col), justify="right" if col in ("runs", "final sigma0", "exit", "time [s]") else "left",
+                     overflow="fold")
     for r in records:
         path = escape(r.get("path", ""))
         if r.get("status") == NOT_SCREENED:

@@ -7,6 +7,7 @@ import io
 import numpy as np
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from snoop.output.format import ScaledColumns
@@ -39,7 +40,8 @@ def elimination_table(sr) -> Table:
     t = Table(title="eliminations")
     for col in ("run", "observation", "stat/crit", "w", "tau", "r", "nabla", "MDB", "action"):
         label = sc.header(col) if col in ("nabla", "MDB") else col
-        t.add_column(label, justify="left" if col in ("observation", "action") else "right")
+        t.add_column(label, justify="left" if col in ("observation", "action") else "right",
+                     overflow="fold" if col in ("observation", "action") else "ellipsis")
     for rec in sr.runs:
         for label in rec.reinstated:
             t.add_row(str(rec.run), f"[green]{label}[/green]", "", "", "", "", "", "", "put back")
@@ -48,7 +50,7 @@ def elimination_table(sr) -> Table:
                       _f(e.tau, 2), _f(e.redundancy_number, 2), sc.value(e.kind, e.nabla), sc.value(e.kind, e.mdb),
                       str(e.action) + (" (put back later)" if e.reinstated else ""))
         for label, reason in rec.refused:
-            t.add_row(str(rec.run), f"[yellow]{label}[/yellow]", "", "", "", "", "", "", "refused: " + reason[:70])
+            t.add_row(str(rec.run), f"[yellow]{label}[/yellow]", "", "", "", "", "", "", "refused: " + escape(reason))
     return t
 
 
@@ -69,7 +71,8 @@ def retest_table(sr) -> Table:
     t = Table(title="re-test of the eliminated observations against the clean solution"
                     + (f" (errors in {sc.common})" if sc.common else ""))
     for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
-        t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right")
+        t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right",
+                     overflow="fold" if col in ("observation", "result") else "ellipsis")
     for rt in sr.retests:
         e, u = rt.elimination, rt.unit
         t.add_row(e.label, "-" if u is None else u.point, _f(None if u is None else u.statistic, 2),
@@ -94,8 +97,8 @@ def hypothesis_table(sr) -> Table | None:
     t = Table(title="systematic errors accommodated (hypotheses; estimates in the clean solution)")
     for col in ("run", "hypothesis", "observations", "estimate +- sigma", "stat/crit", "clean re-test",
                 "cannot be told apart from"):
-        t.add_column(col, justify="left" if col in ("hypothesis", "estimate +- sigma",
-                                                    "cannot be told apart from") else "right")
+        text = col in ("hypothesis", "estimate +- sigma", "cannot be told apart from")
+        t.add_column(col, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
     for e, rt in rows:
         h = e.hypothesis
         k, unit = h.display
@@ -116,11 +119,11 @@ def judgement_table(sr) -> Table | None:
         return None
     t = Table(title="put back tentatively (the clean solution could not test them) and judged")
     for col in ("after run", "unit", "stat/crit", "verdict"):
-        t.add_column(col, justify="right" if col == "after run" else "left")
+        t.add_column(col, justify="right" if col == "after run" else "left", overflow="fold")   # reasons: never cut
     for j in sr.judgements:
         u = j.unit
         stat = "-" if u is None or not np.isfinite(u.ratio) else f"{u.statistic:.2f}/{u.critical:.2f}"
-        t.add_row(str(j.after_run), j.elimination.label, stat, ("back: " if j.back else "out: ") + j.reason)
+        t.add_row(str(j.after_run), j.elimination.label, stat, ("back: " if j.back else "out: ") + escape(j.reason))
     return t
 
 
