@@ -438,7 +438,8 @@ def residual_statistics(weighting: Weights, normals, v, h, active, jac, paramete
     if weighting.correlated:
         r, test_vector, test_cofactor = _correlated_statistics(weighting, normals, v, qvv, r, active)
     r = np.clip(r, 0.0, 1.0)
-    n_parts, par_part, obs_part = connected_parts(jac, active)
+    # rows of one correlated cluster are one part: the covariance couples them
+    n_parts, par_part, obs_part = connected_parts(jac, active, [(c.indices, c.covariance) for c in weighting.clusters])
     par_part, obs_part = canonical_part_numbers(n_parts, par_part, obs_part, parameters)
     parts = []
     for k in range(n_parts):

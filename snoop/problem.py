@@ -421,8 +421,11 @@ class FunctionalModel:
         return new
 
 
-def connected_parts(jacobian: sp.spmatrix, active: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-    """Connected parts of a problem: unknowns linked through common active observations.
+def connected_parts(jacobian: sp.spmatrix, active: np.ndarray, correlated=()) -> tuple[int, np.ndarray, np.ndarray]:
+    """Connected parts of a problem: unknowns linked through common active observations,
+    or through active observations correlated with each other (``correlated``: the
+    covariance blocks, (row indices, covariance); two active rows of a block with a
+    non-zero covariance are joined, as the weight block couples them).
 
     Returns (number of parts, part of every unknown, part of every observation); parts
     are numbered by their first unknown; an inactive observation belongs to the part of
@@ -431,9 +434,18 @@ def connected_parts(jacobian: sp.spmatrix, active: np.ndarray) -> tuple[int, np.
     observations (no A'A product)."""
     coo = sp.csr_matrix(jacobian).tocoo()
     n, u = jacobian.shape
-    keep = np.asarray(active, bool)[coo.row]
+    act = np.asarray(active, bool)
+    keep = act[coo.row]
     rows, cols = coo.row[keep], coo.col[keep]
-    graph = sp.csr_matrix((np.ones(len(rows), bool), (cols, u + rows)), shape=(u + n, u + n))
+    src, dst = [cols], [u + rows]
+    for idx, cov in correlated:
+        idx = np.asarray(idx, np.int64)
+        a, b = np.nonzero(np.triu(np.asarray(cov) != 0, 1))
+        both = act[idx[a]] & act[idx[b]]
+        src.append(u + idx[a[both]])
+        dst.append(u + idx[b[both]])
+    src, dst = np.concatenate(src), np.concatenate(dst)
+    graph = sp.csr_matrix((np.ones(len(src), bool), (src, dst)), shape=(u + n, u + n))
     _, label_all = csgraph.connected_components(graph, directed=False)
     # renumber: parts in the order of their first unknown (as csgraph numbers unknowns first)
     uniq, first_index, inverse = np.unique(label_all[:u], return_index=True, return_inverse=True)

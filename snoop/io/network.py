@@ -285,7 +285,7 @@ def read_plain_network(points_path: Path, obs_path: Path, spec: dict, toml_path:
 
 
 def _read_points(path, net):
-    header_line, _, rows = _rows(path, ("id",), POINT_COLUMNS)
+    header_line, header, rows = _rows(path, ("id",), POINT_COLUMNS)
     if not rows:
         raise InputError(path, None, "no points")
     for line, r in rows:
@@ -302,6 +302,12 @@ def _read_points(path, net):
             if f.text(flag) not in _FLAGS:
                 f.error(f"field '{flag}': {f.text(flag)!r} is not one of xy, XY, z, Z, xyz, XYZ, xyZ, XYz")
         net.points[pid] = GamaPoint(pid, x, y, z, fix=f.text("fix"), adj=f.text("adj"), line=line)
+    if not any(p.adjusted_xy or p.adjusted_z for p in net.points.values()):
+        # as in Gama, a point without adj is not adjusted: with none there is nothing to do
+        what = ("no column 'adj'" if "adj" not in header else
+                "column 'adj': no point is adjusted (empty, or only on fixed points)")
+        raise InputError(path, header_line, f"{what}: nothing to adjust; give the new points "
+                                            f"adj = xy, z or xyz (and the known ones fix)")
 
 
 def _read_observations(path, net, defaults, degrees):

@@ -44,7 +44,7 @@ import scipy.sparse as sp
 
 from snoop.data.network import (ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind, NetworkCase, table_components,
                                  unit_keys)
-from snoop.errors import DatumDefect
+from snoop.errors import DatumDefect, InputError
 from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
 #: networks up to this many unknowns get a dense rank check that names what a defect leaves
@@ -144,6 +144,9 @@ class NetworkModel(FunctionalModel):
                     self._needed.update((pid, c) for c in comps)
         self.approximate = ApproximateCoordinates(self, usable).compute()
         self._build_parameters(usable)
+        if not len(self.parameters.initial):
+            raise InputError(network.path, None, "nothing to adjust: no observation uses an adjusted coordinate "
+                                                 "(adj) and there is no direction set")
         self._build_rows(usable)
         self.linear = all(Kind(k) in LINEAR for k in self.observations.kind)
         # terminal tables of snoop adjust: lengths in mm, angles in mrad (the listings: mm and cc)
@@ -526,9 +529,16 @@ class NetworkModel(FunctionalModel):
                 names.append(label)
         if not cand:
             return
-        e = np.array(cand).T                      # u x k
-        q, rr = np.linalg.qr(e)                   # drop candidates that repeat others
-        indep = np.abs(np.diag(rr)) > 1e-9
+        e = np.array(cand).T                      # u x k (k may exceed u: few unknowns)
+        # drop candidates that repeat earlier ones (Gram-Schmidt in order; at most u kept)
+        basis_q, indep = np.zeros((u, 0)), []
+        for k in range(e.shape[1]):
+            r = e[:, k] - basis_q @ (basis_q.T @ e[:, k])
+            r = r - basis_q @ (basis_q.T @ r)     # re-orthogonalise
+            indep.append(np.linalg.norm(r) > 1e-9)
+            if indep[-1]:
+                basis_q = np.column_stack([basis_q, r / np.linalg.norm(r)])
+        indep = np.array(indep)
         e, names = e[:, indep], [nm for nm, k in zip(names, indep) if k]
         def nullspace(jw):
             """The motions (columns of e, orientations following) that leave every row
@@ -581,7 +591,7 @@ class NetworkModel(FunctionalModel):
         pos = {j: k for k, j in enumerate(coord)}
         es = basis[[pos[j] for j in sel]]         # |S| x d
         q, rr = np.linalg.qr(es)
-        if np.min(np.abs(np.diag(rr))) < 1e-8 * np.max(np.abs(np.diag(rr))):
+        if len(sel) < d or np.min(np.abs(np.diag(rr))) < 1e-8 * np.max(np.abs(np.diag(rr))):
             names_s = sorted({self.parameters.block[j] for j in sel})
             raise DatumDefect(f"{what}: the constrained points ({', '.join(names_s)}) do not fix it",
                               [self.parameters.label(j) for j in sel])
