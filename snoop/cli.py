@@ -337,8 +337,22 @@ def _add_batch_options(p):
     p.add_argument("--force", action="store_true", help="with --out: screen every case again")
 
 
+TOP_EPILOG = """\
+inputs (PATH): a case directory or its case.toml (model planar-block, bundle with a DGAP
+project, a PhotoModeler export or a DBAT project, network with gama-local XML or plain
+CSV), a DGAP project file (*.cfg, *.prj), a gama-local network (*.gkf), or a directory:
+every case below it. Without PATH: the bundled sample (W. Schneider's block).
+
+exit codes: 0 done, nothing found; 1 gross errors found and eliminated; 2 bad input or
+option (one line file:line: what is wrong); 3 the adjustment failed (datum defect,
+divergence); 4 internal error (SNOOP_DEBUG=1 shows the traceback); 130 Ctrl-C. Several
+cases: the worst.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="snoop", description="Automatic blunder detection (data snooping) in block adjustments.")
+    ap = _Parser(prog="snoop", description="Automatic blunder detection (data snooping) in block adjustments.",
+                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=TOP_EPILOG)
     ap.verbs = ("adjust", *SCREENING_VERBS)
     ap.add_argument("--version", action=_Version, help="print snoop's version and exit")
     sub = ap.add_subparsers(dest="verb", parser_class=_Parser)   # required: _Parser.verbs says which
