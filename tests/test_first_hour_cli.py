@@ -164,9 +164,7 @@ def test_the_default_case_works_from_any_directory(tmp_path, monkeypatch, capsys
 
 def test_the_top_level_help_names_the_inputs_and_the_exit_codes(capsys):
     from snoop.cli import main
-    with pytest.raises(SystemExit) as exc:
-        main(["--help"])
-    assert exc.value.code == 0
+    assert main(["--help"]) == 0
     out = capsys.readouterr().out
     for text in ("*.cfg", "*.gkf", "case.toml", "PhotoModeler", "DBAT", "exit codes", "1 gross errors found",
                  "3 the adjustment failed", "4 internal error"):
