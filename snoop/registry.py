@@ -43,15 +43,15 @@ def resolve(name: str):
     return functools.reduce(getattr, attribute.split("."), importlib.import_module(module))
 
 
-_LAZY = frozenset({"read", "build", "write", "presenter", "sample"})
+_LAZY = frozenset({"read", "build", "write", "presenter", "sample", "inputs"})
 
 
 @dataclass(frozen=True)
 class ModelPlugin:
     """Everything snoop knows about one model type.
 
-    ``read``, ``build``, ``write`` and ``sample`` are callables or the dotted names of
-    callables, ``presenter`` a Presenter or the dotted name of its class; a dotted name
+    ``read``, ``build``, ``write``, ``sample`` and ``inputs`` are callables or the dotted
+    names of callables, ``presenter`` a Presenter or the dotted name of its class; a dotted name
     is imported on first access (the presenter class instantiated) and the object kept."""
 
     model_type: str
@@ -62,6 +62,10 @@ class ModelPlugin:
     presenter: Presenter | str
     sample: Callable | str              # directory -> snoop.synthetic.Sample (contract tests)
     project_suffixes: tuple = ()        # project files that are cases on their own
+    # CaseFile -> the files reading the case opens (paths), where they are not the case's
+    # own directory or the files its case.toml names in [files] (a DBAT script's tables):
+    # what the batch packs with the case (snoop.batch.pack); None: nothing more
+    inputs: Callable | str | None = None
 
     def __getattribute__(self, name):
         value = object.__getattribute__(self, name)
@@ -100,6 +104,27 @@ def _read_bundle(cf: CaseFile, options: ReadOptions):
     return read_dgap_case(cf.directory / cfg, options.approximations)
 
 
+def _bundle_inputs(cf: CaseFile) -> list:
+    """The files a bundle case reads (:attr:`ModelPlugin.inputs`): a PhotoModeler or DBAT
+    project's (:func:`snoop.io.closerange.input_files`), or those a DGAP ``.cfg`` names
+    next to it."""
+    files = cf.spec.get("files") if not cf.is_project_file and isinstance(cf.spec, dict) else None
+    if isinstance(files, dict) and "format" in files:
+        from snoop.io.closerange import input_files
+        return input_files(cf.path)
+    cfg = cf.path if cf.is_project_file else (cf.directory / files["cfg"] if isinstance(files, dict)
+                                              and isinstance(files.get("cfg"), str) else None)
+    if cfg is None:
+        return []
+    from snoop.io.dgap import STOP, Tokens
+    try:
+        items = [tok for tok, _ in Tokens(cfg).items]
+    except (InputError, OSError):
+        return []
+    items = items[:items.index(STOP)] if STOP in items else items      # keyword, file name, ...
+    return [cfg] + [cfg.parent / name for name in items[1::2]]
+
+
 def _read_network(cf: CaseFile, options: ReadOptions):
     from snoop.io.network import read_gama_case, read_network_case
     if cf.is_project_file:
@@ -123,7 +148,8 @@ PLUGINS = {p.model_type: p for p in (
                 "snoop.output.planar:PlanarPresenter", "snoop.synthetic.planar:planar_sample"),
     ModelPlugin("bundle", "bundle block (DGAP / PAT-B)", _read_bundle, "snoop.models.bundle:BundleBlockModel",
                 "snoop.io.closerange:write_bundle_case", "snoop.output.bundle:BundlePresenter",
-                "snoop.synthetic.aerial:bundle_sample", project_suffixes=(".cfg", ".prj")),
+                "snoop.synthetic.aerial:bundle_sample", project_suffixes=(".cfg", ".prj"),
+                inputs=_bundle_inputs),
     ModelPlugin("linear", "linear Gauss-Markov model l + v = A x (Python API)", None,
                 "snoop.models.linear:LinearModel.from_case", None, "snoop.output.presenter:Presenter",
                 "snoop.synthetic.linear:linear_sample"),
@@ -160,6 +186,13 @@ def readable_types() -> list:
 
 def project_suffixes() -> dict:
     return {s: t for t, p in PLUGINS.items() for s in p.project_suffixes}
+
+
+def input_files(cf: CaseFile) -> list:
+    """The files the located case ``cf`` reads beyond its directory and the files its
+    case.toml names in [files] (:attr:`ModelPlugin.inputs`; may include those too)."""
+    inputs = plugin(cf.model_type).inputs
+    return list(inputs(cf)) if inputs is not None else []
 
 
 def read_case(path, options: ReadOptions | None = None):
@@ -209,5 +242,5 @@ def __getattr__(name):
     raise AttributeError(f"module 'snoop.registry' has no attribute {name!r}")
 
 
-__all__ = ["ModelPlugin", "ReadOptions", "PLUGINS", "plugin", "read_case", "build_model", "presenter_for",
-           "write_case", "adjust_case", "screen", "LinearCase"]
+__all__ = ["ModelPlugin", "ReadOptions", "PLUGINS", "plugin", "input_files", "read_case", "build_model",
+           "presenter_for", "write_case", "adjust_case", "screen", "LinearCase"]

@@ -5,9 +5,13 @@ was screened before with the same inputs and settings.
 A case's inputs are the files of its directory and its sub-directories, except hidden
 ones, sub-directories that hold a ``case.toml`` of their own (other cases) and the
 batch's output directories; files that ``case.toml`` names in ``[files]`` outside of
-these are added. They travel as ``{relative path: bytes}`` below a top directory whose
-name is kept (case names are made of directory names) and are written back into a
-temporary directory where the case is screened (:func:`materialise`).
+these are added, and every file that reading the case opens as its plug-in lists them
+(:func:`snoop.registry.input_files`: the tables a DBAT script names, the files of a
+DGAP ``.cfg``). They travel as ``{relative path: bytes}`` below their common directory,
+whose name is kept (case names are made of directory names), with their relative layout,
+so that the relative paths of a case.toml and of a project file land on the same files
+when they are written back into a temporary directory where the case is screened
+(:func:`materialise`). The input files are never changed.
 """
 from __future__ import annotations
 
@@ -67,6 +71,7 @@ def pack(cf: CaseFile, exclude=()) -> CaseInputs:
     files = {p.resolve() for p in _walk(cf.directory, exclude)}
     if cf.path.name == CASE_FILE:
         files |= {p for p in named_files(cf.path) if p.is_file()}
+    files |= {p.resolve() for p in registry.input_files(cf) if p.is_file()}
     files.add(cf.path.resolve())
     base = Path(os.path.commonpath([directory, *files]))
     origin = str(cf.directory) if base == directory else str(base)

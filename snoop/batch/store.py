@@ -8,7 +8,9 @@
 A line of ``batch.jsonl`` (:class:`BatchLine`, schema ``snoop.batch-line/1``,
 ``docs/result-json.md``) carries the case's content key; a later run with the same
 ``--out`` takes a case whose key is unchanged from its last line instead of screening
-it again. Only files that a line lists are ever replaced or removed.
+it again, unless that line is a failure (exit 2-4, a time-out, a worker that died):
+a failed case is screened again on every run. Only files that a line lists are ever
+replaced or removed.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from snoop.output.json import clean
 
 LINE_SCHEMA = "snoop.batch-line/1"
 LINES, INDEX, SUMMARY, RESULT = "batch.jsonl", "index.html", "summary.md", "result.json"
+SCREENED = (0, 1)      # the exit codes of a case that was screened; the others failed
 
 
 def iso(t: float) -> str:
@@ -102,9 +105,11 @@ class OutDir:
         return last
 
     def finished(self, slug: str, key: str) -> dict | None:
-        """The last line of ``slug`` when it finished with this key and its files are there."""
+        """The last line of ``slug`` when it finished with this key, was screened (exit 0
+        or 1) and its files are there. A failed case (exit 2-4, a time-out, a worker that
+        died) is never taken as done: it is screened again."""
         rec = self.previous.get(slug)
-        if (rec and rec.get("key") == key and rec.get("status") == DONE
+        if (rec and rec.get("key") == key and rec.get("status") == DONE and rec.get("exit_code") in SCREENED
                 and all(_inside(f) and (self.root / f).is_file() for f in rec.get("files", []))):
             return rec
         return None

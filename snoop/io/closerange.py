@@ -23,6 +23,7 @@ from snoop.data.closerange import (DBAT_PARAMETERS, CloseRangeProject, CRCamera,
                                    CRPoint)
 from snoop.errors import InputError
 from snoop.geometry.dgap_tables import AP_TYPES
+from snoop.io.dbat import input_files as dbat_input_files
 from snoop.io.dbat import read_dbat, write_dbat
 from snoop.io.dgap import write_dgap_case
 from snoop.io.fields import number, point_id, read_text  # noqa: F401
@@ -271,6 +272,35 @@ FILES_KEYS = {"photomodeler": frozenset({"format", "export", "control", "control
 #: the other tables and keys of a close-range case.toml (:func:`snoop.io.keys.check_case_toml`)
 CASE_TOML = {"case": CASE_KEYS, "camera": frozenset({"estimate"}),
              "stochastic": frozenset({"sigma0", "image_sigma_px"}), "files.paths": None}
+
+
+def input_files(path) -> list[Path]:
+    """The files that :func:`read_closerange_case` reads for the case.toml ``path`` (or
+    its directory): the case.toml, the files of ``[files]`` and, for a DBAT project, every
+    file its script names (:func:`snoop.io.dbat.input_files`). Files that are not there
+    are left out, as is everything of a case.toml that does not parse (reading the case
+    then fails on its own)."""
+    path = Path(path)
+    toml_path = path / "case.toml" if path.is_dir() else path
+    out = [toml_path]
+    try:
+        spec = tomllib.loads(toml_path.read_text(encoding="utf-8", errors="replace"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return out
+    files = spec.get("files")
+    if not isinstance(files, dict):
+        return out
+    base = toml_path.parent
+    named = {k: base / v for k, v in files.items() if isinstance(v, str) and v and k not in ("format",)
+             and not k.endswith("_format")}
+    if files.get("format") == "dbat":
+        paths = files.get("paths", {})
+        paths = {k: base / v for k, v in paths.items() if isinstance(v, str)} if isinstance(paths, dict) else {}
+        if "project" in named:
+            out += dbat_input_files(named["project"], paths)
+    else:
+        out += named.values()
+    return [p for p in out if p.is_file()]
 
 
 def read_closerange_case(path) -> CloseRangeProject:

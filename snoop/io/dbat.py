@@ -197,6 +197,31 @@ class _Resolver:
         raise self.doc.error(elem, f"file '{name}' not found (looked for {' and '.join(tried)})")
 
 
+def input_files(xml_path, paths: dict | None = None) -> list[Path]:
+    """The files that :func:`read_dbat` reads for the script ``xml_path``: the script and
+    every file its ``<input>`` names, found as the reader finds them (``paths`` first,
+    then ``base_dir``, then by base name next to the script). Only the XML is parsed; a
+    file that cannot be parsed or found is left out (reading the case then fails on
+    its own, with the reader's message)."""
+    out = [Path(xml_path)]
+    try:
+        doc = XmlDoc(xml_path)
+    except (InputError, OSError):
+        return out
+    inp = doc.root.find("input")
+    if inp is None:
+        return out
+    resolve = _Resolver(doc, inp.get("base_dir"), paths or {})
+    for section in INPUT_SECTIONS:
+        for el in inp.findall(section):
+            for f in _children(el, "file"):
+                try:
+                    out.append(resolve._find(f))
+                except (InputError, OSError):
+                    continue
+    return out
+
+
 POINTS_TABLE_FORMAT = "id,label,x,y,z,sx,sy,sz"
 
 
