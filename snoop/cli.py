@@ -429,6 +429,8 @@ def cmd_adjust(args, console) -> int:
             console.print(text, highlight=False, markup=False)
     for item in adjustment_tables(result, BMethod(args.alpha0, args.power), args.worst, args.alpha_global):
         console.print(item)
+    for item in presenter.adjust_tables(model, result):
+        console.print(item)
     variance = None
     if args.variance_components:
         from snoop.output.variance import variance_table

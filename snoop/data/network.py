@@ -249,6 +249,7 @@ class NetworkCase:
     path: Path
     source_format: str = "gama"
     removed: dict = field(default_factory=dict)
+    notes: dict = field(default_factory=dict)      # record index -> why it was eliminated (the cleaned .gkf says so)
     description: str = ""
     toml_text: str = ""
     model_type: str = "network"
@@ -297,25 +298,29 @@ class NetworkCase:
         ks = self.records_of(e.kind, e.group, e.point)
         if not ks:
             raise ValueError(f"no observation {e.label} in {self.name}")
-        removed = dict(self.removed)
+        removed, notes = dict(self.removed), dict(self.notes)
         made = e
+        why = f"run {e.run}, {e.label}: test {e.statistic:.2f} > {e.critical:.2f}" \
+            if np.isfinite(e.statistic) and np.isfinite(e.critical) else f"run {e.run}, {e.label}"
         for k in ks:
             comps = self._unit_components(k, e.component)
             removed[k] = "".join(sorted(set(removed.get(k, "")) | set(comps)))
+            notes[k] = why
             if comps != e.component:
                 made = replace(e, component=comps)
-        return replace(self, removed=removed), made
+        return replace(self, removed=removed, notes=notes), made
 
     def revert(self, e: Elimination) -> "NetworkCase":
         """A new case with ``e`` undone (the observation is put back)."""
-        removed = dict(self.removed)
+        removed, notes = dict(self.removed), dict(self.notes)
         for k in self.records_of(e.kind, e.group, e.point):
             left = set(removed.get(k, "")) - set(self._unit_components(k, e.component))
             if left:
                 removed[k] = "".join(sorted(left))
             else:
                 removed.pop(k, None)
-        return replace(self, removed=removed)
+                notes.pop(k, None)
+        return replace(self, removed=removed, notes=notes)
 
     def action(self, kind) -> Action | None:
         """How a unit of ``kind`` is eliminated: observed coordinates go to weight 0 (a

@@ -583,13 +583,17 @@ class _Located:
 
 
 # -- the writer --------------------------------------------------------------------------
-def write_gama(network: GamaNetwork, path, keep=None, dropped=None) -> None:
-    """Write ``network`` as gama-local XML to ``path``, leaving out the observation
-    records not in ``keep`` (None: all; a boolean mask over ``network.observations``; or
-    an iterable of record indices). ``dropped``: record index -> coordinate components
-    (``x``, ``y``, ``z``) left out of a kept ``<point>`` of ``<coordinates>``. Cov-mats
-    are cut down to the kept rows; clusters left empty are dropped. Values are written
-    as they were read (no rounding)."""
+def write_gama(network: GamaNetwork, path, keep=None, dropped=None, notes=None) -> None:
+    """Write ``network`` as gama-local XML to ``path``, with the observation records not
+    in ``keep`` (None: all; a boolean mask over ``network.observations``; or an
+    iterable of record indices) commented out: ``<!-- snoop: eliminated (reason):
+    <distance ... /> -->``, ``notes``: record index -> the reason (none given: no
+    reason). ``dropped``: record index -> coordinate components (``x``, ``y``, ``z``)
+    left out of a kept ``<point>`` of ``<coordinates>`` (a comment says which).
+    Cov-mats are cut down to the kept rows; clusters left empty are commented out.
+    The input's comments are kept where they were (read again from
+    ``network.path``; left out when that file is gone or no longer the one read).
+    Values are written as they were read (no rounding)."""
     n = len(network.observations)
     if keep is None:
         mask = np.ones(n, bool)
@@ -602,57 +606,151 @@ def write_gama(network: GamaNetwork, path, keep=None, dropped=None) -> None:
         else:
             mask = np.zeros(n, bool)
             mask[arr.astype(int)] = True
-    out = ['<?xml version="1.0" ?>\n']
-    _write_element(network, network.tree, mask, out, 0, dropped or {})
-    Path(path).write_text("".join(out), encoding="utf-8")
+    w = _Writer(network, mask, dropped or {}, notes or {}, _source_comments(network))
+    w.out.append('<?xml version="1.0" ?>\n')
+    w.comments("", None, 0)
+    w.element(network.tree, 0, ())
+    w.comments("", None, 1)
+    Path(path).write_text("".join(w.out), encoding="utf-8")
 
 
 def _attr_text(attrs):
     return "".join(f" {k}={quoteattr(v)}" for k, v in attrs.items())
 
 
-def _write_element(net, el: Element, mask, out, depth, dropped):
-    ind = "" if depth <= 2 else "  " * (depth - 2)
-    if el.tag in ("obs", "height-differences", "vectors", "coordinates"):
-        kept = [c for c in el.children if c.tag != "cov-mat" and mask[c.record]]
-        if not kept:
+def _comment_text(text: str) -> str:
+    """``text`` made safe inside an XML comment (no ``--``, no final ``-``)."""
+    while "--" in text:
+        text = text.replace("--", "- -")
+    return text + " " if text.endswith("-") else text
+
+
+def _source_comments(network: GamaNetwork) -> dict:
+    """The comments of the input file: (parent's child-index path, or None above the
+    root; index of the element child they precede) -> their texts. Empty when the file
+    cannot be read or its elements are not those of ``network.tree`` any more."""
+    if network.tree is None or not network.path:
+        return {}
+    try:
+        data = Path(network.path).read_bytes()
+    except OSError:
+        return {}
+    parser = expat.ParserCreate()
+    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    stack: list = []              # per open element: [its path, element children seen]
+    top = [0]
+    seen, found = [], {}
+
+    def start(tag, attrs):
+        if stack:
+            parent = stack[-1]
+            me = (*parent[0], parent[1])
+            parent[1] += 1
+        else:
+            me = ()
+            top[0] += 1
+        seen.append((tag, parser.CurrentLineNumber))
+        stack.append([me, 0])
+
+    def end(tag):
+        stack.pop()
+
+    def comment(text):
+        key = (stack[-1][0], stack[-1][1]) if stack else (None, top[0])
+        found.setdefault(key, []).append(text)
+
+    parser.StartElementHandler, parser.EndElementHandler, parser.CommentHandler = start, end, comment
+    try:
+        parser.Parse(data, True)
+    except expat.ExpatError:
+        return {}
+
+    def walk(el):
+        yield el.tag, el.line
+        for c in el.children:
+            yield from walk(c)
+
+    return found if seen == list(walk(network.tree)) else {}
+
+
+class _Writer:
+    def __init__(self, net, mask, dropped, notes, source_comments):
+        self.net, self.mask, self.dropped, self.notes, self.source = net, mask, dropped, notes, source_comments
+        self.out: list = []
+
+    def comments(self, ind, path, index):
+        for text in self.source.get((path, index), ()):
+            self.out.append(f"{ind}<!--{text}-->\n")
+
+    def eliminated(self, ind, c, components=None):
+        """``c`` commented out: eliminated (all of it, or ``components`` of a point)."""
+        why = self.notes.get(c.record)
+        text = "snoop: eliminated" + (f" {' '.join(components)}" if components else "")
+        text += (f" ({why})" if why else "") + f": <{c.tag}{_attr_text(c.attrs)} />"
+        self.out.append(f"{ind}<!-- {_comment_text(text)} -->\n")
+
+    def element(self, el: Element, depth, path):
+        ind = "" if depth <= 2 else "  " * (depth - 2)
+        net, mask, dropped, out = self.net, self.mask, self.dropped, self.out
+        if el.tag in ("obs", "height-differences", "vectors", "coordinates"):
+            kept = [c for c in el.children if c.tag != "cov-mat" and mask[c.record]]
+            if not kept:                  # every observation eliminated: the cluster as comments
+                for k, c in enumerate(el.children):
+                    self.comments(ind, path, k)
+                    if c.tag != "cov-mat":
+                        self.eliminated(ind, c)
+                self.comments(ind, path, len(el.children))
+                return
+            out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)}>\n")
+            for k, c in enumerate(el.children):
+                self.comments(ind + "  ", path, k)
+                if c.tag == "cov-mat":
+                    continue
+                if not mask[c.record]:
+                    self.eliminated(ind + "  ", c)
+                    continue
+                gone = dropped.get(c.record, "")
+                attrs = {k: v for k, v in c.attrs.items() if k not in gone}
+                if len(attrs) != len(c.attrs):
+                    self.eliminated(ind + "  ", c, [a for a in c.attrs if a not in attrs])
+                out.append(f"{ind}  <{c.tag}{_attr_text(attrs)} />\n")
+            cov_el = el.find("cov-mat")
+            if cov_el:
+                cl = net.clusters[net.observations[kept[0].record].cluster]
+                rows, pos = [], 0
+                for i in cl.observations:
+                    o = net.observations[i]
+                    if mask[i]:
+                        gone = dropped.get(i, "")
+                        rows.extend(pos + j for j, comp in enumerate(o.components) if comp not in gone)
+                    pos += o.size
+                scale = np.concatenate([net.observations[i].unit_scale for i in cl.observations])
+                cov = cl.covariance / np.outer(scale, scale)
+                sub = cov[np.ix_(rows, rows)]
+                dim = len(rows)
+                band = min(cl.cov_band, dim - 1)
+                out.append(f'{ind}  <cov-mat dim="{dim}" band="{band}">\n')
+                for i in range(dim):
+                    vals = " ".join(repr(float(sub[i, j])) for j in range(i, min(dim, i + band + 1)))
+                    out.append(f"{ind}    {vals}\n")
+                out.append(f"{ind}  </cov-mat>\n")
+            self.comments(ind + "  ", path, len(el.children))
+            out.append(f"{ind}</{el.tag}>\n")
+            return
+        if el.tag == "description":
+            out.append(f"<description>{escape(el.text)}</description>\n")
+            self.comments(ind, path, 0)          # a comment inside the description: after it
+            return
+        if not el.children and not self.source.get((path, 0)):
+            out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)} />\n")
             return
         out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)}>\n")
-        for c in kept:
-            attrs = {k: v for k, v in c.attrs.items() if k not in dropped.get(c.record, "")}
-            out.append(f"{ind}  <{c.tag}{_attr_text(attrs)} />\n")
-        cov_el = el.find("cov-mat")
-        if cov_el:
-            cl = net.clusters[net.observations[kept[0].record].cluster]
-            rows, pos = [], 0
-            for i in cl.observations:
-                o = net.observations[i]
-                if mask[i]:
-                    gone = dropped.get(i, "")
-                    rows.extend(pos + j for j, comp in enumerate(o.components) if comp not in gone)
-                pos += o.size
-            scale = np.concatenate([net.observations[i].unit_scale for i in cl.observations])
-            cov = cl.covariance / np.outer(scale, scale)
-            sub = cov[np.ix_(rows, rows)]
-            dim = len(rows)
-            band = min(cl.cov_band, dim - 1)
-            out.append(f'{ind}  <cov-mat dim="{dim}" band="{band}">\n')
-            for i in range(dim):
-                vals = " ".join(repr(float(sub[i, j])) for j in range(i, min(dim, i + band + 1)))
-                out.append(f"{ind}    {vals}\n")
-            out.append(f"{ind}  </cov-mat>\n")
+        inner = "" if depth + 1 <= 2 else "  " * (depth - 1)
+        for k, c in enumerate(el.children):
+            self.comments(inner, path, k)
+            self.element(c, depth + 1, path + (k,))
+        self.comments(inner, path, len(el.children))
         out.append(f"{ind}</{el.tag}>\n")
-        return
-    if el.tag == "description":
-        out.append(f"<description>{escape(el.text)}</description>\n")
-        return
-    if not el.children:
-        out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)} />\n")
-        return
-    out.append(f"{ind}<{el.tag}{_attr_text(el.attrs)}>\n")
-    for c in el.children:
-        _write_element(net, c, mask, out, depth + 1, dropped)
-    out.append(f"{ind}</{el.tag}>\n")
 
 
 # -- gama-local's adjustment output ------------------------------------------------------

@@ -457,7 +457,7 @@ def write_network_case(case: NetworkCase, directory: Path) -> Path:
         out = directory / Path(case.path).name
         if out.resolve() == Path(case.path).resolve():
             raise InputError(out, None, "the cleaned case would overwrite the input: choose another directory")
-        write_gama(net, out, keep=keep, dropped=dropped)
+        write_gama(net, out, keep=keep, dropped=dropped, notes={k: why for k, why in case.notes.items() if k in case.removed})
         return out
     src = Path(case.path).parent
     files = {"points": None, "observations": None}

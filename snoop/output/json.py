@@ -122,21 +122,31 @@ def observation_records(result, stats=None, bmethod: BMethod = BMethod(), status
     """One OBSERVATION record per observation, in the model's order; ``extra``: per row
     the model's own fields (its presenter's ``observation_fields``). Built column by
     column from the arrays: JSON-safe as they are (:class:`Records`); with ``columns``
-    the columns themselves, for the streaming writer (:class:`ObservationColumns`)."""
+    the columns themselves, for the streaming writer (:class:`ObservationColumns`).
+    Constraint rows (``observations.constraint``: a free network's datum conditions, a
+    quaternion's unit norm) are conditions, not measurements: left out (``status`` and
+    ``extra`` are per row of the model, constraint rows included)."""
     obs = result.observations
     st = stats or observation_statistics(result, bmethod)
-    n = len(obs)
-    active = np.asarray(result.active, bool)
-    r = np.asarray(st.redundancy_numbers, float)
+    keep = ~np.asarray(obs.constraint, bool)
+    rows = np.flatnonzero(keep)
+    every = bool(keep.all())
+
+    def sub(a):
+        return a if every else (a[rows] if isinstance(a, np.ndarray) else [a[i] for i in rows])
+
+    n = len(rows)
+    active = sub(np.asarray(result.active, bool))
+    r = sub(np.asarray(st.redundancy_numbers, float))
     with np.errstate(invalid="ignore"):
         poor = active & (r < POORLY_CONTROLLED)
-    numbers = [result.v, r, st.w, st.tau, st.mdb, st.t, st.nabla, st.sigma, st.external_reliability, obs.observed,
-               result.computed]
-    cols = ([_texts(obs.kind), _texts(obs.group), _texts(obs.point), _texts(obs.component)]
-            + [np.asarray(a, float) for a in numbers]
-            + [list(status) if status is not None else ["active"] * n,
-               np.asarray(result.part_of_observation, np.int64) + 1, active, poor])
-    table = ObservationColumns(cols, None if extra is None else [clean(more) for more in extra])
+    numbers = [result.v, st.redundancy_numbers, st.w, st.tau, st.mdb, st.t, st.nabla, st.sigma,
+               st.external_reliability, obs.observed, result.computed]
+    cols = ([sub(_texts(obs.kind)), sub(_texts(obs.group)), sub(_texts(obs.point)), sub(_texts(obs.component))]
+            + [sub(np.asarray(a, float)) for a in numbers]
+            + [sub(list(status)) if status is not None else ["active"] * n,
+               sub(np.asarray(result.part_of_observation, np.int64) + 1), active, poor])
+    table = ObservationColumns(cols, None if extra is None else [clean(more) for more in sub(list(extra))])
     return table if columns else table.rows()
 
 

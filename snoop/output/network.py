@@ -81,6 +81,28 @@ def _gama_value(model, i, value) -> float:
     return value / GON % 400.0 if model.base_model._angular[i] else value
 
 
+def datum_record(model) -> dict:
+    """``final.datum``: how the network is placed. A free network (datum defect d > 0):
+    the motions its d conditions fix (minimum norm of the corrections) and the
+    constrained points with their coordinates; else the fixed points."""
+    base = model.base_model
+    net = base.network
+    coords = {}
+    for k, pid in enumerate(base.point_ids):
+        p = net.points[pid]
+        if base.defect:
+            which = [c for c, comp in enumerate("xyz") if base.coordinate_parameter[k, c] >= 0
+                     and (p.constrained_xy if c < 2 else p.constrained_z)]
+        else:
+            which = [c for c, comp in enumerate("xyz") if (p.fixed_xy if c < 2 else p.fixed_z)
+                     and getattr(p, comp) is not None]
+        if which:
+            coords[pid] = "".join("xyz"[c] for c in which)
+    return {"type": "free" if base.defect else "fixed", "defect": int(base.defect),
+            "motions": list(base.defect_names), "conditions": int(len(base.constraint_rows)),
+            "points": list(coords), "coordinates": coords}
+
+
 # -- the presenter ------------------------------------------------------------------------
 class NetworkPresenter(Presenter):
     def model_json(self, model, result) -> dict:
@@ -101,7 +123,7 @@ class NetworkPresenter(Presenter):
         for cl, j in model.base_model.orientation_parameter.items():
             orient[model.base_model.network.clusters[cl].label] = {"orientation_gon": model.base_model.gama_orientation(result.x[j]),
                                                         "s_cc": float(sig[j] / GON * 1e4)}
-        return {"points": points, "orientations": orient,
+        return {"points": points, "orientations": orient, "datum": datum_record(model),
                 "network": {"datum_defect": int(model.base_model.defect), "datum": list(model.base_model.defect_names),
                             "axes_xy": model.base_model.network.axes_xy, "angles": model.base_model.network.angles,
                             "sigma_apr": model.base_model.sigma0_apriori,
@@ -140,6 +162,9 @@ class NetworkPresenter(Presenter):
             rec["to"] = o.to_id
         return rec
 
+    def adjust_tables(self, model, result) -> list:
+        return [adjusted_points_table(model, result)]
+
     def listing(self, model, result) -> str:
         return network_listing(model, result)
 
@@ -171,6 +196,48 @@ class NetworkPresenter(Presenter):
 
 
 # -- listings -------------------------------------------------------------------------------
+COORDINATE_DIGITS = 5        # adjusted coordinates [m] in snoop adjust's table, as Gama prints them
+SIGMA_DIGITS = 1             # their standard deviations [mm]
+
+
+def adjusted_points(model, result) -> list:
+    """The adjusted coordinates: per point with at least one (input order) its id and,
+    per column shown (x, y, z), (value m, standard deviation mm), None where that
+    coordinate is not adjusted; and the columns shown (``H`` for the z of a levelling
+    network)."""
+    base = model.base_model
+    sig = result.parameter_sigmas()
+    xyz = base.coordinates(result.x)
+    par = base.coordinate_parameter
+    used = [c for c in range(3) if (par[:, c] >= 0).any()] if len(par) else []
+    rows = []
+    for k, pid in enumerate(base.point_ids):
+        if not (par[k] >= 0).any():
+            continue
+        rows.append((pid, [(float(xyz[k, c]), float(sig[par[k, c]]) * 1e3) if par[k, c] >= 0 else None
+                           for c in used]))
+    names = ["H"] if used == [2] else ["xyz"[c] for c in used]
+    return rows, names
+
+
+def adjusted_points_table(model, result):
+    """``snoop adjust``'s table of the adjusted points: id, the adjusted coordinates [m]
+    and their a posteriori standard deviations [mm] (fixed coordinates not shown)."""
+    from rich.markup import escape
+    from rich.table import Table
+    rows, names = adjusted_points(model, result)
+    table = Table(title="adjusted coordinates")      # units in the headers: m, mm (a posteriori)
+    table.add_column("point", justify="left")
+    for nm in names:
+        table.add_column(escape(f"{nm} [m]"), justify="right")
+    for nm in names:
+        table.add_column(escape(f"s{nm} [mm]"), justify="right")
+    for pid, vals in rows:
+        table.add_row(str(pid), *[("" if v is None else f"{v[0]:.{COORDINATE_DIGITS}f}") for v in vals],
+                      *[("" if v is None else f"{v[1]:.{SIGMA_DIGITS}f}") for v in vals])
+    return table
+
+
 def _num(x, width, digits) -> str:
     if x is None or not np.isfinite(x):
         return " " * (width - 1) + "-"

@@ -48,6 +48,11 @@ class Presenter:
         final functional model of the screening)."""
         return {}
 
+    def adjust_tables(self, model, result) -> list:
+        """Rich tables that ``snoop adjust`` prints after its generic ones (the adjusted
+        points of a network, ...); none by default."""
+        return []
+
     def listing(self, model, result) -> str | None:
         """The model's full listing of one adjustment (``snoop adjust --listing``)."""
         return None

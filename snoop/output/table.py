@@ -62,10 +62,12 @@ def internal_unit(display_factor: float, display_unit: str) -> str:
 def observation_table(model, result, sr=None, bmethod: BMethod = BMethod()) -> dict:
     """The columns of the table (name -> list, one entry per observation) of the
     adjustment ``result`` of ``model``; ``sr``: the screening it is the clean solution
-    of (for the action and the run of each elimination)."""
+    of (for the action and the run of each elimination). Constraint rows (datum
+    conditions, a quaternion's unit norm) are left out, as in the JSON."""
+    n = len(result.observations)
     obs = result.observations
-    n = len(obs)
     st = observation_statistics(result, bmethod)
+    keep = np.flatnonzero(~np.asarray(obs.constraint, bool))    # constraint rows are no observations
     kinds = [str(k) for k in obs.kind]
     scales = {k: display_scale_of(model, k) for k in dict.fromkeys(obs.kind)}
     factor = np.array([scales[k][0] for k in obs.kind], float)
@@ -81,7 +83,7 @@ def observation_table(model, result, sr=None, bmethod: BMethod = BMethod()) -> d
                 i = where.get((str(made.kind), str(made.group), str(made.listed_point), comp))
                 if i is not None:
                     action[i], after[i] = str(e.action), e.run
-    return {
+    table = {
         "kind": kinds, "group": [str(g) for g in obs.group], "point": [str(p) for p in obs.point],
         "label": [obs.label(i) for i in range(n)], "component": [str(c) for c in obs.component],
         "unit": [units[k] for k in obs.kind],
@@ -92,6 +94,9 @@ def observation_table(model, result, sr=None, bmethod: BMethod = BMethod()) -> d
         "in_adjustment": np.asarray(result.active, bool), "action": action, "eliminated_after_run": after,
         "part": np.asarray(result.part_of_observation, np.int64) + 1, "display_factor": factor,
         "display_unit": disp}
+    if len(keep) == len(obs):
+        return table
+    return {name: col[keep] if isinstance(col, np.ndarray) else [col[i] for i in keep] for name, col in table.items()}
 
 
 def write_table(table: dict, path) -> Path:
