@@ -67,12 +67,12 @@ def locate(path) -> CaseFile:
 def pack(cf: CaseFile, exclude=()) -> CaseInputs:
     """Read the input files of the located case ``cf`` (see the module doc)."""
     exclude = {Path(e).resolve() for e in exclude}
-    directory = cf.directory.resolve()
-    files = {p.resolve() for p in _walk(cf.directory, exclude)}
+    directory = _absolute(cf.directory)
+    files = {_absolute(p) for p in _walk(cf.directory, exclude)}
     if cf.path.name == CASE_FILE:
-        files |= {p for p in named_files(cf.path) if p.is_file()}
-    files |= {p.resolve() for p in registry.input_files(cf) if p.is_file()}
-    files.add(cf.path.resolve())
+        files |= {_absolute(p) for p in named_files(cf.path) if p.is_file()}
+    files |= {_absolute(p) for p in registry.input_files(cf) if p.is_file()}
+    files.add(_absolute(cf.path))
     base = Path(os.path.commonpath([directory, *files]))
     origin = str(cf.directory) if base == directory else str(base)
     data = {}
@@ -81,7 +81,14 @@ def pack(cf: CaseFile, exclude=()) -> CaseInputs:
             data[p.relative_to(base).as_posix()] = p.read_bytes()
         except OSError as exc:
             raise InputError(p, None, f"cannot read: {exc.strerror}") from None
-    return CaseInputs(base.name or "root", cf.path.resolve().relative_to(base).as_posix(), data, origin)
+    return CaseInputs(base.name or "root", _absolute(cf.path).relative_to(base).as_posix(), data, origin)
+
+
+def _absolute(path) -> Path:
+    """``path`` absolute, its ``..`` taken lexically and symbolic links kept: the layout the
+    case's relative paths describe (a case reached through a link, or naming data behind
+    one, lands in the temporary directory as its paths read)."""
+    return Path(os.path.abspath(path))
 
 
 def materialise(inputs: CaseInputs, into: Path) -> Path:
