@@ -126,3 +126,32 @@ def test_columns_sets_the_width_and_the_batch_reason_is_not_cut(tmp_path):
     table = [line for line in p.stdout.splitlines() if line.startswith(("│", "┃", "┏"))]
     assert max(len(line) for line in table) > 150              # COLUMNS, not the fixed 150
     assert _squeeze(reason) in _column("\n".join(table), 2)
+
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "cases" / "real"
+
+
+def test_an_accommodated_shift_reads_in_pixels_in_the_report_and_a_freed_point_in_significant_digits():
+    """Issue 23 item 11: the sxb report said 'estimated error nan in dx; r nan' for an
+    accommodated shift, camcal's freed control point 'X 0.00 +- 0.00 m'."""
+    import snoop
+    from rich.console import Console
+    from snoop.output.history import hypothesis_table
+    from snoop.output.html import _kept_out_text
+    if not (REAL / "dbat-sxb").is_dir():
+        pytest.skip(f"{REAL} is absent (the real projects stay in ../shared)")
+    root = Path(__file__).resolve().parents[1] / "cases" / "real"
+    sr = snoop.screen(snoop.read_case(root / "dbat-sxb"))
+    e = next(e for e in sr.kept_out if e.hypothesis is not None and "image 5" in e.hypothesis.label)
+    rt = next(r for r in sr.retests if r.elimination is e)
+    text = _kept_out_text(sr, e)
+    k, unit = e.hypothesis.display
+    assert "nan" not in text and f"estimated error {k * rt.unit.estimate[0]:.2f} +- " in text and f" {unit} in dx" in text
+    assert f"r {e.hypothesis.redundancy_number:.2f}" in text
+    cam = snoop.screen(snoop.read_case(root / "dbat-camcal"))
+    console = Console(width=400, record=True, file=__import__("io").StringIO())
+    console.print(hypothesis_table(cam))
+    out = console.export_text()
+    assert "0.00 +- 0.00" not in out
+    h = next(e.hypothesis for e in cam.kept_out if e.hypothesis is not None and e.hypothesis.type == "control-point")
+    assert f"{h.estimate[2]:.6f}" in out          # Z to two significant digits of its sigma (about 1e-4 m)

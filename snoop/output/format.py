@@ -17,6 +17,19 @@ def fmt(x, digits: int = 3) -> str:
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text      # no "-0.000"
 
 
+def fmt_with_sigma(value, sigma, least: int = 2) -> str:
+    """``value +- sigma`` with as many decimals as show two significant digits of the
+    sigma, at least ``least`` (3.40 +- 0.12; 0.00123 +- 0.00040 where 2 decimals would
+    print 0.00 +- 0.00)."""
+    digits = least
+    try:
+        if sigma is not None and math.isfinite(sigma) and sigma > 0:
+            digits = max(least, 1 - math.floor(math.log10(sigma)))
+    except (TypeError, ValueError):
+        pass
+    return f"{fmt(value, digits)} +- {fmt(sigma, digits)}"
+
+
 def display_scale_of(model, kind) -> tuple:
     """(factor, unit) in which outputs show lengths of observations of ``kind`` (v,
     nabla, MDB): the model's ``display_scales`` for that kind, else its

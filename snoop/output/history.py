@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from snoop.output.format import ScaledColumns
+from snoop.output.format import ScaledColumns, fmt_with_sigma
 from snoop.output.format import fmt as _f
 from snoop.problem import unit_label
 
@@ -102,8 +102,7 @@ def hypothesis_table(sr) -> Table | None:
     for e, rt in rows:
         h = e.hypothesis
         k, unit = h.display
-        est = ", ".join(f"{n} {_f(k * v, 2)} +- {_f(k * s, 2)}"
-                        for n, v, s in zip(h.parameters, h.estimate, h.sigma))
+        est = ", ".join(f"{n} {fmt_with_sigma(k * v, k * s)}" for n, v, s in zip(h.parameters, h.estimate, h.sigma))
         u = None if rt is None else rt.unit
         re = "-" if u is None else f"{u.statistic:.2f}/{u.critical:.2f} " + ("yes" if u.significant else "no")
         t.add_row(str(e.run), f"{h.label} ({h.type})", str(h.observations), f"{est} {unit}",

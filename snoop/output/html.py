@@ -31,6 +31,7 @@ from snoop.io.manual import ManualLog, read_manual_log
 from snoop.output.compare import Comparison, Tab, compare, comparison_tables, run_views
 from snoop.output.history import (ambiguity_lines, elimination_table, history_table, hypothesis_table,
                                   not_checkable_table, retest_table)
+from snoop.output.format import fmt_with_sigma
 from snoop.output.json import screening_document, write_json
 from snoop.output.patm import modern_listing, modern_rows
 from snoop.output.presenter import Presenter
@@ -82,8 +83,18 @@ def _fmt(x, d=4):
 
 # -- content ---------------------------------------------------------------------------
 def _kept_out_text(sr, e) -> str:
+    """One kept-out unit: its action and run, the clean re-test's estimated error (a
+    hypothesis: its dominant parameter's estimate in its display unit), its r."""
     rt = next((r for r in sr.retests if r.elimination is e), None)
     text = f"{e.label} ({e.action} after run {e.run}"
+    h, u = e.hypothesis, None if rt is None else rt.unit
+    if h is not None:
+        if u is not None and u.estimate is not None:
+            k, unit = h.display
+            j = list(h.parameters).index(u.dominant) if u.dominant in h.parameters else 0
+            text += (f"; estimated error {fmt_with_sigma(k * u.estimate[j], k * u.estimate_sigma[j])} {unit} "
+                     f"in {h.parameters[j]} (clean re-test)")
+        return text + f"; r {h.redundancy_number:.2f})"
     if rt is not None and rt.nabla is not None:
         text += f"; estimated error {rt.nabla:.3f} in {rt.unit.dominant} (clean re-test)"
     return text + f"; r {e.redundancy_number:.2f})"
