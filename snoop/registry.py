@@ -243,4 +243,4 @@ def __getattr__(name):
 
 
 __all__ = ["ModelPlugin", "ReadOptions", "PLUGINS", "plugin", "input_files", "read_case", "build_model",
-           "presenter_for", "write_case", "adjust_case", "screen", "LinearCase"]
+           "presenter_for", "write_case", "adjust_case", "screen"]      # and LinearCase, resolved lazily

@@ -3,11 +3,9 @@ import collections
 import dataclasses
 
 import numpy as np
-import pytest
 
 from snoop.cli import main
 from snoop.registry import read_case, screen, write_case
-from snoop.screening import ScreenSettings
 from snoop.synthetic.aerial import displaced, make_aerial_block
 
 

@@ -2,7 +2,6 @@
 every option, parses it to the same settings, and answers a bad value the same way
 (exit 2, one line). Reports and compare read the screening's results and never run
 the tests again."""
-import argparse
 import json
 from pathlib import Path
 

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-import snoop
 from snoop.models.linear import LinearModel
 from snoop.variance import estimate_variance_components
 

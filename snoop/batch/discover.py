@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from snoop import registry
-from snoop.io.case import CASE_FILE, SKIPPED_DIRS, named_files, skipped  # noqa: F401 (pack uses them from here)
+from snoop.io.case import CASE_FILE
 from snoop.io.case import cases_below as case_files_below
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 from snoop import __version__, registry
-from snoop.batch.discover import named_files, skipped
+from snoop.io.case import named_files, skipped
 from snoop.errors import InputError
 from snoop.io.case import CASE_FILE, CaseFile, locate_case
 

@@ -19,14 +19,13 @@ import numpy as np
 
 from snoop.data.bundle import (APSet, BundleCase, Camera, ControlSupport, Image, ImagePoint, LspOptions,
                                ObjectPoint, PrOptions, Station)
-from snoop.data.closerange import (DBAT_PARAMETERS, CloseRangeProject, CRCamera, CRMark, CRPhoto,  # noqa: F401
-                                   CRPoint)
+from snoop.data.closerange import DBAT_PARAMETERS, CloseRangeProject
 from snoop.errors import InputError
 from snoop.geometry.dgap_tables import AP_TYPES
 from snoop.io.dbat import input_files as dbat_input_files
 from snoop.io.dbat import read_dbat, write_dbat
 from snoop.io.dgap import write_dgap_case
-from snoop.io.fields import number, point_id, read_text  # noqa: F401
+from snoop.io.fields import read_text
 from snoop.io.keys import CASE_KEYS, check_case_toml, check_keys, check_tables
 from snoop.io.photomodeler import read_photomodeler, write_photomodeler
 

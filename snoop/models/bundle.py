@@ -41,7 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from snoop.adjust import adjust
-from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleCase, BundleKind, Station
+from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleKind, Station
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.geometry.brown import PARAMETERS as BROWN_MODEL_PARAMETERS
 from snoop.geometry.brown import BrownCamera, correct
@@ -767,7 +767,7 @@ class BundleBlockModel(FunctionalModel):
         correction polynomials (see :meth:`_check_correction_datum`). Motions: shifts of
         1 m, rotations and a scale that move the block's edge by 1 m."""
         x = self.parameters.initial
-        obs, lsp = self.observations, self.lsp
+        obs = self.observations
         w_obs = np.where(obs.active, (self.case.sigma0 / obs.sigma) ** 2, 0.0)
         w_fix = float(w_obs.max(initial=0.0)) or 1.0       # a fixed parameter: it cannot move
         eo = self.effective_eo_matrix(x)

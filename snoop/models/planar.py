@@ -270,7 +270,6 @@ class PlanarBlockModel(FunctionalModel):
     # -- datum ---------------------------------------------------------------------
     def _check_datum(self):
         """Name models and parts that cannot be determined, before any factorisation."""
-        ms = self.case.measurements
         obs = self.observations
         per_model = Counter(obs.group[(obs.kind == PlanarKind.MODEL_POINT) & obs.active])
         weak = sorted((m for m in self.model_ids if per_model[m] < 4), key=natural_key)

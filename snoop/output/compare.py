@@ -23,7 +23,7 @@ from rich.table import Table
 
 from snoop.io.manual import ManualLog
 from snoop.output.format import fmt as _f
-from snoop.output.presenter import Presenter, RunView
+from snoop.output.presenter import Presenter
 from snoop.problem import unit_label
 from snoop.statistics import observation_statistics
 

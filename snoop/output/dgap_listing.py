@@ -66,7 +66,7 @@ def dgap_listing(model, result) -> str:
     w(f"Single ray option           : {_onoff(pr.single_ray)}")
     w(f"Print intersection results  : {_onoff(pr.print_intersection)}")
     w(f"Print image coords.         : {_onoff(pr.print_image_coords)}")
-    w(f"Print unknown parameters")
+    w("Print unknown parameters")
     for name, v in zip(("object coords.", "exterior orientations", "additional parameter sets",
                         "position corrections", "attitude corrections"), pr.print_unknowns):
         w(f"- {name:<26}: {_onoff(v)}")
@@ -462,11 +462,11 @@ def dgap_listing(model, result) -> str:
     free = [r["sigmas"] for p, r in pres.items() if r["type"] != "co"]
     arr = np.array(free) / lu if free else np.zeros((0, 3))
     w(f"{'':24}{'sX/' + ul:>8} {'sY/' + ul:>8} {'sZ/' + ul:>8}")
-    w(f"Number of std. devs.  : " + " ".join(f"{len(arr):8d}" for _ in range(3)))
+    w("Number of std. devs.  : " + " ".join(f"{len(arr):8d}" for _ in range(3)))
     if len(arr):
-        w(f"Maximum of std. devs. : " + " ".join(f"{v:8.3f}" for v in arr.max(axis=0)))
+        w("Maximum of std. devs. : " + " ".join(f"{v:8.3f}" for v in arr.max(axis=0)))
         # seed 000 eq. 13.2: the quadratic mean of the standard deviations
-        w(f"Average of std. devs. : " + " ".join(f"{v:8.3f}" for v in np.sqrt(np.mean(arr ** 2, axis=0))))
+        w("Average of std. devs. : " + " ".join(f"{v:8.3f}" for v in np.sqrt(np.mean(arr ** 2, axis=0))))
     w("")
     w("Exterior orientations")
     w(RULE)

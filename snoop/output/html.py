@@ -213,7 +213,7 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
     li = Section("Listings per run", anchor="listings")
     li.blocks.append("PAT-M 4 listing of every adjustment run as in seed 002 (CHV: '.' below the check value "
                      "3 x RMS MP, else 1 + floor(log3(|v| / check value)), at most 9), then the observations "
-                     f"with the largest |w| (all of them in listings.txt).")
+                     "with the largest |w| (all of them in listings.txt).")
     text_all = []
     bm = sr.settings.bmethod()
     for rec, view in zip(sr.runs, views):

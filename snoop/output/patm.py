@@ -171,7 +171,6 @@ def _code(model, m, single: bool) -> str:
 def listing_rows(model, result, check_values=None) -> list:
     """Model rows (models in file order, points by number) then control rows."""
     case = model.base_model.case
-    obs = result.observations
     if check_values is None:
         check_values = patm_statistics(model, result).check_values
     cx, cy = check_values

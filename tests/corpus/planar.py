@@ -4,7 +4,7 @@ control.csv). Line numbers are those of the bundled files: models.csv line 2 is
 13 ``sigma0 = 0.1``."""
 from __future__ import annotations
 
-from corpus import (CASES, Format, accept, add_column, bom, case_named, chain, csv_columns, drop_lines,
+from corpus import (CASES, Format, accept, add_column, case_named, chain, csv_columns, drop_lines,
                     field_on_line, harmless_text_variants, nothing, on_line, read, reject, replace, set_bytes, write)
 
 M, C, T = "models.csv", "control.csv", "case.toml"
