@@ -15,6 +15,7 @@ import pytest
 from snoop.cli import main
 from snoop.errors import InputError
 from snoop.io.keys import check_case_toml, did_you_mean, key_line, table_line
+from test_input_validation import CONTROL, MODELS      # the same tiny planar block
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMCAL = ROOT.parent / "shared" / "cases" / "real" / "dbat-camcal" / "raw"
@@ -49,22 +50,6 @@ control = "control.csv"
 
 [stochastic]
 sigma0 = 0.1
-"""
-MODELS = """model,point,x,y,code
-11,1,0.0,0.0,HO 1
-11,2,100.0,0.0,TP 2
-11,3,100.0,100.0,TP 2
-11,4,0.0,100.0,HO 1
-12,2,0.0,0.0,TP 2
-12,3,0.0,100.0,TP 2
-12,5,100.0,0.0,HO 1
-12,6,100.0,100.0,HO 1
-"""
-CONTROL = """point,X,Y
-1,0.0,0.0
-4,0.0,100.0
-5,200.0,0.0
-6,200.0,100.0
 """
 
 
