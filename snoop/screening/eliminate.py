@@ -48,9 +48,7 @@ def eliminate_in_run(state, rec, tests: RunTests, candidates: list, settings: Sc
         for cand in candidates:
             if cand.unit in tried:
                 continue
-            elim, refusal = prepare_elimination(engine.model, engine.result, tests, cand, rec.run, settings)
-            if elim is not None:
-                elim, refusal = make_elimination(engine, elim)
+            elim, refusal = try_eliminate(engine, engine.result, tests, cand, rec.run, settings)
             if elim is None:
                 rec.refused.append((cand.label(), refusal))
                 continue
@@ -212,8 +210,11 @@ def try_eliminate(engine, result, tests: RunTests, unit: UnitResult, run: int, s
                   reason: str = "", cache: RunCorrelations | None = None) -> tuple[Elimination | None, str | None]:
     """Eliminate ``unit`` (tested in ``tests`` of adjustment ``result``) if the model
     allows it and the block stays determined; returns (the elimination as made, None)
-    or (None, why it was refused)."""
+    or (None, why it was refused). The run's adjustment is let go of before the edit
+    (an edit that rebuilds makes the next factorisation; the caller's reference is the
+    only other one)."""
     elim, refusal = prepare_elimination(engine.model, result, tests, unit, run, settings, reason, cache)
+    del result, cache
     if elim is None:
         return None, refusal
     return make_elimination(engine, elim)
