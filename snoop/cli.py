@@ -45,9 +45,15 @@ if TYPE_CHECKING:
 
 EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT, EXIT_INTERNAL = 0, 1, 2, 3, 4
 SCREENING_VERBS = ("screen", "report", "compare")
-# the bundled cases and their manual logs, for ``snoop report --all``
+# the bundled cases and their manual logs, for ``snoop report --all``: in the source
+# tree's cases/ (wherever snoop is run from; installed without its source tree, the
+# shipped sample with its log)
 BUNDLED = [("cases/schneider/completed", "cases/schneider/manual.toml"),
            ("cases/schneider", None)]
+SOURCE_TREE = Path(__file__).resolve().parent.parent
+# the default case as --help names it: short, not the absolute path of the installation
+DEFAULT_SHOWN = (DEFAULT_CASE.relative_to(SOURCE_TREE).as_posix() if DEFAULT_CASE.is_relative_to(SOURCE_TREE)
+                 else DEFAULT_CASE.name)
 DEFAULT_REPORT_DIR = "reports"
 REPORT_WORST = 30          # observations per run in a report's modern listing
 
@@ -251,12 +257,13 @@ def _add_screening_options(p):
     d = ScreenSettings()
     p.add_argument("paths", nargs="*", metavar="PATH",
                    help=f"cases (a case directory, a case.toml, a DGAP project .cfg/.prj or a gama-local .gkf; default: the "
-                        f"bundled {DEFAULT_CASE})")
+                        f"bundled sample, W. Schneider's block, {DEFAULT_SHOWN})")
     p.add_argument("--strategy", choices=[s.value for s in Strategy], default=d.strategy.value,
                    help="iterative: one elimination per run (default); schneider: several uncorrelated "
                         "ones per run; danish: robust reweighting, then an iterative pass")
-    p.add_argument("--test", choices=[s.value for s in Statistic], default=d.test.value,
-                   help="w: Baarda, a priori sigma0 (default); tau: Pope, a posteriori sigma0")
+    p.add_argument("--test", choices=[s.value for s in Statistic], default=None,
+                   help="w: Baarda, a priori sigma0 (the default); tau: Pope, a posteriori sigma0 (the "
+                        "default for structure from motion, whose a priori image sigma is a convention)")
     p.add_argument("--familywise", type=_level_or_off, default=d.familywise, metavar="ALPHA",
                    help=f"family-wise level over all tests of a run, Sidak (default {d.familywise:g}; "
                         f"0 switches it off)")
@@ -309,6 +316,9 @@ def _add_screening_options(p):
     p.add_argument("--worst", type=_count, default=REPORT_WORST, metavar="N",
                    help=f"observations per run in the report's modern listing, worst |w| first (default {REPORT_WORST})")
     p.add_argument("--quiet", action="store_true", help="only the verdict (one case) or the summary table")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="several cases on a terminal: every case's full history (default there: one line per case "
+                        "beside the progress bar; one case, or output to a file or pipe: always the history)")
     _add_batch_options(p)
 
 
@@ -359,7 +369,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("adjust", help="adjust one case and print the test statistics")
     p.add_argument("path", nargs="?", default=str(DEFAULT_CASE),
-                   help=f"case directory, case.toml, DGAP .cfg/.prj or gama-local .gkf (default {DEFAULT_CASE})")
+                   help=f"case directory, case.toml, DGAP .cfg/.prj or gama-local .gkf (default: the bundled sample, "
+                        f"{DEFAULT_SHOWN})")
     p.add_argument("--json", metavar="FILE", help="write the result as JSON (schema snoop.result/1)")
     _add_output_options(p)
     p.add_argument("--worst", type=_count, default=10, help="how many observations to list (default 10)")
@@ -452,7 +463,7 @@ def cmd_adjust(args, console) -> int:
 def _cases(args, exclude) -> tuple[list, list]:
     """The cases (snoop.batch.CaseRef) and their manual logs (path or None)."""
     if getattr(args, "all", False):
-        pairs = [(ref, Path(m) if m else None) for c, m in BUNDLED for ref in discover([c])]
+        pairs = [(ref, m) for c, m in bundled_cases() for ref in discover([str(c)])]
         return [r for r, _ in pairs], [m for _, m in pairs]
     refs = discover(args.paths or [str(DEFAULT_CASE)], exclude)
     for ref in refs:       # a directory with no case below it: before a batch starts (nothing written)
@@ -469,6 +480,16 @@ def _cases(args, exclude) -> tuple[list, list]:
                                                  "directory or its parent)")
         manuals.append(manual)
     return refs, manuals
+
+
+def bundled_cases() -> list:
+    """(case, manual log or None) of ``snoop report --all``: :data:`BUNDLED` in the
+    source tree's cases/ (absolute, so that any working directory finds them), else the
+    sample shipped in the package with its log."""
+    pairs = [(SOURCE_TREE / c, SOURCE_TREE / m if m else None) for c, m in BUNDLED]
+    if all(c.is_dir() for c, _ in pairs):
+        return pairs
+    return [(DEFAULT_CASE, DEFAULT_CASE.parent / "manual.toml")]
 
 
 def _report_destination(args) -> tuple[bool, str | None]:
@@ -497,12 +518,22 @@ def cmd_screening(args, console) -> int:
                          if len(refs) > 1 else "--table does not go with --out, --scheduler or --case-timeout")
     from snoop.batch import BatchRequest, run_batch
     return run_batch(BatchRequest(
-        refs, settings, read_options, text="comparison" if args.verb == "compare" else "history",
+        refs, settings, read_options, text=batch_text(args, len(refs), console.is_terminal),
         summary=args.verb == "screen", jobs=args.jobs, case_timeout=args.case_timeout, scheduler=args.scheduler,
         out=Path(args.out) if args.out else None, force=args.force, report=report,
         report_dir=Path(report_dir) if report_dir else None, worst=args.worst, manuals=manuals,
         clean_out=Path(args.clean_out) if args.clean_out else None, json=Path(args.json) if args.json else None,
         quiet=args.quiet), console)
+
+
+def batch_text(args, cases: int, terminal: bool) -> str:
+    """What each case of a batch prints: ``compare`` its comparison; one case, ``-v`` or
+    output that is not a terminal (a log) the full history; several cases on a terminal
+    nothing of their own beside the progress bar but one line each (the verdict line of
+    snoop.output.batch.case_line)."""
+    if args.verb == "compare":
+        return "comparison"
+    return "history" if cases <= 1 or args.verbose or not terminal else ""
 
 
 def _screen_one(args, console, path, manual, settings, read_options, report_dir) -> int:
@@ -515,7 +546,7 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
     live = None
     if console.is_terminal and not args.quiet:
         from snoop.output.progress import RunLine
-        live = RunLine(console, case.name)
+        live = RunLine(console, case.name, prior=case.sigma0, plain=case.model_type != "bundle")   # sigma0/prior
     with live or nullcontext():
         sr = registry.screen(case, settings, progress=live)
     presenter = registry.presenter_for(sr.model_type)
@@ -527,7 +558,8 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
         from snoop.output.history import print_screening
         print_screening(sr, console)
     else:
-        console.print(sr.verdict(), highlight=False, markup=False, soft_wrap=True)
+        from snoop.output.history import verdict_text      # sigma0 in the case's unit
+        console.print(verdict_text(sr), highlight=False, markup=False, soft_wrap=True)
     if args.json:
         from snoop.output.json import screening_document, write_json
         write_json(screening_document(sr, presenter, columns=True), args.json, args.json_format)
@@ -537,6 +569,8 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
     if args.clean_out:
         out = registry.write_case(sr.cleaned_case, Path(args.clean_out))
         console.print(f"cleaned case written to {out}", highlight=False)
+        for note in registry.write_notes(sr.cleaned_case):
+            console.print(f"  {note}", highlight=False)
     if report_dir:
         from snoop.output.html import write_report    # matplotlib: the optional extra "report"
         page = write_report(sr, Path(report_dir), presenter, manual=log, worst=args.worst)

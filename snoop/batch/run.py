@@ -36,7 +36,7 @@ from snoop.batch.store import INDEX, RESULT, SUMMARY, BatchLine, OutDir, iso
 from snoop.batch.work import DONE, HOOK_VARIABLE, CaseOutcome, CaseTask
 from snoop.errors import InputError, SnoopError, UsageError
 from snoop.io.manual import read_manual_log
-from snoop.output.batch import NOT_SCREENED, counts_text, index_html, summary_markdown, summary_table
+from snoop.output.batch import NOT_SCREENED, case_line, counts_text, index_html, summary_markdown, summary_table
 from snoop.output.json import batch_document, write_json
 from snoop.output.progress import BatchProgress, RunLine
 from snoop.screening import ScreenSettings
@@ -51,7 +51,8 @@ class BatchRequest:
     refs: list                              # CaseRef, in order
     settings: ScreenSettings
     read_options: registry.ReadOptions
-    text: str = "history"                   # each case prints: "history", "comparison" or "" (nothing)
+    text: str = "history"                   # each case prints: "history", "comparison" or "" (several
+                                            # cases: one line each, snoop.output.batch.case_line)
     summary: bool = True                    # the summary table of several cases
     jobs: int | None = None                 # --jobs N; None: the default (up to the cores, AutoPool)
     case_timeout: float | None = None
@@ -86,7 +87,7 @@ class _Entry:
 
 
 def settings_text(s: ScreenSettings) -> str:
-    return (f"strategy {s.strategy}, test {s.test}, unit {s.unit}, alpha0 {s.alpha0:g}, power {s.power:g}, "
+    return (f"strategy {s.strategy}, test {s.test if s.test is not None else 'per case'}, unit {s.unit}, alpha0 {s.alpha0:g}, power {s.power:g}, "
             f"familywise {s.familywise if s.familywise is not None else 'off'}, min redundancy "
             f"{s.min_redundancy:g}")
 
@@ -256,6 +257,9 @@ class Batch:
             self.console.print(Text.from_ansi(e.text.rstrip("\n")))
         elif quiet and not self.several and e.verdict:
             self.console.print(e.verdict, highlight=False, markup=False)
+        elif not quiet and self.several and not self.req.text and not rec.get("reason"):
+            # several cases on a terminal (BatchRequest.text ""): one line each beside the progress bar
+            self.console.print(case_line(rec), highlight=False, markup=False, soft_wrap=True)
         for m in e.messages:
             self.console.print(m, highlight=False, markup=False)
 

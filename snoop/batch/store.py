@@ -50,6 +50,8 @@ class BatchLine:
     eliminated: list = field(default_factory=list)
     sigma0: float | None = None
     sigma0_prior: float | None = None
+    sigma0_factor: float | None = None  # sigma0 in the case's unit = factor x sigma0 (bundle: px or um)
+    sigma0_unit: str | None = None      # that unit ("px", "um"; "" where the case's sigma0 is a number)
     global_test_passed: bool | None = None
     files: list = field(default_factory=list)    # written below --out, "slug/result.json", ...
     seconds: float = 0.0            # the worker's wall time for the case
@@ -70,6 +72,7 @@ class BatchLine:
         if s is not None:
             line.case, line.model, line.observations, line.runs = s.case, s.model, s.observations, s.runs
             line.eliminated, line.sigma0, line.sigma0_prior = list(s.eliminated), s.sigma0, s.sigma0_prior
+            line.sigma0_factor, line.sigma0_unit = s.sigma0_factor, s.sigma0_unit
             line.global_test_passed = s.global_test_passed
         return line
 

@@ -37,7 +37,8 @@ from snoop.batch.pack import CaseInputs, materialise
 from snoop.errors import InputError, SnoopError
 from snoop.io.manual import ManualLog
 from snoop.output.compare import compare, print_comparison
-from snoop.output.history import print_screening
+from snoop.output.format import sigma0_scale
+from snoop.output.history import print_screening, verdict_text
 from snoop.output.json import screening_document, write_json
 from snoop.screening import ScreenSettings
 
@@ -87,6 +88,8 @@ class CaseSummary:
     sigma0_prior: float
     global_test_passed: bool
     verdict: str
+    sigma0_factor: float = 1.0       # sigma0 in the case's unit = factor x sigma0 (a bundle block's px or um)
+    sigma0_unit: str = ""
 
 
 @dataclass
@@ -170,11 +173,12 @@ def _screen(task: CaseTask, case_file: Path, scratch: Path, progress) -> CaseOut
     presenter = registry.presenter_for(sr.model_type)
     write_json(screening_document(sr, presenter, columns=True), scratch / "result.json")
     fin = sr.runs[-1]
+    factor, unit = sigma0_scale(sr.final_model)
     out = CaseOutcome(task.index, DONE, sr.exit_code, result_json=(scratch / "result.json").read_bytes(),
                       summary=CaseSummary(sr.case_name, sr.model_type, int(sr.runs[0].n), len(sr.runs),
                                           [e.label for e in sr.kept_out], float(fin.sigma0),
                                           float(sr.final_result.sigma0_prior), bool(fin.global_test["passed"]),
-                                          sr.verdict()),
+                                          verdict_text(sr), float(factor), unit),
                       text=_text(task, sr, presenter))
     if task.report:
         from snoop.output.html import write_report    # matplotlib: the optional extra "report"

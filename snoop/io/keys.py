@@ -25,6 +25,11 @@ from snoop.io.text import split_lines
 CASE_KEYS = frozenset({"name", "model", "description"})
 #: a bundle case.toml that names a DGAP project (``[files] cfg``)
 DGAP_CASE_TOML = {"case": CASE_KEYS, "files": frozenset({"cfg"})}
+#: a structure-from-motion case.toml that names a COLMAP sparse model (:mod:`snoop.io.colmap`)
+COLMAP_CASE_TOML = {"case": CASE_KEYS, "files": frozenset({"format", "model"}),
+                    "stochastic": frozenset({"image_sigma_px"}),
+                    "camera": frozenset({"refine_principal_point", "refine_intrinsics", "held"}),
+                    "datum": frozenset({"gauge_images"})}
 
 KEY_CUTOFF = 0.6        # difflib ratio of a "did you mean" for a TOML key or table (an error either way)
 
@@ -200,3 +205,21 @@ def check_dgap_case_toml(path, text: str, spec: dict) -> None:
     [case] and [files] cfg only (the project's files say everything else); a misspelt
     ``format`` of a close-range case is guessed too."""
     check_case_toml(path, text, spec, DGAP_CASE_TOML, suggest={"files": ("format",)})
+
+
+#: every table a case.toml of any model type may have (what a misspelt table is measured against)
+CASE_TOML_TABLES = frozenset({"case", "files", "stochastic", "network", "camera", "datum"})
+
+
+def missing_table(path, text: str, spec: dict, name: str, known=CASE_TOML_TABLES) -> InputError:
+    """The error of a case.toml without its table ``[name]`` (``[case]``): a table that
+    no reader knows and whose closest known name is ``name`` is taken for a misspelling
+    of it, on its line (``case.toml:1: [kase]: unknown table (known: ...); did you mean
+    [case]?``); otherwise "missing table [name]"."""
+    for other, value in spec.items():
+        if other == name or other in known or not isinstance(value, dict):
+            continue
+        if did_you_mean(other, known) == name:
+            return InputError(path, table_line(text, other),
+                              f"[{other}]: unknown table (known: {_known_list(known)}); did you mean [{name}]?")
+    return InputError(path, None, f"missing table [{name}]")

@@ -3,6 +3,11 @@ summary table. They read the lines of ``batch.jsonl`` (``docs/result-json.md``: 
 record per finished case) and nothing else; a case that was not screened (Ctrl-C) is a
 record with only ``path``, ``slug`` and ``status`` "not screened".
 
+sigma0 is shown in the case's unit when the record carries it (``sigma0_unit`` and
+``sigma0_factor``: a bundle block's sigma0 in px or um, the factor from the model's
+metres, :func:`snoop.output.format.sigma0_scale`), with sigma0/prior beside it: the
+one number that compares between cases of any kind.
+
 ``index.html`` is one self-contained page (CSS and script inline). A click on a column
 header sorts by it, a second click reverses; ``index.html#click=time,time`` clicks the
 headers named after ``#click=`` once the page has loaded (how the browser test drives
@@ -25,7 +30,7 @@ EXIT_MEANING = {0: "nothing found", 1: "gross errors found", 2: "bad input", 3: 
 # (name, header, numeric)
 COLUMNS = [("case", "case", False), ("model", "model", False), ("n", "n", True),
            ("eliminations", "eliminations", True), ("sigma0", "final sigma0", True),
-           ("global", "global test", False), ("exit", "exit code", True), ("time", "time [s]", True),
+           ("ratio", "sigma0/prior", True), ("global", "global test", False), ("exit", "exit code", True), ("time", "time [s]", True),
            ("status", "status", False), ("files", "files", False)]
 
 
@@ -33,6 +38,44 @@ def _num(x, spec: str) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
     return format(x, spec)
+
+
+def sigma0_cell(rec) -> tuple:
+    """(text, value in the case's unit) of the record's final sigma0: "1.064 px" when
+    the record names the unit, else the number as the model has it."""
+    s = rec.get("sigma0")
+    if s is None or (isinstance(s, float) and not math.isfinite(s)):
+        return "-", None
+    factor, unit = rec.get("sigma0_factor") or 1.0, rec.get("sigma0_unit") or ""
+    return f"{factor * s:.4g}" + (f" {unit}" if unit else ""), factor * s
+
+
+def sigma0_prior_ratio(rec) -> float | None:
+    """The record's sigma0 a posteriori / a priori (the same in every unit), or None."""
+    s, p = rec.get("sigma0"), rec.get("sigma0_prior")
+    try:
+        if s is None or p is None or not (math.isfinite(s) and math.isfinite(p)) or p <= 0:
+            return None
+    except TypeError:
+        return None
+    return s / p
+
+
+def case_line(rec) -> str:
+    """One line per finished case, as a batch prints it beside its progress bar: the
+    case, what was found and its sigma0 (``dbat-sxb: 3 eliminated (manual marks in
+    image 5 (marks-shift), ...); sigma0 1.064 px = 1.064 x a priori; global test
+    rejected; exit 1``), or why it failed."""
+    name = rec.get("case") or rec.get("path", "")
+    if rec.get("status") == NOT_SCREENED:
+        return f"{name}: not screened"
+    if rec.get("reason"):
+        return f"{rec.get('path', name)}: failed (exit {rec.get('exit_code')}): {rec['reason']}"
+    elim = rec.get("eliminated") or []
+    found = f"{len(elim)} eliminated ({', '.join(elim)})" if elim else "nothing eliminated"
+    ratio = sigma0_prior_ratio(rec)
+    return (f"{name}: {found}; sigma0 {sigma0_cell(rec)[0]}" + (f" = {ratio:.4g} x a priori" if ratio else "")
+            + f"; global test {_global(rec)}; exit {rec.get('exit_code')}")
 
 
 def _global(rec) -> str:
@@ -80,7 +123,8 @@ def _cells(rec) -> dict:
         "n": (_num(rec.get("observations"), "d"), rec.get("observations")),
         "eliminations": (str(len(elim)) if rec.get("runs") is not None else "-",
                          len(elim) if rec.get("runs") is not None else None),
-        "sigma0": (_num(rec.get("sigma0"), ".4g"), rec.get("sigma0")),
+        "sigma0": sigma0_cell(rec),
+        "ratio": (_num(sigma0_prior_ratio(rec), ".4g"), sigma0_prior_ratio(rec)),
         "global": (_global(rec), None),
         "exit": (str(rec["exit_code"]) if done and rec.get("exit_code") is not None else "-",
                  rec.get("exit_code") if done else None),
@@ -226,7 +270,8 @@ def summary_markdown(records: list, meta: dict) -> str:
 
 # -- terminal -----------------------------------------------------------------------
 def summary_table(records: list) -> Table:
-    """The terminal's "screening summary" of several cases."""
+    """The terminal's "screening summary" of several cases (the final sigma0 with
+    sigma0/prior beside it in one column: "1.064 px (1.064 x prior)")."""
     t = Table(title="screening summary")
     for col in ("case", "runs", "eliminated", "final sigma0", "global test", "exit", "time [s]"):
         # paths and reasons are folded, never cut: the file a reason names must show
@@ -240,7 +285,9 @@ def summary_table(records: list) -> Table:
             t.add_row(path, "-", f"[red]{escape(r['reason'])}[/red]", "-", "-", str(r["exit_code"]),
                       _num(r.get("seconds"), ".2f"))
         else:
+            ratio = sigma0_prior_ratio(r)
             t.add_row(escape(r.get("case") or r.get("path", "")), str(r.get("runs")),
-                      escape(", ".join(r.get("eliminated") or []) or "none"), _num(r.get("sigma0"), ".4g"),
+                      escape(", ".join(r.get("eliminated") or []) or "none"),
+                      escape(sigma0_cell(r)[0] + (f" ({ratio:.4g} x prior)" if ratio is not None else "")),
                       _global(r), str(r["exit_code"]), _num(r.get("seconds"), ".2f"))
     return t

@@ -2,7 +2,8 @@
 drift of the correction polynomials against time, and the report's own sections: the
 camera (the Brown camera in DBAT's terms with sigmas and correlations, the other AP
 sets) and one figure per image with its points and residual vectors over the image
-frame, eliminated ones marked (no per-run listing, no overview figure yet)."""
+frame, eliminated ones marked; the report's block plan (images and points seen from
+above, eliminations marked: :mod:`snoop.output.bundle_plan`). No per-run listing."""
 from __future__ import annotations
 
 import numpy as np
@@ -33,6 +34,10 @@ class BundlePresenter(Presenter):
 
     def figures(self, model, result) -> list:
         return [(name, fig, DRIFT_CAPTION[kind]) for name, kind, fig in drift_figures(model, result)]
+
+    def plan(self, sr):
+        from snoop.output.bundle_plan import block_plan     # with the report's figures
+        return block_plan(sr)
 
     def report_sections(self, sr) -> list:
         model, result = sr.final_model, sr.final_result

@@ -77,7 +77,7 @@ def run_views(sr, presenter: Presenter) -> list:
     """The presenter's view of every run (built once; the report shares it)."""
     from snoop.output.patm import run_title
     _require_runs(sr)
-    return [presenter.run_view(rec.model, rec.result, run_title(sr, rec)) for rec in sr.runs]
+    return [presenter.run_view(rec.model, rec.result, run_title(sr, rec), sr.settings, rec.alpha) for rec in sr.runs]
 
 
 def _require_runs(sr) -> None:

@@ -165,34 +165,45 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
 
 
 def sigma0_plot(sr) -> Figure:
-    """sigma0 of every run (log scale) against the a priori sigma0, with what each run
-    eliminated."""
+    """sigma0 of every run (log scale, in the case's unit: a bundle block's in px or um)
+    against the a priori sigma0, with what each run eliminated. The labels stay inside
+    the axes, below the title: the y range leaves room above the highest point."""
+    from snoop.output.format import sigma0_scale
+    factor, unit = sigma0_scale(sr.final_model)
     fig = Figure(figsize=(7.0, 3.4))
     ax = fig.add_subplot(1, 1, 1)
     runs = [r.run for r in sr.runs]
-    s = [r.sigma0 for r in sr.runs]
+    s = [factor * r.sigma0 for r in sr.runs]
     ax.plot(runs, s, "-", color=GREY, zorder=1)
-    for r in sr.runs:
+    for r, y in zip(sr.runs, s):
         ok = r.global_test["passed"]
-        ax.plot([r.run], [r.sigma0], "o", color="#2e8b57" if ok else RED, ms=7, zorder=2)
+        ax.plot([r.run], [y], "o", color="#2e8b57" if ok else RED, ms=7, zorder=2)
         label = ", ".join(f"{e.point} {e.component}" for e in r.eliminated)
         if r.reinstated:
             label = "put back " + ", ".join(r.reinstated)
-        ax.annotate(f"{r.sigma0:.3g}" + (f"\nthen out: {label}" if label else ""), (r.run, r.sigma0),
-                    xytext=(6, 4), textcoords="offset points", fontsize=7)
-    prior = sr.final_result.sigma0_prior
+        ax.annotate(f"{y:.3g}" + (f"\nthen out: {label}" if label else ""), (r.run, y),
+                    xytext=(6, 4), textcoords="offset points", fontsize=7, va="bottom")
+    prior = factor * sr.final_result.sigma0_prior
     ax.axhline(prior, color=BLUE, ls="--", lw=1)
-    ax.text(runs[0], prior, f" a priori {prior:g}", color=BLUE, fontsize=7, va="bottom")
-    if min(s) > 0:
-        from matplotlib.ticker import FuncFormatter
+    ax.text(runs[0], prior, f" a priori {prior:g}" + (f" {unit}" if unit else ""), color=BLUE, fontsize=7,
+            va="top")
+    finite = [v for v in s + [prior] if math.isfinite(v)]
+    if finite and min(finite) > 0:
+        from matplotlib.ticker import FuncFormatter, NullFormatter
         ax.set_yscale("log")
+        lo, hi = math.log10(min(finite)), math.log10(max(finite))
+        span = max(hi - lo, 0.05)
+        # room for the two-line labels above the highest point and the prior's below it
+        ax.set_ylim(10 ** (lo - 0.18 * span), 10 ** (hi + 0.5 * span))
         ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}") if span < 1 else NullFormatter())
     ax.set_xticks(runs)
     ax.set_xlim(runs[0] - 0.3, runs[-1] + 0.9)
     ax.set_xlabel("adjustment run", fontsize=8)
-    ax.set_ylabel("sigma0 (a posteriori)", fontsize=8)
-    ax.set_title("sigma0 per run (red: global test rejects, green: passes)", fontsize=10)
+    ax.set_ylabel("sigma0 (a posteriori)" + (f" [{unit}]" if unit else ""), fontsize=8)
+    ax.set_title("sigma0 per run (red: global test rejects, green: passes)", fontsize=10, pad=8)
     ax.tick_params(labelsize=7)
+    ax.tick_params(which="minor", labelsize=6)
     ax.grid(alpha=0.2, which="both")
     return fig
 

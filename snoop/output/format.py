@@ -30,6 +30,12 @@ def fmt_with_sigma(value, sigma, least: int = 2) -> str:
     return f"{fmt(value, digits)} +- {fmt(sigma, digits)}"
 
 
+def fmt_like_sigma(value, sigma, least: int = 2) -> str:
+    """``value`` with the decimals of :func:`fmt_with_sigma` (two significant digits of
+    ``sigma``, at least ``least``): "0.000123" where 2 decimals would print "0.00"."""
+    return fmt_with_sigma(value, sigma, least).split(" +- ")[0]
+
+
 def display_scale_of(model, kind) -> tuple:
     """(factor, unit) in which outputs show lengths of observations of ``kind`` (v,
     nabla, MDB): the model's ``display_scales`` for that kind, else its
@@ -44,6 +50,51 @@ def display_scale_of(model, kind) -> tuple:
 
 
 display_scale = display_scale_of       # the one helper, under both names
+
+
+def sigma0_scale(model) -> tuple:
+    """(factor, unit) in which outputs show sigma0, a priori and a posteriori: the unit
+    of the case's own sigma0. A bundle block weighs its image points in metres of the
+    image plane, so its sigma0 is a length there: shown in the display unit of image
+    points (px for pixel projects: a DBAT case's ``sigma0 = 1.0`` reads 1 px; um
+    otherwise). Every other model's sigma0 is the number its case gives (factor 1, no
+    unit)."""
+    from snoop.data.bundle import BundleKind
+    scales = getattr(model, "display_scales", None) or {}
+    if BundleKind.IMAGE_POINT in scales or str(BundleKind.IMAGE_POINT) in {str(k) for k in scales}:
+        return display_scale_of(model, BundleKind.IMAGE_POINT)
+    return (1.0, "")
+
+
+def sigma0_text(sigma0, scale=(1.0, ""), spec: str = ".4g") -> str:
+    """``sigma0`` in the unit of ``scale`` (:func:`sigma0_scale`): "1.179 px", "0.1056";
+    "-" for None and nan."""
+    factor, unit = scale
+    try:
+        if sigma0 is None or not math.isfinite(sigma0):
+            return "-"
+    except TypeError:
+        return str(sigma0)
+    text = format(factor * sigma0, spec)
+    return f"{text} {unit}" if unit else text
+
+
+def sigma0_ratio(sigma0, prior) -> float | None:
+    """sigma0 a posteriori / a priori (the factor by which the a priori sigmas are off;
+    DBAT's sigma0), None when either is missing or the prior is not positive."""
+    try:
+        if sigma0 is None or prior is None or not (math.isfinite(sigma0) and math.isfinite(prior)) or prior <= 0:
+            return None
+    except TypeError:
+        return None
+    return sigma0 / prior
+
+
+def sigma0_summary(sigma0, prior, scale=(1.0, "")) -> str:
+    """"1.064 px (a priori 1 px; sigma0/prior 1.064)": the final sigma0 of a verdict."""
+    ratio = sigma0_ratio(sigma0, prior)
+    return (f"{sigma0_text(sigma0, scale)} (a priori {sigma0_text(prior, scale)}"
+            + (f"; sigma0/prior {ratio:.4g})" if ratio is not None else ")"))
 
 
 class ScaledColumns:

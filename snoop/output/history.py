@@ -10,26 +10,47 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from snoop.output.format import ScaledColumns, fmt_with_sigma
+from snoop.output.format import (ScaledColumns, fmt_like_sigma, fmt_with_sigma, sigma0_scale, sigma0_summary,
+                                 sigma0_text)
 from snoop.output.format import fmt as _f
 from snoop.problem import unit_label
+
+SCALAR = "l"         # the component of a scalar observation (a distance, a height difference): not named
 
 
 def _scales(sr, kinds) -> ScaledColumns:
     return ScaledColumns(sr.final_model, kinds)
 
 
+def verdict_text(sr) -> str:
+    """The verdict line (:meth:`ScreeningResult.verdict`) as the outputs print it: where
+    the case's sigma0 has a unit of its own (a bundle block: px or um,
+    :func:`snoop.output.format.sigma0_scale`) the final sigma0 and its a priori value in
+    that unit, with sigma0/prior beside them ("final sigma0 1.064 px (a priori 1 px;
+    sigma0/prior 1.064)"); otherwise the verdict as it is."""
+    text = sr.verdict()
+    scale = sigma0_scale(sr.final_model)
+    if not scale[1]:
+        return text
+    fin, prior = sr.runs[-1], sr.final_result.sigma0_prior
+    plain = f"final sigma0 {fin.sigma0:.4g} (a priori {prior:.4g})"       # ScreeningResult.verdict_record's
+    return text.replace(plain, "final sigma0 " + sigma0_summary(fin.sigma0, prior, scale), 1)
+
+
 def history_table(sr) -> Table:
-    """One row per adjustment run: size, sigma0, vtPv, global test, largest test."""
+    """One row per adjustment run: size, sigma0 (in the case's unit), vtPv, global
+    test, largest test."""
     t = Table(title=f"elimination history: {sr.case_name} ({sr.settings.strategy}, test {sr.settings.test}, "
                     f"unit {sr.settings.unit})")
+    scale = sigma0_scale(sr.final_model)
     for col in ("run", "n", "u", "f", "sigma0", "vtPv", "global test", "largest test (ratio)", "eliminated"):
-        t.add_column(col, justify="left" if col in ("largest test (ratio)", "global test") else "right")
+        label = f"sigma0 \\[{scale[1]}]" if col == "sigma0" and scale[1] else col
+        t.add_column(label, justify="left" if col in ("largest test (ratio)", "global test") else "right")
     for rec in sr.runs:
         gt = rec.global_test
         gtext = f"{gt['statistic']:.4g} {'<=' if gt['passed'] else '>'} {gt['critical']:.4g}"
         largest = "-" if rec.largest is None else f"{rec.largest.label()} ({rec.largest.ratio:.2f})"
-        t.add_row(str(rec.run), str(rec.n), str(rec.u), str(rec.redundancy), f"{rec.sigma0:.4g}",
+        t.add_row(str(rec.run), str(rec.n), str(rec.u), str(rec.redundancy), sigma0_text(rec.sigma0, (scale[0], "")),
                   f"{rec.vtpv:.4g}", gtext, largest, str(len(rec.eliminated)))
     return t
 
@@ -55,35 +76,60 @@ def elimination_table(sr) -> Table:
 
 
 def _estimated_error(sc, e, u) -> str:
-    """The re-test's estimated error: the dominant component's nabla, or a hypothesis'
+    """The re-test's estimated error: the dominant component's nabla (its component
+    named, "35.827 (y)"; a scalar observation's without one), or a hypothesis'
     estimate of its most significant parameter in its own display unit."""
     if u is None:
-        return "- ()"
+        return "-"
     if u.estimate is not None and e.hypothesis is not None:
         k, unit = e.hypothesis.display
         j = list(e.hypothesis.parameters).index(u.dominant) if u.dominant in e.hypothesis.parameters else 0
-        return f"{_f(k * u.estimate[j], 2)} {unit} ({u.dominant})"
-    return f"{sc.value(e.kind, u.nabla)} ({u.dominant})"
+        sigma = None if u.estimate_sigma is None else k * u.estimate_sigma[j]
+        return f"{fmt_like_sigma(k * u.estimate[j], sigma)} {unit} ({u.dominant})"     # 0.000123 m, not 0.00 m
+    value = sc.value(e.kind, u.nabla)
+    return value if not u.dominant or u.dominant == SCALAR else f"{value} ({u.dominant})"
+
+
+def renumbered(sr) -> bool:
+    """Whether a re-test tests an eliminated measurement under another point number than
+    its own (a detached tie measurement of a planar block gets a new one, 221 ->
+    1000221): only then does the re-test table show the "listed as" column."""
+    return any(rt.unit is not None and rt.elimination.hypothesis is None
+               and str(rt.unit.point) != str(rt.elimination.point) for rt in sr.retests)
+
+
+RETEST_CAPTION = ("estimated error: the clean solution's estimate of the error of the eliminated observation "
+                  "(nabla = -v/r of its leave-one-out discrepancy), of its largest component (x, y, X, ...)")
+LISTED_CAPTION = ("listed as: the point number under which the eliminated measurement is re-tested and listed "
+                  "(a detached tie measurement gets a new number, --detach-format)")
 
 
 def retest_table(sr) -> Table:
     sc = _scales(sr, [rt.elimination.kind for rt in sr.retests])
+    listed = renumbered(sr)
     t = Table(title="re-test of the eliminated observations against the clean solution"
-                    + (f" (errors in {sc.common})" if sc.common else ""))
-    for col in ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result"):
+                    + (f" (errors in {sc.common})" if sc.common else ""),
+              caption=RETEST_CAPTION + ("; " + LISTED_CAPTION if listed else ""), caption_justify="left")
+    cols = ("observation", "listed as", "statistic", "critical", "significant", "estimated error", "r", "result")
+    for col in cols:
+        if col == "listed as" and not listed:
+            continue
         t.add_column(col, justify="left" if col in ("observation", "listed as", "result") else "right",
                      overflow="fold" if col in ("observation", "result") else "ellipsis")
     for rt in sr.retests:
         e, u = rt.elimination, rt.unit
-        t.add_row(e.label, "-" if u is None else u.point, _f(None if u is None else u.statistic, 2),
-                  _f(None if u is None else u.critical, 2),
-                  "-" if u is None else ("yes" if u.significant else "no"),
-                  _estimated_error(sc, e, u),
-                  _f(None if u is None else u.redundancy_number, 2),
-                  "put back" if e.reinstated else
-                  ("kept out" if rt.joint is None else
-                   f"kept out: jointly significant with {len(rt.joint['members']) - 1} dependent "
-                   f"({rt.joint['statistic']:.2f}/{rt.joint['critical']:.2f})"))
+        row = [e.label, "-" if u is None else str(u.point), _f(None if u is None else u.statistic, 2),
+               _f(None if u is None else u.critical, 2),
+               "-" if u is None else ("yes" if u.significant else "no"),
+               _estimated_error(sc, e, u),
+               _f(None if u is None else u.redundancy_number, 2),
+               "put back" if e.reinstated else
+               ("kept out" if rt.joint is None else
+                f"kept out: jointly significant with {len(rt.joint['members']) - 1} dependent "
+                f"({rt.joint['statistic']:.2f}/{rt.joint['critical']:.2f})")]
+        if not listed:
+            del row[1]
+        t.add_row(*row)
     return t
 
 
@@ -186,7 +232,7 @@ def print_screening(sr, console) -> None:
                       f"{w['statistic']:.2f}")
         console.print(t)
     # one line, never wrapped or cut: scripts grep it
-    console.print(sr.verdict(), markup=False, soft_wrap=True)
+    console.print(verdict_text(sr), markup=False, soft_wrap=True)
 
 
 def screening_text(sr, width: int = 140) -> str:

@@ -2,14 +2,18 @@
 
 :func:`write_report` writes, in ``out_dir/<case name>/``:
 
-``index.html``   one file, CSS inline, figures embedded as base64 PNG: opens anywhere
-``report.md``    the same content in Markdown; its figures are the PNG files beside it
-``*.png``        the figures
-``listings.txt`` the PAT-M 4 listing and the full modern listing of every run
+``index.html``   one file, CSS inline, figures embedded as base64 PNG (a bundle block's
+                 plan as inline SVG): opens anywhere
+``report.md``    the same content in Markdown; its figures are the files beside it
+``*.png``, ``block-plan.svg``  the figures
+``listings.txt`` the model's own listing of every run (PAT-M 4 for a planar block, Gama's
+                 conventions for a network; a bundle block has none) and its full
+                 modern listing
 ``result.json``  the screening result (schema snoop.result/1): the report's numbers
 
-Content: summary (verdict, key figures), figures (block overview of the first and the
-clean run, sigma0 per run, distribution of w), the elimination history and re-tests
+Content: summary (verdict, key figures), figures (the block overview of the first and
+the clean run, or the plan of a bundle block; sigma0 per run, distribution of w), the
+model's own sections, the elimination history and re-tests
 (:mod:`snoop.output.history`), the comparison with a manual Fehlersuche when a log is
 given (:mod:`snoop.output.compare`), and per run the model's own listing (the PAT-M
 listing of a planar block, :mod:`snoop.output.patm`) with the worst observations of
@@ -29,12 +33,12 @@ from rich.text import Text
 
 from snoop.io.manual import ManualLog, read_manual_log
 from snoop.output.compare import Comparison, Tab, compare, comparison_tables, run_views
-from snoop.output.history import (ambiguity_lines, elimination_table, history_table, hypothesis_table,
-                                  not_checkable_table, retest_table)
-from snoop.output.format import fmt_with_sigma
+from snoop.output.history import (SCALAR, ambiguity_lines, elimination_table, history_table, hypothesis_table,
+                                  not_checkable_table, retest_table, verdict_text)
+from snoop.output.format import display_scale_of, fmt_with_sigma, sigma0_ratio, sigma0_scale, sigma0_text
 from snoop.output.json import screening_document, write_json
 from snoop.output.patm import modern_listing, modern_rows
-from snoop.output.presenter import Presenter
+from snoop.output.presenter import Presenter, SvgFigure
 from snoop.statistics import normal_critical
 
 
@@ -96,7 +100,9 @@ def _kept_out_text(sr, e) -> str:
                      f"in {h.parameters[j]} (clean re-test)")
         return text + f"; r {h.redundancy_number:.2f})"
     if rt is not None and rt.nabla is not None:
-        text += f"; estimated error {rt.nabla:.3f} in {rt.unit.dominant} (clean re-test)"
+        k, unit = display_scale_of(sr.final_model, e.kind)        # um or px for image points, mm for a network
+        where = "" if rt.unit.dominant in ("", SCALAR) else f" in {rt.unit.dominant}"     # a distance: no "in l"
+        text += f"; estimated error {k * rt.nabla:.3f}{' ' + unit if unit else ''}{where} (clean re-test)"
     return text + f"; r {e.redundancy_number:.2f})"
 
 
@@ -112,8 +118,10 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
     cmp = compare(sr, log, presenter, views) if log is not None else None
 
     # summary
+    scale = sigma0_scale(sr.final_model)             # sigma0 in the case's unit (a bundle: px or um)
+    ratio = sigma0_ratio(fin.sigma0, sr.final_result.sigma0_prior)
     s = Section("Summary", anchor="summary")
-    s.blocks.append(("verdict", sr.verdict(), bool(sr.kept_out) or not fin.global_test["passed"]))
+    s.blocks.append(("verdict", verdict_text(sr), bool(sr.kept_out) or not fin.global_test["passed"]))
     if cmp is not None:
         s.blocks.append(("verdict", "Comparison with the manual Fehlersuche: " + cmp.verdict,
                          bool(cmp.manual_only or cmp.auto_only)))
@@ -124,8 +132,9 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
         ["alpha0 / power / family-wise", f"{sr.settings.alpha0:g} / {sr.settings.power:g} / "
                                          f"{sr.settings.familywise if sr.settings.familywise else 'off'}"],
         ["adjustment runs", str(len(sr.runs))],
-        ["sigma0 a priori", _fmt(sr.final_result.sigma0_prior)],
-        ["sigma0 first run / final run", f"{_fmt(sr.runs[0].sigma0)} / {_fmt(fin.sigma0)}"],
+        ["sigma0 a priori", sigma0_text(sr.final_result.sigma0_prior, scale)],
+        ["sigma0 first run / final run", f"{sigma0_text(sr.runs[0].sigma0, scale)} / {sigma0_text(fin.sigma0, scale)}"],
+        *([["sigma0 / a priori (final run)", f"{ratio:.4g}"]] if scale[1] and ratio is not None else []),
         ["observations / unknowns / redundancy (final)", f"{fin.n} / {fin.u} / {fin.redundancy}"],
         ["global test (final)", f"{fin.global_test['statistic']:.1f} {'<=' if fin.global_test['passed'] else '>'} "
                                 f"{fin.global_test['critical']:.1f}: "
@@ -144,18 +153,23 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
     # figures
     f = Section("Figures", anchor="figures")
     first = sr.runs[0]
-    for rec, view, title in ((first, views[0], f"run 1: residuals before any elimination, sigma0 {first.sigma0:.3g}"),
+    for rec, view, title in ((first, views[0], f"run 1: residuals before any elimination, sigma0 "
+                                               f"{sigma0_text(first.sigma0, scale, '.3g')}"),
                              (fin, views[-1], f"run {fin.run} (clean): residuals after the eliminations, "
-                                              f"sigma0 {fin.sigma0:.3g}")):
+                                              f"sigma0 {sigma0_text(fin.sigma0, scale, '.3g')}")):
         if rec is first and len(sr.runs) == 1 and rec is fin:
-            title = f"run 1: residuals, sigma0 {rec.sigma0:.3g}"
+            title = f"run 1: residuals, sigma0 {sigma0_text(rec.sigma0, scale, '.3g')}"
         marks = rec.eliminated if rec is not fin else sr.kept_out
-        fig = presenter.overview(rec.model, rec.result, f"{sr.case_name}, {title}", view.flagged, marks)
+        fig = presenter.overview(rec.model, rec.result, f"{sr.case_name}, {title}", view.flagged, marks,
+                                 sr.settings, rec.alpha)
         if fig is not None:
             f.blocks.append(Figure_(f"overview-run{rec.run}.png", figures.png_bytes(fig),
-                                    presenter.overview_caption(title, rec is fin)))
+                                    presenter.overview_caption(title, rec is fin, sr.settings, rec.alpha)))
         if rec is fin:
             break
+    plan = presenter.plan(sr)
+    if plan is not None:
+        f.blocks.append(plan)
     if not f.blocks:
         f.blocks.append("No block overview: this model type has no overview figure yet.")
     f.blocks.append(Figure_("sigma0.png", figures.png_bytes(figures.sigma0_plot(sr)),
@@ -211,9 +225,9 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
 
     # listings
     li = Section("Listings per run", anchor="listings")
-    li.blocks.append("PAT-M 4 listing of every adjustment run as in seed 002 (CHV: '.' below the check value "
-                     "3 x RMS MP, else 1 + floor(log3(|v| / check value)), at most 9), then the observations "
-                     "with the largest |w| (all of them in listings.txt).")
+    what = presenter.run_listing_text()           # the model's own listing per run, when it has one
+    li.blocks.append(f"{what}, then the observations with the largest |w| (all of them in listings.txt)." if what
+                     else "Per adjustment run, the observations with the largest |w| (all of them in listings.txt).")
     text_all = []
     bm = sr.settings.bmethod()
     for rec, view in zip(sr.runs, views):
@@ -223,7 +237,7 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
         if view.listing is not None:
             blocks.append(("pre", view.listing))
             text_all.append(view.listing)
-        head = f"run {rec.run}: sigma0 {rec.sigma0:.4g}" + (
+        head = f"run {rec.run}: sigma0 {sigma0_text(rec.sigma0, scale)}" + (
             "; eliminated after it: " + ", ".join(e.label for e in rec.eliminated) if rec.eliminated else "")
         blocks.append(f"Modern listing, worst {min(worst, len(rows))} by |w| (critical {crit:.2f} at the "
                       f"run's per-test level {rec.alpha:.2g}):")
@@ -288,23 +302,36 @@ caption{text-align:left;font-weight:600;padding:3px 0;color:#33414f}
 th,td{border:1px solid #d8dee6;padding:3px 7px;vertical-align:top;text-align:left}
 th{background:#eef2f6} tr:nth-child(even) td{background:#fafbfc}
 pre{background:#fbfbf8;border:1px solid #e3e3dc;padding:8px 10px;font-size:12px;line-height:1.3;overflow-x:auto}
-figure{margin:1em 0} figure img{max-width:100%;border:1px solid #e3e6ea} figcaption{font-size:.85em;color:#4a5663}
+figure{margin:1em 0} figure img,figure svg{max-width:100%;height:auto;border:1px solid #e3e6ea}
+figcaption{font-size:.85em;color:#4a5663}
 .verdict{padding:8px 12px;border-left:5px solid #2e8b57;background:#eef8f1;margin:.6em 0}
 .verdict.warn{border-color:#c0392b;background:#fbeeee}
 details{margin:.5em 0} summary{cursor:pointer;font-weight:600}
 """
 
 # writes a marker into the DOM once the page and its images have loaded: how many
-# images there are and how many decoded with a non-zero size (checked by the tests)
+# images there are and how many decoded with a non-zero size; where the inline SVG
+# figures (the block plan), their drawing areas and their marked eliminations are drawn,
+# in page pixels "x,y,width,height" (checked by the tests against a screenshot)
 CHECK_SCRIPT = """
 window.addEventListener('load', function () {
   var imgs = Array.prototype.slice.call(document.images);
   var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; });
+  function box(el) {
+    var r = el.getBoundingClientRect();
+    return [r.left + window.scrollX, r.top + window.scrollY, r.width, r.height].map(Math.round).join(',');
+  }
+  var svgs = Array.prototype.slice.call(document.querySelectorAll('figure svg'));
+  var marks = Array.prototype.slice.call(document.querySelectorAll('figure svg .eliminated'));
+  var frames = Array.prototype.slice.call(document.querySelectorAll('figure svg .frame'));
   var m = document.createElement('div');
   m.id = 'render-check';
   m.setAttribute('data-images', imgs.length);
   m.setAttribute('data-ok', ok.length);
   m.setAttribute('data-widths', ok.map(function (i) { return i.naturalWidth; }).join(','));
+  m.setAttribute('data-svgs', svgs.map(function (s) { return (s.id || '-') + ':' + box(s); }).join(';'));
+  m.setAttribute('data-marks', marks.map(box).join(';'));
+  m.setAttribute('data-frames', frames.map(box).join(';'));
   m.style.display = 'none';
   document.body.appendChild(m);
 });
@@ -333,6 +360,8 @@ def _html_block(b) -> str:
         data = base64.b64encode(b.png).decode("ascii")
         return (f'<figure><img alt="{e(b.caption)}" src="data:image/png;base64,{data}">'
                 f"<figcaption>{e(b.caption)}</figcaption></figure>")
+    if isinstance(b, SvgFigure):           # inline: the page stays one file
+        return f'<figure class="svg">{b.svg}<figcaption>{e(b.caption)}</figcaption></figure>'
     kind = b[0]
     if kind == "pre":
         return f"<pre>{e(b[1])}</pre>"
@@ -381,7 +410,7 @@ def _md_block(b) -> str:
         return b
     if isinstance(b, Tab):
         return _md_table(b)
-    if isinstance(b, Figure_):
+    if isinstance(b, (Figure_, SvgFigure)):
         return f"![{b.caption}]({b.name})\n\n*{b.caption}*"
     kind = b[0]
     if kind == "pre":
@@ -419,6 +448,8 @@ def write_report(sr, out_dir, presenter: Presenter | None = None, manual=None, w
         for b in s.blocks:
             if isinstance(b, Figure_):
                 (d / b.name).write_bytes(b.png)
+            elif isinstance(b, SvgFigure):
+                (d / b.name).write_text(b.svg, encoding="utf-8")
     (d / "report.md").write_text(render_markdown(sr, sections), encoding="utf-8")
     (d / "listings.txt").write_text(listings, encoding="utf-8")
     write_json(screening_document(sr, presenter, columns=True), d / "result.json")

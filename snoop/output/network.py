@@ -23,8 +23,8 @@ import numpy as np
 from scipy import special
 
 from snoop.data.network import GON, Kind, json_component
-from snoop.output.presenter import Presenter, RunView
-from snoop.statistics import POORLY_CONTROLLED, BMethod, normal_critical, observation_statistics
+from snoop.output.presenter import Presenter, RunView, critical_w
+from snoop.statistics import POORLY_CONTROLLED, observation_statistics
 
 GAMA_UNCONTROLLED = 0.1    # f in percent below which Gama calls an observation uncontrolled
 GAMA_WEAK = 5.0            # f in percent below which Gama calls it weak (and prints no err-obs)
@@ -171,9 +171,12 @@ class NetworkPresenter(Presenter):
     def gama_listing(self, model, result) -> str:
         return gama_listing(model, result)
 
-    def run_view(self, model, result, title: str) -> RunView:
-        st = observation_statistics(result)
-        crit = normal_critical(BMethod().alpha0)
+    def run_view(self, model, result, title: str, settings=None, alpha: float | None = None) -> RunView:
+        """The run's Gama listing and its suspects: |w| above the run's critical value
+        (:func:`~snoop.output.presenter.critical_w`: the screening's level, not the
+        default)."""
+        st = observation_statistics(result, *([settings.bmethod()] if settings is not None else []))
+        crit = critical_w(settings, alpha)
         flagged, seen = [], set()
         obs = model.observations
         for i in np.flatnonzero(result.active & (np.nan_to_num(np.abs(st.w)) > crit) & ~obs.constraint):
@@ -184,15 +187,21 @@ class NetworkPresenter(Presenter):
                 flagged.append((*key, comps))
         return RunView(f"{title}\n\n{gama_listing(model, result, st)}", flagged)
 
-    def overview(self, model, result, title: str, flagged=(), eliminated=()):
-        from snoop.output.network_figure import network_overview   # matplotlib: the optional extra "report"
-        return network_overview(model, result, title, flagged, eliminated)
+    def run_listing_text(self) -> str:
+        return ("Every observation of every adjustment run in GNU Gama's conventions beside snoop's (f in percent, "
+                "std-residual, err-obs; as snoop adjust --gama prints them)")
 
-    def overview_caption(self, title: str, clean: bool) -> str:
+    def overview(self, model, result, title: str, flagged=(), eliminated=(), settings=None,
+                 alpha: float | None = None):
+        from snoop.output.network_figure import network_overview   # matplotlib: the optional extra "report"
+        return network_overview(model, result, title, flagged, eliminated, critical=critical_w(settings, alpha))
+
+    def overview_caption(self, title: str, clean: bool, settings=None, alpha: float | None = None) -> str:
         return (f"Network plot, {title}. Grey lines: observations; blue bars: residuals to scale (along the line "
                 f"for distances, across it at the target for directions and angles, as vectors for GNSS vectors "
-                f"and coordinates); orange: |w| above the critical value in this run; red dashed: "
-                f"{'eliminated (kept out)' if clean else 'eliminated after this run'}; triangles: fixed points.")
+                f"and coordinates); orange: |w| above the run's critical value {critical_w(settings, alpha):.2f}; "
+                f"red dashed: {'eliminated (kept out)' if clean else 'eliminated after this run'}; triangles: fixed "
+                f"points.")
 
 
 # -- listings -------------------------------------------------------------------------------

@@ -31,13 +31,20 @@ class PlanarPresenter(Presenter):
     def listing(self, model, result) -> str:
         return patm_listing(model, result)
 
-    def run_view(self, model, result, title: str) -> RunView:
+    def run_view(self, model, result, title: str, settings=None, alpha: float | None = None) -> RunView:
+        """PAT-M's listing of the run; its flags are the CHV digits (check values, not
+        a level: ``settings`` and ``alpha`` do not change them)."""
         st = patm_statistics(model, result)
         rows = listing_rows(model, result, st.check_values)
         flagged = [(PlanarKind.MODEL_POINT, r.model, r.point, "".join(c for c, ch in zip("xy", r.flag) if ch.isdigit()))
                    for r in rows if r.section == "model" and any(ch.isdigit() for ch in r.flag)]
         return RunView(patm_text(st, rows, title), flagged, st.check_values)
 
-    def overview(self, model, result, title: str, flagged=(), eliminated=()):
+    def run_listing_text(self) -> str:
+        return ("PAT-M 4 listing of every adjustment run, laid out as the PAT-M 4 block adjustment prints it (CHV: "
+                "'.' below the check value 3 x RMS MP, else 1 + floor(log3(|v| / check value)), at most 9)")
+
+    def overview(self, model, result, title: str, flagged=(), eliminated=(), settings=None,
+                 alpha: float | None = None):
         from snoop.output.figures import block_overview   # matplotlib: the optional extra "report"
         return block_overview(model, result, title, [(g, p) for _, g, p, _ in flagged], eliminated)

@@ -9,6 +9,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
+def critical_w(settings=None, alpha: float | None = None) -> float:
+    """The critical |w| above which a run's view marks an observation as suspect: at the
+    run's per-test level ``alpha`` (the level the screening decided that run at:
+    ``--alpha0``, capped by ``--familywise``), else at ``settings.alpha0`` (the
+    :class:`~snoop.screening.ScreenSettings` of the screening), else at the default
+    alpha0."""
+    from snoop.statistics import BMethod, normal_critical
+    if alpha is None:
+        alpha = settings.alpha0 if settings is not None else BMethod().alpha0
+    return float(normal_critical(alpha))
+
+
 @dataclass
 class ReportSection:
     """A section of the report that only the model knows how to show: ``blocks`` are
@@ -18,6 +30,16 @@ class ReportSection:
     title: str
     anchor: str
     blocks: list = field(default_factory=list)
+
+
+@dataclass
+class SvgFigure:
+    """A figure drawn as SVG text (put into the report's page as it is, and beside
+    report.md as the file ``name``)."""
+
+    name: str
+    svg: str
+    caption: str
 
 
 @dataclass
@@ -62,17 +84,34 @@ class Presenter:
         --gama``); None for models that do not come from Gama."""
         return None
 
-    def overview_caption(self, title: str, clean: bool) -> str:
+    def overview_caption(self, title: str, clean: bool, settings=None, alpha: float | None = None) -> str:
         """The caption of the overview figure in reports."""
         return (f"Block overview, {title}. Grey: model outlines (convex hull of each model's points); blue arrows: "
                 f"residuals to scale (PAT-M: adjusted = transformed + v); orange: CHV flags of this run; red circles: "
                 f"{'eliminated (kept out)' if clean else 'eliminated after this run'}.")
 
-    def run_view(self, model, result, title: str) -> RunView:
+    def run_view(self, model, result, title: str, settings=None, alpha: float | None = None) -> RunView:
+        """The view of one run; ``settings``: the screening's ScreenSettings, ``alpha``:
+        the run's per-test level (:func:`critical_w`: what its flags are measured
+        against)."""
         return RunView()
 
-    def overview(self, model, result, title: str, flagged=(), eliminated=()):
-        """A matplotlib Figure of the run (residuals to scale), or None."""
+    def run_listing_text(self) -> str | None:
+        """What the report says of the listing of :meth:`run_view` (one phrase, "PAT-M 4
+        listing of every adjustment run ..."); None: the model has no listing per run,
+        and the report says none."""
+        return None
+
+    def overview(self, model, result, title: str, flagged=(), eliminated=(), settings=None,
+                 alpha: float | None = None):
+        """A matplotlib Figure of the run (residuals to scale), or None; ``settings`` and
+        ``alpha`` as for :meth:`run_view`."""
+        return None
+
+    def plan(self, sr):
+        """A plan of the whole block for the report's figures, as an SVG figure
+        (:class:`SvgFigure`), or None: what a model without a per-run overview shows of
+        its geometry (a bundle block: the images and points, eliminations marked)."""
         return None
 
     def figures(self, model, result) -> list:

@@ -22,11 +22,18 @@ PHASE_TEXT = {BUILD: "building the model", ADJUST: "adjusting (normal equations,
                                                    "eliminations against the clean solution"}
 
 
-def run_line(run: RunTested, eliminated: list) -> str:
-    """The line of one decided run."""
+def run_line(run: RunTested, eliminated: list, prior: float | None = None, plain: bool = True) -> str:
+    """The line of one decided run. With the case's a priori sigma0 ``prior``, sigma0
+    with sigma0/prior beside it ("sigma0 2.82 (28.2 x a priori)"); a case whose sigma0
+    is not a plain number (``plain`` False: a bundle block's, metres of the image plane
+    before the model shows it in px or um) only as sigma0/prior."""
     top = "-" if run.largest is None else f"{run.largest} ({run.ratio:.2f})"
     done = ", ".join(f"{e.label} ({e.action})" for e in eliminated) or "-"
-    return (f"run {run.run}: n {run.n}, f {run.redundancy}, sigma0 {run.sigma0:.4g}, largest {top}, "
+    sigma = f"sigma0 {run.sigma0:.4g}"
+    if prior is not None and prior > 0:
+        ratio = f"{run.sigma0 / prior:.4g} x a priori"
+        sigma = f"{sigma} ({ratio})" if plain else f"sigma0 {ratio}"
+    return (f"run {run.run}: n {run.n}, f {run.redundancy}, {sigma}, largest {top}, "
             f"{run.significant} significant, eliminated {done}")
 
 
@@ -34,8 +41,9 @@ class RunLine:
     """``progress`` callback of one screening that shows it live on ``console``; use it
     as a context manager around the screening."""
 
-    def __init__(self, console, title: str):
+    def __init__(self, console, title: str, prior: float | None = None, plain: bool = True):
         self.console, self.title = console, title
+        self.prior, self.plain = prior, plain         # the case's a priori sigma0 (run_line)
         self.tested: RunTested | None = None
         self.eliminated: list = []
         self.status = console.status(f"{title}: starting")
@@ -65,7 +73,8 @@ class RunLine:
 
     def _flush(self) -> None:
         if self.tested is not None:
-            self.console.print(run_line(self.tested, self.eliminated), highlight=False, markup=False)
+            self.console.print(run_line(self.tested, self.eliminated, self.prior, self.plain), highlight=False,
+                               markup=False)
             self.tested, self.eliminated = None, []
 
 

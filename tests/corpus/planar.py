@@ -142,7 +142,9 @@ def variants() -> list:
     r(reject("models-is-a-directory", lambda d: ((d / M).unlink(), (d / M).mkdir()), 2, M, None,
              "is a directory"))
     r(reject("toml-syntax-error", replace(T, "[files]", "[files"), 2, T, 6, "TOML"))
-    r(reject("toml-without-case-table", replace(T, "[case]", "[kase]"), 2, T, None, "missing table [case]"))
+    r(reject("toml-without-case-table", replace(T, "[case]", "[kase]"), 2, T, 1,
+             "[kase]: unknown table (known: camera, case, datum, files, network, stochastic); did you mean [case]?"))
+    r(reject("toml-no-case-table", replace(T, "[case]", "[stochastic-x]"), 2, T, None, "missing table [case]"))
     r(reject("toml-unknown-model-type", replace(T, '"planar-block"', '"planar"'), 2, T, 3,
              "unknown model type 'planar'"))
     r(reject("toml-models-not-a-string", replace(T, 'models = "models.csv"', "models = 0"), 2, T, None,
