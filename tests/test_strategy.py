@@ -1,5 +1,6 @@
 """The testing loop: Schneider's block, every strategy and unit, safeguards, reinstatement,
 cleaned output, synthetic blocks with injected blunders."""
+import dataclasses
 import json
 from pathlib import Path
 
@@ -133,11 +134,16 @@ class BrittleCase(PlanarCase):
         new, made = super().apply(elimination)
         if elimination.point == "3142":
             new = new.copy(control=[c for c in new.control if c.point == "135"])
-        return BrittleCase(**new.__dict__), made
+        return BrittleCase(**_fields(new)), made
+
+
+def _fields(case) -> dict:
+    """The dataclass fields of a case (not the attributes a reader adds, such as file_format)."""
+    return {f.name: getattr(case, f.name) for f in dataclasses.fields(case)}
 
 
 def test_refused_elimination_is_reported(completed):
-    case = BrittleCase(**completed.__dict__)
+    case = BrittleCase(**_fields(completed))
     sr = screen(case, ScreenSettings(max_eliminations=2))
     refused = [label for r in sr.runs for label, _ in r.refused]
     assert any("3142" in label for label in refused)

@@ -3,8 +3,9 @@ another machine) screens it the same way, and the content key that says whether 
 was screened before with the same inputs and settings.
 
 A case's inputs are the files of its directory and its sub-directories, except hidden
-ones, sub-directories that hold a ``case.toml`` of their own (other cases) and the
-batch's output directories; files that ``case.toml`` names in ``[files]`` outside of
+ones, sub-directories that hold a ``case.toml`` of their own or a format's directory
+signature that the case.toml does not name (other cases) and the batch's output
+directories; files that ``case.toml`` names in ``[files]`` outside of
 these are added, and every file that reading the case opens as its plug-in lists them
 (:func:`snoop.registry.input_files`: the tables a DBAT script names, the files of a
 DGAP ``.cfg``). They travel as ``{relative path: bytes}`` below their common directory,
@@ -24,7 +25,7 @@ from pathlib import Path, PurePosixPath
 from snoop import __version__, registry
 from snoop.io.case import named_files, skipped
 from snoop.errors import InputError
-from snoop.io.case import CASE_FILE, CaseFile, locate_case
+from snoop.io.case import CASE_FILE, CaseFile, signature_matches
 
 
 # the source tree's own version (an editable install's metadata keeps the version it was
@@ -49,26 +50,28 @@ class CaseInputs:
         return sum(len(b) for b in self.files.values())
 
 
-def _walk(directory: Path, exclude) -> list:
-    out = []
+def _walk(directory: Path, exclude, named=frozenset()) -> list:
+    out, formats = [], registry.formats()
     for dirpath, dirnames, filenames in os.walk(directory):
         here = Path(dirpath)
         dirnames[:] = sorted(d for d in dirnames if not skipped(here / d, exclude)
-                             and not (here / d / CASE_FILE).exists())
+                             and not (here / d / CASE_FILE).exists()
+                             and not (signature_matches(here / d, formats) and (here / d).resolve() not in named))
         out += [here / f for f in sorted(filenames) if not f.startswith(".") and (here / f).is_file()]
     return out
 
 
 def locate(path) -> CaseFile:
     """The case at ``path`` (InputError naming the file when it is not one)."""
-    return locate_case(path, registry.readable_types(), registry.project_suffixes())
+    return registry.locate(path)
 
 
 def pack(cf: CaseFile, exclude=()) -> CaseInputs:
     """Read the input files of the located case ``cf`` (see the module doc)."""
     exclude = {Path(e).resolve() for e in exclude}
     directory = _absolute(cf.directory)
-    files = {_absolute(p) for p in _walk(cf.directory, exclude)}
+    named = named_files(cf.path) if cf.path.name == CASE_FILE else set()
+    files = {_absolute(p) for p in _walk(cf.directory, exclude, named)}
     if cf.path.name == CASE_FILE:
         files |= {_absolute(p) for p in named_files(cf.path) if p.is_file()}
     files |= {_absolute(p) for p in registry.input_files(cf) if p.is_file()}

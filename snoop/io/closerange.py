@@ -8,12 +8,19 @@ The readers (:mod:`snoop.io.photomodeler`, :mod:`snoop.io.dbat`) return a
 format with the observations that screening eliminated left out,
 :func:`read_closerange_case` reads a ``case.toml`` whose ``[files]`` table names a
 close-range project (docs/closerange.md).
+
+Each project format is one :class:`ProjectFormat` in :data:`PROJECT_FORMATS` (its
+``[files]`` keys, its reader and writer); its methods are what the format's entry in
+:data:`snoop.io.formats.FORMATS` names, so that a case.toml's ``[files] format``
+reaches it through the format registry and nothing here branches on a format's name.
 """
 from __future__ import annotations
 
 import re
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -210,11 +217,10 @@ def write_cleaned(project: CloseRangeProject, directory, removed=(), to_check=()
     if unknown:
         raise ValueError(f"not control points of the project: {', '.join(sorted(unknown))}")
     moved = {(str(i), str(p)): xy for (i, p), xy in (moved or {}).items()}
-    if project.format == "photomodeler":
-        return write_photomodeler(project, out, removed, to_check, moved)
-    if project.format == "dbat":
-        return write_dbat(project, out, removed, to_check, moved)
-    raise ValueError(f"no writer for format {project.format!r}")
+    form = PROJECT_FORMATS.get(project.format)
+    if form is None:
+        raise ValueError(f"no writer for format {project.format!r}")
+    return form.write_project(project, out, removed, to_check, moved)
 
 
 def write_bundle_case(case: BundleCase, directory) -> Path:
@@ -225,18 +231,28 @@ def write_bundle_case(case: BundleCase, directory) -> Path:
     check points, plus a ``case.toml`` that reads it back with the same settings;
     a DGAP project as DGAP files (:func:`snoop.io.dgap.write_dgap_case`). Returns the
     case.toml or the .cfg."""
+    if not isinstance(getattr(case, "origin", None), CloseRangeProject):
+        return write_dgap_case(case, directory)
+    return write_closerange_case(case, directory)
+
+
+def write_closerange_case(case: BundleCase, directory) -> Path:
+    """Write a screened bundle case made from a close-range project (``case.origin``,
+    :func:`to_bundle_case`) as that project's format writes it (:func:`write_cleaned`)
+    and a ``case.toml`` that reads it back with the same settings; returns the
+    case.toml (the writer of the PhotoModeler and DBAT formats, :data:`PROJECT_FORMATS`)."""
     project = getattr(case, "origin", None)
     if not isinstance(project, CloseRangeProject):
-        return write_dgap_case(case, directory)
+        raise ValueError(f"case {case.name!r} was not read from a close-range project")
+    form = PROJECT_FORMATS.get(project.format)
+    if form is None:
+        raise ValueError(f"no writer for format {project.format!r}")
     out = Path(directory)
     removed, checks = eliminated(case)
     main = write_cleaned(project, out, removed, checks, moved_marks(case))
-    key = "export" if project.format == "photomodeler" else "project"
     lines = ["# written by snoop --clean-out: the cleaned project in its own format", "[case]",
              f"name = {_toml_string(project.name + '-cleaned')}", 'model = "bundle"', "", "[files]",
-             f'format = "{project.format}"', f"{key} = {_toml_string(main.name)}"]
-    if project.format == "photomodeler":
-        lines += ['control = "control.txt"', 'control_format = "id,label,x,y,z,sx,sy,sz"', 'check = "check.txt"']
+             f'format = "{project.format}"', f"{form.main_key} = {_toml_string(main.name)}", *form.written_files]
     estimates = {frozenset(c.estimate) for c in project.cameras.values()}
     if len(estimates) == 1:
         lines += ["", "[camera]", "estimate = [" + ", ".join(f'"{n}"' for n in sorted(next(iter(estimates)))) + "]"]
@@ -264,10 +280,40 @@ def read_closerange_bundle(path, approximations: str | None = None) -> BundleCas
 
 
 # -- case.toml --------------------------------------------------------------------------------------
-FORMATS = ("photomodeler", "dbat")
-#: the keys of [files] per format ("paths": the sub-table [files.paths], any XML path = file)
-FILES_KEYS = {"photomodeler": frozenset({"format", "export", "control", "control_format", "check", "check_format"}),
-              "dbat": frozenset({"format", "project", "paths"})}
+@dataclass(frozen=True)
+class ProjectFormat:
+    """A close-range project format (:data:`PROJECT_FORMATS`): the keys of its case.toml's
+    ``[files]``, how its project is read from them and written back. Its methods are the
+    reader and writer of its :class:`snoop.io.formats.FileFormat` entry
+    (``"snoop.io.closerange:DBAT.read_case"``; the entry's inputs are
+    :func:`input_files`): a new close-range format is a module with its reader and
+    writer, one record here and one entry there.
+
+    ``read_project(toml_path, lines, files, file_key, estimate, image_sigma_px)`` reads the
+    project from the ``[files]`` table (``file_key(key, required=True)``: the path a key
+    names), after the checks every close-range case.toml gets; ``write_project(project,
+    directory, removed, to_check, moved)`` writes it cleaned (:func:`write_cleaned`) and
+    returns its main file, which the written case.toml names as ``main_key`` (with the
+    further lines ``written_files``); ``named_inputs(named, files, base)`` lists the files
+    reading opens (``named``: [files] key -> path)."""
+
+    name: str
+    files_keys: frozenset
+    main_key: str
+    read_project: Callable
+    write_project: Callable
+    named_inputs: Callable
+    written_files: tuple = ()
+
+    def read_case(self, path, spec=None, text="", approximations=None) -> BundleCase:
+        """The bundle case of the case.toml ``path`` (:func:`read_closerange_bundle`)."""
+        return read_closerange_bundle(path, approximations)
+
+    def write_case(self, case, directory) -> Path:
+        """The cleaned project and its case.toml (:func:`write_closerange_case`)."""
+        return write_closerange_case(case, directory)
+
+
 #: the other tables and keys of a close-range case.toml (:func:`snoop.io.keys.check_case_toml`)
 CASE_TOML = {"case": CASE_KEYS, "camera": frozenset({"estimate"}),
              "stochastic": frozenset({"sigma0", "image_sigma_px"}), "files.paths": None}
@@ -292,13 +338,8 @@ def input_files(path) -> list[Path]:
     base = toml_path.parent
     named = {k: base / v for k, v in files.items() if isinstance(v, str) and v and k not in ("format",)
              and not k.endswith("_format")}
-    if files.get("format") == "dbat":
-        paths = files.get("paths", {})
-        paths = {k: base / v for k, v in paths.items() if isinstance(v, str)} if isinstance(paths, dict) else {}
-        if "project" in named:
-            out += dbat_input_files(named["project"], paths)
-    else:
-        out += named.values()
+    form = PROJECT_FORMATS.get(files.get("format")) if isinstance(files.get("format"), str) else None
+    out += form.named_inputs(named, files, base) if form is not None else named.values()
     return [p for p in out if p.is_file()]
 
 
@@ -322,7 +363,7 @@ def read_closerange_case(path) -> CloseRangeProject:
             check_tables(toml_path, text, spec, tables, line_of=lambda key: _line_of(lines, key))
         raise InputError(toml_path, None, "missing table [files]")
     fmt = files.get("format")
-    if fmt not in FORMATS:
+    if not isinstance(fmt, str) or fmt not in PROJECT_FORMATS:
         every = frozenset().union(*FILES_KEYS.values())
         check_keys(toml_path, text, "files", files, every, line_of=lambda key: _line_of(lines, key))
         raise InputError(toml_path, _line_of(lines, "format"),
@@ -367,26 +408,7 @@ def read_closerange_case(path) -> CloseRangeProject:
                                     or not image_sigma > 0):
         raise InputError(toml_path, _line_of(lines, "image_sigma_px"),
                          "[stochastic] image_sigma_px: want a positive number")
-    if fmt == "photomodeler":
-        formats = {}
-        for key in ("control_format", "check_format"):
-            formats[key] = files.get(key, formats.get("control_format", "id,label,x,y,z"))
-            if not isinstance(formats[key], str):
-                raise InputError(toml_path, _line_of(lines, key), f"[files] {key}: want a string")
-        project = read_photomodeler(file_key("export"), control=file_key("control", False),
-                                    control_format=formats["control_format"], check=file_key("check", False),
-                                    check_format=formats["check_format"],
-                                    estimate=set(estimate) if estimate is not None else None,
-                                    image_sigma_px=image_sigma)
-    else:
-        paths = files.get("paths", {})
-        if not isinstance(paths, dict) or not all(isinstance(v, str) for v in paths.values()):
-            raise InputError(toml_path, _line_of(lines, "[files.paths]"),
-                             "[files.paths]: want a table of file names (XML path = file)")
-        project = read_dbat(file_key("project"), paths={k: base / v for k, v in paths.items()})
-        if estimate is not None:
-            for c in project.cameras.values():
-                c.estimate = set(estimate)
+    project = PROJECT_FORMATS[fmt].read_project(toml_path, lines, files, file_key, estimate, image_sigma)
     project.name = name
     project.source["case_toml"] = str(toml_path)
     if "sigma0" in stoch:
@@ -407,3 +429,50 @@ def _line_of(lines, key: str):
         if t.startswith(key) and (key.startswith("[") or "=" in t):
             return i
     return None
+
+
+# -- the formats ------------------------------------------------------------------------------------
+def _read_photomodeler_files(toml_path, lines, files, file_key, estimate, image_sigma):
+    formats = {}
+    for key in ("control_format", "check_format"):
+        formats[key] = files.get(key, formats.get("control_format", "id,label,x,y,z"))
+        if not isinstance(formats[key], str):
+            raise InputError(toml_path, _line_of(lines, key), f"[files] {key}: want a string")
+    return read_photomodeler(file_key("export"), control=file_key("control", False),
+                             control_format=formats["control_format"], check=file_key("check", False),
+                             check_format=formats["check_format"],
+                             estimate=set(estimate) if estimate is not None else None, image_sigma_px=image_sigma)
+
+
+def _read_dbat_files(toml_path, lines, files, file_key, estimate, image_sigma):
+    paths = files.get("paths", {})
+    if not isinstance(paths, dict) or not all(isinstance(v, str) for v in paths.values()):
+        raise InputError(toml_path, _line_of(lines, "[files.paths]"),
+                         "[files.paths]: want a table of file names (XML path = file)")
+    project = read_dbat(file_key("project"), paths={k: toml_path.parent / v for k, v in paths.items()})
+    if estimate is not None:
+        for c in project.cameras.values():
+            c.estimate = set(estimate)
+    return project
+
+
+def _dbat_inputs(named, files, base) -> list:
+    """The DBAT script and every file it names (:func:`snoop.io.dbat.input_files`)."""
+    paths = files.get("paths", {})
+    paths = {k: base / v for k, v in paths.items() if isinstance(v, str)} if isinstance(paths, dict) else {}
+    return dbat_input_files(named["project"], paths) if "project" in named else []
+
+
+#: PhotoModeler: the export (``[files] export``), control and check point tables
+PHOTOMODELER = ProjectFormat(
+    "photomodeler", frozenset({"format", "export", "control", "control_format", "check", "check_format"}),
+    "export", _read_photomodeler_files, write_photomodeler, lambda named, files, base: list(named.values()),
+    ('control = "control.txt"', 'control_format = "id,label,x,y,z,sx,sy,sz"', 'check = "check.txt"'))
+#: DBAT: the project script (``[files] project``), its files found next to it or by ``[files.paths]``
+DBAT = ProjectFormat("dbat", frozenset({"format", "project", "paths"}), "project", _read_dbat_files, write_dbat,
+                     _dbat_inputs)
+#: the close-range project formats by ``[files] format``
+PROJECT_FORMATS = {f.name: f for f in (PHOTOMODELER, DBAT)}
+FORMATS = tuple(PROJECT_FORMATS)
+#: the keys of [files] per format ("paths": the sub-table [files.paths], any XML path = file)
+FILES_KEYS = {f.name: f.files_keys for f in PROJECT_FORMATS.values()}
