@@ -372,6 +372,7 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
     n_equations = int(active.sum())
     computed, jac = model.evaluate(x)
     it = 0
+    rne = None
     for it in range(1, max_it + 1):
         _check_evaluation(computed, jac, obs, it)
         dl = obs.observed - computed
@@ -382,10 +383,11 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
                 f"adjustment diverges: RMS of the weighted residuals grew from "
                 f"{rms_history[-2]:.6g} to {rms_history[-1]:.6g} in iteration {it}")
         jac = sp.csr_matrix(jac)
-        rne = None                       # the previous factorisation goes first (peak memory)
-        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
-        ordering = rne.ordering
-        dx = rne.solve(jac.T @ weighting.times(dl))
+        if rne is None or model.factorised_iterations is None or it <= model.factorised_iterations:
+            rne = None                   # the previous factorisation goes first (peak memory)
+            rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering, owner=par.block)
+            ordering = rne.ordering
+        dx = rne.solve(jac.T @ weighting.times(dl))     # later: simplified Gauss-Newton, the exact gradient
         _check_finite(dx, par.label, f"the update (iteration {it})")
         linearised = weighting.quadratic(computed + jac @ dx - obs.observed)
         x = model.update(x, dx)
@@ -405,9 +407,10 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
             converged = True
             break
     _check_evaluation(computed, jac, obs, it + 1)
+    jac_prev = jac_new = None            # only the final Jacobian is kept (peak memory)
     if not model.linear:
         rne = None
-        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering)
+        rne = ReducedNormalEquations(jac, pmat, par.point_blocks, labels, ordering, owner=par.block)
     v = computed - obs.observed
     vtpv = _checked_vtpv(weighting, v, obs, "the weighted squared residual")
     u = len(par)

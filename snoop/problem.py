@@ -356,6 +356,11 @@ class FunctionalModel:
     # correlated clusters: (row indices, covariance matrix in the observations' units
     # squared); ObservationTable.sigma holds the square roots of their diagonals
     covariance_blocks: tuple = ()
+    # Gauss-Newton factorises the normal equations anew in the first this many iterations
+    # only, then takes simplified steps (the last factorisation, the exact gradient) until
+    # it converges; the statistics always come from a factorisation at the solution. None:
+    # every iteration (the default)
+    factorised_iterations: int | None = None
     accepted: tuple = ()          # the hypotheses accommodated as parameters (models.augmented)
     observation_unit: str = ""    # the unit of every observation's values where all kinds share one
 
@@ -432,20 +437,30 @@ def connected_parts(jacobian: sp.spmatrix, active: np.ndarray, correlated=()) ->
     its last unknown in column order, an observation with no unknown to part
     ``n_parts`` ("none"). The graph is the bipartite one of unknowns and active
     observations (no A'A product)."""
-    coo = sp.csr_matrix(jacobian).tocoo()
-    n, u = jacobian.shape
+    jac = sp.csr_matrix(jacobian)
+    if not jac.has_sorted_indices:
+        jac = jac.copy()
+        jac.sort_indices()
+    n, u = jac.shape
     act = np.asarray(active, bool)
-    keep = act[coo.row]
-    rows, cols = coo.row[keep], coo.col[keep]
-    src, dst = [cols], [u + rows]
+    # the bipartite graph as CSR without a COO detour: node u + i (observation i) points to
+    # the unknowns of its row when it is active (connected_components treats edges as
+    # undirected); correlated active rows of one cluster are joined row to row
+    per_row = np.diff(jac.indptr)
+    counts = np.where(act, per_row, 0)
+    indices = jac.indices[np.repeat(act, per_row)]
+    extra = []
     for idx, cov in correlated:
         idx = np.asarray(idx, np.int64)
         a, b = np.nonzero(np.triu(np.asarray(cov) != 0, 1))
         both = act[idx[a]] & act[idx[b]]
-        src.append(u + idx[a[both]])
-        dst.append(u + idx[b[both]])
-    src, dst = np.concatenate(src), np.concatenate(dst)
-    graph = sp.csr_matrix((np.ones(len(src), bool), (src, dst)), shape=(u + n, u + n))
+        extra.append((u + idx[a[both]], u + idx[b[both]]))
+    indptr = np.concatenate([np.zeros(u + 1, np.int64), np.cumsum(counts)])
+    graph = sp.csr_matrix((np.ones(len(indices), bool), indices, indptr), shape=(u + n, u + n))
+    if extra:
+        src = np.concatenate([e[0] for e in extra])
+        dst = np.concatenate([e[1] for e in extra])
+        graph = (graph + sp.csr_matrix((np.ones(len(src), bool), (src, dst)), shape=(u + n, u + n))).tocsr()
     _, label_all = csgraph.connected_components(graph, directed=False)
     # renumber: parts in the order of their first unknown (as csgraph numbers unknowns first)
     uniq, first_index, inverse = np.unique(label_all[:u], return_index=True, return_inverse=True)
@@ -454,7 +469,8 @@ def connected_parts(jacobian: sp.spmatrix, active: np.ndarray, correlated=()) ->
     label = rank[inverse].astype(np.int64)
     n_parts = len(uniq)
     obs_part = np.full(n, n_parts, np.int64)
-    obs_part[coo.row] = label[coo.col]
+    has = per_row > 0
+    obs_part[has] = label[jac.indices[jac.indptr[1:][has] - 1]]     # the row's last unknown
     return n_parts, label, obs_part
 
 

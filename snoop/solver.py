@@ -22,6 +22,7 @@ from threadpoolctl import ThreadpoolController
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from snoop import schur
 from snoop.errors import DatumDefect
 
 _DPOTRS = la.get_lapack_funcs("potrs", (np.zeros(1),))
@@ -54,6 +55,10 @@ SOLVE_COLUMNS = 32        # right-hand sides per sweep, in one BLAS thread: thre
                           # took 2.0 s on the 10 000-model block against 0.09 s in one thread
                           # (166 columns at once on 2 000 models: 1.26 s against 0.07 s in chunks)
 DENSE_INVERSE = 1000      # reduced systems up to this size also keep their dense inverse
+DENSE_MAX = 9000          # ... and up to this size are factorised dense when they fill (dense_reduced_system)
+SYMMETRISE_ROWS = 256      # tile size when the dense inverse is made symmetric
+QUADRATIC_CHUNK = 4_000_000   # Qrr entries gathered at a time for the groups' quadratic forms
+DENSE_SHARE = 0.25        # the share of S that the groups' supports must be able to fill for dense
 
 
 def _bfs_levels(sub: sp.csr_matrix, sources) -> np.ndarray:
@@ -334,10 +339,155 @@ class BlockTridiagonalFactor:
         return out * self.scale[rows] * self.scale[cols]
 
 
+class DenseOrdering:
+    """The ordering of a reduced system factorised dense (:class:`DenseFactor`): kept, like
+    :class:`Ordering`, so that the refactorisations of one adjustment and of a screening
+    make the same choice without measuring the pattern again."""
+
+    kind = "dense"
+
+    def __init__(self, n: int):
+        self.n = n
+
+
+class DenseFactor:
+    """Dense Cholesky factorisation of an SPD reduced system (LAPACK, multithreaded BLAS),
+    with the interface of :class:`BlockTridiagonalFactor`: rank check, solves and
+    entries of the inverse (here from the whole inverse, made once on request)."""
+
+    def __init__(self, matrix, labels=None, ordering: DenseOrdering | None = None):
+        # a dense matrix is factorised in place (the caller hands it over)
+        dense = matrix.toarray() if sp.issparse(matrix) else np.asarray(matrix, float)
+        n = dense.shape[0]
+        self.n = n
+        self.labels = labels
+        self.ordering = ordering if ordering is not None and ordering.n == n else DenseOrdering(n)
+        self.component = np.zeros(n, np.int64)
+        diag = dense.diagonal().copy()
+        bad = np.flatnonzero(~(diag > 0))
+        if len(bad):
+            raise DatumDefect(_name(labels, "not determined (no observation acts on it)", bad), _names(labels, bad))
+        self.scale = 1.0 / np.sqrt(diag)
+        dense *= self.scale[:, None]
+        dense *= self.scale[None, :]
+        keep = dense.copy() if n <= DENSE_INVERSE else None       # the rank check's eigenvalues need it
+        try:
+            self._chol = la.cho_factor(dense, lower=True, overwrite_a=True, check_finite=False)
+            ok = np.diag(self._chol[0]).min() ** 2 > PIVOT_TOLERANCE if n else True
+        except la.LinAlgError:
+            ok = False
+        if not ok:
+            self._raise_defect(keep if keep is not None else matrix)
+        self._inverse = None
+
+    def _raise_defect(self, scaled):
+        """DatumDefect naming the unknowns of the null space (eigenvectors of the scaled matrix)."""
+        if sp.issparse(scaled):
+            scaled = (sp.diags(self.scale) @ scaled @ sp.diags(self.scale)).toarray()
+        vals, vecs = la.eigh(scaled)
+        null = vecs[:, vals < max(PIVOT_TOLERANCE, NULL_SPACE * vals.max())]
+        if null.shape[1] == 0:
+            null = vecs[:, :1]
+        weight = np.sqrt((null ** 2).sum(axis=1))
+        involved = np.flatnonzero(weight > 0.05 * weight.max())
+        raise DatumDefect(_name(self.labels, f"not determined (datum defect of rank {null.shape[1]}; the "
+                                             f"reduced system has {self.n} unknowns)", involved),
+                          _names(self.labels, involved))
+
+    @property
+    def entries(self) -> int:
+        return int(self.n * self.n)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        rhs = np.asarray(rhs, float)
+        vec = rhs.ndim == 1
+        b = rhs.reshape(self.n, -1) * self.scale[:, None]
+        x = la.cho_solve(self._chol, b, check_finite=False) * self.scale[:, None]
+        return x[:, 0] if vec else x
+
+    def dense_inverse(self) -> np.ndarray:
+        """The whole inverse M^-1 (made once, LAPACK potri)."""
+        if self._inverse is None:
+            inv, info = la.lapack.dpotri(self._chol[0], lower=1)
+            if info != 0:                               # pragma: no cover - the factor is regular
+                raise la.LinAlgError(f"potri failed (info {info})")
+            # the upper triangle from the lower one, a band of rows at a time (no n x n temporaries)
+            n = self.n
+            t = SYMMETRISE_ROWS
+            for i0 in range(0, n, t):
+                i1 = min(i0 + t, n)
+                diag = np.tril(inv[i0:i1, i0:i1])
+                inv[i0:i1, i0:i1] = diag + np.tril(diag, -1).T
+                for j0 in range(i1, n, t):                  # tile by tile (cache-sized transposes)
+                    j1 = min(j0 + t, n)
+                    inv[i0:i1, j0:j1] = inv[j0:j1, i0:i1].T
+            inv *= self.scale[:, None]
+            inv *= self.scale[None, :]
+            self._inverse = inv
+        return self._inverse
+
+    def inverse_entries(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        return self.dense_inverse()[np.asarray(rows, np.int64), np.asarray(cols, np.int64)]
+
+
+def _names(labels, idx):
+    return [f"unknown {i}" for i in idx] if labels is None else [labels[i] for i in idx]
+
+
+def _name(labels, what, idx):
+    names = _names(labels, idx)
+    shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+    return f"{shown}: {what}"
+
+
+def dense_reduced_system(n_reduced: int, support_sizes: np.ndarray) -> bool:
+    """The documented rule that chooses the factorisation of the reduced system S:
+    dense (:class:`DenseFactor`) when S has more than DENSE_INVERSE and at most
+    DENSE_MAX unknowns and the row groups' supports could fill at least DENSE_SHARE of
+    it (sum over groups of support size^2 >= DENSE_SHARE n^2: images that see each
+    other irregularly, as in structure from motion and close range); else the
+    block-tridiagonal level factorisation, which keeps strip blocks and networks
+    sparse. Small systems (up to DENSE_INVERSE) keep the level factorisation and a dense
+    inverse, as before."""
+    if not (DENSE_INVERSE < n_reduced <= DENSE_MAX):
+        return False
+    sizes = np.asarray(support_sizes, float)
+    return float(np.sum(sizes * sizes)) >= DENSE_SHARE * float(n_reduced) ** 2
+
+
 def _scale_rows(a: sp.csr_matrix, p: np.ndarray) -> sp.csr_matrix:
     """diag(p) A for a CSR matrix A, without a matrix product."""
     return sp.csr_matrix((a.data * np.repeat(np.asarray(p, float), np.diff(a.indptr)), a.indices, a.indptr),
                          shape=a.shape)
+
+
+def invert_spd_blocks(dense: np.ndarray, names) -> np.ndarray:
+    """Inverses of SPD blocks (k, b, b), batched (LAPACK). A block that is not positive
+    definite means that point is not determined: DatumDefect names it (``names(bad)``:
+    the names of the blocks ``bad``)."""
+    scale = np.sqrt(np.abs(np.einsum("kii->ki", dense)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scaled = dense / scale[:, :, None] / scale[:, None, :]
+    scaled = np.nan_to_num(scaled)
+    # smallest eigenvalue > PIVOT_TOLERANCE: 1 / trace(inverse) is a lower bound of
+    # it, so only the blocks that fail the bound need their eigenvalues
+    try:
+        inv = np.linalg.inv(scaled)
+        d = np.einsum("kii->ki", inv)
+        low = np.where(np.all(d > 0, axis=1), 1.0 / d.sum(axis=1), 0.0)   # (a normal matrix is never indefinite)
+    except np.linalg.LinAlgError:
+        inv, low = None, np.zeros(len(dense))
+    unsure = np.flatnonzero(~(low > PIVOT_TOLERANCE))
+    if len(unsure):
+        eig = np.linalg.eigvalsh(scaled[unsure])
+        bad = unsure[~(eig.min(axis=1) > PIVOT_TOLERANCE)]
+        if len(bad):
+            names = names(bad)
+            shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+            raise DatumDefect(f"{shown}: point not determined (too few observations)", names)
+        if inv is None:
+            inv = np.linalg.inv(scaled)
+    return inv / scale[:, :, None] / scale[:, None, :]
 
 
 def block_diagonal_inverse(matrix: sp.csr_matrix, blocks: list, labels=None) -> sp.csr_matrix:
@@ -366,29 +516,8 @@ def block_diagonal_inverse(matrix: sp.csr_matrix, blocks: list, labels=None) -> 
         keep = (which[coo.row] >= 0) & (which[coo.row] == which[coo.col])
         dense = np.zeros((len(group), size, size))
         dense[which[coo.row[keep]], where[coo.row[keep]], where[coo.col[keep]]] = coo.data[keep]
-        scale = np.sqrt(np.abs(np.einsum("kii->ki", dense)))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scaled = dense / scale[:, :, None] / scale[:, None, :]
-        scaled = np.nan_to_num(scaled)
-        # smallest eigenvalue > PIVOT_TOLERANCE: 1 / trace(inverse) is a lower bound of
-        # it, so only the blocks that fail the bound need their eigenvalues
-        try:
-            inv = np.linalg.inv(scaled)
-            d = np.einsum("kii->ki", inv)
-            low = np.where(np.all(d > 0, axis=1), 1.0 / d.sum(axis=1), 0.0)   # (a normal matrix is never indefinite)
-        except np.linalg.LinAlgError:
-            inv, low = None, np.zeros(len(group))
-        unsure = np.flatnonzero(~(low > PIVOT_TOLERANCE))
-        if len(unsure):
-            eig = np.linalg.eigvalsh(scaled[unsure])
-            bad = unsure[~(eig.min(axis=1) > PIVOT_TOLERANCE)]
-            if len(bad):
-                names = [labels[group[b][0]] if labels is not None else f"unknown {group[b][0]}" for b in bad]
-                shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
-                raise DatumDefect(f"{shown}: point not determined (too few observations)", names)
-            if inv is None:
-                inv = np.linalg.inv(scaled)
-        inv = inv / scale[:, :, None] / scale[:, None, :]
+        inv = invert_spd_blocks(dense, lambda bad: [labels[group[b][0]] if labels is not None
+                                                    else f"unknown {group[b][0]}" for b in bad])
         rows.append(r)
         cols.append(c)
         vals.append(inv.reshape(-1))
@@ -407,7 +536,7 @@ class ReducedNormalEquations:
     """
 
     def __init__(self, jacobian: sp.csr_matrix, weights, point_blocks: list, labels=None,
-                 ordering: Ordering | None = None):
+                 ordering: Ordering | DenseOrdering | None = None, owner=None):
         a = sp.csr_matrix(jacobian)
         n, u = a.shape
         self.u = u
@@ -421,25 +550,39 @@ class ReducedNormalEquations:
         pos = np.empty(u, np.int64)
         pos[self.e] = np.arange(len(self.e))
         pos[self.r] = np.arange(len(self.r))
-        self.a_e = a[:, self.e].tocsr()
-        self.a_r = a[:, self.r].tocsr()
-        if sp.issparse(weights):                  # correlated clusters: P is a sparse matrix
-            pa_e, pa_r = (weights @ self.a_e).tocsr(), (weights @ self.a_r).tocsr()
-        else:                                     # diagonal P: scale the rows (no product with diag(p))
-            pa_e, pa_r = _scale_rows(self.a_e, weights), _scale_rows(self.a_r, weights)
-        n_ee = (pa_e.T @ self.a_e).tocsr()
-        n_er = (pa_e.T @ self.a_r).tocsr()
-        n_rr = (pa_r.T @ self.a_r).tocsr()
         lab_e = None if labels is None else [labels[j] for j in self.e]
         lab_r = None if labels is None else [labels[j] for j in self.r]
         blocks_local = [pos[np.asarray(b, np.int64)] for b in point_blocks]
-        if ordering is None:                      # a property of the pattern: checked once
-            self._check_point_blocks(n_ee, blocks_local)
-        self.n_ee_inv = block_diagonal_inverse(n_ee, blocks_local, lab_e)
-        self.n_er = n_er
-        self.m = (self.n_ee_inv @ n_er).tocsr()               # N_ee^-1 N_er
-        schur = (n_rr - n_er.T @ self.m).tocsr()
-        self.schur = schur
+        pattern = self._point_pattern(a, weights, point_blocks, ordering, owner)
+        if pattern is not None:                   # dense, built point by point (snoop.schur)
+            built = schur.build(pattern, a, np.asarray(weights, float), lambda v: invert_spd_blocks(
+                v, lambda bad: [lab_e[int(k) * pattern.b] if lab_e is not None else f"point block {k}"
+                                for k in bad]))
+            self.a_e, self.a_r, self.n_ee_inv = built["a_e"], built["a_r"], built["n_ee_inv"]
+            self.n_er, self.m, schur_matrix = built["n_er"], built["m"], built["schur"]
+            self.factor = DenseFactor(schur_matrix, labels=lab_r,
+                                      ordering=ordering if isinstance(ordering, DenseOrdering) else None)
+            del schur_matrix, built
+            self.factor.ordering.point_pattern = pattern
+            self._support_rows = schur.SupportRows(pattern, self.a_r, self.a_e, self.m)
+        else:
+            self.a_e = a[:, self.e].tocsr()
+            self.a_r = a[:, self.r].tocsr()
+            if sp.issparse(weights):              # correlated clusters: P is a sparse matrix
+                pa_e, pa_r = (weights @ self.a_e).tocsr(), (weights @ self.a_r).tocsr()
+            else:                                 # diagonal P: scale the rows (no product with diag(p))
+                pa_e, pa_r = _scale_rows(self.a_e, weights), _scale_rows(self.a_r, weights)
+            n_ee = (pa_e.T @ self.a_e).tocsr()
+            n_er = (pa_e.T @ self.a_r).tocsr()
+            n_rr = (pa_r.T @ self.a_r).tocsr()
+            if ordering is None:                  # a property of the pattern: checked once
+                self._check_point_blocks(n_ee, blocks_local)
+            self.n_ee_inv = block_diagonal_inverse(n_ee, blocks_local, lab_e)
+            self.n_er = n_er
+            self.m = (self.n_ee_inv @ n_er).tocsr()               # N_ee^-1 N_er
+            schur_matrix = (n_rr - n_er.T @ self.m).tocsr()
+            self.factor = None
+            self._support_rows = None
         # rows grouped by the point block they observe: all rows of one group (and the
         # rows of M for that block's unknowns) live on one small set of reduced unknowns
         block_of_e = np.full(len(self.e), -1, np.int64)
@@ -456,10 +599,29 @@ class ReducedNormalEquations:
         self._groups_cache = self._t = self._e_rows_cache = self._support = None
         # the selected inverse must cover every row's reduced support, inactive rows too:
         # the union of the groups' supports (the pattern of T'T, T below)
-        structure = self.group_support.T @ self.group_support if len(self.r) and ordering is None else None
-        self.factor = BlockTridiagonalFactor(schur, labels=lab_r, structure=structure,
-                                             ordering=ordering) if len(self.r) else None
+        if pattern is None and len(self.r):
+            structure = self.group_support.T @ self.group_support if ordering is None else None
+            self.factor = BlockTridiagonalFactor(schur_matrix, labels=lab_r, structure=structure, ordering=ordering)
         self.ordering = self.factor.ordering if self.factor is not None else None
+
+    def _point_pattern(self, a, weights, point_blocks, ordering, owner):
+        """The pattern of the dense point-by-point build (:mod:`snoop.schur`) when the rule
+        (:func:`dense_reduced_system`) chooses it for this block, else None: kept on the
+        ordering, so that later factorisations of the same pattern reuse it."""
+        if sp.issparse(weights) or not point_blocks or not len(self.r):
+            return None
+        if isinstance(ordering, DenseOrdering):
+            kept = getattr(ordering, "point_pattern", None)
+            if kept is not None and kept.covers(a):
+                return kept
+        elif ordering is not None or not (DENSE_INVERSE < len(self.r) <= DENSE_MAX):
+            return None
+        pattern = schur.PointSchurPattern(a, point_blocks, owner)
+        if not pattern.usable:
+            return None
+        if not isinstance(ordering, DenseOrdering) and not dense_reduced_system(len(self.r), pattern.support_sizes):
+            return None
+        return pattern
 
     @property
     def t(self) -> sp.csr_matrix:
@@ -482,6 +644,8 @@ class ReducedNormalEquations:
         """(groups x reduced unknowns) pattern, sorted: the reduced unknowns that the rows
         of each group touch in A_r, active or not. Every row of T and every row of M of
         a group's point block lies in it (M's rows couple through A_e' P A_r)."""
+        if self._support is None and self._support_rows is not None:
+            self._support = self._support_rows.support()
         if self._support is None:
             ar = self.a_r.tocoo()
             sup = sp.csr_matrix((np.ones(len(ar.row), np.float64), (self._row_group[ar.row], ar.col)),
@@ -550,8 +714,9 @@ class ReducedNormalEquations:
         made per group anyway): the test units' pairs then cost a lookup (hat_pairs)."""
         h = np.asarray(self._e_rows.multiply(self.a_e).sum(axis=1)).ravel()
         if len(self.r):
-            rows = np.arange(self.t.shape[0])
-            h += self._groups.quadratic(self.t, rows, self._row_group, self.t, rows, keep_pairs=True)
+            rows = np.arange(self.a_r.shape[0])
+            t = self._support_rows if self._support_rows is not None else self.t
+            h += self._groups.quadratic(t, rows, self._row_group, t, rows, keep_pairs=True)
         return h
 
     def hat_pairs(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -564,8 +729,9 @@ class ReducedNormalEquations:
             same = self._row_group[i] == self._row_group[j]
             if same.any():
                 kept = self._groups.kept_pairs(i[same], j[same])
+                t = self._support_rows if self._support_rows is not None else self.t
                 h[same] += kept if kept is not None else \
-                    self._groups.quadratic(self.t, i[same], self._row_group[i[same]], self.t, j[same])
+                    self._groups.quadratic(t, i[same], self._row_group[i[same]], t, j[same])
             if (~same).any():
                 h[~same] += self._quadratic_rows(self.t[i[~same]], self.t[j[~same]])
         return h
@@ -676,7 +842,10 @@ class _Groups:
             self.q[pos] = rne.factor.inverse_entries(ii, jj)
 
     def _dense(self, mat: sp.csr_matrix, rows: np.ndarray, groups: np.ndarray, s: int) -> np.ndarray:
-        """Rows of ``mat`` in the coordinates of their group's support (len(rows) x s)."""
+        """Rows of ``mat`` in the coordinates of their group's support (len(rows) x s);
+        ``mat`` may be the rows of T made from a point pattern (:class:`snoop.schur.SupportRows`)."""
+        if isinstance(mat, schur.SupportRows):
+            return mat.dense(rows, s)
         sub = mat[rows].tocoo()
         sub.sum_duplicates()
         g = groups[sub.row]
@@ -721,33 +890,45 @@ class _Groups:
         for s in np.unique(sizes):
             if s == 0:
                 continue
-            k = np.flatnonzero(sizes == s)
-            k = k[np.argsort(groups[k], kind="stable")]
-            g = groups[k]
-            d1 = self._dense(mat1, rows1[k], g, s)
-            d2 = d1 if same else self._dense(mat2, rows2[k], g, s)
-            uniq, first, count = np.unique(g, return_index=True, return_counts=True)
-            if self.dense is not None:
-                c = self.cols[self.start[uniq][:, None] + np.arange(s)[None, :]]
-                q = self.dense[c[:, :, None], c[:, None, :]]
-            else:
-                q = self.q[self.q_offset[uniq][:, None] + np.arange(s * s)[None, :]].reshape(len(uniq), s, s)
-            for r in np.unique(count):
-                sel = np.flatnonzero(count == r)
-                idx = first[sel][:, None] + np.arange(r)[None, :]          # (G_r, r) rows of k
-                a1, a2 = d1[idx], d2[idx]                                   # (G_r, r, s)
-                a1q = np.matmul(a1, q[sel])
-                if keep:                                                    # all pairs of each group
-                    full = np.matmul(a1q, a2.transpose(0, 2, 1))            # (G_r, r, r)
-                    out[k[idx]] = np.diagonal(full, axis1=1, axis2=2)
-                    rows = rows1[k[idx]]
-                    base[rows] = used + (np.arange(len(sel)) * r * r)[:, None]
-                    local[rows] = np.arange(r)[None, :]
-                    width[rows] = r
-                    values.append(full.ravel())
-                    used += full.size
+            k_all = np.flatnonzero(sizes == s)
+            k_all = k_all[np.argsort(groups[k_all], kind="stable")]
+            g_all = groups[k_all]
+            uniq_all, first_all = np.unique(g_all, return_index=True)
+            bounds = np.append(first_all, len(k_all))
+            # groups in chunks of at most QUADRATIC_CHUNK Qrr entries (the memory of the
+            # gathered blocks); every group is evaluated alone, so chunks change no result
+            step = max(1, QUADRATIC_CHUNK // int(s * s))
+            for c0 in range(0, len(uniq_all), step):
+                c1 = min(c0 + step, len(uniq_all))
+                k = k_all[bounds[c0]:bounds[c1]]
+                g = g_all[bounds[c0]:bounds[c1]]
+                uniq = uniq_all[c0:c1]
+                first = first_all[c0:c1] - bounds[c0]
+                count = np.diff(np.append(first, len(k)))
+                d1 = self._dense(mat1, rows1[k], g, s)
+                d2 = d1 if same else self._dense(mat2, rows2[k], g, s)
+
+                if self.dense is not None:
+                    c = self.cols[self.start[uniq][:, None] + np.arange(s)[None, :]]
+                    q = self.dense[c[:, :, None], c[:, None, :]]
                 else:
-                    out[k[idx]] = np.einsum("grs,grs->gr", a1q, a2)
+                    q = self.q[self.q_offset[uniq][:, None] + np.arange(s * s)[None, :]].reshape(len(uniq), s, s)
+                for r in np.unique(count):
+                    sel = np.flatnonzero(count == r)
+                    idx = first[sel][:, None] + np.arange(r)[None, :]          # (G_r, r) rows of k
+                    a1, a2 = d1[idx], d2[idx]                                   # (G_r, r, s)
+                    a1q = np.matmul(a1, q[sel])
+                    if keep:                                                    # all pairs of each group
+                        full = np.matmul(a1q, a2.transpose(0, 2, 1))            # (G_r, r, r)
+                        out[k[idx]] = np.diagonal(full, axis1=1, axis2=2)
+                        rows = rows1[k[idx]]
+                        base[rows] = used + (np.arange(len(sel)) * r * r)[:, None]
+                        local[rows] = np.arange(r)[None, :]
+                        width[rows] = r
+                        values.append(full.ravel())
+                        used += full.size
+                    else:
+                        out[k[idx]] = np.einsum("grs,grs->gr", a1q, a2)
         if keep:
             self.pair_values = np.concatenate(values)
             self.pair_base, self.pair_local, self.pair_rows = base, local, width

@@ -61,6 +61,10 @@ class AugmentedModel(FunctionalModel):
         return self.base.max_iterations
 
     @property
+    def factorised_iterations(self) -> int | None:
+        return self.base.factorised_iterations
+
+    @property
     def display_scale(self) -> tuple:
         return self.base.display_scale
 

@@ -74,7 +74,7 @@ def screen(case, settings: ScreenSettings | None = None, *, build_model,
     ``build_model``: case -> functional model (``snoop.registry.build_model``; the
     top-level :func:`snoop.screen` passes it for you). ``progress``: called with the
     records of :mod:`snoop.screening.progress` as the screening goes on."""
-    settings = (settings or ScreenSettings()).validate()
+    settings = (settings or ScreenSettings()).for_case(case).validate()
     engine = (ExactEngine if settings.exact else FastEngine)(case, watched_build(build_model, progress), options)
     state = LoopState(engine, list(engine.model.warnings), progress=progress)
     danish_weights = None

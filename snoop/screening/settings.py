@@ -1,7 +1,7 @@
 """The settings of the screening loop, and every threshold it uses, named."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 from snoop.errors import UsageError
@@ -47,7 +47,10 @@ class ScreenSettings:
     """How :func:`snoop.screening.screen` tests and decides (README: ``snoop screen``)."""
 
     strategy: Strategy = Strategy.ITERATIVE
-    test: Statistic = Statistic.W         # w: a priori sigma0 (Baarda) | tau: a posteriori (Pope)
+    test: Statistic | None = Statistic.W  # w: a priori sigma0 (Baarda) | tau: a posteriori (Pope);
+                                          # None: the case's own (``default_test``: tau for structure
+                                          # from motion, whose a priori image sigma is a convention; else w),
+                                          # resolved when the screening starts (snoop.screening.screen)
     alpha0: float = 0.001                 # B-method: level of the one-dimensional test
     power: float = 0.80                   # B-method: power beta0 (the MDBs)
     familywise: float | None = 0.05       # Sidak cap over a run's tests; None: no cap
@@ -75,7 +78,7 @@ class ScreenSettings:
 
     def __post_init__(self):
         self.strategy = _choice(Strategy, self.strategy, "strategy")
-        self.test = _choice(Statistic, self.test, "test")
+        self.test = None if self.test is None else _choice(Statistic, self.test, "test")
         self.unit = _choice(Unit, self.unit, "unit")
 
     def validate(self) -> "ScreenSettings":
@@ -102,6 +105,12 @@ class ScreenSettings:
         if not 0 <= self.run_fraction <= 1:
             raise UsageError("--run-fraction must be between 0 and 1")
         return self
+
+    def for_case(self, case) -> "ScreenSettings":
+        """These settings with ``test`` None resolved: the case's ``default_test``, else w."""
+        if self.test is not None:
+            return self
+        return replace(self, test=Statistic(getattr(case, "default_test", Statistic.W)))
 
     def bmethod(self) -> BMethod:
         return BMethod(self.alpha0, self.power)
