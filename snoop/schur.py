@@ -102,8 +102,11 @@ class PointSchurPattern:
         grouped = group[rows_r] >= 0
         self.entry_grouped = grouped
         key = group[rows_r[grouped]] * max(self.n_cb, 1) + cb[cols_r[grouped]]
-        keys, link_of_entry = np.unique(key, return_inverse=True)
-        link_of_entry = link_of_entry.ravel()
+        # a row's entries of one block are consecutive (sorted columns): unique over the runs only
+        run = np.ones(len(key), bool)
+        run[1:] = key[1:] != key[:-1]
+        keys, link_of_run = np.unique(key[run], return_inverse=True)
+        link_of_entry = link_of_run.ravel()[np.cumsum(run) - 1]
         entry_pos = cols_r[grouped] - self.cb_start[cb[cols_r[grouped]]]
         self.entry_rows = rows_r[grouped].astype(np.int32)
         # where every grouped reduced entry lands in the links' array W (links, b, wmax), per slot

@@ -285,7 +285,8 @@ class SfMModel(FunctionalModel):
     def _tolerances(self) -> np.ndarray:
         """Per unknown: the step below which it changes no image point by more than
         CONVERGENCE_PX (from the RMS of its Jacobian column at the start)."""
-        _, jac = self.evaluate(self.parameters.initial)
+        computed, jac = self.evaluate(self.parameters.initial)
+        self._first = (self.parameters.initial.copy(), computed, jac)     # the adjustment's first evaluation
         sq = np.asarray(jac.multiply(jac).sum(axis=0)).ravel()
         count = np.maximum(np.diff(sp.csc_matrix(jac).indptr), 1)
         rms = np.sqrt(sq / count)
@@ -314,6 +315,9 @@ class SfMModel(FunctionalModel):
         return np.asarray(x, float)[self.point_index]
 
     def evaluate(self, x):
+        first = self.__dict__.pop("_first", None)       # made for the tolerances: used once, then let go
+        if first is not None and np.array_equal(first[0], x):
+            return first[1], first[2]
         rot, t, jl = self.poses(x)
         xyz = self.points(x)
         io, po = self.image_of_obs, self.point_of_obs
