@@ -15,6 +15,8 @@ r = 1 / (1 + p a Qxx a') (Sherman-Morrison): the same numbers a leave-one-out te
 from __future__ import annotations
 
 import functools
+import sys
+import types
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -114,6 +116,12 @@ class AdjustmentResult:
     @property
     def observations(self):
         return self.model.observations
+
+    @property
+    def sigma0_or_prior(self) -> float:
+        """The a posteriori sigma0, or the a priori one where it is not defined (no
+        redundancy): the sigma0 that scales the cofactors into standard deviations."""
+        return self.sigma0 if np.isfinite(self.sigma0) else self.sigma0_prior
 
     # -- cofactors on request --------------------------------------------------
     def qvv_pairs(self, i, j) -> np.ndarray:
@@ -229,8 +237,7 @@ class AdjustmentResult:
     def parameter_sigmas(self) -> np.ndarray:
         """A posteriori standard deviations of the unknowns, sigma0_hat * sqrt(Qxx_ii)
         (a priori sigma0 when there is no redundancy)."""
-        s0 = self.sigma0 if np.isfinite(self.sigma0) else self.sigma0_prior
-        return s0 * np.sqrt(np.maximum(self.qxx_diagonal(), 0.0))
+        return self.sigma0_or_prior * np.sqrt(np.maximum(self.qxx_diagonal(), 0.0))
 
     def sigma0_of_observation(self) -> np.ndarray:
         """The a posteriori sigma0 of the part each observation belongs to."""
@@ -473,3 +480,17 @@ def _correlated_statistics(weighting: Weights, rne, v, qvv, r, active):
         r[ia] = 1.0 - np.diag(hp)
         g[ia] = np.diag(c.weight - c.weight @ hp)
     return r, pv, g
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable as its :func:`adjust`. The package exports the function as
+    ``snoop.adjust``, which is also this module's name: once the module is imported,
+    the import system binds it to that name on the package, so ``snoop.adjust(model,
+    ...)`` reaches the function through the module, and ``import snoop.adjust as m``
+    still gives the module."""
+
+    def __call__(self, *args, **kwargs) -> AdjustmentResult:
+        return adjust(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

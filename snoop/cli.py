@@ -33,7 +33,8 @@ from rich.console import Console
 
 from snoop import registry
 from snoop.batch import discover
-from snoop.errors import InputError, SnoopError, UsageError, one_line
+from snoop.errors import (EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, InputError, SnoopError, UsageError,
+                          one_line)
 from snoop.io.case import CASE_FILE, DEFAULT_CASE, no_cases_below
 
 if TYPE_CHECKING:
@@ -43,7 +44,6 @@ if TYPE_CHECKING:
 # ones by the verbs' options, the outputs by the verbs and options that write them), so
 # that ``snoop --help`` imports neither numpy nor scipy (benchmarks/startup.py).
 
-EXIT_OK, EXIT_FOUND, EXIT_INPUT, EXIT_ADJUSTMENT, EXIT_INTERNAL = 0, 1, 2, 3, 4
 SCREENING_VERBS = ("screen", "report", "compare")
 # the bundled cases and their manual logs, for ``snoop report --all``: in the source
 # tree's cases/ (wherever snoop is run from; installed without its source tree, the
@@ -162,62 +162,28 @@ def _when_used(add_options):
     return add_later
 
 
-def _probability(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 < value < 1:
-        raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1")
-    return value
+def _number(accept, why: str, kind=float):
+    """An argparse type: a number (``kind`` float, or int for a whole number) that
+    ``accept`` takes; otherwise the option's message is ``<text> <why>``."""
+    noun = "a whole number" if kind is int else "a number"
 
-
-def _level_or_off(text):
-    """A family-wise level in (0, 1), or 0 for off."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (value == 0 or 0 < value < 1):
-        raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1 (0 switches it off)")
-    return value
-
-
-def _fraction(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 <= value <= 1:
-        raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1")
-    return value
-
-
-def _positive(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{text} is not positive")
-    return value
-
-
-def _whole_number(minimum: int, what: str):
-    """An argparse type: a whole number of at least ``minimum`` (``what`` says why not)."""
     def parse(text):
         try:
-            value = int(text)
+            value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"{text} {what}")
+            raise argparse.ArgumentTypeError(f"'{text}' is not {noun}") from None
+        if not accept(value):
+            raise argparse.ArgumentTypeError(f"{text} {why}")
         return value
     return parse
 
 
-_jobs = _whole_number(1, "is not at least 1")
-_count = _whole_number(0, "is negative")
+_probability = _number(lambda v: 0 < v < 1, "is not between 0 and 1")
+_level_or_off = _number(lambda v: v == 0 or 0 < v < 1, "is not between 0 and 1 (0 switches it off)")
+_fraction = _number(lambda v: 0 <= v <= 1, "is not between 0 and 1")
+_positive = _number(lambda v: v > 0, "is not positive")
+_jobs = _number(lambda v: v >= 1, "is not at least 1", int)
+_count = _number(lambda v: v >= 0, "is negative", int)
 
 
 # -- options ------------------------------------------------------------------------
@@ -599,7 +565,7 @@ def main(argv=None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:
         print("snoop: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except SystemExit as exc:
         return int(exc.code) if isinstance(exc.code, int) else EXIT_INPUT
     except OSError as exc:

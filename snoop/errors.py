@@ -1,4 +1,12 @@
-"""Errors that the command line turns into one-line messages and exit codes."""
+"""Errors that the command line turns into one-line messages and exit codes, and the
+exit codes themselves (README, "Commands"): the only place they are defined."""
+
+EXIT_OK = 0                 # done, nothing found
+EXIT_FOUND = 1              # gross errors found and eliminated
+EXIT_INPUT = 2              # bad input or a bad option value
+EXIT_ADJUSTMENT = 3         # the adjustment failed (datum defect, divergence)
+EXIT_INTERNAL = 4           # internal error (a bug); in a batch also a time-out or a dead worker
+EXIT_INTERRUPTED = 130      # Ctrl-C
 
 
 def one_line(text: str) -> str:
@@ -17,7 +25,7 @@ class SnoopError(Exception):
 class InputError(SnoopError):
     """Bad input: names the file, the line (1-based, or None) and what is wrong. Exit 2."""
 
-    exit_code = 2
+    exit_code = EXIT_INPUT
 
     def __init__(self, path, line, message):
         self.path, self.line, self.message = one_line(str(path)), line, one_line(message)
@@ -28,7 +36,7 @@ class InputError(SnoopError):
 class AdjustmentError(SnoopError):
     """The adjustment cannot be made (datum defect, divergence, no redundancy). Exit 3."""
 
-    exit_code = 3
+    exit_code = EXIT_ADJUSTMENT
 
 
 class DatumDefect(AdjustmentError):
@@ -42,4 +50,4 @@ class DatumDefect(AdjustmentError):
 class UsageError(SnoopError):
     """A bad command-line value. Exit 2."""
 
-    exit_code = 2
+    exit_code = EXIT_INPUT

@@ -196,9 +196,6 @@ class Elimination:
         """The point number the eliminated observations carry afterwards."""
         return self.new_point or self.point
 
-    def same_unit(self, kind, group, point) -> bool:
-        return (self.kind, self.group, self.point) == (kind, group, point)
-
 
 class HypothesisKind(ObservationKind):
     """What the history calls an accepted systematic error (its label: the hypothesis'

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snoop.io.gama import read_gama, read_gama_adjustment
+from gama_output import read_gama_adjustment
+from snoop.io.gama import read_gama
 from snoop.models.network import NetworkModel
 
 NETWORKS = Path(__file__).resolve().parents[1].parent / "shared" / "cases" / "networks"

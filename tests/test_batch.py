@@ -3,15 +3,14 @@ processes and their failures, a real Dask cluster, Ctrl-C, the index in a browse
 
 One mixed tree of tiny cases is screened once per way (in this process, two worker
 processes, a two-worker Dask LocalCluster); the tests read those runs. The worker
-failures are made by the test hooks of snoop.batch.work (SNOOP_TEST_HOOKS and a file
-``snoop-test-hook`` in the case directory), which act in worker processes only, so the
-serial run screens those cases normally.
+failures are made by the test hooks of snoop.batch.work (its TEST_HOOKS, set here, and
+a file ``snoop-test-hook`` in the case directory), which act in worker processes only,
+so the serial run screens those cases normally.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
 import shutil
 import signal
@@ -23,17 +22,20 @@ from pathlib import Path
 import pytest
 
 from snoop import registry
-from snoop.batch import discover, runners
+from snoop.batch import discover, runners, work
 from snoop.batch.pack import content_key, locate, materialise, pack
-from snoop.batch.work import HOOK_FILE, HOOK_VARIABLE
+from snoop.batch.work import HOOK_FILE
 from snoop.cli import main
 from snoop.io.planar import write_planar_case
 from snoop.synthetic.aerial import make_aerial_block
 from snoop.synthetic.planar import inject_blunders, make_planar_block
 
+# worker processes (and a Dask cluster) of their own: on one xdist worker, one test at a time
+pytestmark = pytest.mark.xdist_group("worker-processes")
 TIMEOUT = 4.0
 HOOKS = {"hook-exit-once": "exit-once", "hook-exit": "exit", "hook-sleep": "sleep 120", "hook-raise": "raise"}
 BAD_MODELS = "model,point,x,y\n1001,1,abc,2\n"
+NO_DASK = "dask.distributed is not installed: pip install -e '.[test]' (or '.[dask]')"
 
 
 def _write_tree(root: Path) -> Path:
@@ -65,7 +67,7 @@ def tree(tmp_path_factory):
 def hooks_env(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     marks = tmp_path_factory.mktemp("marks")
-    mp.setenv(HOOK_VARIABLE, str(marks))
+    mp.setattr(work, "TEST_HOOKS", str(marks))
     yield marks
     mp.undo()
 
@@ -266,14 +268,19 @@ def test_batch_options_are_checked(tree, tmp_path, capsys, monkeypatch):
     assert not (tree / "batch.jsonl").exists()
     err = capsys.readouterr().err
     assert "holds the input case" in err and "Traceback" not in err
+    monkeypatch.setitem(sys.modules, "distributed", None)          # dask not installed
+    assert main(["screen", case, "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "pip install 'snoop-qa[dask]'" in capsys.readouterr().err
+
+
+def test_scheduler_addresses_are_checked(tree, capsys, monkeypatch):
+    pytest.importorskip("distributed", reason=NO_DASK)
+    case = str(tree / "planar" / "p0")
     monkeypatch.setattr(runners, "CONNECT_TIMEOUT", 1)
     assert main(["screen", case, "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert main(["screen", case, "--scheduler", "nonsense"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "cannot connect" in err and "not an address" in err
-    monkeypatch.setitem(sys.modules, "distributed", None)          # dask not installed
-    assert main(["screen", case, "--scheduler", "tcp://127.0.0.1:9"]) == 2
-    assert "pip install 'snoop-qa[dask]'" in capsys.readouterr().err
 
 
 def test_several_cases_json_and_clean_out(tree, tmp_path):
@@ -336,9 +343,8 @@ def test_live_line_and_bar_on_a_terminal_nothing_otherwise(cases_dir, tree, caps
 # -- Dask -------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def dask_run(tree, hooks_env, tmp_path_factory):
-    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed: "
-                                                            "pip install -e '.[test]' (or '.[dask]')")
-    import dask
+    distributed = pytest.importorskip("distributed", reason=NO_DASK)
+    dask = pytest.importorskip("dask", reason=NO_DASK)
     out = tmp_path_factory.mktemp("dask") / "out"
     # retry a case once; a worker holds only the case it runs, so a dying or restarted
     # worker cannot take a waiting case with it
@@ -378,9 +384,11 @@ def test_ctrl_c_keeps_finished_results_and_writes_the_index(tree, tmp_path):
         shutil.copytree(tree / "planar" / "p0", src / f"c{k}")
         (src / f"c{k}" / HOOK_FILE).write_text("sleep 1.5\n")
     out = tmp_path / "out"
-    env = dict(os.environ, **{HOOK_VARIABLE: str(tmp_path)})
-    proc = subprocess.Popen([sys.executable, "-m", "snoop", "screen", str(src), "--out", str(out), "--jobs", "2",
-                             "--quiet"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the command line in a process of its own, with the test hooks set (argv[1]: their directory)
+    with_hooks = ("import sys\nfrom snoop.batch import work\nfrom snoop.cli import main\n"
+                  "work.TEST_HOOKS = sys.argv[1]\nraise SystemExit(main(sys.argv[2:]))")
+    proc = subprocess.Popen([sys.executable, "-c", with_hooks, str(tmp_path), "screen", str(src), "--out", str(out),
+                             "--jobs", "2", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not ((out / "batch.jsonl").exists()

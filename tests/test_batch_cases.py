@@ -20,6 +20,8 @@ from snoop.batch.store import BatchLine, OutDir
 from snoop.batch.work import DONE, TIMEOUT, WORKER_DIED, CaseOutcome
 from snoop.cli import main
 
+# worker processes (and a Dask cluster) of their own: on one xdist worker, one test at a time
+pytestmark = pytest.mark.xdist_group("worker-processes")
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "cases" / "real"
 BUNDLED = [ROOT / "cases" / "schneider", ROOT / "cases" / "schneider" / "completed",

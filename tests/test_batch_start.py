@@ -25,6 +25,8 @@ from snoop.io.planar import write_planar_case
 from snoop.screening import ScreenSettings
 from snoop.synthetic.planar import inject_blunders, make_planar_block
 
+# worker processes (and a Dask cluster) of their own: on one xdist worker, one test at a time
+pytestmark = pytest.mark.xdist_group("worker-processes")
 HERE = f"{socket.gethostname()}:{os.getpid()}"      # the worker field of a case screened in this process
 
 

@@ -2,10 +2,9 @@
 ``collinear-equation`` AP-derivative mode: Jacobians against central differences on a
 small synthetic block, the DGAP file format, and DBAT's published results for its three
 demo projects through ``snoop.read_case`` (numbers read from DBAT's report files in
-../shared/cases/real; skipped with a message where they are absent; roma with
-SNOOP_SLOW=1)."""
+../shared/cases/real; skipped with a message where they are absent; roma is marked
+slow: it runs with ``-m slow``)."""
 import dataclasses
-import os
 import sys
 from pathlib import Path
 
@@ -28,8 +27,6 @@ from benchmarks.closerange_reference import DATA, REPORTS, agrees, read_dbat_rep
 CASES = ROOT / "cases" / "real"
 need_data = pytest.mark.skipif(not all(p.exists() for p in REPORTS.values()),
                                reason=f"DBAT's demo data and reports not found in {DATA} (../shared/cases/real)")
-slow = pytest.mark.skipif(os.environ.get("SNOOP_SLOW") != "1",
-                          reason="roma (26 321 points, 181 122 observations): set SNOOP_SLOW=1 to run it")
 FREE, FIXED = 1e31, 1e-31
 # a strong lens (metres): K1 r^3 ~ 0.3 mm at the format corner, P ~ 10 um
 BROWN_VALUES = np.array([1e-4, -2e-4, 3e-4, 0.3, 2.0, 20.0, 1e-4, -2e-4, 1e-4, -2e-4])
@@ -357,7 +354,7 @@ def test_collinear_equation_mode_reaches_the_least_squares_minimum():
 
 
 @need_data
-@slow
+@pytest.mark.slow         # roma (26 321 points, 181 122 observations): python -m pytest -m slow
 def test_roma_through_read_case():
     """sigma0 0.582769, last error 185.94, 101801, 79321; the camera to DBAT's printed
     digits and to ~1e-9 of DBAT's full-precision result file; the EO of 59 photos."""
@@ -376,14 +373,14 @@ def test_roma_through_read_case():
 def test_fast_engine_agrees_with_the_exact_loop_with_a_brown_camera(tmp_path):
     """Eliminations as weight edits on one model with Brown unknowns (some observed,
     some free) give the exact loop's eliminations and numbers to 1e-9."""
-    from test_fast_engine import _both, assert_same
+    from test_fast_engine import assert_same, screen_both
 
     from snoop.synthetic.aerial import inject_image_blunders
     case = read_dgap_case(make_aerial_block(3, 6, seed=3, directory=tmp_path)["cfg"])
     sig = np.array([1e-5, 1e-5, 1e-5, FREE, FIXED, FIXED, 1e-4, 1e-4, 1e-5, FIXED])
     case = dataclasses.replace(case, ap_sets=[brown_set(np.zeros(10), sig)])
     bad, planted = inject_image_blunders(case, 3, seed=1)
-    exact, fast = _both(bad)
+    exact, fast = screen_both(bad)
     assert len(fast.kept_out) >= 2 and fast.final_model.brown_sets == [0]
     assert_same(exact, fast)
 
@@ -397,7 +394,7 @@ def test_fast_engine_agrees_with_the_exact_loop_on_dbats_projects(name, n, monke
     import test_fast_engine
     monkeypatch.setattr(test_fast_engine, "TOL", 1e-8)
     case = registry.read_case(CASES / f"dbat-{name}")
-    test_fast_engine.assert_same(*test_fast_engine._both(case, max_eliminations=n, hypotheses=False))
+    test_fast_engine.assert_same(*test_fast_engine.screen_both(case, max_eliminations=n, hypotheses=False))
 
 
 def test_control_point_hypothesis_with_a_brown_camera(block):

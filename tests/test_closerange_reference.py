@@ -2,8 +2,7 @@
 (benchmarks/closerange_reference.py: snoop's readers + snoop.geometry.brown +
 Gauss-Newton). Every expected number is read from DBAT's own result files in
 ../shared/cases/real and compared to its printed digits; the tests skip when the data
-are absent. Roma (26 321 points, ~10 s) runs with SNOOP_SLOW=1."""
-import os
+are absent. Roma (26 321 points, ~10 s) is marked slow: it runs with ``-m slow``."""
 import sys
 from pathlib import Path
 
@@ -17,8 +16,6 @@ from benchmarks.closerange_reference import (DATA, REPORTS, Conventions, Referen
 
 pytestmark = pytest.mark.skipif(not all(p.exists() for p in REPORTS.values()),
                                 reason=f"DBAT's demo data and reports not found in {DATA} (../shared/cases/real)")
-slow = pytest.mark.skipif(os.environ.get("SNOOP_SLOW") != "1",
-                          reason="roma (26 321 points, ~10 s): set SNOOP_SLOW=1 to run it")
 
 _cache = {}
 
@@ -133,7 +130,7 @@ def test_pixel_coordinates_are_not_shifted_by_half_a_pixel():
 
 
 # -- roma: 26 321 points, datum by EO ------------------------------------------------------------------------
-@slow
+@pytest.mark.slow         # roma (26 321 points, ~10 s): python -m pytest -m slow
 def test_roma_sigma0_camera_and_eo():
     from snoop.io.dbat import XmlDoc
     rep, res = check_global("roma")

@@ -26,7 +26,7 @@ CASES = Path(__file__).resolve().parents[1] / "cases"
 TOL = 1e-9
 
 
-def _both(case, **kw):
+def screen_both(case, **kw):
     exact = snoop.screen(case, ScreenSettings(exact=True, **kw))
     fast = snoop.screen(case, ScreenSettings(exact=False, **kw))
     return exact, fast
@@ -85,19 +85,19 @@ def completed():
                                                   "run_fraction": 0.0}],
                          ids=["iterative", "schneider", "danish", "component", "tau", "schneider-loose"])
 def test_bundled_planar_case(completed, kw):
-    assert_same(*_both(completed, **kw))
+    assert_same(*screen_both(completed, **kw))
 
 
 def test_published_and_dgap_cases():
-    assert_same(*_both(snoop.read_case(CASES / "schneider")))
-    assert_same(*_both(snoop.read_case(CASES / "dgap-schw-ack-dpe" / "test.cfg")))
+    assert_same(*screen_both(snoop.read_case(CASES / "schneider")))
+    assert_same(*screen_both(snoop.read_case(CASES / "dgap-schw-ack-dpe" / "test.cfg")))
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_synthetic_planar_blocks_with_several_blunders(seed):
     block = make_planar_block(4, 8, seed=seed)
     bad = inject_blunders(block, 4, mdb_sizes(block, 5.0), seed=seed, control_share=0.25)
-    assert_same(*_both(bad.case))
+    assert_same(*screen_both(bad.case))
 
 
 def _aerial(seed, tmp_path, count=4, two_ray=False):
@@ -114,13 +114,13 @@ def _aerial(seed, tmp_path, count=4, two_ray=False):
 
 @pytest.mark.parametrize("seed", range(2))
 def test_synthetic_bundle_blocks_with_several_blunders(seed, tmp_path):
-    assert_same(*_both(_aerial(seed, tmp_path)))
+    assert_same(*screen_both(_aerial(seed, tmp_path)))
 
 
 def test_bundle_blunders_on_two_ray_points_change_the_structure(tmp_path):
     """A two-ray point that loses a ray has no unknowns any more: the fast engine
     builds the model again (warm) where the exact loop always does."""
-    exact, fast = _both(_aerial(5, tmp_path, count=3, two_ray=True))
+    exact, fast = screen_both(_aerial(5, tmp_path, count=3, two_ray=True))
     assert_same(exact, fast)
 
 
@@ -154,12 +154,12 @@ def test_networks_with_several_blunders_and_correlated_vectors(tmp_path):
 
     net = direction_distance_network(5, 4, seed=2, blunders=[Blunder("distance", "P7", "P8", 0.05),
                                                              Blunder("direction", "P12", "P13", 20e-4 * GON)])
-    assert_same(*_both(read_gama_case(net.write(tmp_path / "dd.gkf"))))
+    assert_same(*screen_both(read_gama_case(net.write(tmp_path / "dd.gkf"))))
     probe = gnss_network(12, seed=1)
     vecs = re.findall(r'<vec from="(G\d+)" to="(G\d+)"', probe.text)
     gnss = gnss_network(12, seed=1, blunders=[Blunder("vector", *vecs[3], (0.03, -0.025, 0.04)),
                                               Blunder("vector", *vecs[9], (-0.04, 0.03, 0.02))])
-    exact, fast = _both(read_gama_case(gnss.write(tmp_path / "gnss.gkf")))
+    exact, fast = screen_both(read_gama_case(gnss.write(tmp_path / "gnss.gkf")))
     assert fast.final_result.correlated and len(fast.kept_out) >= 2
     assert_same(exact, fast)
 
@@ -286,7 +286,7 @@ def test_the_bulk_rule_takes_scattered_blunders_together(tmp_path):
 
 def test_bulk_runs_against_the_exact_loop(tmp_path):
     case, _ = _scattered(tmp_path, seed=5)
-    exact, fast = _both(case)
+    exact, fast = screen_both(case)
     assert max(len(r.eliminated) for r in fast.runs) > 1
     assert_same(exact, fast)
 
@@ -344,20 +344,21 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
     elims = [prepare_elimination(engine.model, engine.result, tests, c, 1, settings)[0] for c in cands[:8]]
     for part in (elims[:4], elims[4:]):
         assert engine.eliminate_together(part) is not None
-    assert engine.lowrank.rows.size >= 16 and len(engine.lowrank.y_blocks) == 2 and engine.refactorisations == 1
+    assert engine.edited_rows.size >= 16 and engine.kept_blocks == 2 and engine.refactorisations == 1
     a0 = engine.jac.toarray()
-    p = engine._weights().diagonal
+    p = engine.weights().diagonal
     q = np.linalg.inv(a0.T @ (p[:, None] * a0))
     rng = np.random.default_rng(7)
     b = rng.standard_normal((a0.shape[1], 3))
-    np.testing.assert_allclose(engine.lowrank.solve(b), q @ b, rtol=0, atol=1e-8 * np.abs(q @ b).max())
+    normals = engine.result.normal_equations                  # with the current weights
+    np.testing.assert_allclose(normals.solve(b), q @ b, rtol=0, atol=1e-8 * np.abs(q @ b).max())
     h = np.einsum("ij,jk,ik->i", a0, q, a0)
     nominal = engine.result.nominal_weights
-    np.testing.assert_allclose(nominal * engine.lowrank.h, nominal * h, rtol=0, atol=1e-9)    # 1 - r_i
-    pi, pj = engine.lowrank.pairs.i, engine.lowrank.pairs.j
+    np.testing.assert_allclose(nominal * normals.hat_diagonal(), nominal * h, rtol=0, atol=1e-9)    # 1 - r_i
+    pi, pj = engine.pair_rows
     assert len(pi) > 100
     h_pairs = np.einsum("ij,jk,ik->i", a0[pi], q, a0[pj])
-    np.testing.assert_allclose(np.sqrt(nominal[pi] * nominal[pj]) * engine.lowrank.hat_pairs(pi, pj),
+    np.testing.assert_allclose(np.sqrt(nominal[pi] * nominal[pj]) * normals.hat_pairs(pi, pj),
                                np.sqrt(nominal[pi] * nominal[pj]) * h_pairs, rtol=0, atol=1e-9)
     # the correlations of the next run's tests
     result = engine.result
@@ -399,7 +400,7 @@ def test_the_low_rank_state_against_dense_normals(tmp_path, monkeypatch, hat_chu
 
 
 
-def test_the_kept_columns_are_bounded_by_the_factor(tmp_path, monkeypatch):
+def test_the_kept_columns_are_bounded_by_the_factor(tmp_path):
     """Y_R may hold at most as many numbers as the base factor: past that, the edit
     refactorises (once, at the polished solution) and Y_R starts empty. With a factor
     budget of a single edit, the second edit refactorises, and the engine's solution
@@ -421,11 +422,11 @@ def test_the_kept_columns_are_bounded_by_the_factor(tmp_path, monkeypatch):
             points.add(c.point)
     elims = [prepare_elimination(engine.model, engine.result, tests, c, 1, settings)[0] for c in cands[:8]]
     u_r = len(engine.base.normal_equations.r)
-    monkeypatch.setattr(FastEngine, "_factor_entries", lambda self: 8 * u_r)     # room for one edit of 8 rows
+    engine.max_kept_entries = 8 * u_r                  # room for one edit of 8 rows
     assert engine.eliminate_together(elims[:4]) is not None
-    assert engine.refactorisations == 1 and engine.lowrank.kept_entries() == 8 * u_r
+    assert engine.refactorisations == 1 and engine.kept_entries == 8 * u_r
     assert engine.eliminate_together(elims[4:]) is not None
-    assert engine.refactorisations == 2 and engine.lowrank.rows.size == 0 and not engine.lowrank.y_blocks
+    assert engine.refactorisations == 2 and engine.edited_rows.size == 0 and not engine.kept_blocks
     exact = ExactEngine(case, build_model, None)
     assert exact.eliminate_together(elims) is not None
     scale = np.abs(exact.result.x).max()
@@ -442,6 +443,23 @@ def test_one_percent_outliers_against_the_exact_loop(tmp_path):
     blk = make_aerial_block(10, 30, seed=1, directory=tmp_path / "one-percent")
     case = read_dgap_case(blk["cfg"])
     case, _ = inject_image_blunders(case, int(round(0.01 * len(case.image_points))), seed=1)
-    exact, fast = _both(case)
+    exact, fast = screen_both(case)
     assert len(fast.runs) >= 4 and max(len(r.eliminated) for r in fast.runs) >= 20
     assert_same(exact, fast)
+
+
+def test_a_pickled_base_result_carries_the_solver_alone(tmp_path):
+    """The base result hands out its normal equations through the low-rank state's
+    column cache (held by a weak reference, which does not pickle): its pickled copy
+    solves with the solver alone, to the same numbers."""
+    import pickle
+
+    from snoop.registry import build_model, read_case
+    from snoop.synthetic.network import levelling_network
+    case = read_case(levelling_network(4, 4, seed=2).write(tmp_path / "level.gkf"))
+    result = FastEngine(case, build_model, None).result
+    copy = pickle.loads(pickle.dumps(result))
+    rows = [0, 3]
+    np.testing.assert_array_equal(copy.normal_equations.solve_rows(rows, copy.jacobian),
+                                  result.normal_equations.solve_rows(rows, result.jacobian))
+    np.testing.assert_array_equal(copy.x, result.x)

@@ -27,6 +27,9 @@ from snoop.synthetic.network import direction_distance_network, gnss_network
 
 from realdata import SXB, need_sxb
 
+# one expensive module fixture: the module on one xdist worker (computed once)
+pytestmark = pytest.mark.xdist_group("first-hour-figures")
+
 pytest.importorskip("matplotlib")
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 

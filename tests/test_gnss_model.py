@@ -25,7 +25,7 @@ from snoop.problem import Action, Elimination
 from snoop.screening import ScreenSettings
 from snoop.screening.fast import FastEngine
 from snoop.synthetic.aerial import inject_gnss_blunders, make_gnss_block
-from test_fast_engine import _both, assert_same
+from test_fast_engine import assert_same, screen_both
 
 GON = np.pi / 200
 
@@ -211,7 +211,7 @@ def test_fast_and_exact_engines_agree_on_gnss_blocks(gnss_dir):
         case = read_dgap_case(blk["cfg"])
         case, _ = inject_gnss_blunders(case, 1, seed, lo=2.0, hi=2.5)
         case, _ = inject_image_blunders(case, 1, seed)
-        exact, fast = _both(case, min_redundancy=0.05)
+        exact, fast = screen_both(case, min_redundancy=0.05)
         assert any(e.kind == "projection-centre" for e in fast.kept_out)
         assert_same(exact, fast)
 

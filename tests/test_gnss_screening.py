@@ -19,6 +19,8 @@ from snoop.output.bundle_results import correction_results
 from snoop.statistics import global_test
 from snoop.synthetic.aerial import inject_gnss_blunders, inject_image_blunders, make_aerial_block, make_gnss_block
 
+# one expensive module fixture: the module on one xdist worker (computed once)
+pytestmark = pytest.mark.xdist_group("gnss-screening")
 SEEDS = range(10)
 SIGMA_IMAGE = 5e-6
 

@@ -15,7 +15,7 @@ from snoop.synthetic.aerial import inject_image_blunders, make_aerial_block
 from snoop.synthetic.planar import inject_blunders, make_planar_block, mdb_sizes
 
 
-def _marks_shift_block(seed, tmp_path, shift=(-5.0, 2.0), marks=6):
+def marks_shift_block(seed, tmp_path, shift=(-5.0, 2.0), marks=6):
     """A 3 x 8 aerial block whose ``marks`` points in one image were measured by hand
     ("manual" marks) with a common offset of ``shift`` sigmas."""
     blk = make_aerial_block(3, 8, seed=seed, directory=tmp_path / f"b{seed}")
@@ -38,7 +38,7 @@ def _marks_shift_block(seed, tmp_path, shift=(-5.0, 2.0), marks=6):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_shift_of_the_manual_marks_of_one_image_is_named_not_removed(seed, tmp_path):
-    case, image, shift = _marks_shift_block(seed, tmp_path)
+    case, image, shift = marks_shift_block(seed, tmp_path)
     sr = snoop.screen(case)
     hyps = [e for e in sr.kept_out if e.kind == "hypothesis"]
     assert [e.point for e in hyps] == [f"manual marks in image {image}"], [e.label for e in sr.kept_out]
@@ -124,7 +124,7 @@ def test_the_clean_re_test_of_a_hypothesis_is_its_acceptance_test(tmp_path):
     """Accepted alone, a hypothesis' re-test in the clean solution (nabla' Q^-1 nabla)
     is the generalised test that accepted it (u' G^-1 u in the solution without it):
     the same statistic, up to the Gauss-Newton linearisation."""
-    case, image, shift = _marks_shift_block(1, tmp_path)
+    case, image, shift = marks_shift_block(1, tmp_path)
     sr = snoop.screen(case)
     (e,) = sr.kept_out
     (rt,) = sr.retests
@@ -136,7 +136,7 @@ def test_the_clean_re_test_of_a_hypothesis_is_its_acceptance_test(tmp_path):
 def test_the_json_and_the_listing_name_the_hypothesis(tmp_path):
     from snoop.output.json import screening_document
     from snoop.registry import presenter_for
-    case, image, shift = _marks_shift_block(2, tmp_path)
+    case, image, shift = marks_shift_block(2, tmp_path)
     sr = snoop.screen(case)
     doc = screening_document(sr, presenter_for(sr.model_type))
     (rec,) = doc["eliminations"]
@@ -163,7 +163,7 @@ def test_the_cleaned_bundle_case_has_the_offset_taken_out(tmp_path):
     """--clean-out: the marks corrected by the estimated offset (in the file's numbers
     too), and the cleaned case screens clean; the input stays as it was."""
     from snoop.registry import write_case
-    case, image, shift = _marks_shift_block(0, tmp_path)
+    case, image, shift = marks_shift_block(0, tmp_path)
     sr = snoop.screen(case)
     (e,) = sr.kept_out
     est = np.array(e.hypothesis.estimate)
@@ -262,7 +262,7 @@ def test_the_augmented_model_honours_the_contract(tmp_path):
     from snoop.problem import FunctionalModel
     from snoop.registry import build_model
     from snoop.models.augmented import AugmentedModel
-    case, image, shift = _marks_shift_block(0, tmp_path)
+    case, image, shift = marks_shift_block(0, tmp_path)
     base = build_model(case)
     h = next(h for h in base.hypotheses(base.parameters.initial) if h.kind == "marks-shift")
     model = AugmentedModel(base, [h])

@@ -22,13 +22,28 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _imports(path: Path) -> list:
-    """(imported snoop module, line) for every import in the file, at any depth."""
+def _type_checking_only(tree) -> set:
+    """The nodes inside ``if TYPE_CHECKING:`` blocks (imports for type checkers only,
+    never run)."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", None)) == "TYPE_CHECKING":
+            for stmt in node.body:
+                out.update(id(n) for n in ast.walk(stmt))
+    return out
+
+
+def _imports(path: Path, run_time: bool = False) -> list:
+    """(imported snoop module, line) for every import in the file, at any depth;
+    ``run_time``: those that run (not the ``if TYPE_CHECKING:`` ones)."""
     tree = ast.parse(path.read_text(), filename=str(path))
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    skip = _type_checking_only(tree) if run_time else set()
     out = []
     for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             out += [(a.name, node.lineno) for a in node.names if a.name.split(".")[0] == "snoop"]
         elif isinstance(node, ast.ImportFrom):
@@ -66,7 +81,7 @@ def test_no_import_goes_up_a_layer(path):
 
 
 def test_the_package_root_imports_nothing_eagerly():
-    assert _imports(PACKAGE / "__init__.py") == []
+    assert _imports(PACKAGE / "__init__.py", run_time=True) == []
 
 
 def test_no_import_cycles():

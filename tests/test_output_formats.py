@@ -87,8 +87,8 @@ def test_the_document_is_the_old_writers(which, tmp_path, monkeypatch):
     if which == "network":
         case = _network_case(tmp_path)
     elif which == "hypothesis":
-        from test_hypotheses import _marks_shift_block
-        case = _marks_shift_block(0, tmp_path)[0]
+        from test_hypotheses import marks_shift_block
+        case = marks_shift_block(0, tmp_path)[0]
     else:
         case = snoop.read_case(CASES[which])
     sr = snoop.screen(case)

@@ -13,6 +13,9 @@ from snoop.models.sfm import SfMModel, matrix_quaternion, quaternion_matrix, rot
 from snoop.screening import ScreenSettings
 from snoop.synthetic.sfm import sfm_block
 
+# one expensive module fixture: the module on one xdist worker (computed once)
+pytestmark = pytest.mark.xdist_group("sfm")
+
 
 @pytest.fixture(scope="module")
 def block():

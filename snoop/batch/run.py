@@ -29,19 +29,18 @@ from pathlib import Path
 from rich.text import Text
 
 from snoop import registry
+from snoop.batch import work
 from snoop.batch.discover import CaseRef
 from snoop.batch.pack import SNOOP_VERSION, content_key, locate, pack
 from snoop.batch.runners import AutoPool, DaskCluster, InProcess, LocalPool, largest_first
 from snoop.batch.store import INDEX, RESULT, SUMMARY, BatchLine, OutDir, iso
-from snoop.batch.work import DONE, HOOK_VARIABLE, CaseOutcome, CaseTask
-from snoop.errors import InputError, SnoopError, UsageError
+from snoop.batch.work import DONE, CaseOutcome, CaseTask
+from snoop.errors import EXIT_FOUND, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError, SnoopError, UsageError
 from snoop.io.manual import read_manual_log
 from snoop.output.batch import NOT_SCREENED, case_line, counts_text, index_html, summary_markdown, summary_table
 from snoop.output.json import batch_document, write_json
 from snoop.output.progress import BatchProgress, RunLine
 from snoop.screening import ScreenSettings
-
-EXIT_INTERRUPTED = 130
 
 
 @dataclass
@@ -127,14 +126,14 @@ class Batch:
         except SnoopError as exc:
             return self._failed_early(e, str(exc), exc.exit_code)
         except OSError as exc:
-            return self._failed_early(e, f"{exc.filename or ref.path}: {exc.strerror}", 2)
+            return self._failed_early(e, f"{exc.filename or ref.path}: {exc.strerror}", EXIT_INPUT)
         digest = hashlib.sha256(Path(manual_path).read_bytes()).hexdigest() if manual_path else None
         e.key = content_key(inputs, {**self._fingerprint(), "manual": digest})
         e.task = CaseTask(index, str(ref.path), ref.slug, e.key, inputs, r.settings, r.read_options,
                           text="" if r.quiet else r.text, width=self.console.width,
                           color=self.console.is_terminal, report=r.report, worst=r.worst, manual=manual,
                           manual_path=str(manual_path or ""), clean=r.clean_out is not None,
-                          hooks=os.environ.get(HOOK_VARIABLE), debug=bool(os.environ.get("SNOOP_DEBUG")))
+                          hooks=work.TEST_HOOKS, debug=bool(os.environ.get("SNOOP_DEBUG")))
         return e
 
     def _check_out(self, directory: Path, ref: CaseRef) -> None:
@@ -199,7 +198,7 @@ class Batch:
                     for outcome in outcomes:
                         self._finished(self.entries[outcome.index], outcome)
                         if isinstance(display, BatchProgress):
-                            display.done(failed=outcome.exit_code > 1)
+                            display.done(failed=outcome.exit_code > EXIT_FOUND)
                         self._print_ready()
                 except KeyboardInterrupt:
                     interrupted = True
@@ -283,7 +282,7 @@ class Batch:
             done = sum(1 for e in self.entries if e.record is not None)
             print(f"snoop: interrupted: {done} of {len(self.entries)} case(s) finished", file=sys.stderr)
             return EXIT_INTERRUPTED
-        return max((rec["exit_code"] for rec in records if rec.get("exit_code") is not None), default=0)
+        return max((rec["exit_code"] for rec in records if rec.get("exit_code") is not None), default=EXIT_OK)
 
     def _document(self, e: _Entry) -> dict | None:
         if e.result_json is not None:

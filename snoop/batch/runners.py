@@ -34,8 +34,8 @@ from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from snoop.batch.work import DONE, EXIT_INTERNAL, TIMEOUT, WORKER_DIED, CaseOutcome, CaseTask, run_task, worker_init
-from snoop.errors import UsageError
+from snoop.batch.work import DONE, TIMEOUT, WORKER_DIED, CaseOutcome, CaseTask, run_task, worker_init
+from snoop.errors import EXIT_INTERNAL, UsageError
 
 BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 POLL = 0.5                 # seconds between looks at the clock while a worker starts

@@ -22,11 +22,12 @@ from pathlib import Path, PurePosixPath
 
 from snoop.batch.pack import SNOOP_VERSION
 from snoop.batch.work import DONE, CaseOutcome
+from snoop.errors import EXIT_FOUND, EXIT_OK
 from snoop.output.json import clean
 
 LINE_SCHEMA = "snoop.batch-line/1"
 LINES, INDEX, SUMMARY, RESULT = "batch.jsonl", "index.html", "summary.md", "result.json"
-SCREENED = (0, 1)      # the exit codes of a case that was screened; the others failed
+SCREENED = (EXIT_OK, EXIT_FOUND)      # the exit codes of a case that was screened; the others failed
 
 
 def iso(t: float) -> str:

@@ -9,13 +9,14 @@ case as ``{relative path: bytes}``. Errors become the exit code and a one-line r
 that names the case's own files, never the temporary ones. BLAS runs on one thread, so
 the numbers do not depend on where the case ran or on ``--jobs``.
 
-Test hooks (for the tests of worker failures; nothing happens unless the variable is
-set): when ``SNOOP_TEST_HOOKS=<directory>`` is set where the batch starts and a case's
+Test hooks (for the tests of worker failures; nothing happens unless the tests set
+them): when :data:`TEST_HOOKS` is a directory in the process where the batch starts
+(the tests set it with monkeypatch; each task carries it to its worker) and a case's
 directory has a file ``snoop-test-hook``, a worker process (never the command line's
 own process) screening that case first does what the file's first word says:
 ``exit`` ends the worker with ``os._exit(70)``; ``exit-once`` does so on the first
-attempt only (a marker file in <directory> remembers it); ``sleep S`` waits S seconds;
-``raise`` raises an internal error.
+attempt only (a marker file in the directory remembers it); ``sleep S`` waits S
+seconds; ``raise`` raises an internal error.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from threadpoolctl import threadpool_limits
 
 from snoop import registry
 from snoop.batch.pack import CaseInputs, materialise
-from snoop.errors import InputError, SnoopError
+from snoop.errors import EXIT_INPUT, EXIT_INTERNAL, InputError, SnoopError
 from snoop.io.manual import ManualLog
 from snoop.output.compare import compare, print_comparison
 from snoop.output.format import sigma0_scale
@@ -47,8 +48,8 @@ from snoop.screening import ScreenSettings
 registry.load_plugins()
 
 DONE, TIMEOUT, WORKER_DIED = "done", "timeout", "worker-died"
-EXIT_INTERNAL = 4
-HOOK_FILE, HOOK_VARIABLE, HOOK_EXIT = "snoop-test-hook", "SNOOP_TEST_HOOKS", 70
+HOOK_FILE, HOOK_EXIT = "snoop-test-hook", 70
+TEST_HOOKS: str | None = None        # the test hooks' directory (module doc); None: no hooks
 
 
 @dataclass
@@ -70,7 +71,7 @@ class CaseTask:
     manual: ManualLog | None = None
     manual_path: str = ""
     clean: bool = False
-    hooks: str | None = None         # SNOOP_TEST_HOOKS where the batch started
+    hooks: str | None = None         # TEST_HOOKS where the batch started
     debug: bool = False              # SNOOP_DEBUG: the traceback of an internal error
     attempt: int = 1
 
@@ -210,7 +211,7 @@ def run_task(task: CaseTask, progress=None, isolated: bool = False, worker: str 
                               f"{task.path}: {_unmapped(str(exc), top, task.inputs.origin)}")
         except OSError as exc:
             where = _unmapped(str(exc.filename or task.path), top, task.inputs.origin)
-            out = CaseOutcome(task.index, DONE, 2, f"{where}: {exc.strerror or exc}")
+            out = CaseOutcome(task.index, DONE, EXIT_INPUT, f"{where}: {exc.strerror or exc}")
         except Exception as exc:       # a bug: one line, the traceback with SNOOP_DEBUG
             text = _unmapped(f"{type(exc).__name__}: {exc}", top, task.inputs.origin)
             out = CaseOutcome(task.index, DONE, EXIT_INTERNAL,

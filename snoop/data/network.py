@@ -203,10 +203,6 @@ class GamaNetwork:
     clusters: list = field(default_factory=list)          # GamaCluster, input order
     tree: object = field(default=None, repr=False)        # the parsed element tree (writer)
 
-    @property
-    def right_handed_angles(self) -> bool:
-        return self.angles == "right-handed"
-
 
 # -- test units and the case record ----------------------------------------------------
 def table_components(o: GamaObservation) -> tuple:

@@ -68,6 +68,7 @@ import numpy as np
 from snoop.data.sfm import SfMCamera, SfMCase, SfMImage
 from snoop.errors import InputError, UsageError
 from snoop.geometry.colmap_cameras import CAMERA_MODELS, CAMERA_MODELS_BY_ID, SUPPORTED
+from snoop.io.fields import number, plain
 from snoop.io.keys import COLMAP_CASE_TOML, check_case_toml, check_tables, did_you_mean, key_line, table_line
 from snoop.io.text import read_text
 
@@ -270,13 +271,9 @@ def _data_lines(lines):
 
 
 # -- fields ------------------------------------------------------------------------------------
-def _strict(tok: str) -> bool:
-    return tok.isascii() and "_" not in tok
-
-
 def _int(path, at, what: str, tok: str, low: int = 0, high: int = INT64_MAX) -> int:
     try:
-        if not _strict(tok):
+        if not plain(tok):
             raise ValueError
         v = int(tok)
     except ValueError:
@@ -287,12 +284,9 @@ def _int(path, at, what: str, tok: str, low: int = 0, high: int = INT64_MAX) -> 
 
 
 def _float(path, at, what: str, tok: str, finite: bool = True) -> float:
-    try:
-        if not _strict(tok):
-            raise ValueError
-        v = float(tok)
-    except ValueError:
-        raise _error(path, at, f"{what}: '{tok}' is not a number") from None
+    """A number field of a text file (:func:`snoop.io.fields.number`'s rule); with
+    ``finite``, inf and nan are errors."""
+    v = number(path, at, what, tok, finite=False)
     if finite and not math.isfinite(v):
         raise _error(path, at, f"{what}: {tok} is not a finite number")
     return v
@@ -327,9 +321,9 @@ def _bulk_ints(tokens: list, locate) -> np.ndarray:
 
 def _check_strict_tokens(path, no, tokens, describe) -> None:
     """InputError for the first token of a line that is not plain ASCII without '_'
-    (float() and int() would take '1_000' or non-ASCII digits)."""
+    (float() and int() would take '1_000' or non-ASCII digits: :func:`snoop.io.fields.plain`)."""
     for k, tok in enumerate(tokens):
-        if not _strict(tok):
+        if not plain(tok):
             raise _error(path, no, f"{describe(k)}: '{tok}' is not a number")
 
 

@@ -332,6 +332,32 @@ def _flag(doc, elem) -> bool:
     raise doc.error(elem, f"<{elem.tag}>: want true or false, got '{_text(elem)}'")
 
 
+class _Input:
+    """What the readers of the ``<input>`` sections share: the script, its ``<input>``
+    element, the resolver of the file names, and the files read and their formats
+    (``source``, as :class:`CloseRangeProject` keeps them)."""
+
+    def __init__(self, doc: XmlDoc, element, paths: dict | None):
+        self.doc, self.element = doc, element
+        self.resolve = _Resolver(doc, element.get("base_dir"), paths or {})
+        self.files = [str(doc.path)]
+        self.source = {"xml": str(doc.path), "directory": str(doc.path.parent), "image_pts": [], "images": [],
+                       "prior_eo": [], "ctrl_pts": [], "check_pts": [], "camera_files": [], "operations": []}
+
+    def file(self, elem) -> Path:
+        """The file a ``<file>`` element names, found (:class:`_Resolver`) and recorded."""
+        p = self.resolve(elem)
+        self.files.append(str(p))
+        return p
+
+    def section(self, tag):
+        """The one ``<tag>`` section the reader needs."""
+        el = self.element.find(tag)
+        if el is None:
+            raise self.doc.error(self.element, f"<input> needs <{tag}>")
+        return el
+
+
 def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
     """Read a DBAT script and its tables (see the module docstring)."""
     doc = XmlDoc(xml_path)
@@ -344,25 +370,33 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
     for c in _children(inp):
         if c.tag not in INPUT_SECTIONS:
             raise doc.error(c, f"<input>: <{c.tag}> is not supported (known: {', '.join(INPUT_SECTIONS)})")
-    resolve = _Resolver(doc, inp.get("base_dir"), paths or {})
-    files = [str(doc.path)]
-    source = {"xml": str(doc.path), "directory": str(doc.path.parent), "image_pts": [], "images": [],
-              "prior_eo": [], "ctrl_pts": [], "check_pts": [], "camera_files": [], "operations": []}
+    sections = _Input(doc, inp, paths)
     name_el = root.find("meta/name")
     name = _text(name_el) if name_el is not None else doc.path.stem
-    # cameras
+    cameras, kp = _read_cameras(sections)
+    photos = _read_images(sections, cameras)
+    _read_prior_eo(sections, photos)
+    marks, warnings = _read_image_points(sections, photos)
+    control = _read_control_points(sections)
+    sections.source["resolved"] = sections.resolve.resolved
+    project = CloseRangeProject(name, "dbat", cameras, photos, marks, control, warnings=warnings,
+                                source=sections.source, files=sections.files)
+    _operations(doc, root, project, kp)
+    return project
+
+
+def _read_cameras(sections: _Input) -> tuple[dict, dict]:
+    """``<cameras>``: (camera id -> CRCamera, camera id -> (nK, nP)), from ``<camera>``
+    elements and the camera files that ``<file>`` names."""
+    doc = sections.doc
     cameras, kp = {}, {}
-    cam_el = inp.find("cameras")
-    if cam_el is None:
-        raise doc.error(inp, "<input> needs <cameras>")
-    for c in _children(cam_el):
+    for c in _children(sections.section("cameras")):
         if c.tag == "camera":
             cam, nk, np_ = read_camera_element(doc, c, str(len(cameras) + 1))
             cameras[cam.id], kp[cam.id] = cam, (nk, np_)
         elif c.tag == "file":
-            p = resolve(c)
-            files.append(str(p))
-            source["camera_files"].append(str(p))
+            p = sections.file(c)
+            sections.source["camera_files"].append(str(p))
             cdoc = XmlDoc(p)
             found = cdoc.root.findall("cameras/camera")
             if not found:
@@ -374,17 +408,18 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
             raise doc.error(c, f"<cameras>: unknown element <{c.tag}>")
         if len(set(cameras)) != len(cameras):
             raise doc.error(c, "camera defined twice")
+    return cameras, kp
+
+
+def _read_images(sections: _Input, cameras: dict) -> dict:
+    """``<images>``: image id -> CRPhoto (its camera the table's ``cam``, else the first)."""
     first_cam = next(iter(cameras))
-    # images
     photos = {}
-    img_el = inp.find("images")
-    if img_el is None:
-        raise doc.error(inp, "<input> needs <images>")
+    img_el = sections.section("images")
     for f in _children(img_el, "file"):
-        p = resolve(f)
-        files.append(str(p))
-        cols = parse_format(doc, f, f.get("format", "id,path"), ("id",))
-        source["images"].append((str(p), ",".join(cols)))
+        p = sections.file(f)
+        cols = parse_format(sections.doc, f, f.get("format", "id,path"), ("id",))
+        sections.source["images"].append((str(p), ",".join(cols)))
         for line, row in read_table(p, cols):
             iid = point_id(p, line, "id", row["id"])
             cam = row.get("cam", first_cam)
@@ -394,20 +429,23 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
                 raise InputError(p, line, f"id: image {iid} given twice")
             photos[iid] = CRPhoto(iid, cam, row.get("path", ""), None, (False,) * 6, str(p), line)
     if not photos:
-        raise doc.error(img_el, "no images")
-    # prior EO
-    for pe in inp.findall("prior_eo"):
+        raise sections.doc.error(img_el, "no images")
+    return photos
+
+
+def _read_prior_eo(sections: _Input, photos: dict) -> None:
+    """``<prior_eo>``: the initial exterior orientations, into ``photos`` (radians)."""
+    for pe in sections.element.findall("prior_eo"):
         for f in _children(pe, "file"):
-            p = resolve(f)
-            files.append(str(p))
-            cols = parse_format(doc, f, f.get("format", "id,x,y,z,omega,phi,kappa"),
+            p = sections.file(f)
+            cols = parse_format(sections.doc, f, f.get("format", "id,x,y,z,omega,phi,kappa"),
                                 ("id", "x", "y", "z", "omega", "phi", "kappa"))
             units = f.get("units", "degrees")
             if units not in ("degrees", "radians"):
-                raise doc.error(f, f"units: want degrees or radians, got '{units}'")
+                raise sections.doc.error(f, f"units: want degrees or radians, got '{units}'")
             k = math.pi / 180.0 if units == "degrees" else 1.0
             angle_factor = 0.9 if units == "degrees" else math.pi / 200.0    # the range's gon in the file's unit
-            source["prior_eo"].append((str(p), ",".join(cols), units))
+            sections.source["prior_eo"].append((str(p), ",".join(cols), units))
             for line, row in read_table(p, cols):
                 iid = point_id(p, line, "id", row["id"])
                 if iid not in photos:
@@ -415,15 +453,16 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
                 vals = [number(p, line, n, row[n], COORDINATE) for n in ("x", "y", "z")] + \
                        [number(p, line, n, row[n], ANGLE, angle_factor) * k for n in ("omega", "phi", "kappa")]
                 photos[iid].eo = np.array(vals)
-    # image points
+
+
+def _read_image_points(sections: _Input, photos: dict) -> tuple[list, list]:
+    """``<image_pts>``: (the marks, the warnings: tables without sigmas)."""
+    doc = sections.doc
     marks, seen = [], set()
-    ip_el = inp.find("image_pts")
-    if ip_el is None:
-        raise doc.error(inp, "<input> needs <image_pts>")
+    ip_el = sections.section("image_pts")
     warnings = []
     for f in _children(ip_el, "file"):
-        p = resolve(f)
-        files.append(str(p))
+        p = sections.file(f)
         cols = parse_format(doc, f, f.get("format", "im,id,x,y"), ("id", "im", "x", "y"))
         sxy = f.get("sxy")
         if sxy is not None:
@@ -434,7 +473,7 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
                 raise doc.error(f, f"sxy: want a positive sigma (pixels), got {sxy:g}")
         elif not any(c in cols for c in ("sxy", "sx")):
             warnings.append(f"{p.name}: no sigma for the image points, 1 pixel assumed")
-        source["image_pts"].append((str(p), ",".join(cols), sxy))
+        sections.source["image_pts"].append((str(p), ",".join(cols), sxy))
         ps, known = str(p), {}                  # ids repeat: each text is checked once
         for line, row in read_table(p, cols):
             iid = known.get(row["im"]) or known.setdefault(row["im"], point_id(p, line, "im", row["im"]))
@@ -458,27 +497,22 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
             marks.append(CRMark(iid, pid, col, rw, sx, sy, ps, line))
     if not marks:
         raise doc.error(ip_el, "no image points")
-    # control and check points
+    return marks, warnings
+
+
+def _read_control_points(sections: _Input) -> dict:
+    """``<ctrl_pts>`` and ``<check_pts>``: point id -> CRPoint, filtered by their
+    ``<filter>`` elements."""
+    doc = sections.doc
     control = {}
     for tag, check in (("ctrl_pts", False), ("check_pts", True)):
-        for el in inp.findall(tag):
-            keep, drop = None, set()
-            for flt in _children(el, "filter"):
-                ids = {point_id(doc.path, doc.line(flt), "filter id", t) for t in flt.get("id", "").split(",")
-                       if t.strip()}
-                mode = _text(flt)
-                if mode == "remove":
-                    drop |= ids
-                elif mode == "keep":
-                    keep = ids if keep is None else keep | ids
-                else:
-                    raise doc.error(flt, f"<filter>: want remove or keep, got '{mode}'")
+        for el in sections.element.findall(tag):
+            keep, drop = _point_filter(doc, el)
             for f in _children(el, "file"):
                 fmt = f.get("format", "id,label,x,y,z")
                 parse_format(doc, f, fmt, ("id", "x", "y", "z"))
-                p = resolve(f)
-                files.append(str(p))
-                source[tag].append((str(p), fmt))
+                p = sections.file(f)
+                sections.source[tag].append((str(p), fmt))
                 pts = read_points_table(p, fmt, check)
                 for pid, pt in pts.items():
                     if pid in drop or (keep is not None and pid not in keep):
@@ -489,11 +523,24 @@ def read_dbat(xml_path, paths: dict | None = None) -> CloseRangeProject:
             for c in _children(el):
                 if c.tag not in ("file", "filter"):
                     raise doc.error(c, f"<{tag}>: unknown element <{c.tag}>")
-    source["resolved"] = resolve.resolved
-    project = CloseRangeProject(name, "dbat", cameras, photos, marks, control, warnings=warnings, source=source,
-                                files=files)
-    _operations(doc, root, project, kp)
-    return project
+    return control
+
+
+def _point_filter(doc: XmlDoc, el) -> tuple[set | None, set]:
+    """The ``<filter>`` elements of a point section: (the ids to keep, None: all; the
+    ids to remove)."""
+    keep, drop = None, set()
+    for flt in _children(el, "filter"):
+        ids = {point_id(doc.path, doc.line(flt), "filter id", t) for t in flt.get("id", "").split(",")
+               if t.strip()}
+        mode = _text(flt)
+        if mode == "remove":
+            drop |= ids
+        elif mode == "keep":
+            keep = ids if keep is None else keep | ids
+        else:
+            raise doc.error(flt, f"<filter>: want remove or keep, got '{mode}'")
+    return keep, drop
 
 
 def _operations(doc: XmlDoc, root, project: CloseRangeProject, kp: dict) -> None:

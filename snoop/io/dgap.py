@@ -13,7 +13,6 @@ writes a (cleaned) copy of the project into another directory.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ from snoop.geometry.dgap_tables import (ANGLE_UNITS, AP_DERIVS, AP_TYPES, AP_WIT
                                         LENGTH_UNITS)
 from snoop.geometry.rotations import angles_from_matrix, rotation_matrix
 from snoop.io import limits
+from snoop.io.fields import number
 from snoop.io.limits import check_length
 from snoop.io.text import file_name_problem, read_text, split_lines
 
@@ -95,14 +95,7 @@ class Tokens:
         """The next field as a finite number, in the ``plausible`` range if one is given
         (its limits times ``factor``: the file's unit ``unit``)."""
         tok, line = self.string(what)
-        value = limits.parse_number(tok)
-        if value is None:
-            raise InputError(self.path, line, f"{what}: '{tok}' is not a number")
-        if not math.isfinite(value):
-            raise InputError(self.path, line, f"{what}: '{tok}' is not a finite number")
-        if plausible is not None:
-            plausible.check(self.path, line, what, value, factor, unit, hint)
-        return value
+        return number(self.path, line, what, tok, plausible, factor, unit, hint)
 
     def sigma(self, what: str, plausible: limits.Range | None = None, unit: str | None = None) -> float:
         line = self.line()
@@ -660,6 +653,17 @@ def _g(v: float) -> str:
     return repr(float(v))
 
 
+def _bit(v) -> str:
+    return "1" if v else "0"
+
+
+#: the files of a project as :func:`write_dgap_case` writes them, in the .cfg's order, with
+#: the suffix of a file the case did not have
+FILE_SUFFIXES = {"params": ".pr", "ls-params": ".lsp", "camera": ".ca", "image": ".im", "image-crds": ".ic",
+                 "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap", "pos-cor": ".pcor",
+                 "att-cor": ".acor"}
+
+
 def write_dgap_case(case: BundleCase, directory) -> Path:
     """Write ``case`` as a DGAP project into ``directory``: removed image points left out,
     control points eliminated by screening written as check points (control support
@@ -677,42 +681,65 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
     names = {}
     for kw, name, _ in case.files:
         names.setdefault(kw, Path(name).name)
-    default = {"params": ".pr", "ls-params": ".lsp", "camera": ".ca", "image": ".im", "image-crds": ".ic",
-               "ext-ori": ".eo", "obj-crds": ".oc", "ctrl-supp": ".cs", "ap-set": ".ap", "pos-cor": ".pcor",
-               "att-cor": ".acor"}
     released = case.check_parameters
-    checks = {p: set(c) for p, c in case.check_components.items()}
+    text = {"params": _pr_text(case.pr), "ls-params": _lsp_text(case.lsp), "camera": _cameras_text(case.cameras),
+            "image": "\n".join([f"{im.type} {im.id} {im.station} {im.camera}" for im in case.images.values()]
+                               + [STOP]) + "\n",
+            "image-crds": _image_coords_text(case.image_points)}
+    if case.stations:
+        text["ext-ori"] = _ext_ori_text(case.stations, released, case.lsp.smax_u)
+    text["obj-crds"] = _obj_crds_text(case.points)
+    cs = _ctrl_supp_text(case.control_support, case.check_components)
+    if cs is not None:
+        text["ctrl-supp"] = cs
+    if case.ap_sets:
+        text["ap-set"] = _ap_sets_text(case.ap_sets)
+    for kw, pool in (("pos-cor", case.position_corrections), ("att-cor", case.attitude_corrections)):
+        if pool:
+            text[kw] = _corrections_text(pool, released, case.lsp.smax_u)
+    cfg_lines = []
+    for kw, suffix in FILE_SUFFIXES.items():
+        if kw in text:
+            fname = names.get(kw) or stem + suffix
+            (out / fname).write_text(text[kw])
+            cfg_lines.append(f"{kw:<15} {fname}")
+    cfg = out / Path(case.cfg_path).name
+    cfg.write_text("\n".join(cfg_lines + [STOP]) + "\n")
+    return cfg
 
-    def fname(kw):
-        return names.get(kw) or stem + default[kw]
 
-    text = {}
-    pr = case.pr
-    b = lambda v: "1" if v else "0"  # noqa: E731
-    text["params"] = "\n".join([
-        b(pr.single_ray), " ".join(b(v) for v in (pr.print_check_approx, pr.print_check_rays,
-                                                 pr.print_intersection, pr.print_image_coords)),
-        " ".join(b(v) for v in pr.print_unknowns), f"{b(pr.debug_upari)} {b(pr.debug_intersection)}",
+def _pr_text(pr: PrOptions) -> str:
+    return "\n".join([
+        _bit(pr.single_ray), " ".join(_bit(v) for v in (pr.print_check_approx, pr.print_check_rays,
+                                                        pr.print_intersection, pr.print_image_coords)),
+        " ".join(_bit(v) for v in pr.print_unknowns), f"{_bit(pr.debug_upari)} {_bit(pr.debug_intersection)}",
         f"{pr.ap_grid[0]} {pr.ap_grid[1]}", *pr.files]) + "\n"
-    o = case.lsp
-    text["ls-params"] = "\n".join([
-        _g(o.sigma0), str(o.max_iter), " ".join(b(v) for v in o.check), " ".join(_g(v) for v in o.conv),
+
+
+def _lsp_text(o: LspOptions) -> str:
+    return "\n".join([
+        _g(o.sigma0), str(o.max_iter), " ".join(_bit(v) for v in o.check), " ".join(_g(v) for v in o.conv),
         f"{_g(o.smin)} {_g(o.smax)}", f"{_g(o.smin_u)} {_g(o.smax_u)}", f"{_g(o.unksup_wt)} {_g(o.constr_wt)}",
         _g(o.ccoef_lim), f"{_g(o.incr_crd)} {_g(o.incr_rot)}", _g(o.t_quantile), _g(o.atpv_lim), _g(o.res_lim),
         f"{o.unit_objc} {o.unit_angle}", o.adj_interface, o.ap_derivs]) + "\n"
+
+
+def _cameras_text(cameras: dict) -> str:
     lines = []
-    for c in case.cameras.values():
+    for c in cameras.values():
         lines += [f"camera-{c.type}", f"{c.id} {c.name}", f"{_g(c.c * 1e3)} {_g(c.xp * 1e3)} {_g(c.yp * 1e3)}"]
         if c.type == "frame":
             lines.append(f"{_g(c.format[0] * 1e3)} {_g(c.format[1] * 1e3)}")
         else:
             lines += [f"{c.pixels[0]} {c.pixels[1]}", f"{_g(c.pixel_size[0] * 1e6)} {_g(c.pixel_size[1] * 1e6)}"]
-    text["camera"] = "\n".join(lines + [STOP]) + "\n"
-    text["image"] = "\n".join([f"{im.type} {im.id} {im.station} {im.camera}" for im in case.images.values()]
-                              + [STOP]) + "\n"
+    return "\n".join(lines + [STOP]) + "\n"
+
+
+def _image_coords_text(image_points: list) -> str:
+    """The image coordinates as read (``raw``), per image, removed points left out."""
     lines = []
     by_image: dict = {}
-    for ip in case.image_points:
+    for ip in image_points:
         by_image.setdefault(ip.image, []).append(ip)
     for iid, pts in by_image.items():
         kept = [ip for ip in pts if not ip.removed]
@@ -722,58 +749,59 @@ def write_dgap_case(case: BundleCase, directory) -> Path:
         for ip in kept:
             lines.append(f"  {ip.point} " + " ".join(_g(v) for v in ip.raw))
         lines += [STOP, ""]
-    text["image-crds"] = "\n".join(lines + [STOP]) + "\n"
-    if case.stations:
-        lines = ["indiv-type", ""]
-        for st in case.stations.values():
-            k = 1.0 if st.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[st.unit]
-            lines.append(f"{st.eo_type} {st.id} {st.unit} {b(st.time is not None)} {b(st.matrix_given)}")
-            lines.append(("" if st.time is None else _g(st.time) + " ") + " ".join(_g(v) for v in st.X0))
-            eo_names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
-            sig = [case.lsp.smax_u if ("eo", st.id, n) in released else v
-                   for n, v in zip(eo_names, st.file_sigmas())]
-            lines.append(" ".join(_g(v) for v in sig[:3]))
-            if st.matrix_given:
-                lines.append(" ".join(_g(v) for v in rotation_matrix(st.eo_type, st.angles).ravel()))
-            else:
-                lines.append(" ".join(_g(v / k) for v in st.angles))
-            lines.append(" ".join(_g(v) for v in sig[3:]))
-            lines.append("")
-        text["ext-ori"] = "\n".join(lines + [STOP]) + "\n"
+    return "\n".join(lines + [STOP]) + "\n"
+
+
+def _ext_ori_text(stations: dict, released: frozenset, free_sigma: float) -> str:
+    """The exterior orientations; parameters eliminated by screening free."""
+    lines = ["indiv-type", ""]
+    for st in stations.values():
+        k = 1.0 if st.eo_type == "ext-ori-quaternion" else ANGLE_UNITS[st.unit]
+        lines.append(f"{st.eo_type} {st.id} {st.unit} {_bit(st.time is not None)} {_bit(st.matrix_given)}")
+        lines.append(("" if st.time is None else _g(st.time) + " ") + " ".join(_g(v) for v in st.X0))
+        eo_names = ["Xo", "Yo", "Zo"] + list(EO_TYPES[st.eo_type][1])
+        sig = [free_sigma if ("eo", st.id, n) in released else v for n, v in zip(eo_names, st.file_sigmas())]
+        lines.append(" ".join(_g(v) for v in sig[:3]))
+        if st.matrix_given:
+            lines.append(" ".join(_g(v) for v in rotation_matrix(st.eo_type, st.angles).ravel()))
+        else:
+            lines.append(" ".join(_g(v / k) for v in st.angles))
+        lines.append(" ".join(_g(v) for v in sig[3:]))
+        lines.append("")
+    return "\n".join(lines + [STOP]) + "\n"
+
+
+def _obj_crds_text(points: dict) -> str:
     lines = ["indiv-sdev"]
-    for p in case.points.values():
+    for p in points.values():
         lines.append(f" {p.id} " + " ".join(_g(v) for v in p.xyz) + " " + " ".join(_g(v) for v in p.sxyz))
-    text["obj-crds"] = "\n".join(lines + [STOP]) + "\n"
-    cs_lines = [f"{c.point} {c.type} {c.components}" for c in case.control_support]
-    for p, comps in checks.items():
+    return "\n".join(lines + [STOP]) + "\n"
+
+
+def _ctrl_supp_text(control_support: list, check_components: dict) -> str | None:
+    """The control support, with the check points from screening (``ch``); None when
+    there is none."""
+    cs_lines = [f"{c.point} {c.type} {c.components}" for c in control_support]
+    for p, comps in check_components.items():
+        comps = set(comps)
         # control support knows xyz, xy and z: a single X or Y check is written as xy
         key = "".join("xyz"[k] for k in sorted(comps))
         cs_lines.append(f"{p} ch {key if key in ('xyz', 'xy', 'z') else ('xy' if 2 not in comps else 'xyz')}")
-    if cs_lines:
-        text["ctrl-supp"] = "# control support written by snoop (check points from screening: ch)\n" + \
-                            "\n".join(cs_lines + [STOP]) + "\n"
-    if case.ap_sets:
-        lines = []
-        for s in case.ap_sets:
-            lines += [s.type, s.id, s.camera]
-            if s.base is not None:
-                lines.append(_g(s.base * 1e3))
-            lines += [f"{_g(v)} {_g(sg)}" for v, sg in zip(s.values, s.sigmas)]
-            lines.append("")
-        text["ap-set"] = "\n".join(lines + [STOP]) + "\n"
-    for kw, pool in (("pos-cor", case.position_corrections), ("att-cor", case.attitude_corrections)):
-        if pool:
-            text[kw] = _corrections_text(pool, released, case.lsp.smax_u)
-    order = ["params", "ls-params", "camera", "image", "image-crds", "ext-ori", "obj-crds", "ctrl-supp", "ap-set",
-             "pos-cor", "att-cor"]
-    cfg_lines = []
-    for kw in order:
-        if kw in text:
-            (out / fname(kw)).write_text(text[kw])
-            cfg_lines.append(f"{kw:<15} {fname(kw)}")
-    cfg = out / Path(case.cfg_path).name
-    cfg.write_text("\n".join(cfg_lines + [STOP]) + "\n")
-    return cfg
+    if not cs_lines:
+        return None
+    return "# control support written by snoop (check points from screening: ch)\n" + \
+        "\n".join(cs_lines + [STOP]) + "\n"
+
+
+def _ap_sets_text(ap_sets: list) -> str:
+    lines = []
+    for s in ap_sets:
+        lines += [s.type, s.id, s.camera]
+        if s.base is not None:
+            lines.append(_g(s.base * 1e3))
+        lines += [f"{_g(v)} {_g(sg)}" for v, sg in zip(s.values, s.sigmas)]
+        lines.append("")
+    return "\n".join(lines + [STOP]) + "\n"
 
 
 def _corrections_text(pool: list, released: frozenset, free_sigma: float) -> str:

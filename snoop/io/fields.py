@@ -1,8 +1,9 @@
-"""Small helpers of the close-range readers (DBAT tables, PhotoModeler exports): the
-lines of a text file and the numbers and ids of one field, by the input rules every
-reader follows (:mod:`snoop.io.text`: UTF-8, line lengths; :mod:`snoop.io.limits`:
-strict decimal numbers, plausible ranges), each an InputError naming the file, the
-line and the field when it is bad."""
+"""The fields of input files: the number rule of every reader (:func:`number`), and
+for the close-range readers (DBAT tables, PhotoModeler exports) the lines of a text
+file and the ids of one field, by the input rules every reader follows
+(:mod:`snoop.io.text`: UTF-8, line lengths; :mod:`snoop.io.limits`: strict decimal
+numbers, plausible ranges), each an InputError naming the file, the line and the
+field when it is bad."""
 from __future__ import annotations
 
 import math
@@ -21,27 +22,43 @@ def read_text(path, max_line_length: int | None = MAX_LINE_LENGTH) -> list[str]:
     return split_lines(_read_text(path, max_line_length))
 
 
-def number(path, line: int, what: str, text: str, plausible: Range | None = None, factor: float = 1.0) -> float:
-    """A finite decimal number from ``text`` (``12``, ``-1.5``, ``1e-3``; not ``1_000``
-    or ``1,5``), within ``plausible`` (its limits times ``factor``: the file's unit)
-    when given; else InputError naming the field."""
+def plain(text: str) -> bool:
+    """True when ``float``'s grammar is the number rule's for ``text``: ASCII without
+    ``_`` (``float`` also takes ``1_000`` and other scripts' digits)."""
+    return text.isascii() and "_" not in text
+
+
+def number(path, line: int, what: str, text: str, plausible: Range | None = None, factor: float = 1.0,
+           unit: str | None = None, hint: str = "", *, label: str | None = None, quote: bool = True,
+           finite: bool = True, words: bool = True) -> float:
+    """The number rule of every reader: a decimal number (``12``, ``-1.5``, ``1e-3``;
+    not ``1_000`` or ``1,5``: :func:`snoop.io.limits.parse_number`), finite, within
+    ``plausible`` when given (its limits times ``factor``: the file's unit ``unit``;
+    ``hint`` ends the message); else InputError naming the field: ``{label}: '12,5'
+    is not a number`` (with the decimal comma's hint), ``... is not a finite number``
+    or the range's message (which names the field ``what``; ``label`` defaults to
+    it; ``quote=False`` for a label that shows the text itself: ``{label}: not a
+    number``). ``finite=False`` returns inf and nan for the caller to judge;
+    ``words=False`` (gama-local's XML) takes 'nan' and 'inf' for no number at all."""
     check_length(path, line, what, text)
     v = None
-    if text.isascii() and "_" not in text:       # then float's grammar is parse_number's, and faster
+    if words and plain(text):                    # then float's grammar is parse_number's, and faster
         try:
             v = float(text)
         except ValueError:
             pass
     else:
-        v = parse_number(text)
+        v = parse_number(text, words)
+    label = what if label is None else label
+    shown = f"'{text.strip()}' is " if quote else ""
     if v is None:
-        raise InputError(path, line, f"{what}: '{text.strip()}' is not a number{number_hint(text)}")
-    if not math.isfinite(v):
-        raise InputError(path, line, f"{what}: '{text.strip()}' is not a finite number")
+        raise InputError(path, line, f"{label}: {shown}not a number{number_hint(text)}")
+    if finite and not math.isfinite(v):
+        raise InputError(path, line, f"{label}: {shown}not a finite number")
     if plausible is not None:                    # inline for the common case; check() words the message
         a = abs(v) if plausible.absolute else v
         if not a < plausible.high * factor or (plausible.low is not None and a < plausible.low * factor):
-            plausible.check(path, line, what, v, factor)
+            plausible.check(path, line, what, v, factor, unit, hint)
     return v
 
 

@@ -1,5 +1,6 @@
-"""GNU Gama's gama-local XML: the input reader, a writer (the cleaned network) and a
-reader of gama-local's own adjustment output (gama-local-adjustment XML).
+"""GNU Gama's gama-local XML: the input reader and a writer (the cleaned network).
+(gama-local's own adjustment output, which the tests compare with, is read by
+``tests/gama_output.py``.)
 
 Parser: the standard library's expat (``xml.parsers.expat``) with a small tree
 builder that records ``CurrentLineNumber`` for every element. Expat is what
@@ -36,8 +37,9 @@ from snoop.data.network import (
     ARCSEC, CC, GON, MM, GamaCluster, GamaNetwork, GamaObservation, GamaParameters, GamaPoint, Kind)
 from snoop.errors import InputError
 from snoop.io import limits
+from snoop.io.fields import number
 
-__all__ = ["read_gama", "write_gama", "read_gama_adjustment", "GamaAdjustment", "Element", "parse_xml"]
+__all__ = ["read_gama", "write_gama", "Element", "parse_xml"]
 
 
 # -- a minimal element tree with line numbers ------------------------------------------
@@ -98,7 +100,6 @@ def parse_xml(path) -> Element:
 # -- numbers ---------------------------------------------------------------------------
 DEGREES_PER_GON = 0.9        # the angle range (limits.ANGLE, in gon) in degrees
 KM_PER_M = 1e-3              # the length range (limits.LENGTH, in m) in km (<dh dist>)
-_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _DMS = re.compile(r"^([+-]?)(\d+)-(\d+)-(\d+\.?\d*|\.\d+)$")
 
 
@@ -114,12 +115,8 @@ class _Ctx:
         """The attribute ``name`` (or ``value``) as a finite number, in the ``plausible``
         range when one is given (its limits times ``factor``, in ``unit``)."""
         text = el.attrs.get(name) if value is None else value
-        s = text.strip()
-        if not _NUMBER.match(s):
-            self.error(el, f"<{el.tag}> attribute {name}={text!r}: not a number")
-        v = float(s)
-        if not math.isfinite(v):
-            self.error(el, f"<{el.tag}> attribute {name}={text!r}: not a finite number")
+        v = number(self.path, el.line, name, text, label=f"<{el.tag}> attribute {name}={text!r}", quote=False,
+                   words=False)
         if positive and not v > 0:
             self.error(el, f"<{el.tag}> attribute {name}={text!r}: must be positive")
         if nonnegative and v < 0:
@@ -146,7 +143,7 @@ class _Ctx:
                 self.error(el, f"<{el.tag}> attribute {name}={text!r}: outside the plausible range of an angle "
                                f"({limits.ANGLE.describe(name, DEGREES_PER_GON, 'deg')})")
             return (-deg if sign == "-" else deg) * math.pi / 180, True
-        if not _NUMBER.match(s):
+        if limits.parse_number(s, words=False) is None:
             self.error(el, f"<{el.tag}> attribute {name}={text!r}: not an angle (gon, or degrees as d-m-s)")
         return self.number(el, name, plausible=limits.ANGLE) * GON, False
 
@@ -366,14 +363,8 @@ def _read_cov(ctx, el, dim_expected, unit_scale, what) -> tuple[np.ndarray, int]
     k = 0
     for i in range(dim):
         for j in range(i, min(dim, i + band + 1)):
-            t = tokens[k]
+            cov[i, j] = cov[j, i] = number(ctx.path, el.line, "<cov-mat>", tokens[k], words=False)
             k += 1
-            if not _NUMBER.match(t):
-                ctx.error(el, f"<cov-mat>: {t!r} is not a number")
-            v = float(t)
-            if not math.isfinite(v):
-                ctx.error(el, f"<cov-mat>: {t!r} is not a finite number")
-            cov[i, j] = cov[j, i] = v
     if np.any(np.diag(cov) <= 0):
         ctx.error(el, f"<cov-mat>: variance {int(np.argmin(np.diag(cov))) + 1} is not positive")
     for i, var in enumerate(np.diag(cov)):
@@ -751,122 +742,3 @@ class _Writer:
             self.element(c, depth + 1, path + (k,))
         self.comments(inner, path, len(el.children))
         out.append(f"{ind}</{el.tag}>\n")
-
-
-# -- gama-local's adjustment output ------------------------------------------------------
-@dataclass
-class GamaAdjustedObservation:
-    """One observation of gama-local-adjustment XML, in Gama's units (metres and gon for
-    obs/adj; mm and cc for stdev, err-obs, err-adj; f in percent)."""
-
-    tag: str
-    line: int
-    from_id: str | None
-    to_id: str | None
-    left_id: str | None
-    right_id: str | None
-    obs: float
-    adj: float
-    stdev: float | None
-    qrr: float | None
-    f: float | None
-    std_residual: float | None
-    err_obs: float | None
-    err_adj: float | None
-
-    @property
-    def redundancy(self) -> float:
-        """The redundancy number r from Gama's f = 100 (1 - sqrt(1 - r))."""
-        return 1.0 - (1.0 - self.f / 100.0) ** 2
-
-
-@dataclass
-class GamaAdjustment:
-    """What the tests need of gama-local's output: counts, sigma0, coordinates (metres;
-    ``constrained`` lists the ids printed with capital X/Y/Z), orientations (gon)."""
-
-    path: str
-    counts: dict               # observations-summary: distances, directions, ...
-    equations: int
-    unknowns: int
-    degrees_of_freedom: int
-    defect: int
-    sum_of_squares: float
-    sigma_apriori: float
-    sigma_aposteriori: float
-    sigma_used: str
-    fixed: dict
-    approximate: dict
-    adjusted: dict             # id -> {"x": .., "y": .., "z": ..}
-    constrained: set
-    orientations: dict         # id -> (approx, adj) in gon, in input order (list of tuples)
-    observations: list
-
-    @property
-    def m0_used(self) -> float:
-        return self.sigma_apriori if self.sigma_used == "apriori" else self.sigma_aposteriori
-
-
-def read_gama_adjustment(path) -> GamaAdjustment:
-    """Read gama-local's XML output (schema gama-local-adjustment)."""
-    ctx = _Ctx(path)
-    root = parse_xml(path)
-    if root.tag != "gama-local-adjustment":
-        ctx.error(root, f"root element is <{root.tag}>, want <gama-local-adjustment>")
-
-    def first(el, tag):
-        found = el.find(tag)
-        if not found:
-            ctx.error(el, f"<{el.tag}> has no <{tag}>")
-        return found[0]
-
-    def num(el, tag):
-        return float(first(el, tag).text)
-
-    summary = first(root, "network-processing-summary")
-    counts = {c.tag: int(c.text) for c in first(summary, "observations-summary").children}
-    pe = first(summary, "project-equations")
-    sd = first(summary, "standard-deviation")
-    coords = first(root, "coordinates")
-
-    def points(section_tag):
-        out, caps = {}, set()
-        secs = coords.find(section_tag)
-        for p in (secs[0].find("point") if secs else []):
-            pid = first(p, "id").text.strip()
-            d = {}
-            for c in p.children:
-                if c.tag.lower() in ("x", "y", "z"):
-                    d[c.tag.lower()] = float(c.text)
-                    if c.tag.isupper():
-                        caps.add(pid)
-            out[pid] = d
-        return out, caps
-
-    fixed, _ = points("fixed")
-    approx, _ = points("approximate")
-    adjusted, caps = points("adjusted")
-    orient = {}
-    for sec in root.find("orientation-shifts") + coords.find("orientation-shifts"):
-        for o in sec.find("orientation"):
-            orient.setdefault(first(o, "id").text.strip(), []).append((num(o, "approx"), num(o, "adj")))
-    obs = []
-    for sec in root.find("observations"):
-        for o in sec.children:
-            def opt(tag):
-                f = o.find(tag)
-                return float(f[0].text) if f else None
-
-            def ids(tag):
-                f = o.find(tag)
-                return f[0].text.strip() if f else None
-            obs.append(GamaAdjustedObservation(
-                o.tag, o.line, ids("from"), ids("to"), ids("left"), ids("right"), num(o, "obs"), num(o, "adj"),
-                opt("stdev"), opt("qrr"), opt("f"), opt("std-residual"), opt("err-obs"), opt("err-adj")))
-    return GamaAdjustment(
-        path=str(path), counts=counts, equations=int(num(pe, "equations")), unknowns=int(num(pe, "unknowns")),
-        degrees_of_freedom=int(num(pe, "degrees-of-freedom")), defect=int(num(pe, "defect")),
-        sum_of_squares=num(pe, "sum-of-squares"), sigma_apriori=num(sd, "apriori"),
-        sigma_aposteriori=num(sd, "aposteriori"), sigma_used=first(sd, "used").text.strip(),
-        fixed=fixed, approximate=approx, adjusted=adjusted, constrained=caps, orientations=orient,
-        observations=obs)

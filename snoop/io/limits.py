@@ -104,13 +104,14 @@ _INTEGER = re.compile(r"[+-]?\d+", re.ASCII)
 _NOT_FINITE = ("nan", "inf", "infinity")
 
 
-def parse_number(text: str) -> float | None:
+def parse_number(text: str, words: bool = True) -> float | None:
     """The value of a decimal number as input files write it (``12``, ``-1.5``, ``.5``,
-    ``1e-3``; ``nan`` and ``inf`` too, which the caller rejects as not finite), or None.
-    Stricter than ``float``, which also takes ``1_000`` and non-ASCII digits: a
-    number a reader does not recognise is an error, never a guess."""
+    ``1e-3``; ``nan`` and ``inf`` too, which the caller rejects as not finite, unless
+    ``words`` is False), or None. Stricter than ``float``, which also takes ``1_000``
+    and non-ASCII digits: a number a reader does not recognise is an error, never a
+    guess. :func:`snoop.io.fields.number` is the rule every reader follows."""
     text = text.strip()
-    if _DECIMAL.fullmatch(text) or text.lower().lstrip("+-") in _NOT_FINITE:
+    if _DECIMAL.fullmatch(text) or (words and text.lower().lstrip("+-") in _NOT_FINITE):
         return float(text)
     return None
 

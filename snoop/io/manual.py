@@ -269,6 +269,22 @@ def read_manual_log(path) -> ManualLog:
                              next((i for i, n in lines.headers if n == k), None),
                              f"unknown table or key '{k}' (known: log, runs, estimates)")
     head = doc.get("log", {})
+    sigma0_prior = _read_head(head, path, lines, whole)
+    runs_doc = doc.get("runs")
+    if not isinstance(runs_doc, list) or not runs_doc:
+        raise InputError(path, None, "no [[runs]]: the log needs at least one run")
+    runs = [_read_run(r, k, path, lines) for k, r in enumerate(runs_doc)]
+    est_doc = doc.get("estimates", [])
+    if not isinstance(est_doc, list):
+        raise InputError(path, lines.key("estimates", whole), "'estimates' must be an array of tables [[estimates]]")
+    estimates = [_read_estimate(e, j, len(runs), path, lines) for j, e in enumerate(est_doc)]
+    return ManualLog(path=path, runs=runs, estimates=estimates, title=head.get("title", ""),
+                     source=head.get("source", ""), operator=head.get("operator", ""), block=head.get("block", ""),
+                     program=head.get("program", ""), sigma0_prior=sigma0_prior, units=head.get("units", "m"))
+
+
+def _read_head(head, path, lines: _Lines, whole) -> float | None:
+    """``[log]``, checked; its sigma0_prior (None when not given)."""
     span = lines.table("log", 0)
     if not isinstance(head, dict):
         raise InputError(path, lines.key("log", whole), "'log' must be a table [log]")
@@ -277,112 +293,117 @@ def read_manual_log(path) -> ManualLog:
     for k in ("title", "source", "operator", "block", "program", "units"):
         if k in head:
             _text(head[k], path, lines.key(k, span), f"[log] {k}")
-    sigma0_prior = None
     if "sigma0_prior" in head:
-        sigma0_prior = _num(head["sigma0_prior"], path, lines.key("sigma0_prior", span), "[log] sigma0_prior", True)
-    runs_doc = doc.get("runs")
-    if not isinstance(runs_doc, list) or not runs_doc:
-        raise InputError(path, None, "no [[runs]]: the log needs at least one run")
-    runs = []
-    for k, r in enumerate(runs_doc):
-        span = lines.table("runs", k)
-        what = f"[[runs]] #{k + 1}"
-        if not isinstance(r, dict):
-            raise InputError(path, span[0], f"{what} must be a table")
-        _check_keys(r, {"run", "sigma0", "check_values", "listing", "verdict", "note", "flagged", "actions"},
-                    {"run", "sigma0"}, path, lines, span, what)
-        run_no = r["run"]
-        if isinstance(run_no, bool) or not isinstance(run_no, int):
-            raise InputError(path, lines.key("run", span), f"{what}: run must be an integer, got {run_no!r}")
-        if run_no != k + 1:
-            raise InputError(path, lines.key("run", span), f"{what}: runs must be numbered 1, 2, ... in order, "
-                                                            f"got run = {run_no}")
-        sigma0 = _num(r["sigma0"], path, lines.key("sigma0", span), f"run {run_no}: sigma0", True)
-        check = None
-        if "check_values" in r:
-            cv = r["check_values"]
-            ln = lines.key("check_values", span)
-            if not isinstance(cv, list) or len(cv) not in (2, 3):
-                raise InputError(path, ln, f"run {run_no}: check_values must be a list [x, y] (or [x, y, z])")
-            check = tuple(_num(c, path, ln, f"run {run_no}: check value", True) for c in cv)
-        verdict = ""
-        if "verdict" in r:
-            verdict = _choice(r["verdict"], VERDICTS, path, lines.key("verdict", span), f"run {run_no}: verdict")
-        run = ManualRun(run=run_no, sigma0=sigma0, check_values=check,
-                        listing=_text(r.get("listing", ""), path, lines.key("listing", span), "listing"),
-                        verdict=verdict, note=_text(r.get("note", ""), path, lines.key("note", span), "note"),
-                        line=span[0])
-        for j, f in enumerate(_array(r, "flagged", path, lines, span, what)):
-            fs = lines.table("runs.flagged", j, span)
-            fw = f"run {run_no}, flagged #{j + 1}"
-            _check_keys(f, {"kind", "model", "point", "component", "v", "judged", "note"}, {"point", "component"},
-                        path, lines, fs, fw)
-            kind, model = _kind_and_model(f, path, lines, fs, fw)
-            run.flagged.append(ManualItem(
-                kind=kind, model=model, point=_id(f["point"], path, lines.key("point", fs), f"{fw}: point"),
-                component=_choice(f["component"], COMPONENTS, path, lines.key("component", fs), f"{fw}: component"),
-                v=_num(f["v"], path, lines.key("v", fs), f"{fw}: v") if "v" in f else None,
-                judged=_choice(f.get("judged", "suspect"), JUDGED, path, lines.key("judged", fs), f"{fw}: judged"),
-                note=_text(f.get("note", ""), path, lines.key("note", fs), "note"), line=fs[0]))
-        for j, a in enumerate(_array(r, "actions", path, lines, span, what)):
-            as_ = lines.table("runs.actions", j, span)
-            aw = f"run {run_no}, action #{j + 1}"
-            _check_keys(a, {"kind", "point", "component", "action", "models", "new_points", "note"},
-                        {"point", "action"}, path, lines, as_, aw)
-            lists = {}
-            for key in ("models", "new_points"):
-                val = a.get(key, [])
-                if not isinstance(val, list):
-                    raise InputError(path, lines.key(key, as_), f"{aw}: {key} must be a list")
-                lists[key] = [_id(x, path, lines.key(key, as_), f"{aw}: {key}") for x in val]
-            run.actions.append(ManualAction(
-                kind=_choice(a.get("kind", "model-point"), KINDS, path, lines.key("kind", as_), f"{aw}: kind"),
-                point=_id(a["point"], path, lines.key("point", as_), f"{aw}: point"),
-                action=_choice(a["action"], ACTIONS, path, lines.key("action", as_), f"{aw}: action"),
-                component=_choice(a.get("component", "xy"), COMPONENTS, path, lines.key("component", as_),
-                                  f"{aw}: component"),
-                models=lists["models"], new_points=lists["new_points"],
-                note=_text(a.get("note", ""), path, lines.key("note", as_), "note"), line=as_[0]))
-        runs.append(run)
-    estimates = []
-    est_doc = doc.get("estimates", [])
-    if not isinstance(est_doc, list):
-        raise InputError(path, lines.key("estimates", whole), "'estimates' must be an array of tables [[estimates]]")
-    for j, e in enumerate(est_doc):
-        es = lines.table("estimates", j)
-        ew = f"[[estimates]] #{j + 1}"
-        if not isinstance(e, dict):
-            raise InputError(path, es[0], f"{ew} must be a table")
-        _check_keys(e, {"kind", "model", "point", "component", "estimate", "convention", "from_run",
-                        "exposed_in_run", "residual", "fraction"}, {"point", "component", "estimate"},
-                    path, lines, es, ew)
-        kind, model = _kind_and_model(e, path, lines, es, ew)
-        ints = {}
-        for key in ("from_run", "exposed_in_run"):
-            if key in e:
-                val = e[key]
-                if isinstance(val, bool) or not isinstance(val, int) or not 1 <= val <= len(runs):
-                    raise InputError(path, lines.key(key, es), f"{ew}: {key} must be a run number 1..{len(runs)}, "
-                                                               f"got {val!r}")
-                ints[key] = val
-        fraction = None
-        if "fraction" in e:
-            fraction = _num(e["fraction"], path, lines.key("fraction", es), f"{ew}: fraction")
-            if not 0 <= fraction <= 1:
-                raise InputError(path, lines.key("fraction", es), f"{ew}: fraction must be between 0 and 1 "
-                                                                  f"(27 % is 0.27), got {fraction}")
-        estimates.append(ManualEstimate(
-            kind=kind, model=model, point=_id(e["point"], path, lines.key("point", es), f"{ew}: point"),
-            component=_choice(e["component"], ("x", "y", "z"), path, lines.key("component", es), f"{ew}: component"),
-            estimate=_num(e["estimate"], path, lines.key("estimate", es), f"{ew}: estimate"),
-            convention=_choice(e.get("convention", "error"), CONVENTIONS, path, lines.key("convention", es),
-                               f"{ew}: convention"),
-            from_run=ints.get("from_run"), exposed_in_run=ints.get("exposed_in_run"),
-            residual=_num(e["residual"], path, lines.key("residual", es), f"{ew}: residual") if "residual" in e else None,
-            fraction=fraction, line=es[0]))
-    return ManualLog(path=path, runs=runs, estimates=estimates, title=head.get("title", ""),
-                     source=head.get("source", ""), operator=head.get("operator", ""), block=head.get("block", ""),
-                     program=head.get("program", ""), sigma0_prior=sigma0_prior, units=head.get("units", "m"))
+        return _num(head["sigma0_prior"], path, lines.key("sigma0_prior", span), "[log] sigma0_prior", True)
+    return None
+
+
+def _read_run(r, k: int, path, lines: _Lines) -> ManualRun:
+    """The ``k``-th ``[[runs]]`` table with its flagged items and actions."""
+    span = lines.table("runs", k)
+    what = f"[[runs]] #{k + 1}"
+    if not isinstance(r, dict):
+        raise InputError(path, span[0], f"{what} must be a table")
+    _check_keys(r, {"run", "sigma0", "check_values", "listing", "verdict", "note", "flagged", "actions"},
+                {"run", "sigma0"}, path, lines, span, what)
+    run_no = r["run"]
+    if isinstance(run_no, bool) or not isinstance(run_no, int):
+        raise InputError(path, lines.key("run", span), f"{what}: run must be an integer, got {run_no!r}")
+    if run_no != k + 1:
+        raise InputError(path, lines.key("run", span), f"{what}: runs must be numbered 1, 2, ... in order, "
+                                                        f"got run = {run_no}")
+    sigma0 = _num(r["sigma0"], path, lines.key("sigma0", span), f"run {run_no}: sigma0", True)
+    check = None
+    if "check_values" in r:
+        cv = r["check_values"]
+        ln = lines.key("check_values", span)
+        if not isinstance(cv, list) or len(cv) not in (2, 3):
+            raise InputError(path, ln, f"run {run_no}: check_values must be a list [x, y] (or [x, y, z])")
+        check = tuple(_num(c, path, ln, f"run {run_no}: check value", True) for c in cv)
+    verdict = ""
+    if "verdict" in r:
+        verdict = _choice(r["verdict"], VERDICTS, path, lines.key("verdict", span), f"run {run_no}: verdict")
+    run = ManualRun(run=run_no, sigma0=sigma0, check_values=check,
+                    listing=_text(r.get("listing", ""), path, lines.key("listing", span), "listing"),
+                    verdict=verdict, note=_text(r.get("note", ""), path, lines.key("note", span), "note"),
+                    line=span[0])
+    for j, f in enumerate(_array(r, "flagged", path, lines, span, what)):
+        run.flagged.append(_read_flagged(f, j, run_no, span, path, lines))
+    for j, a in enumerate(_array(r, "actions", path, lines, span, what)):
+        run.actions.append(_read_action(a, j, run_no, span, path, lines))
+    return run
+
+
+def _read_flagged(f: dict, j: int, run_no: int, span, path, lines: _Lines) -> ManualItem:
+    """The ``j``-th ``[[runs.flagged]]`` of run ``run_no`` (its table at ``span``)."""
+    fs = lines.table("runs.flagged", j, span)
+    fw = f"run {run_no}, flagged #{j + 1}"
+    _check_keys(f, {"kind", "model", "point", "component", "v", "judged", "note"}, {"point", "component"},
+                path, lines, fs, fw)
+    kind, model = _kind_and_model(f, path, lines, fs, fw)
+    return ManualItem(
+        kind=kind, model=model, point=_id(f["point"], path, lines.key("point", fs), f"{fw}: point"),
+        component=_choice(f["component"], COMPONENTS, path, lines.key("component", fs), f"{fw}: component"),
+        v=_num(f["v"], path, lines.key("v", fs), f"{fw}: v") if "v" in f else None,
+        judged=_choice(f.get("judged", "suspect"), JUDGED, path, lines.key("judged", fs), f"{fw}: judged"),
+        note=_text(f.get("note", ""), path, lines.key("note", fs), "note"), line=fs[0])
+
+
+def _read_action(a: dict, j: int, run_no: int, span, path, lines: _Lines) -> ManualAction:
+    """The ``j``-th ``[[runs.actions]]`` of run ``run_no`` (its table at ``span``)."""
+    as_ = lines.table("runs.actions", j, span)
+    aw = f"run {run_no}, action #{j + 1}"
+    _check_keys(a, {"kind", "point", "component", "action", "models", "new_points", "note"},
+                {"point", "action"}, path, lines, as_, aw)
+    lists = {}
+    for key in ("models", "new_points"):
+        val = a.get(key, [])
+        if not isinstance(val, list):
+            raise InputError(path, lines.key(key, as_), f"{aw}: {key} must be a list")
+        lists[key] = [_id(x, path, lines.key(key, as_), f"{aw}: {key}") for x in val]
+    return ManualAction(
+        kind=_choice(a.get("kind", "model-point"), KINDS, path, lines.key("kind", as_), f"{aw}: kind"),
+        point=_id(a["point"], path, lines.key("point", as_), f"{aw}: point"),
+        action=_choice(a["action"], ACTIONS, path, lines.key("action", as_), f"{aw}: action"),
+        component=_choice(a.get("component", "xy"), COMPONENTS, path, lines.key("component", as_),
+                          f"{aw}: component"),
+        models=lists["models"], new_points=lists["new_points"],
+        note=_text(a.get("note", ""), path, lines.key("note", as_), "note"), line=as_[0])
+
+
+def _read_estimate(e, j: int, n_runs: int, path, lines: _Lines) -> ManualEstimate:
+    """The ``j``-th ``[[estimates]]`` table (its runs between 1 and ``n_runs``)."""
+    es = lines.table("estimates", j)
+    ew = f"[[estimates]] #{j + 1}"
+    if not isinstance(e, dict):
+        raise InputError(path, es[0], f"{ew} must be a table")
+    _check_keys(e, {"kind", "model", "point", "component", "estimate", "convention", "from_run",
+                    "exposed_in_run", "residual", "fraction"}, {"point", "component", "estimate"},
+                path, lines, es, ew)
+    kind, model = _kind_and_model(e, path, lines, es, ew)
+    ints = {}
+    for key in ("from_run", "exposed_in_run"):
+        if key in e:
+            val = e[key]
+            if isinstance(val, bool) or not isinstance(val, int) or not 1 <= val <= n_runs:
+                raise InputError(path, lines.key(key, es), f"{ew}: {key} must be a run number 1..{n_runs}, "
+                                                           f"got {val!r}")
+            ints[key] = val
+    fraction = None
+    if "fraction" in e:
+        fraction = _num(e["fraction"], path, lines.key("fraction", es), f"{ew}: fraction")
+        if not 0 <= fraction <= 1:
+            raise InputError(path, lines.key("fraction", es), f"{ew}: fraction must be between 0 and 1 "
+                                                              f"(27 % is 0.27), got {fraction}")
+    return ManualEstimate(
+        kind=kind, model=model, point=_id(e["point"], path, lines.key("point", es), f"{ew}: point"),
+        component=_choice(e["component"], ("x", "y", "z"), path, lines.key("component", es), f"{ew}: component"),
+        estimate=_num(e["estimate"], path, lines.key("estimate", es), f"{ew}: estimate"),
+        convention=_choice(e.get("convention", "error"), CONVENTIONS, path, lines.key("convention", es),
+                           f"{ew}: convention"),
+        from_run=ints.get("from_run"), exposed_in_run=ints.get("exposed_in_run"),
+        residual=_num(e["residual"], path, lines.key("residual", es), f"{ew}: residual") if "residual" in e else None,
+        fraction=fraction, line=es[0])
 
 
 def _array(table, key, path, lines, span, what) -> list:

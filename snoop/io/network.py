@@ -55,7 +55,8 @@ from snoop.data.network import (ARCSEC, CC, GON, MM, GamaCluster, GamaNetwork, G
                                 NetworkCase)
 from snoop.errors import InputError
 from snoop.io import limits
-from snoop.io.csvfile import csv_rows, number_hint
+from snoop.io.csvfile import csv_rows
+from snoop.io.fields import number
 from snoop.io.gama import DEGREES_PER_GON, read_gama, write_gama
 from snoop.io.keys import CASE_KEYS, check_case_toml, check_tables, key_line, table_line
 from snoop.io.text import read_text, split_lines
@@ -189,11 +190,7 @@ class _Fields:
                 self.need(name)
                 self.error(f"field '{name}' is empty")
             return None
-        v = limits.parse_number(t)
-        if v is None:
-            self.error(f"field '{name}': '{t}' is not a number{number_hint(t)}")
-        if not math.isfinite(v):
-            self.error(f"field '{name}': '{t}' is not a finite number")
+        v = number(self.path, self.line, name, t, label=f"field '{name}'")
         if positive and not v > 0:
             self.error(f"field '{name}': must be positive, got {t}")
         if plausible is not None:

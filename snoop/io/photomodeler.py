@@ -47,6 +47,7 @@ from snoop.io.fields import number, point_id, read_text
 from snoop.io.limits import ANGLE, CAMERA_CONSTANT, COORDINATE, PIXEL_COORDINATE, PIXEL_COUNT, PRINCIPAL_POINT, SIGMA
 
 ALL_IO = {"cc", "px", "py", "as", "K1", "K2", "K3", "P1", "P2"}
+CAMERA_FIELDS = ("c", "xp", "yp", "xs", "ys", "K1", "K2", "K3", "P1", "P2")    # lines 4 and 5, each photo's
 
 
 class _Lines:
@@ -86,6 +87,35 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
     t = _Lines(path)
     p = t.path
     _, title = t.next("title")
+    camera = _read_camera(t, estimate)
+    photos = _read_photos(t)
+    t.next("blank line after the photos")
+    pm_control = _points(t, "control point")
+    approx = _points(t, "object point")
+    marks = _read_marks(t, photos, image_sigma_px)
+    _read_features(t)
+    files = [str(p)]
+    points = {}
+    for pid, xyz, sig, line in pm_control:
+        points[pid] = CRPoint(pid, xyz, sig, "", False, str(p), line)
+    if control is not None:
+        files.append(str(control))
+        points.update(read_points_table(control, control_format))
+    if check is not None:
+        files.append(str(check))
+        for pid, pt in read_points_table(check, check_format or control_format, check=True).items():
+            if pid in points:
+                raise InputError(check, pt.line, f"id: point {pid} is a control and a check point")
+            points[pid] = pt
+    source = {"export": str(p), "directory": str(p.parent), "control": str(control) if control else None,
+              "control_format": control_format, "check": str(check) if check else None}
+    return CloseRangeProject(title.strip() or p.stem, "photomodeler", {"1": camera}, photos, marks, points,
+                             approximations={pid: xyz for pid, xyz, _, _ in approx}, source=source, files=files)
+
+
+def _read_camera(t: _Lines, estimate: set | None) -> CRCamera:
+    """Lines 2 to 5: the image size, the default sigmas, the camera and its sigmas."""
+    p = t.path
     line2, head = t.numbers("line 2 (tolerance, iterations, width, height)", ("tol", "max_iter"), allow_more=2)
     if len(head) != 4:
         raise InputError(p, line2, "line 2: the image width and height in pixels are missing "
@@ -97,9 +127,8 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
         PIXEL_COUNT.check(p, line2, f"line 2 {name}", val)
     t.numbers("line 3 (default sigmas)", ("photo", "control", "object", "sX", "sY", "sZ", "skappa", "sphi",
                                           "somega"))
-    cam_names = ("c", "xp", "yp", "xs", "ys", "K1", "K2", "K3", "P1", "P2")
-    line4, cam = t.numbers("line 4 (camera)", cam_names)
-    t.numbers("line 5 (camera sigmas)", cam_names)
+    line4, cam = t.numbers("line 4 (camera)", CAMERA_FIELDS)
+    t.numbers("line 5 (camera sigmas)", CAMERA_FIELDS)
     c, xp, yp, xs, ys = cam[:5]
     if c <= 0 or xs <= 0 or ys <= 0:
         raise InputError(p, line4, "line 4 (camera): focal length and format must be positive")
@@ -107,10 +136,14 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
     for name, val in (("xp", xp), ("yp", yp), ("xs", xs), ("ys", ys)):
         PRINCIPAL_POINT.check(p, line4, f"line 4 (camera) {name}", val)
     s = ys / h
-    camera = CRCamera("1", "camera 1 (PhotoModeler export)", (int(w), int(h)), s, c, xp, yp, tuple(cam[5:8]),
-                      tuple(cam[8:10]), (xs / w) / s - 1.0, 0.0, set(estimate or ()), focal=c, file=str(p),
-                      line=line4)
-    # photo blocks
+    return CRCamera("1", "camera 1 (PhotoModeler export)", (int(w), int(h)), s, c, xp, yp, tuple(cam[5:8]),
+                    tuple(cam[8:10]), (xs / w) / s - 1.0, 0.0, set(estimate or ()), focal=c, file=str(p),
+                    line=line4)
+
+
+def _read_photos(t: _Lines) -> dict:
+    """The photo blocks up to the blank line: image id (photo number + 1) -> CRPhoto."""
+    p = t.path
     photos = {}
     while not t.peek_blank():
         line, text = t.next("photo")
@@ -134,17 +167,19 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
                 raise InputError(p, lc, f"covariances: want 'N cXY cXZ cYZ' for photo {n} or an empty line")
             for k, tok in enumerate(ctoks[1:]):
                 number(p, lc, f"covariance {('cXY', 'cXZ', 'cYZ')[k]}", tok)
-        _numbered(t, n, "camera", cam_names)
-        _numbered(t, n, "camera sigmas", cam_names)
+        _numbered(t, n, "camera", CAMERA_FIELDS)
+        _numbered(t, n, "camera sigmas", CAMERA_FIELDS)
         d = math.pi / 180.0
         eo = np.array([outer[0], outer[1], outer[2], outer[5] * d, outer[4] * d, outer[3] * d])
         photos[iid] = CRPhoto(iid, "1", toks[1].strip(), eo, (False,) * 6, str(p), line)
     if not photos:
         raise InputError(p, t.i + 1, "no photo blocks after line 5")
-    t.next("blank line after the photos")
-    pm_control = _points(t, "control point")
-    approx = _points(t, "object point")
-    # marked points
+    return photos
+
+
+def _read_marks(t: _Lines, photos: dict, image_sigma_px: float | None) -> list:
+    """The marked points up to the blank line (sigma 0 replaced by ``image_sigma_px``)."""
+    p = t.path
     marks, seen = [], set()
     while not t.peek_blank():
         line, text = t.next("marked point")
@@ -175,31 +210,18 @@ def read_photomodeler(path, control=None, control_format: str = "id,label,x,y,z"
         marks.append(CRMark(iid, pid, x, y, sx, sy, str(p), line))
     if not marks:
         raise InputError(p, t.i + 1, "no marked points")
-    # features and their visibility: integers, not used
+    return marks
+
+
+def _read_features(t: _Lines) -> None:
+    """The rest: the features and their visibility, integers, checked and not used."""
     while not t.at_end():
         line, text = t.next("features")
         for tok in text.split():
             try:
                 int(tok)
             except ValueError:
-                raise InputError(p, line, f"features: '{tok}' is not an integer") from None
-    files = [str(p)]
-    points = {}
-    for pid, xyz, sig, line in pm_control:
-        points[pid] = CRPoint(pid, xyz, sig, "", False, str(p), line)
-    if control is not None:
-        files.append(str(control))
-        points.update(read_points_table(control, control_format))
-    if check is not None:
-        files.append(str(check))
-        for pid, pt in read_points_table(check, check_format or control_format, check=True).items():
-            if pid in points:
-                raise InputError(check, pt.line, f"id: point {pid} is a control and a check point")
-            points[pid] = pt
-    source = {"export": str(p), "directory": str(p.parent), "control": str(control) if control else None,
-              "control_format": control_format, "check": str(check) if check else None}
-    return CloseRangeProject(title.strip() or p.stem, "photomodeler", {"1": camera}, photos, marks, points,
-                             approximations={pid: xyz for pid, xyz, _, _ in approx}, source=source, files=files)
+                raise InputError(t.path, line, f"features: '{tok}' is not an integer") from None
 
 
 def _photo_number(path, line, tok) -> int:

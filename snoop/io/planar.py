@@ -15,15 +15,15 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from pathlib import Path
 
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.errors import InputError
 from snoop.io.case import line_of
-from snoop.io.csvfile import csv_rows, number_hint
+from snoop.io.csvfile import csv_rows
+from snoop.io.fields import number
 from snoop.io.keys import CASE_KEYS, check_case_toml, key_line
-from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, as_float, parse_number
+from snoop.io.limits import COORDINATE, SIGMA, SIGMA0, Range, as_float
 
 
 #: the tables and keys of a planar case.toml (:func:`snoop.io.keys.check_case_toml`)
@@ -38,14 +38,7 @@ def _number(path, line, field_name, text, required=True, plausible: Range | None
         if required:
             raise InputError(path, line, f"field '{field_name}' is empty")
         return None
-    value = parse_number(text)
-    if value is None:
-        raise InputError(path, line, f"field '{field_name}': '{text}' is not a number{number_hint(text)}")
-    if not math.isfinite(value):
-        raise InputError(path, line, f"field '{field_name}': '{text}' is not a finite number")
-    if plausible is not None:
-        plausible.check(path, line, field_name, value)
-    return value
+    return number(path, line, field_name, text, plausible, label=f"field '{field_name}'")
 
 
 def _coordinate(path, line, name, text):

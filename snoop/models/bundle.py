@@ -30,25 +30,25 @@ smin <= sigma <= smax observed (unknown + observation), sigma > smax free. Objec
 are eliminated blockwise (``point_blocks``, reduced normal equations seed 001 eq. 12a/15).
 Points without approximations are intersected from the approximate EOs; with
 ``case.approximations == "auto"`` the EOs come from PAT-B's planar similarity block
-(seed 001, 3.3.1).
+(seed 001, 3.3.1; :mod:`snoop.models.bundle_approximations`).
 """
 from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.adjust import adjust
 from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleKind, Station
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.geometry.brown import PARAMETERS as BROWN_MODEL_PARAMETERS
 from snoop.geometry.brown import BrownCamera, correct
 from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, EO_TYPES, LENGTH_UNITS
 from snoop.geometry.distortion import ap_basis, ap_gradient
-from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_derivatives, rotation_matrix
-from snoop.models.linear import LinearModel
+from snoop.geometry.rotations import QUAT, rotation_derivatives, rotation_matrix
+from snoop.models.bundle_approximations import automatic_eo
 from snoop.problem import Action, Elimination, FunctionalModel, ObservationTable, ParameterTable
 
 PARALLEL_RAYS = 1e-10    # smallest relative eigenvalue of an intersection's normal matrix
@@ -92,6 +92,42 @@ class _Cor:
     def powers(self) -> np.ndarray:
         """(stations, n+1): dt^j."""
         return self.dt[:, None] ** np.arange(self.record.degree + 1)[None, :]
+
+
+class _EOTable(NamedTuple):
+    """The stations' EO in (S, 7) tables (:meth:`BundleBlockModel._eo_tables`)."""
+
+    values: np.ndarray          # the stations' values (the file's parameterisation; radians)
+    index: np.ndarray           # their unknowns, -1: fixed or no such parameter
+    width: np.ndarray           # parameters per station (6, or 7 for a quaternion)
+    by_type: dict               # EO type -> the stations (rows) of that type
+
+
+class _Rows:
+    """The columns of the observation table while it is built (one list each)."""
+
+    def __init__(self):
+        self.kind, self.group, self.point, self.comp = [], [], [], []
+        self.obs, self.sig, self.act, self.unit = [], [], [], []
+
+    def add(self, kind, group, point, comp, observed, sigma, active, unit) -> int:
+        """One row; its index."""
+        self.kind.append(kind)
+        self.group.append(group)
+        self.point.append(point)
+        self.comp.append(comp)
+        self.obs.append(observed)
+        self.sig.append(sigma)
+        self.act.append(active)
+        self.unit.append(unit)
+        return len(self.kind) - 1
+
+    def table(self) -> ObservationTable:
+        return ObservationTable(
+            kind=np.array(self.kind, dtype=object), group=np.array(self.group, dtype=object),
+            point=np.array(self.point, dtype=object), component=np.array(self.comp, dtype=object),
+            observed=np.array(self.obs, float), sigma=np.array(self.sig, float), active=np.array(self.act, bool),
+            test_unit=np.array(self.unit, np.int64))
 
 
 class BundleBlockModel(FunctionalModel):
@@ -346,7 +382,7 @@ class BundleBlockModel(FunctionalModel):
         x = self.parameters.initial
         self.approximation_info = {"mode": self.case.approximations, "intersected": {}}
         if self.case.approximations == "auto":
-            self._auto_eo(x)
+            self.approximation_info["planar"] = automatic_eo(self, x)
         need = [p for p in self.point_ids if self.point_given[p] is None]
         if need:
             xyz, e = self.intersect(need, x)
@@ -359,7 +395,7 @@ class BundleBlockModel(FunctionalModel):
                 self.approximation_info["intersected"][p] = (v, ee)
         self.parameters.initial = x
 
-    def _eo_tables(self):
+    def _eo_tables(self) -> "_EOTable":
         """(S, 7) tables of the stations' values and unknown indices (-1: fixed or no
         such parameter), and the stations of each EO type: built once."""
         if getattr(self, "_eo_table", None) is None:
@@ -374,13 +410,14 @@ class BundleBlockModel(FunctionalModel):
                 idx[j, :k] = self.eo_index[s]
                 width[j] = k
                 by_type[self.stations[s].eo_type].append(j)
-            self._eo_table = (vals, idx, width, {t: np.array(js) for t, js in by_type.items()})
+            self._eo_table = _EOTable(vals, idx, width, {t: np.array(js) for t, js in by_type.items()})
         return self._eo_table
 
     def full_eo_matrix(self, x) -> np.ndarray:
         """(S, 7) EO values of all stations at x (the file's parameterisation, radians;
         rows of 3-angle stations padded with 0)."""
-        vals, idx, _, _ = self._eo_tables()
+        table = self._eo_tables()
+        vals, idx = table.values, table.index
         out = vals.copy()
         m = idx >= 0
         out[m] = x[idx[m]]
@@ -411,16 +448,10 @@ class BundleBlockModel(FunctionalModel):
             eo = eo + self.correction_offsets(x)
         return eo
 
-    def effective_eo(self, x):
-        """{station: the camera's EO at x} (corrected, eq. 12.1)."""
-        mat = self.effective_eo_matrix(x)
-        _, _, width, _ = self._eo_tables()
-        return {s: mat[j, :width[j]].copy() for j, s in enumerate(self.station_ids)}
-
     def full_eo(self, x):
         """{station: its EO values at x} (metres, radians; quaternion elements)."""
         mat = self.full_eo_matrix(x)
-        _, _, width, _ = self._eo_tables()
+        width = self._eo_tables().width
         return {s: mat[j, :width[j]].copy() for j, s in enumerate(self.station_ids)}
 
     def full_aps(self, x):
@@ -510,98 +541,42 @@ class BundleBlockModel(FunctionalModel):
         cnt = np.bincount(pi, minlength=len(points))
         return out, np.sqrt(np.maximum(dist2, 0) / np.maximum(cnt, 1))
 
-    def _auto_eo(self, x):
-        """PAT-B's automatic approximations (seed 001, 3.3.1): a planar similarity block of
-        all images (PAT-M style: X = a x - b y + c, Y = b x + a y + d per image) fitted to
-        the horizontal control; Xo, Yo = the principal point's position, kappa from
-        atan2(b, a), Zo = mean control height (quadratic mean, as PAT-B) + scale x c,
-        phi = omega = 0. Stations that are fixed keep their given values."""
-        case = self.case
-        ctrl = {}
-        for p in self.point_ids:
-            st = self.point_state[p]
-            if st[0] != "unknown" and st[1] != "unknown" and self.point_given[p] is not None:
-                ctrl[p] = self.point_given[p]
-        heights = [self.point_given[p][2] for p in self.point_ids
-                   if self.point_state[p][2] != "unknown" and self.point_given[p] is not None]
-        if len(ctrl) < 2 or not heights:
-            raise DatumDefect("automatic approximations need at least 2 horizontal control points and 1 height "
-                              f"control point (found {len(ctrl)} and {len(heights)})", [])
-        z_mean = float(np.sqrt(np.mean(np.square(heights)))) * np.sign(np.mean(heights) or 1.0)
-        off = np.mean(np.array(list(ctrl.values()))[:, :2], axis=0)
-        imgs = self.image_ids
-        ii = {i: k for k, i in enumerate(imgs)}
-        tie = [p for p in self.point_ids if p not in ctrl]
-        ti = {p: len(imgs) * 4 + 2 * k for k, p in enumerate(tie)}
-        rows, cols, vals, rhs = [], [], [], []
-        r = 0
-        for k in self.obs_rows:
-            ip = case.image_points[k]
-            if ip.removed:
-                continue
-            cam = case.cameras[case.images[ip.image].camera]
-            xb, yb = ip.x - cam.xp, ip.y - cam.yp
-            m = 4 * ii[ip.image]
-            for comp in (0, 1):
-                if comp == 0:   # a x - b y + c - X = 0
-                    cc, vv = [m, m + 1, m + 2], [xb, -yb, 1.0]
-                else:           # b x + a y + d - Y = 0
-                    cc, vv = [m, m + 1, m + 3], [yb, xb, 1.0]
-                if ip.point in ctrl:
-                    rhs.append(ctrl[ip.point][comp] - off[comp])
-                else:
-                    cc = cc + [ti[ip.point] + comp]
-                    vv = vv + [-1.0]
-                    rhs.append(0.0)
-                rows += [r] * len(cc)
-                cols += cc
-                vals += vv
-                r += 1
-        u = 4 * len(imgs) + 2 * len(tie)
-        a = sp.csr_matrix((vals, (rows, cols)), shape=(r, u))
-        scale = 1.0 / np.maximum(np.sqrt(np.asarray(a.multiply(a).sum(axis=0)).ravel()), 1e-300)
-        similarity = LinearModel(a @ sp.diags(scale), np.array(rhs))
-        similarity.parameters.point_blocks = [np.array([4 * len(imgs) + 2 * k, 4 * len(imgs) + 2 * k + 1])
-                                              for k in range(len(tie))]
-        try:
-            sol = adjust(similarity, 1.0).x * scale
-        except AdjustmentError:
-            raise DatumDefect("automatic approximations: the planar similarity block is not determined "
-                              "(images not connected to 2 control points)", []) from None
-        self.approximation_info["planar"] = {}
-        for i in imgs:
-            a_, b_, c_, d_ = sol[4 * ii[i]:4 * ii[i] + 4]
-            cam = case.cameras[case.images[i].camera]
-            s = case.images[i].station
-            scale_i = float(np.hypot(a_, b_))
-            theta = float(np.arctan2(b_, a_))
-            X0 = np.array([c_ + off[0], d_ + off[1], z_mean + scale_i * abs(cam.c)])
-            st = self.stations[s]
-            rv = np.array([[np.cos(theta), -np.sin(theta), 0.0], [np.sin(theta), np.cos(theta), 0.0], [0, 0, 1.0]])
-            ang = angles_from_matrix(st.eo_type, rv)
-            full = np.concatenate([X0, ang])
-            self.approximation_info["planar"][i] = {"scale": scale_i, "kappa_rad": theta, "X0": X0}
-            idx = self.eo_index[s]
-            for k in range(len(full)):
-                if idx[k] >= 0:
-                    x[idx[k]] = full[k]
-
     # -- observations -------------------------------------------------------------------
     def _build_observations(self):
+        """The observation table: the image points, the observed object coordinates,
+        EO parameters, APs and correction coefficients, and the quaternion conditions,
+        in that order, each with its test unit; then the static arrays of the image
+        rows."""
+        rows = _Rows()
+        u_id = self._image_point_rows(rows)
+        self.n_image_rows = len(rows.kind)
+        u_id = self._coordinate_rows(rows, u_id)
+        self.param_rows = []           # (row, unknown index)
+        self.checkable_rows = {}       # check_parameters key -> row
+        u_id = self._station_rows(rows, u_id)
+        u_id = self._ap_parameter_rows(rows, u_id)
+        u_id = self._correction_rows(rows, u_id)
+        self._quaternion_rows(rows, u_id)
+        self.observations = rows.table()
+        self._image_arrays()
+
+    def _image_point_rows(self, rows) -> int:
+        """Image points: two rows each (x, y), one test unit. Returns the next unit."""
+        ips = [self.case.image_points[k] for k in self.obs_rows]
+        rows.kind = [BundleKind.IMAGE_POINT] * (2 * len(ips))
+        rows.group = [ip.image for ip in ips for _ in "xy"]
+        rows.point = [ip.point for ip in ips for _ in "xy"]
+        rows.comp = ["x", "y"] * len(ips)
+        rows.obs = [v for ip in ips for v in (ip.x, ip.y)]
+        rows.sig = [v for ip in ips for v in (ip.sx, ip.sy)]
+        rows.act = [not ip.removed for ip in ips for _ in "xy"]
+        rows.unit = np.repeat(np.arange(len(ips)), 2).tolist()
+        return len(ips)
+
+    def _coordinate_rows(self, rows, u_id: int) -> int:
+        """Object coordinates: observed control and check coordinates (inactive), one
+        unit per point."""
         case, lsp = self.case, self.lsp
-        # image points: two rows each (x, y), one test unit
-        ips = [case.image_points[k] for k in self.obs_rows]
-        kind = [BundleKind.IMAGE_POINT] * (2 * len(ips))
-        group = [ip.image for ip in ips for _ in "xy"]
-        point = [ip.point for ip in ips for _ in "xy"]
-        comp = ["x", "y"] * len(ips)
-        obs = [v for ip in ips for v in (ip.x, ip.y)]
-        sig = [v for ip in ips for v in (ip.sx, ip.sy)]
-        act = [not ip.removed for ip in ips for _ in "xy"]
-        unit = np.repeat(np.arange(len(ips)), 2).tolist()
-        u_id = len(ips)
-        self.n_image_rows = len(kind)
-        # object coordinates: observed control and check coordinates
         self.coord_rows = []           # (row, point index, component, unknown index)
         for j, p in enumerate(self.point_ids):
             has = False
@@ -609,79 +584,82 @@ class BundleBlockModel(FunctionalModel):
                 st = self.point_state[p][k]
                 is_check = k in self.point_checks[p]
                 if st == "observed" or is_check:
-                    kind.append(BundleKind.CONTROL); group.append("control"); point.append(p); comp.append("XYZ"[k])
-                    obs.append(self.point_given[p][k]); act.append(not is_check and st == "observed")
-                    sig.append(self.point_sigma[p][k] if st == "observed" else
-                               case.points[p].sxyz[k] if case.points[p].sxyz[k] <= lsp.smax else 1.0)
-                    unit.append(u_id)
-                    self.coord_rows.append((len(kind) - 1, j, k, self.pt_index[j, k]))
+                    sig = (self.point_sigma[p][k] if st == "observed" else
+                           case.points[p].sxyz[k] if case.points[p].sxyz[k] <= lsp.smax else 1.0)
+                    row = rows.add(BundleKind.CONTROL, "control", p, "XYZ"[k], self.point_given[p][k], sig,
+                                   not is_check and st == "observed", u_id)
+                    self.coord_rows.append((row, j, k, self.pt_index[j, k]))
                     has = True
             if has:
                 u_id += 1
-        # observed EO and AP parameters: the projection centre and the attitude of a
-        # station are one unit each (projection-centre, attitude; eo when only some of
-        # their parameters are observed); weight 0 for those screening eliminated
-        self.param_rows = []           # (row, unknown index)
-        self.checkable_rows = {}       # check_parameters key -> row
-        released = case.check_parameters
+        return u_id
+
+    def _station_rows(self, rows, u_id: int) -> int:
+        """Observed EO parameters: the projection centre and the attitude of a station
+        are one unit each (projection-centre, attitude; eo when only some of their
+        parameters are observed); inactive those screening released."""
+        released = self.case.check_parameters
         for s in self.station_ids:
             st = self.stations[s]
             sig_all = np.concatenate([st.sX0, st.s_angles])
             val_all = np.concatenate([st.X0, st.angles])
             file_sig = st.file_sigmas()
-            observed = [lsp.state(v) == "observed" for v in file_sig]
+            observed = [self.lsp.state(v) == "observed" for v in file_sig]
             for part, kk in ((BundleKind.PROJECTION_CENTRE, range(3)), (BundleKind.ATTITUDE, range(3, len(file_sig)))):
                 whole = all(observed[k] for k in kk)
                 for k in kk:
                     if not observed[k]:
                         continue
                     n = self.eo_names[s][k]
-                    kind.append(part if whole else BundleKind.EO)
-                    group.append(self.station_image.get(s, s) if whole else s); point.append(s); comp.append(n)
-                    obs.append(val_all[k]); sig.append(sig_all[k]); act.append(("eo", s, n) not in released)
-                    unit.append(u_id + (0 if k < 3 else 1))
-                    self.param_rows.append((len(kind) - 1, self.eo_index[s][k]))
-                    self.checkable_rows[("eo", s, n)] = len(kind) - 1
+                    row = rows.add(part if whole else BundleKind.EO, self.station_image.get(s, s) if whole else s, s,
+                                   n, val_all[k], sig_all[k], ("eo", s, n) not in released, u_id + (0 if k < 3 else 1))
+                    self.param_rows.append((row, self.eo_index[s][k]))
+                    self.checkable_rows[("eo", s, n)] = row
             u_id += 2
+        return u_id
+
+    def _ap_parameter_rows(self, rows, u_id: int) -> int:
+        """Observed additional parameters, one unit each."""
         for a, idx in zip(self.ap_sets, self.ap_index):
             for k, n in enumerate(a.names):
-                if lsp.state(a.sigmas[k]) == "observed":
-                    kind.append(BundleKind.AP); group.append(a.id); point.append(a.camera); comp.append(n)
-                    obs.append(a.values[k]); sig.append(a.sigmas[k]); act.append(True); unit.append(u_id)
-                    self.param_rows.append((len(kind) - 1, idx[k]))
+                if self.lsp.state(a.sigmas[k]) == "observed":
+                    row = rows.add(BundleKind.AP, a.id, a.camera, n, a.values[k], a.sigmas[k], True, u_id)
+                    self.param_rows.append((row, idx[k]))
                     u_id += 1
-        # observed coefficients of the correction polynomials, one unit each
+        return u_id
+
+    def _correction_rows(self, rows, u_id: int) -> int:
+        """Observed coefficients of the correction polynomials, one unit each."""
+        released = self.case.check_parameters
         for cor in self.corrections:
             c = cor.record
             for i in range(3):
                 for j in range(c.degree + 1):
-                    if lsp.state(c.sigmas[i, j]) != "observed":
+                    if self.lsp.state(c.sigmas[i, j]) != "observed":
                         continue
                     n = c.names[i * (c.degree + 1) + j]
-                    kind.append(c.kind_of_rows); group.append(c.id); point.append(c.id); comp.append(n)
-                    obs.append(c.values[i, j]); sig.append(c.sigmas[i, j])
-                    act.append((c.kind, c.id, n) not in released)
-                    unit.append(u_id)
+                    row = rows.add(c.kind_of_rows, c.id, c.id, n, c.values[i, j], c.sigmas[i, j],
+                                   (c.kind, c.id, n) not in released, u_id)
                     u_id += 1
-                    self.param_rows.append((len(kind) - 1, cor.index[i, j]))
-                    self.checkable_rows[(c.kind, c.id, n)] = len(kind) - 1
-        # quaternion unit-norm conditions (eq. 10.6), weight constr_wt
+                    self.param_rows.append((row, cor.index[i, j]))
+                    self.checkable_rows[(c.kind, c.id, n)] = row
+        return u_id
+
+    def _quaternion_rows(self, rows, u_id: int) -> None:
+        """Quaternion unit-norm conditions (eq. 10.6), weight constr_wt."""
         self.quat_rows = []
         for s in self.station_ids:
             if self.stations[s].eo_type == QUAT:
                 idx = self.eo_index[s][3:]
                 if np.any(idx >= 0):
-                    kind.append(BundleKind.CONSTRAINT); group.append(s); point.append(s); comp.append("q'q")
-                    obs.append(1.0); sig.append(self.case.sigma0 / np.sqrt(lsp.constr_wt)); act.append(True)
-                    unit.append(u_id)
+                    row = rows.add(BundleKind.CONSTRAINT, s, s, "q'q", 1.0,
+                                   self.case.sigma0 / np.sqrt(self.lsp.constr_wt), True, u_id)
                     u_id += 1
-                    self.quat_rows.append((len(kind) - 1, s))
-        self.observations = ObservationTable(
-            kind=np.array(kind, dtype=object), group=np.array(group, dtype=object),
-            point=np.array(point, dtype=object), component=np.array(comp, dtype=object),
-            observed=np.array(obs, float), sigma=np.array(sig, float), active=np.array(act, bool),
-            test_unit=np.array(unit, np.int64))
-        # static arrays for the image rows; where each image point's rows are
+                    self.quat_rows.append((row, s))
+
+    def _image_arrays(self):
+        """Static arrays of the image rows; where each image point's rows are."""
+        case = self.case
         self._image_row = {k: 2 * t for t, k in enumerate(self.obs_rows)}
         self._rays_of = defaultdict(list)
         for k, ip in enumerate(case.image_points):
@@ -801,7 +779,8 @@ class BundleBlockModel(FunctionalModel):
             if obs.kind[row] in EO_KINDS:
                 s = str(obs.point[row])
                 w_st[self.station_index[s], self.eo_names[s].index(obs.component[row])] = w_obs[row]
-        _, idx, width, by_type = self._eo_tables()
+        table = self._eo_tables()
+        idx, width, by_type = table.index, table.width, table.by_type
         w_st[(idx < 0) & (np.arange(7)[None, :] < width[:, None])] = w_fix
         need = np.zeros((ns, 7, 7))
         need[:, :3] = motion(centres)
@@ -852,7 +831,8 @@ class BundleBlockModel(FunctionalModel):
         """R (S,3,3), dR (S,4,3,3), the projection centres (S,3) of the cameras at x
         (corrected, eq. 12.1) and the stations' unknown indices (S,7)."""
         eo = self.effective_eo_matrix(x)
-        _, idx, _, by_type = self._eo_tables()
+        table = self._eo_tables()
+        idx, by_type = table.index, table.by_type
         ns = len(self.station_ids)
         rr = np.zeros((ns, 3, 3))
         dr = np.zeros((ns, 4, 3, 3))

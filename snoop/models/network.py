@@ -45,53 +45,16 @@ import scipy.sparse as sp
 from snoop.data.network import (ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind, NetworkCase, table_components,
                                  unit_keys)
 from snoop.errors import DatumDefect, InputError
+from snoop.models.network_approximations import approximate_coordinates
+from snoop.models.network_geometry import Geometry, wrap_angle
 from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
 #: networks up to this many unknowns get a dense rank check that names what a defect leaves
 #: undetermined; larger ones rely on the core's factorisation (DatumDefect naming the pivots)
 DENSE_RANK_CHECK = 400
-_AXIS = {"n": (1.0, 0.0), "s": (-1.0, 0.0), "e": (0.0, 1.0), "w": (0.0, -1.0)}
 #: coordinate components needed by each kind (of the points it involves)
 _NEEDS = {Kind.HEIGHT_DIFF: "z", Kind.DISTANCE: "xy", Kind.DIRECTION: "xy", Kind.ANGLE: "xy",
           Kind.AZIMUTH: "xy", Kind.S_DISTANCE: "xyz", Kind.Z_ANGLE: "xyz", Kind.VECTOR: "xyz"}
-
-
-def _wrap(a):
-    """Angle to (-pi, pi]."""
-    return -((np.pi - np.asarray(a)) % (2 * np.pi) - np.pi)
-
-
-class Geometry:
-    """Axes orientation and angle sense: bearings and their derivatives."""
-
-    def __init__(self, axes_xy: str = "ne", angles: str = "left-handed"):
-        self.axes_xy = axes_xy
-        ux, uy = np.array(_AXIS[axes_xy[0]]), np.array(_AXIS[axes_xy[1]])
-        self.m = np.column_stack([ux, uy])        # (dN, dE) = m @ (dx, dy)
-        self.minv = np.linalg.inv(self.m)
-        self.h = -1.0 if angles == "right-handed" else 1.0
-
-    def bearing(self, dx, dy):
-        """a and its derivatives d a / d dx, d a / d dy (radians per metre)."""
-        dn = self.m[0, 0] * dx + self.m[0, 1] * dy
-        de = self.m[1, 0] * dx + self.m[1, 1] * dy
-        d2 = dn * dn + de * de
-        a = self.h * np.arctan2(de, dn)
-        g_n, g_e = -self.h * de / d2, self.h * dn / d2
-        return a, g_n * self.m[0, 0] + g_e * self.m[1, 0], g_n * self.m[0, 1] + g_e * self.m[1, 1]
-
-    def polar(self, a, d):
-        """(dx, dy) of a point at bearing a (angle sense) and horizontal distance d."""
-        beta = self.h * a
-        dn, de = d * np.cos(beta), d * np.sin(beta)
-        return self.minv @ np.array([dn, de])
-
-    def x_north(self) -> float:
-        """Gama's xNorthAngle (radians): converts orientations to Gama's printed ones."""
-        val = {"e": 300, "n": 0, "s": 200, "w": 100}[self.axes_xy[0]]
-        if self.h < 0:
-            val = (400 - val) % 400
-        return val * GON
 
 
 class NetworkModel(FunctionalModel):
@@ -142,7 +105,10 @@ class NetworkModel(FunctionalModel):
             for pid in (o.from_id, o.to_id, o.left_id, o.right_id):
                 if pid is not None:
                     self._needed.update((pid, c) for c in comps)
-        self.approximate = ApproximateCoordinates(self, usable).compute()
+        required = {(pid, c) for pid in network.points for c in "xz"
+                    if self._coordinate_state(pid, c) == "adj" and (pid, c) in self._needed}
+        self.approximate = approximate_coordinates(network.points, [network.observations[k] for k in usable],
+                                                   self.geometry, required)
         self._build_parameters(usable)
         if not len(self.parameters.initial):
             raise InputError(network.path, None, "nothing to adjust: no observation uses an adjusted coordinate "
@@ -364,7 +330,7 @@ class NetworkModel(FunctionalModel):
         self._ori = np.array([self.orientation_parameter.get(cl, -1) if k == Kind.DIRECTION.value else -1
                               for k, cl in zip(c["kind"], c["cluster"])], np.int64)
         self._constraint = None       # (rows, columns, E') set by _datum
-        self._angular = np.isin(self._kind, [k.value for k in ANGULAR])
+        self.angular = np.isin(self._kind, [k.value for k in ANGULAR])   # rows whose values are angles (rad)
         self.n_real = n
 
     def coordinates(self, x) -> np.ndarray:
@@ -478,8 +444,8 @@ class NetworkModel(FunctionalModel):
             extra_c.append(np.tile(ccol, len(crow)))
             extra_v.append(e.ravel())
         # angular rows: computed value next to the observed one
-        ang = self._angular
-        f[ang] = self.observations.observed[ang] + _wrap(f[ang] - self.observations.observed[ang])
+        ang = self.angular
+        f[ang] = self.observations.observed[ang] + wrap_angle(f[ang] - self.observations.observed[ang])
         rr = np.concatenate(rows) if rows else np.zeros(0, np.int64)
         pp = np.concatenate(pts) if pts else np.zeros(0, np.int64)
         cc = np.concatenate(comps) if comps else np.zeros(0, np.int64)
@@ -508,6 +474,53 @@ class NetworkModel(FunctionalModel):
         coord = np.setdiff1d(np.arange(u), ori)
         if not len(coord):
             return
+        motions = self._motions(x0)
+        if motions is None:
+            return
+        e, names = motions
+        active = self.observations.active
+        if not active.all():
+            # an elimination must not open a defect that the full network does not have
+            _, null_all = _nullspace(jw_all, e, ori, coord)
+            e, null = _nullspace(jw, e, ori, coord)
+            if null.shape[1] > null_all.shape[1]:
+                opened = [nm for nm, w in zip(names, np.abs(null).sum(axis=1) - np.abs(null_all).sum(axis=1)
+                                              if null_all.shape[1] else np.abs(null).sum(axis=1)) if w > 1e-6]
+                raise DatumDefect(f"without the eliminated observations the network has a datum defect "
+                                  f"{null.shape[1]} instead of {null_all.shape[1]} ({', '.join(opened)} not "
+                                  f"determined)", opened)
+        else:
+            e, null = _nullspace(jw, e, ori, coord)
+        d = null.shape[1]
+        if d == 0:
+            return
+        ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
+        basis = e[coord] @ null                   # coordinate part of the null space
+        weights = np.abs(null).sum(axis=1)
+        self.defect_names = [nm for nm, w in zip(names, weights) if w > 1e-6]
+        sel = self._constrained_parameters()
+        what = f"datum defect {d} ({', '.join(self.defect_names)})"
+        if not len(sel):
+            raise DatumDefect(
+                f"free network: {what} and no constrained points; mark the datum points with capitals "
+                f"(adj=\"XY\" / \"Z\") or fix points", [self.parameters.label(j) for j in coord])
+        pos = {j: k for k, j in enumerate(coord)}
+        es = basis[[pos[j] for j in sel]]         # |S| x d
+        q, rr = np.linalg.qr(es)
+        if len(sel) < d or np.min(np.abs(np.diag(rr))) < 1e-8 * np.max(np.abs(np.diag(rr))):
+            names_s = sorted({self.parameters.block[j] for j in sel})
+            raise DatumDefect(f"{what}: the constrained points ({', '.join(names_s)}) do not fix it",
+                              [self.parameters.label(j) for j in sel])
+        self.defect = d
+        # constraint rows Q'(x_S - x_S0) = 0; sigma so that the weight is of the order of
+        # the coordinate normals (any positive weight gives the same solution)
+        self._add_constraint_rows(q, sel, x0, 1.0 / math.sqrt(float(np.median(ndiag))))
+
+    def _motions(self, x0):
+        """The candidate motions of the coordinate unknowns that are independent of
+        each other (u x k, normalised, about the centre of the points) and their names;
+        None when there are none."""
+        u = len(x0)
         cand, names = [], []
         xyz = self.coordinates(x0)
         has = self.coordinate_parameter >= 0
@@ -528,7 +541,7 @@ class NetworkModel(FunctionalModel):
                 cand.append(e / np.linalg.norm(e))
                 names.append(label)
         if not cand:
-            return
+            return None
         e = np.array(cand).T                      # u x k (k may exceed u: few unknowns)
         # drop candidates that repeat earlier ones (Gram-Schmidt in order; at most u kept)
         basis_q, indep = np.zeros((u, 0)), []
@@ -539,42 +552,11 @@ class NetworkModel(FunctionalModel):
             if indep[-1]:
                 basis_q = np.column_stack([basis_q, r / np.linalg.norm(r)])
         indep = np.array(indep)
-        e, names = e[:, indep], [nm for nm, k in zip(names, indep) if k]
-        def nullspace(jw):
-            """The motions (columns of e, orientations following) that leave every row
-            of ``jw`` unchanged: (e with its orientation rows, k x d null vectors)."""
-            ee = e.copy()
-            if len(ori):                          # orientations follow the motion
-                # each direction row has one orientation: jo'jo is diagonal
-                jo = jw[:, ori]
-                ee[ori] = -(jo.T @ (jw[:, coord] @ ee[coord])) / np.asarray(
-                    jo.multiply(jo).sum(axis=0)).ravel()[:, None]
-            m = jw @ ee
-            ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
-            scale = np.median(np.sqrt(ndiag))
-            _, sv, vt = np.linalg.svd(m, full_matrices=False)
-            return ee, vt[sv < 1e-7 * scale].T
+        return e[:, indep], [nm for nm, k in zip(names, indep) if k]
 
-        active = self.observations.active
-        if not active.all():
-            # an elimination must not open a defect that the full network does not have
-            _, null_all = nullspace(jw_all)
-            e, null = nullspace(jw)
-            if null.shape[1] > null_all.shape[1]:
-                opened = [nm for nm, w in zip(names, np.abs(null).sum(axis=1) - np.abs(null_all).sum(axis=1)
-                                              if null_all.shape[1] else np.abs(null).sum(axis=1)) if w > 1e-6]
-                raise DatumDefect(f"without the eliminated observations the network has a datum defect "
-                                  f"{null.shape[1]} instead of {null_all.shape[1]} ({', '.join(opened)} not "
-                                  f"determined)", opened)
-        else:
-            e, null = nullspace(jw)
-        d = null.shape[1]
-        if d == 0:
-            return
-        ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
-        basis = e[coord] @ null                   # coordinate part of the null space
-        weights = np.abs(null).sum(axis=1)
-        self.defect_names = [nm for nm, w in zip(names, weights) if w > 1e-6]
+    def _constrained_parameters(self) -> np.ndarray:
+        """The unknowns of the constrained coordinates (adj in capitals), which carry
+        a free network's datum."""
         sel = []
         for i, pid in enumerate(self.point_ids):
             p = self.network.points[pid]
@@ -582,25 +564,14 @@ class NetworkModel(FunctionalModel):
                 j = self.coordinate_parameter[i, c]
                 if j >= 0 and ((c < 2 and p.constrained_xy) or (c == 2 and p.constrained_z)):
                     sel.append(j)
-        sel = np.array(sel, np.int64)
-        what = f"datum defect {d} ({', '.join(self.defect_names)})"
-        if not len(sel):
-            raise DatumDefect(
-                f"free network: {what} and no constrained points; mark the datum points with capitals "
-                f"(adj=\"XY\" / \"Z\") or fix points", [self.parameters.label(j) for j in coord])
-        pos = {j: k for k, j in enumerate(coord)}
-        es = basis[[pos[j] for j in sel]]         # |S| x d
-        q, rr = np.linalg.qr(es)
-        if len(sel) < d or np.min(np.abs(np.diag(rr))) < 1e-8 * np.max(np.abs(np.diag(rr))):
-            names_s = sorted({self.parameters.block[j] for j in sel})
-            raise DatumDefect(f"{what}: the constrained points ({', '.join(names_s)}) do not fix it",
-                              [self.parameters.label(j) for j in sel])
-        self.defect = d
-        # constraint rows Q'(x_S - x_S0) = 0; sigma so that the weight is of the order of
-        # the coordinate normals (any positive weight gives the same solution)
-        sig_c = 1.0 / math.sqrt(float(np.median(ndiag)))
+        return np.array(sel, np.int64)
+
+    def _add_constraint_rows(self, q, sel, x0, sigma) -> None:
+        """The datum rows Q'(x_S - x_S0) = 0 over the unknowns ``sel``, each with
+        ``sigma``, after the real rows."""
         c = self._cols
         n0 = len(c["kind"])
+        d = q.shape[1]
         for k in range(d):
             c["kind"].append(Kind.CONSTRAINT)
             c["active"].append(True)
@@ -609,7 +580,7 @@ class NetworkModel(FunctionalModel):
             c["component"].append(f"c{k + 1}")
             c["observed"].append(float(q[:, k] @ x0[sel]))
             c["raw"].append(float(q[:, k] @ x0[sel]))
-            c["sigma"].append(sig_c)
+            c["sigma"].append(sigma)
             c["unit"].append(max(c["unit"], default=-1) + 1)
             for key in ("from", "to", "left", "right"):
                 c[key].append(None)
@@ -713,8 +684,8 @@ class NetworkModel(FunctionalModel):
                     fp = self._evaluate(x, xyz + h)[0][rows]
                     fm = self._evaluate(x, xyz - h)[0][rows]
                     d = fp - fm
-                    ang = self._angular[rows]
-                    d[ang] = _wrap(d[ang])
+                    ang = self.angular[rows]
+                    d[ang] = wrap_angle(d[ang])
                     cols.append(d / 2e-3)
                 c = (n, np.tile(rows, 2), np.repeat([0, 1], len(rows)), np.concatenate(cols))
                 out.append(Hypothesis("station-setup", f"set at {cl.label}", rows, c, ("dx", "dy"), "m",
@@ -760,305 +731,20 @@ class NetworkModel(FunctionalModel):
     def gama_units(self) -> np.ndarray:
         """Factor from internal units to Gama's printed v / stdev units per row (mm or cc;
         arc seconds are printed by Gama as cc too)."""
-        return np.where(self._angular, 1.0 / CC, 1000.0)
+        return np.where(self.angular, 1.0 / CC, 1000.0)
 
 
-class ApproximateCoordinates:
-    """Approximate coordinates where the input has none, from what is known, repeated
-    until nothing more can be placed: orientation of direction sets at placed
-    stations, polar points (direction + distance), intersections (directions from
-    two or more oriented stations), free stations (directions and distances to two or
-    more placed points, a similarity fit), resections (directions to three or more),
-    heights by levelling, trigonometric heights and vectors."""
-
-    def __init__(self, model: NetworkModel, usable):
-        self.model = model
-        self.net = model.network
-        self.obs = [self.net.observations[k] for k in usable]
-        self.g = model.geometry
-        self._dist, self._sdist, self._zen = {}, {}, {}     # look-ups by point pair
-        for o in self.obs:
-            if o.kind == Kind.DISTANCE:
-                self._dist.setdefault(frozenset((o.from_id, o.to_id)), o.value[0])
-            elif o.kind == Kind.S_DISTANCE:
-                self._sdist.setdefault((o.from_id, o.to_id), o.value[0])
-            elif o.kind == Kind.Z_ANGLE:
-                self._zen.setdefault((o.from_id, o.to_id), o.value[0])
-
-    def compute(self) -> dict:
-        net = self.net
-        xy, z = {}, {}
-        for pid, p in net.points.items():
-            if p.x is not None:
-                xy[pid] = np.array([p.x, p.y])
-            if p.z is not None:
-                z[pid] = p.z
-        self.xy, self.z = xy, z
-        for o in self.obs:                              # observed coordinates
-            if o.kind == Kind.COORDINATE:
-                comp = dict(zip(o.components, o.value))
-                if "x" in comp and o.from_id not in xy:
-                    xy[o.from_id] = np.array([comp["x"], comp["y"]])
-                if "z" in comp and o.from_id not in z:
-                    z[o.from_id] = comp["z"]
-        self.orient = {}
-        self._propagate()
-        while self._local_frames():
-            self._propagate()
-        missing = []
-        out = {}
-        for pid, p in net.points.items():
-            need = self.model._needed
-            needs_xy = self.model._coordinate_state(pid, "x") == "adj" and (pid, "x") in need
-            needs_z = self.model._coordinate_state(pid, "z") == "adj" and (pid, "z") in need
-            if (needs_xy and pid not in xy) or (needs_z and pid not in z):
-                missing.append(pid)
-            c = np.full(3, np.nan)
-            if pid in xy:
-                c[:2] = xy[pid]
-            if pid in z:
-                c[2] = z[pid]
-            out[pid] = c
-        if missing:
-            raise DatumDefect(f"point(s) {', '.join(missing)}: approximate coordinates cannot be computed "
-                              "from the observations (not determined)", [f"point {p}" for p in missing])
-        return out
-
-    def _propagate(self):
-        """Place what can be placed from what is placed, until nothing changes. The
-        methods are tried in the order of their accuracy (heights and vectors, oriented
-        sets, polar points, free stations, intersections, resections), and a less
-        accurate one only when the ones before it place nothing: in a large network
-        errors then grow as little as the observations allow."""
-        methods = (self._heights, self._vectors, self._orientations, self._polar, self._free_stations,
-                   self._intersections, self._resections)
-        state = lambda: (len(self.xy), len(self.z), len(self.orient))  # noqa: E731
-        for _ in range(4 * len(self.net.points) + 8):
-            before = state()
-            for method in methods:
-                method()
-                if state() != before:
-                    break
-            else:
-                break
-
-    def _local_frames(self) -> bool:
-        """When nothing more can be placed (no station sees two placed points): build the
-        network in a local frame from one station with directions and distances (its
-        set's orientation 0) and move it onto the placed points by a similarity
-        transformation fitted to the points both frames know (at least two). Gama does
-        the same. True when points were placed."""
-        unplaced = [o for o in self.obs if o.kind in (Kind.DIRECTION, Kind.DISTANCE) and
-                    (o.from_id not in self.xy or o.to_id not in self.xy)]
-        if not unplaced or len(self.xy) < 2:
-            return False
-        tried = set()
-        for o in unplaced:
-            st = o.from_id
-            if st in tried:
-                continue
-            tried.add(st)
-            local = ApproximateCoordinates.__new__(ApproximateCoordinates)
-            local.__dict__.update(self.__dict__)
-            local.xy, local.z, local.orient = {st: np.zeros(2)}, {}, {}
-            first = next((k for k, ds in self._sets().items() if ds[0].from_id == st), None)
-            if first is None:
-                continue
-            local.orient[first] = 0.0
-            local._propagate()
-            common = [p for p in local.xy if p in self.xy]
-            new = [p for p in local.xy if p not in self.xy]
-            if len(common) < 2 or not new:
-                continue
-            src = np.array([local.xy[p] for p in common])
-            dst = np.array([self.xy[p] for p in common])
-            ms, md = src.mean(0), dst.mean(0)
-            h = (src - ms).T @ (dst - md)
-            uu, sv, vt = np.linalg.svd(h)
-            d = np.sign(np.linalg.det(vt.T @ uu.T))
-            rot = vt.T @ np.diag([1.0, d]) @ uu.T
-            scale = float(np.sum(sv * np.array([1.0, d])) / max(np.sum((src - ms) ** 2), 1e-300))
-            if not 0.5 < scale < 2.0:
-                continue
-            for p in new:
-                self.xy[p] = md + scale * rot @ (local.xy[p] - ms)
-            return True
-        return False
-
-    # horizontal distance between two points, from a distance or slope distance + zenith angle
-    def _hdist(self, a, b):
-        d = self._dist.get(frozenset((a, b)))
-        if d is not None:
-            return d
-        for p, q in ((a, b), (b, a)):
-            sd = self._sdist.get((p, q))
-            if sd is None:
-                continue
-            zk = self._zen.get((p, q))
-            if zk is not None:
-                return sd * math.sin(zk)
-            if a in self.z and b in self.z and sd > abs(self.z[b] - self.z[a]):
-                return math.sqrt(sd ** 2 - (self.z[b] - self.z[a]) ** 2)
-        return None
-
-    def _heights(self):
-        z = self.z
-        for o in self.obs:
-            if o.kind == Kind.HEIGHT_DIFF:
-                if o.from_id in z and o.to_id not in z:
-                    z[o.to_id] = z[o.from_id] + o.value[0]
-                elif o.to_id in z and o.from_id not in z:
-                    z[o.from_id] = z[o.to_id] - o.value[0]
-            elif o.kind == Kind.Z_ANGLE:
-                a, b = o.from_id, o.to_id
-                if (a in z) == (b in z):
-                    continue
-                s = self._sdist.get((a, b))
-                if s is not None:
-                    dz = s * math.cos(o.value[0])
-                elif a in self.xy and b in self.xy:
-                    d = float(np.hypot(*(self.xy[b] - self.xy[a])))
-                    dz = d / math.tan(o.value[0])
-                else:
-                    continue
-                dz += (o.from_dh or 0.0) - (o.to_dh or 0.0)
-                if a in z:
-                    z[b] = z[a] + dz
-                else:
-                    z[a] = z[b] - dz
-
-    def _vectors(self):
-        for o in self.obs:
-            if o.kind != Kind.VECTOR:
-                continue
-            a, b = o.from_id, o.to_id
-            for src, dst, sign in ((a, b, 1.0), (b, a, -1.0)):
-                if src in self.xy and src in self.z and (dst not in self.xy or dst not in self.z):
-                    self.xy.setdefault(dst, self.xy[src] + sign * o.value[:2])
-                    self.z.setdefault(dst, self.z[src] + sign * o.value[2])
-
-    def _sets(self):
-        """Direction sets: cluster -> its directions (computed once)."""
-        if getattr(self, "_set_cache", None) is None:
-            sets = defaultdict(list)
-            for o in self.obs:
-                if o.kind == Kind.DIRECTION:
-                    sets[o.cluster].append(o)
-            self._set_cache = dict(sets)
-        return self._set_cache
-
-    def _orientations(self):
-        for cl, ds in self._sets().items():
-            if cl in self.orient:
-                continue
-            st = ds[0].from_id
-            if st not in self.xy:
-                continue
-            diffs = [self._bearing(st, o.to_id) - o.value[0] for o in ds if o.to_id in self.xy]
-            if diffs:
-                self.orient[cl] = float(np.angle(np.mean(np.exp(1j * np.array(diffs)))))
-
-    def _bearing(self, a, b):
-        d = self.xy[b] - self.xy[a]
-        return float(self.g.bearing(d[0], d[1])[0])
-
-    def _polar(self):
-        for cl, ds in self._sets().items():
-            if cl not in self.orient:
-                continue
-            for o in ds:
-                if o.to_id in self.xy:
-                    continue
-                d = self._hdist(o.from_id, o.to_id)
-                if d is not None:
-                    self.xy[o.to_id] = self.xy[o.from_id] + self.g.polar(o.value[0] + self.orient[cl], d)
-        for o in self.obs:               # azimuth + distance
-            if o.kind == Kind.AZIMUTH and o.from_id in self.xy and o.to_id not in self.xy:
-                d = self._hdist(o.from_id, o.to_id)
-                if d is not None:
-                    self.xy[o.to_id] = self.xy[o.from_id] + self.g.polar(o.value[0], d)
-
-    def _rays(self):
-        """Rays to unplaced points: target -> [(station xy, bearing)]."""
-        rays = defaultdict(list)
-        for cl, ds in self._sets().items():
-            if cl not in self.orient:
-                continue
-            for o in ds:
-                if o.to_id not in self.xy:
-                    rays[o.to_id].append((self.xy[o.from_id], o.value[0] + self.orient[cl]))
-        for o in self.obs:
-            if o.kind == Kind.AZIMUTH and o.from_id in self.xy and o.to_id not in self.xy:
-                rays[o.to_id].append((self.xy[o.from_id], o.value[0]))
-        return rays
-
-    def _intersections(self):
-        for pid, rays in self._rays().items():
-            if len(rays) < 2 or pid in self.xy:
-                continue
-            a = np.zeros((2, 2))
-            b = np.zeros(2)
-            for p0, brg in rays:
-                dv = self.g.polar(brg, 1.0)
-                nrm = np.array([-dv[1], dv[0]])
-                a += np.outer(nrm, nrm)
-                b += nrm * (nrm @ p0)
-            if np.linalg.cond(a) < 50.0:      # rays that cross at 16 gon or more
-                self.xy[pid] = np.linalg.solve(a, b)
-
-    def _free_stations(self):
-        """Unplaced station with directions and distances to >= 2 placed points."""
-        for cl, ds in self._sets().items():
-            st = ds[0].from_id
-            if st in self.xy:
-                continue
-            local, world = [], []
-            for o in ds:
-                if o.to_id in self.xy:
-                    d = self._hdist(st, o.to_id)
-                    if d is not None:
-                        local.append(self.g.polar(o.value[0], d))
-                        world.append(self.xy[o.to_id])
-            if len(local) >= 2:
-                lc, wc = np.array(local), np.array(world)
-                ml, mw = lc.mean(0), wc.mean(0)
-                h = (lc - ml).T @ (wc - mw)
-                uu, _, vt = np.linalg.svd(h)
-                r = vt.T @ np.diag([1.0, np.sign(np.linalg.det(vt.T @ uu.T))]) @ uu.T
-                self.xy[st] = mw - r @ ml
-
-    def _resections(self):
-        """Unplaced station with directions to >= 3 placed points: Gauss-Newton from
-        several starts around the targets."""
-        for cl, ds in self._sets().items():
-            st = ds[0].from_id
-            if st in self.xy:
-                continue
-            tg = [(self.xy[o.to_id], o.value[0]) for o in ds if o.to_id in self.xy]
-            if len(tg) < 3:
-                continue
-            pts = np.array([t[0] for t in tg])
-            obs = np.array([t[1] for t in tg])
-            c = pts.mean(0)
-            rad = np.max(np.linalg.norm(pts - c, axis=1))
-            best = None
-            for k in range(9):
-                p = c + (0 if k == 0 else rad * np.array([math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)]))
-                w = 0.0
-                for _ in range(30):
-                    d = pts - p
-                    a, gx, gy = self.g.bearing(d[:, 0], d[:, 1])
-                    w = float(np.angle(np.mean(np.exp(1j * (a - obs)))))
-                    res = _wrap(a - w - obs)
-                    jm = np.column_stack([-gx, -gy, -np.ones(len(obs))])
-                    step = np.linalg.lstsq(jm, -res, rcond=None)[0]
-                    p = p + step[:2]
-                    if np.linalg.norm(step[:2]) < 1e-6:
-                        break
-                d = pts - p
-                a, _, _ = self.g.bearing(d[:, 0], d[:, 1])
-                err = float(np.sum(_wrap(a - w - obs) ** 2))
-                if np.all(np.isfinite(p)) and (best is None or err < best[0]):
-                    best = (err, p)
-            if best is not None and best[0] < 1e-6 * len(obs):
-                self.xy[st] = best[1]
+def _nullspace(jw, e, ori, coord):
+    """The motions (columns of ``e``, the orientations ``ori`` following) that leave
+    every row of ``jw`` unchanged: (e with its orientation rows, k x d null vectors)."""
+    ee = e.copy()
+    if len(ori):                          # orientations follow the motion
+        # each direction row has one orientation: jo'jo is diagonal
+        jo = jw[:, ori]
+        ee[ori] = -(jo.T @ (jw[:, coord] @ ee[coord])) / np.asarray(
+            jo.multiply(jo).sum(axis=0)).ravel()[:, None]
+    m = jw @ ee
+    ndiag = np.asarray(jw[:, coord].multiply(jw[:, coord]).sum(axis=0)).ravel()
+    scale = np.median(np.sqrt(ndiag))
+    _, sv, vt = np.linalg.svd(m, full_matrices=False)
+    return ee, vt[sv < 1e-7 * scale].T

@@ -23,9 +23,11 @@ from collections import Counter
 from rich.markup import escape
 from rich.table import Table
 
+from snoop.errors import EXIT_ADJUSTMENT, EXIT_FOUND, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
+
 NOT_SCREENED = "not screened"
-EXIT_MEANING = {0: "nothing found", 1: "gross errors found", 2: "bad input", 3: "adjustment failed",
-                4: "internal error, time-out or worker died"}
+EXIT_MEANING = {EXIT_OK: "nothing found", EXIT_FOUND: "gross errors found", EXIT_INPUT: "bad input",
+                EXIT_ADJUSTMENT: "adjustment failed", EXIT_INTERNAL: "internal error, time-out or worker died"}
 
 # (name, header, numeric)
 COLUMNS = [("case", "case", False), ("model", "model", False), ("n", "n", True),

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from snoop.data.bundle import BundleKind
-from snoop.output.figures import BLUE, GREY, ORANGE, RED, _nice
+from snoop.output.figures import BLUE, GREY, ORANGE, RED, nice_step
 from snoop.output.format import display_scale_of
 
 VECTOR_SHARE = 0.04        # the 90th percentile of the residuals is drawn this share of the frame
@@ -57,7 +57,7 @@ def image_figure(model, result, image: str, eliminated=(), control_eliminated=()
     gone = np.isin(pts, list(eliminated))
     length = np.hypot(du, dw)
     typical = float(np.percentile(length[active], 90)) if active.any() else 0.0
-    factor = _nice(VECTOR_SHARE * max(width, height) / typical) if typical > 0 else 1.0
+    factor = nice_step(VECTOR_SHARE * max(width, height) / typical) if typical > 0 else 1.0
 
     fig = Figure(figsize=(7.6, 7.6 * height / width + 0.9 if width else 6.0))
     ax = fig.add_subplot(1, 1, 1)
@@ -79,7 +79,7 @@ def image_figure(model, result, image: str, eliminated=(), control_eliminated=()
     # scale bar: a nice residual length (in the display unit of image points), magnified
     disp_factor, disp_unit = display_scale_of(model, BundleKind.IMAGE_POINT)
     per_plot = (1.0 / cam.pixel_size[0]) if unit == "px" else 1e3      # plot units per metre
-    bar_display = _nice(2.0 * typical / per_plot * disp_factor) if typical > 0 else 1.0
+    bar_display = nice_step(2.0 * typical / per_plot * disp_factor) if typical > 0 else 1.0
     bar_metres = bar_display / disp_factor
     bar = bar_metres * per_plot * factor
     bx = u0 + 0.04 * width

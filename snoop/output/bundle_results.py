@@ -7,9 +7,11 @@ iteration history (from the adjuster's log). Lengths in metres, angles in radian
 times in seconds unless a function says otherwise."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from snoop.data.bundle import EO_KINDS
+from snoop.data.bundle import CORRECTION_KINDS, EO_KINDS, BundleKind
 from snoop.geometry.brown import PARAMETERS as BROWN_NAMES
 from snoop.geometry.brown import UNIT_POWER
 from snoop.geometry.rotations import QUAT, rotation_matrix
@@ -45,6 +47,78 @@ def point_results(model, result) -> dict:
                   "type": model.base_model.point_type(p)}
     return out
 
+
+
+def given_point_type(sigmas, checks, lsp) -> str:
+    """DGAP's type of a point as the case's files give it (its effective ``sigmas`` and
+    check components, :meth:`BundleCase.point_sigmas`): co when a coordinate is not an
+    unknown by the .lsp's sigma rule, else ch with check components, else in."""
+    if any(lsp.state(v) != "unknown" for v in sigmas):
+        return "co"
+    return "ch" if checks else "in"
+
+
+def point_type_counts(types) -> dict:
+    """How many points of each DGAP type (in, co, ch) ``types`` names."""
+    counts = {"in": 0, "co": 0, "ch": 0}
+    for t in types:
+        counts[t] += 1
+    return counts
+
+
+@dataclass(frozen=True)
+class UnknownCount:
+    """Unknowns of one class as DGAP counts them: ``total`` with the eliminated
+    (fixed) ones, of them ``observed`` and ``fixed``."""
+
+    total: int
+    observed: int
+    fixed: int
+
+
+@dataclass(frozen=True)
+class AdjustmentCounts:
+    """What DGAP's listing counts of an adjustment (observations in the adjustment)."""
+
+    image_points: int               # image points (x and y: two observations each)
+    object_coordinates: int         # observed object coordinates
+    eo_parameters: int              # observed EO parameters
+    correction_coefficients: int    # observed coefficients of the corrections
+    additional_parameters: int      # observed APs
+    observations: int               # all of them, constraints not counted
+    constraints: int
+    unknowns: dict                  # class (point, eo, ap, pos-cor, att-cor) -> UnknownCount
+    total_unknowns: UnknownCount
+
+
+def adjustment_counts(model, result) -> AdjustmentCounts:
+    """The observations and unknowns of ``model`` adjusted to ``result`` (the active
+    observations; the unknowns with the coordinates, EO parameters, APs and
+    coefficients that DGAP's sigma rule eliminates)."""
+    base = model.base_model
+    kinds, act = model.observations.kind, result.active
+
+    def active(sel) -> int:
+        return int(np.sum(act & sel))
+
+    observed = {"point": active(kinds == BundleKind.CONTROL), "eo": active(np.isin(kinds, EO_KINDS)),
+                "ap": active(kinds == BundleKind.AP), "pos-cor": active(kinds == BundleKind.POSITION_CORRECTION),
+                "att-cor": active(kinds == BundleKind.ATTITUDE_CORRECTION)}
+    fixed = {"point": int(np.sum(base.pt_index < 0)),
+             "eo": int(sum(np.sum(base.eo_index[s] < 0) for s in base.station_ids)),
+             "ap": int(sum(np.sum(i < 0) for i in base.ap_index))}
+    for k, kind in (("pos-cor", "position"), ("att-cor", "attitude")):
+        fixed[k] = int(sum(np.sum(c.index < 0) for c in base.corrections if c.record.kind == kind))
+    pk = model.param_kind
+    n_fixed = sum(fixed.values())
+    n_constraints = active(kinds == "constraint")
+    return AdjustmentCounts(
+        image_points=active(kinds == BundleKind.IMAGE_POINT) // 2, object_coordinates=active(kinds == "control"),
+        eo_parameters=observed["eo"], correction_coefficients=active(np.isin(kinds, CORRECTION_KINDS)),
+        additional_parameters=active(kinds == "ap"), observations=int(act.sum()) - n_constraints,
+        constraints=n_constraints,
+        unknowns={k: UnknownCount(int(np.sum(pk == k)) + fixed[k], observed[k], fixed[k]) for k in observed},
+        total_unknowns=UnknownCount(len(pk) + n_fixed, sum(observed.values()), n_fixed))
 
 def points_json(model, result) -> dict:
     """Adjusted coordinates and a posteriori sigmas in metres; fixed coordinates carry

@@ -91,56 +91,91 @@ def compare(sr, log: ManualLog, presenter: Presenter | None = None, views: list 
     the caller has them."""
     _require_runs(sr)
     views = views if views is not None else run_views(sr, presenter or Presenter())
-    auto_runs = []
-    for rec, view in zip(sr.runs, views):
-        sig = sorted(rec.tests.active_significant(), key=lambda u: -u.ratio)
-        chv = [unit_label(k, g, p, comps) for k, g, p, comps in view.flagged]
-        auto_runs.append({"run": rec.run, "sigma0": rec.sigma0, "check_values": view.check_values, "chv": chv,
-                          "significant": [f"{u.label()} ({u.ratio:.1f})" for u in sig],
-                          "eliminated": [f"{e.label} {e.action}" for e in rec.eliminated],
-                          "reinstated": list(rec.reinstated),
-                          "global_test_passed": rec.global_test["passed"]})
     bm = sr.settings.bmethod()
     pairing = pair_runs(sr, log)
+    auto_pts = _eliminated_points(sr)
+    points = _compare_points(sr, log, auto_pts)
+    estimates = _estimates(sr, log, auto_pts, bm)
+    return Comparison(case_name=sr.case_name, log=log, runs=_paired_runs(sr, log, views, pairing),
+                      items=points.items, flagged=_flagged(sr, log, pairing, auto_pts, bm), estimates=estimates,
+                      agree=points.agree, manual_only=points.manual_only, auto_only=points.auto_only,
+                      runs_needed=_runs_needed(sr, log), verdict=_verdict(sr, log, points, estimates),
+                      notes=_notes(sr, log, pairing))
+
+
+def _auto_run(rec, view) -> dict:
+    """What the comparison shows of one of snoop's runs."""
+    sig = sorted(rec.tests.active_significant(), key=lambda u: -u.ratio)
+    chv = [unit_label(k, g, p, comps) for k, g, p, comps in view.flagged]
+    return {"run": rec.run, "sigma0": rec.sigma0, "check_values": view.check_values, "chv": chv,
+            "significant": [f"{u.label()} ({u.ratio:.1f})" for u in sig],
+            "eliminated": [f"{e.label} {e.action}" for e in rec.eliminated],
+            "reinstated": list(rec.reinstated),
+            "global_test_passed": rec.global_test["passed"]}
+
+
+def _paired_runs(sr, log: ManualLog, views: list, pairing: dict) -> list:
+    """snoop's runs, each with the manual run paired with it, then the manual runs
+    paired with none."""
     runs = []
-    for j, a in enumerate(auto_runs):
+    for j, a in enumerate(_auto_run(rec, view) for rec, view in zip(sr.runs, views)):
         m = next((log.runs[k] for k, jj in pairing.items() if jj == j), None)
         runs.append({"manual": m, "auto": a})
     for k, m in enumerate(log.runs):
         if pairing.get(k) is None:
             runs.append({"manual": m, "auto": None})
+    return runs
 
-    # items: what each eliminated, matched by point number
+
+def _eliminated_points(sr) -> dict:
+    """point -> snoop's first elimination of it."""
+    auto_pts = {}
+    for e in sr.eliminations:
+        auto_pts.setdefault(e.point, e)
+    return auto_pts
+
+
+@dataclass
+class _PointComparison:
+    """What each side eliminated, matched by point number: a row per point
+    (``items``), and the points both, only the operator and only snoop eliminated."""
+
+    items: list
+    agree: list
+    manual_only: list
+    auto_only: list
+
+
+def _compare_points(sr, log: ManualLog, auto_pts: dict) -> _PointComparison:
     manual_pts = {}
     for r in log.runs:
         for act in r.actions:
             manual_pts.setdefault(act.point, (r.run, act))
-    auto_pts = {}
-    for e in sr.eliminations:
-        auto_pts.setdefault(e.point, e)
-    items = []
-    agree, manual_only, auto_only = [], [], []
+    out = _PointComparison([], [], [], [])
     for p in list(manual_pts) + [p for p in auto_pts if p not in manual_pts]:
         m = manual_pts.get(p)
         e = auto_pts.get(p)
         kept = e is not None and not e.reinstated
         if m and kept:
             status = "both"
-            agree.append(p)
+            out.agree.append(p)
         elif m:
             status = "manual only" + (" (snoop eliminated it, then put it back)" if e else "")
-            manual_only.append(p)
+            out.manual_only.append(p)
         else:
             status = "snoop only" if kept else "snoop: eliminated, then put back"
             if kept:
-                auto_only.append(p)
-        items.append({"point": p, "manual": None if m is None else f"run {m[0]}: {m[1].label()}",
-                      "auto": None if e is None else f"run {e.run}: {e.label} {e.action}"
-                      + (" (put back)" if e.reinstated else ""),
-                      "auto_statistic": None if e is None else e.statistic,
-                      "auto_critical": None if e is None else e.critical, "status": status})
+                out.auto_only.append(p)
+        out.items.append({"point": p, "manual": None if m is None else f"run {m[0]}: {m[1].label()}",
+                          "auto": None if e is None else f"run {e.run}: {e.label} {e.action}"
+                          + (" (put back)" if e.reinstated else ""),
+                          "auto_statistic": None if e is None else e.statistic,
+                          "auto_critical": None if e is None else e.critical, "status": status})
+    return out
 
-    # the operator's flags, against snoop's tests in the run of the same number
+
+def _flagged(sr, log: ManualLog, pairing: dict, auto_pts: dict, bm) -> list:
+    """The operator's flags, against snoop's tests in the run of the same number."""
     flagged = []
     for k, r in enumerate(log.runs):
         j = pairing.get(k)
@@ -161,23 +196,28 @@ def compare(sr, log: ManualLog, presenter: Presenter | None = None, views: list 
                 agrees = None
             else:
                 outcome = "kept (not a gross error)"
-            flagged.append({"run": r.run, "auto_run": rec.run, "item": it.label(), "manual_v": it.v, "judged": it.judged,
+            flagged.append({"run": r.run, "auto_run": rec.run, "item": it.label(), "manual_v": it.v,
+                            "judged": it.judged,
                             "auto_v": None if i is None else float(rec.result.v[i]),
                             "auto_w": None if i is None else float(st.w[i]),
                             "unit": None if unit is None else ("not checkable" if not unit.checkable else
                                                                f"{unit.statistic:.2f}/{unit.critical:.2f}"
                                                                + (" significant" if unit.significant else "")),
                             "outcome": outcome, "agrees": agrees})
+    return flagged
 
-    # error estimates and fractions
+
+def _estimates(sr, log: ManualLog, auto_pts: dict, bm) -> list:
+    """The operator's error estimates and fractions beside snoop's."""
     final = sr.runs[-1].result
     st_final = observation_statistics(final, bm)
     estimates = []
     for est in log.estimates:
         e = auto_pts.get(est.point)
-        row = {"item": unit_label(est.kind, est.model, est.point, est.component), "manual_error": est.error, "manual_printed": est.estimate,
-               "manual_fraction": est.fraction, "auto_error": None, "difference": None, "auto_r_clean": None,
-               "auto_r_run": None, "auto_fraction": None, "auto_run": None, "auto_item": None}
+        row = {"item": unit_label(est.kind, est.model, est.point, est.component), "manual_error": est.error,
+               "manual_printed": est.estimate, "manual_fraction": est.fraction, "auto_error": None,
+               "difference": None, "auto_r_clean": None, "auto_r_run": None, "auto_fraction": None,
+               "auto_run": None, "auto_item": None}
         if e is not None:
             group = e.group
             comp = est.component if est.component in e.component else e.dominant_component
@@ -195,28 +235,40 @@ def compare(sr, log: ManualLog, presenter: Presenter | None = None, views: list 
             row["auto_run"] = e.run
             row["auto_item"] = e.label
         estimates.append(row)
+    return estimates
 
+
+def _runs_needed(sr, log: ManualLog) -> dict:
     n_elim = len(sr.kept_out)
     elim_runs = sum(1 for rec in sr.runs if rec.eliminated)
     extra = len(sr.runs) - elim_runs
-    runs_needed = {"manual": len(log.runs), "manual_eliminating": log.eliminating_runs,
-                   "auto": len(sr.runs), "auto_eliminating": elim_runs, "auto_eliminations": n_elim,
-                   "text_manual": f"{len(log.runs)} runs ({log.eliminating_runs} with changes"
-                                  f"{', the last clean' if log.runs[-1].verdict == 'clean' else ''})",
-                   "text_auto": f"{n_elim} elimination(s) in {elim_runs} run(s) + "
-                                + ("final" if extra == 1 else f"{extra} more (final, re-tests)")
-                                + f" = {len(sr.runs)} runs"}
+    return {"manual": len(log.runs), "manual_eliminating": log.eliminating_runs,
+            "auto": len(sr.runs), "auto_eliminating": elim_runs, "auto_eliminations": n_elim,
+            "text_manual": f"{len(log.runs)} runs ({log.eliminating_runs} with changes"
+                           f"{', the last clean' if log.runs[-1].verdict == 'clean' else ''})",
+            "text_auto": f"{n_elim} elimination(s) in {elim_runs} run(s) + "
+                         + ("final" if extra == 1 else f"{extra} more (final, re-tests)")
+                         + f" = {len(sr.runs)} runs"}
+
+
+def _verdict(sr, log: ManualLog, points: _PointComparison, estimates: list) -> str:
+    n_elim = len(sr.kept_out)
+    elim_runs = sum(1 for rec in sr.runs if rec.eliminated)
     diffs = [abs(r["difference"]) for r in estimates if r["difference"] is not None]
-    if not manual_only and not auto_only:
-        verdict = (f"agreement: snoop and the operator eliminate the same {len(agree)} point(s) "
-                   f"({', '.join(agree) or 'none'})")
+    if not points.manual_only and not points.auto_only:
+        verdict = (f"agreement: snoop and the operator eliminate the same {len(points.agree)} point(s) "
+                   f"({', '.join(points.agree) or 'none'})")
     else:
-        verdict = (f"disagreement: both {', '.join(agree) or 'none'}; only the operator "
-                   f"{', '.join(manual_only) or 'none'}; only snoop {', '.join(auto_only) or 'none'}")
+        verdict = (f"disagreement: both {', '.join(points.agree) or 'none'}; only the operator "
+                   f"{', '.join(points.manual_only) or 'none'}; only snoop {', '.join(points.auto_only) or 'none'}")
     if diffs:
         verdict += f"; error estimates within {max(diffs):.2f} {log.units}"
     verdict += (f"; runs: snoop {len(sr.runs)} ({n_elim} eliminations in {elim_runs} runs + final), "
                 f"manual {len(log.runs)}")
+    return verdict
+
+
+def _notes(sr, log: ManualLog, pairing: dict) -> list:
     notes = []
     if log.block:
         notes.append(f"the manual runs were made on {log.block}; snoop screened case '{sr.case_name}' "
@@ -225,9 +277,7 @@ def compare(sr, log: ManualLog, presenter: Presenter | None = None, views: list 
     if any(j != k for k, j in pairing.items()):
         notes.append("snoop eliminates one point per run (strategy iterative), the operator several: each "
                      "manual run is compared with snoop's run made with the same points eliminated")
-    return Comparison(case_name=sr.case_name, log=log, runs=runs, items=items, flagged=flagged,
-                      estimates=estimates, agree=agree, manual_only=manual_only, auto_only=auto_only,
-                      runs_needed=runs_needed, verdict=verdict, notes=notes)
+    return notes
 
 
 # -- tables (rendered as rich, Markdown or HTML) -------------------------------------

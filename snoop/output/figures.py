@@ -24,7 +24,7 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
     return buf.getvalue()
 
 
-def _nice(x: float) -> float:
+def nice_step(x: float) -> float:
     """1, 2 or 5 times a power of ten, at most x."""
     if not x > 0 or not math.isfinite(x):
         return 1.0
@@ -35,7 +35,7 @@ def _nice(x: float) -> float:
     return 10 ** e
 
 
-def _hull(points: np.ndarray) -> np.ndarray | None:
+def convex_hull(points: np.ndarray) -> np.ndarray | None:
     """Convex hull (closed polygon) of 2-D points; None for fewer than 2 points."""
     pts = np.unique(np.asarray(points, float), axis=0)
     if len(pts) < 2:
@@ -75,7 +75,7 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
     # model outlines
     for mid in model.base_model.model_ids:
         ks = [k for k, m in enumerate(case.measurements) if m.model == mid]
-        hull = _hull(xy[ks])
+        hull = convex_hull(xy[ks])
         if hull is not None:
             ax.plot(hull[:, 0], hull[:, 1], color=GREY, lw=0.9, zorder=1)
             ax.fill(hull[:, 0], hull[:, 1], color=GREY, alpha=0.06, zorder=0)
@@ -96,7 +96,7 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
     base, vec = np.array(base).reshape(-1, 2), np.array(vec).reshape(-1, 2)
     length = np.hypot(vec[:, 0], vec[:, 1])
     typical = float(np.percentile(length, 90)) if len(length) else 0.0
-    factor = _nice(0.035 * ext / typical) if typical > 0 else 1.0
+    factor = nice_step(0.035 * ext / typical) if typical > 0 else 1.0
     cap = 0.12 * ext
     drawn = vec * factor
     dl = np.hypot(drawn[:, 0], drawn[:, 1])
@@ -148,7 +148,7 @@ def block_overview(model, result, title: str, flagged=(), eliminated=()) -> Figu
         ax.annotate(p, w0[0], xytext=(9, 9), textcoords="offset points", color=RED, fontsize=10,
                     fontweight="bold", zorder=8)
     # scale bar for the residuals
-    bar = _nice(typical * 3) if typical > 0 else 1.0
+    bar = nice_step(typical * 3) if typical > 0 else 1.0
     x0, y0 = xy[:, 0].min(), xy[:, 1].min() - 0.06 * ext
     ax.plot([x0, x0 + bar * factor], [y0, y0], color=BLUE, lw=3, solid_capstyle="butt")
     ax.text(x0, y0 - 0.012 * ext, f"residual {bar:g} m (x {factor:g});  longer than {cap / factor:.2g} m: "

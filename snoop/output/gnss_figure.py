@@ -34,7 +34,7 @@ def drift_figures(model, result) -> list:
     from matplotlib.figure import Figure
 
     observed = {(r["station"], r["part"]): r for r in orientation_residuals(model, result)}
-    s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+    s0 = result.sigma0_or_prior
     out = []
     for kind in ("position", "attitude"):
         mine = [r for r in cres if r["kind"] == kind]

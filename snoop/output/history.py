@@ -2,11 +2,8 @@
 several cases: :mod:`snoop.output.batch`)."""
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
@@ -233,10 +230,3 @@ def print_screening(sr, console) -> None:
         console.print(t)
     # one line, never wrapped or cut: scripts grep it
     console.print(verdict_text(sr), markup=False, soft_wrap=True)
-
-
-def screening_text(sr, width: int = 140) -> str:
-    """All of the above as plain text."""
-    buf = io.StringIO()
-    print_screening(sr, Console(file=buf, width=width, force_terminal=False))
-    return buf.getvalue()

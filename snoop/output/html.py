@@ -110,15 +110,29 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
                    worst: int = 30) -> tuple[list, str, Comparison | None]:
     """The report's sections, the listings text, and the comparison (or None). Reads the
     runs kept by the screening (``keep_runs``); every run's view is built once."""
-    from snoop.output import figures   # matplotlib: the optional extra "report"
-
-    sections = []
-    fin = sr.runs[-1]
     views = run_views(sr, presenter)
     cmp = compare(sr, log, presenter, views) if log is not None else None
-
-    # summary
     scale = sigma0_scale(sr.final_model)             # sigma0 in the case's unit (a bundle: px or um)
+    sections = [_summary_section(sr, cmp, scale), _figures_section(sr, presenter, views, scale)]
+    # the model's own sections (a bundle block: the images with their residuals, the camera)
+    for ms in presenter.report_sections(sr):
+        sections.append(Section(ms.title, [_model_block(b) for b in ms.blocks], ms.anchor))
+    # [LEAD] error hypotheses beyond single observations: the records of
+    # ScreeningResult.hypotheses (when the screening provides them), listed as they come
+    hyp = hypotheses_section(sr)
+    if hyp is not None:
+        sections.append(hyp)
+    sections.append(_history_section(sr))
+    if cmp is not None:
+        sections.append(_comparison_section(cmp, log))
+    listings, text = _listings_section(sr, presenter, views, scale, worst)
+    sections.append(listings)
+    return sections, text, cmp
+
+
+def _summary_section(sr, cmp: Comparison | None, scale) -> Section:
+    """The verdict and the key figures."""
+    fin = sr.runs[-1]
     ratio = sigma0_ratio(fin.sigma0, sr.final_result.sigma0_prior)
     s = Section("Summary", anchor="summary")
     s.blocks.append(("verdict", verdict_text(sr), bool(sr.kept_out) or not fin.global_test["passed"]))
@@ -133,7 +147,8 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
                                          f"{sr.settings.familywise if sr.settings.familywise else 'off'}"],
         ["adjustment runs", str(len(sr.runs))],
         ["sigma0 a priori", sigma0_text(sr.final_result.sigma0_prior, scale)],
-        ["sigma0 first run / final run", f"{sigma0_text(sr.runs[0].sigma0, scale)} / {sigma0_text(fin.sigma0, scale)}"],
+        ["sigma0 first run / final run",
+         f"{sigma0_text(sr.runs[0].sigma0, scale)} / {sigma0_text(fin.sigma0, scale)}"],
         *([["sigma0 / a priori (final run)", f"{ratio:.4g}"]] if scale[1] and ratio is not None else []),
         ["observations / unknowns / redundancy (final)", f"{fin.n} / {fin.u} / {fin.redundancy}"],
         ["global test (final)", f"{fin.global_test['statistic']:.1f} {'<=' if fin.global_test['passed'] else '>'} "
@@ -148,9 +163,15 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
     if len(sr.final_result.parts) > 1:
         s.blocks.append(f"The block falls into {len(sr.final_result.parts)} unconnected parts, adjusted and tested "
                         f"separately.")
-    sections.append(s)
+    return s
 
-    # figures
+
+def _figures_section(sr, presenter: Presenter, views: list, scale) -> Section:
+    """The overviews of the first and the clean run, the model's plan, sigma0 per run,
+    the distribution of w and the model's own figures."""
+    from snoop.output import figures   # matplotlib: the optional extra "report"
+
+    fin = sr.runs[-1]
     f = Section("Figures", anchor="figures")
     first = sr.runs[0]
     for rec, view, title in ((first, views[0], f"run 1: residuals before any elimination, sigma0 "
@@ -179,19 +200,12 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
                             "final run, and run 1's, against N(0, 1); dashed: the final run's critical value."))
     for name, fig, caption in presenter.figures(sr.final_model, sr.final_result):
         f.blocks.append(Figure_(name, figures.png_bytes(fig), caption))
-    sections.append(f)
+    return f
 
-    # the model's own sections (a bundle block: the images with their residuals, the camera)
-    for ms in presenter.report_sections(sr):
-        sections.append(Section(ms.title, [_model_block(b) for b in ms.blocks], ms.anchor))
 
-    # [LEAD] error hypotheses beyond single observations: the records of
-    # ScreeningResult.hypotheses (when the screening provides them), listed as they come
-    hyp = hypotheses_section(sr)
-    if hyp is not None:
-        sections.append(hyp)
-
-    # history
+def _history_section(sr) -> Section:
+    """The runs, the eliminations, their re-tests, the hypotheses accommodated, the
+    ambiguities and what could not be checked."""
     h = Section("Elimination history", anchor="history")
     h.blocks.append(tab_from_rich(history_table(sr)))
     if sr.eliminations:
@@ -211,19 +225,22 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
     nc = not_checkable_table(sr)
     if nc is not None:
         h.blocks.append(tab_from_rich(nc))
-    sections.append(h)
+    return h
 
-    # comparison
-    if cmp is not None:
-        c = Section("Comparison with the manual Fehlersuche", anchor="comparison")
-        c.blocks.append(f"Manual log: {log.title or log.path}" + (f" ({log.source})" if log.source else ""))
-        for note in cmp.notes:
-            c.blocks.append("Note: " + note)
-        c.blocks.extend(comparison_tables(cmp))
-        c.blocks.append(("verdict", cmp.verdict, bool(cmp.manual_only or cmp.auto_only)))
-        sections.append(c)
 
-    # listings
+def _comparison_section(cmp: Comparison, log: ManualLog) -> Section:
+    c = Section("Comparison with the manual Fehlersuche", anchor="comparison")
+    c.blocks.append(f"Manual log: {log.title or log.path}" + (f" ({log.source})" if log.source else ""))
+    for note in cmp.notes:
+        c.blocks.append("Note: " + note)
+    c.blocks.extend(comparison_tables(cmp))
+    c.blocks.append(("verdict", cmp.verdict, bool(cmp.manual_only or cmp.auto_only)))
+    return c
+
+
+def _listings_section(sr, presenter: Presenter, views: list, scale, worst: int) -> tuple[Section, str]:
+    """Per run the model's listing and the ``worst`` observations by |w|; and the text
+    of listings.txt (every run's listing and every observation)."""
     li = Section("Listings per run", anchor="listings")
     what = presenter.run_listing_text()           # the model's own listing per run, when it has one
     li.blocks.append(f"{what}, then the observations with the largest |w| (all of them in listings.txt)." if what
@@ -245,8 +262,7 @@ def build_sections(sr, presenter: Presenter, log: ManualLog | None = None,
         full = modern_rows(rec.result, bm, rec.alpha, sr.settings.min_redundancy, rec.eliminated, "file")
         text_all.append(f"{sr.case_name}: modern listing of run {rec.run}\n" + modern_listing(full, crit))
         li.blocks.append(("details", head, blocks, rec.run == 1))
-    sections.append(li)
-    return sections, "\n\n".join(text_all), cmp
+    return li, "\n\n".join(text_all)
 
 
 def _model_block(b):

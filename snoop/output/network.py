@@ -78,7 +78,7 @@ def _ends(model, i) -> dict:
 
 def _gama_value(model, i, value) -> float:
     """An observed or adjusted value in Gama's printed unit (m, or gon)."""
-    return value / GON % 400.0 if model.base_model._angular[i] else value
+    return value / GON % 400.0 if model.base_model.angular[i] else value
 
 
 def datum_record(model) -> dict:

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from snoop.data.network import Kind
-from snoop.output.figures import BLUE, GREY, ORANGE, RED, _nice
+from snoop.output.figures import BLUE, GREY, ORANGE, RED, nice_step
 from snoop.statistics import BMethod, normal_critical, observation_statistics
 
 EARTH = (6.3e6, 6.4e6)      # |X| of geocentric coordinates [m]: about the earth's radius
@@ -142,7 +142,7 @@ def network_overview(model, result, title: str, flagged=(), eliminated=(), criti
     vec = np.array(vec).reshape(-1, 2)
     lengths = np.hypot(vec[:, 0], vec[:, 1])
     typical = float(np.percentile(lengths, 90)) if len(lengths) else 0.0
-    factor = _nice(0.04 * ext / typical) if typical > 0 else 1.0
+    factor = nice_step(0.04 * ext / typical) if typical > 0 else 1.0
     drawn = vec * factor
     cap = 0.12 * ext
     dl = np.hypot(drawn[:, 0], drawn[:, 1])
@@ -164,7 +164,7 @@ def network_overview(model, result, title: str, flagged=(), eliminated=(), criti
     ax.set_xlim(x_lo - 0.06 * ext, x_hi + 0.10 * ext)
     ax.set_ylim(y_lo - 0.17 * ext, y_hi + 0.08 * ext)
     # scale bar of the residuals, in that band
-    bar = _nice(0.15 * ext / factor) if factor > 0 else 0.0
+    bar = nice_step(0.15 * ext / factor) if factor > 0 else 0.0
     x0, y0 = x_lo, y_lo - 0.08 * ext
     ax.plot([x0, x0 + bar * factor], [y0, y0], color=BLUE, lw=2)
     unit = "m" if bar >= 1 else "mm"

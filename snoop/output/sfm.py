@@ -74,6 +74,6 @@ def _reduced_sigmas(model, result) -> np.ndarray:
     idx = np.arange(first_point)
     if len(idx):
         q = result.normal_equations.qxx_pairs(idx, idx)
-        s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+        s0 = result.sigma0_or_prior
         out[idx] = s0 * np.sqrt(np.maximum(q, 0.0))
     return out

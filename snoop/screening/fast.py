@@ -87,7 +87,14 @@ class FastEngine:
     ``result``, ``eliminate``, ``reinstate``, ``reweighted``, ``refresh``, ``finalize``.
     ``base``: the adjustment of the last refactorisation; ``lowrank``: the edits made
     since (:class:`snoop.screening.lowrank.LowRankState`); ``x``, ``computed``: the
-    current solution; ``jac``: the base Jacobian (the statistics')."""
+    current solution; ``jac``: the base Jacobian (the statistics').
+
+    Inspection (what the tests read of the state between refactorisations):
+    ``refactorisations`` (how many so far), :meth:`weights`, :attr:`edited_rows`,
+    :attr:`kept_blocks`, :attr:`kept_entries`, :attr:`pair_rows`; the solves and hat
+    values with the current weights are those of ``result.normal_equations`` (``solve``,
+    ``hat_diagonal``, ``hat_pairs``). ``max_kept_entries``: the bound on the kept
+    columns Y_R (None: the base factor's size, the module doc's rule)."""
 
     def __init__(self, case, build_model, options: AdjustOptions | None = None):
         self.build_model = build_model
@@ -96,6 +103,7 @@ class FastEngine:
         self.model = build_model(case)
         self.ordering = None
         self.refactorisations = 0
+        self.max_kept_entries: int | None = None
         self._pair_structure = None       # the pairs of the hat values' table, for self.model
         self._refactor(None)
 
@@ -118,11 +126,44 @@ class FastEngine:
         self.lowrank = LowRankState(base, self._pair_structure)    # the edits since this base
         self._result = self.lowrank.base_result()
 
-    # -- edits ------------------------------------------------------------------------
-    def _weights(self) -> Weights:
+    # -- inspection -------------------------------------------------------------------
+    def weights(self) -> Weights:
+        """The weights P of the current state (the model's sigmas and active rows)."""
         obs = self.model.observations
         return Weights(obs.sigma, obs.active, self.case.sigma0, self.model.covariance_blocks)
 
+    @property
+    def edited_rows(self) -> np.ndarray:
+        """The rows R whose weights differ from the base, in the order the edits added
+        them (empty right after a refactorisation)."""
+        return self.lowrank.rows
+
+    @property
+    def kept_blocks(self) -> int:
+        """How many edits since the base added rows to R: the blocks of the kept columns
+        Y_R (one per such edit)."""
+        return len(self.lowrank.y_blocks)
+
+    @property
+    def kept_entries(self) -> int:
+        """The numbers held by the kept columns Y_R."""
+        return self.lowrank.kept_entries()
+
+    @property
+    def pair_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """(i, j): the row pairs (i < j) inside a test unit or a correlated cluster, whose
+        hat values h_ij the engine keeps up to date for the group tests."""
+        return self.lowrank.pairs.i, self.lowrank.pairs.j
+
+    def kept_limit(self) -> int:
+        """The most numbers the kept columns Y_R may hold before an edit refactorises:
+        ``max_kept_entries`` when set, else the base factor's (module doc)."""
+        if self.max_kept_entries is not None:
+            return self.max_kept_entries
+        factor = self.base.normal_equations.factor
+        return factor.entries if factor is not None else 0
+
+    # -- edits ------------------------------------------------------------------------
     def _changed_rows(self, rows: np.ndarray) -> np.ndarray:
         """The edited rows and, for a correlated cluster, all its rows (the weights of
         the rest of a cluster change with it)."""
@@ -139,21 +180,17 @@ class FastEngine:
             self.computed = model.evaluate(self.x)[0]
         else:
             self._polish()
-        if self.lowrank.rows.size > MAX_RANK or self.lowrank.kept_entries() > self._factor_entries() \
+        if self.lowrank.rows.size > MAX_RANK or self.lowrank.kept_entries() > self.kept_limit() \
                 or (not model.linear and self._jacobian_change() > JACOBIAN_CHANGE):
             # at the polished solution: one factorisation, no Gauss-Newton step (the
             # polish has converged it to POLISH_STEP; finalize converges it further)
             self._refactor(self.x, max_iterations=0)
         self._result = None
 
-    def _factor_entries(self) -> int:
-        factor = self.base.normal_equations.factor
-        return factor.entries if factor is not None else 0
-
     def _polish(self, step: float = None) -> None:
         step = POLISH_STEP if step is None else step
         model, obs = self.model, self.model.observations
-        w = self._weights()
+        w = self.weights()
         x = self.x
         computed, jac = model.evaluate(x)
         previous = np.inf
@@ -195,7 +232,7 @@ class FastEngine:
         singular. DatumDefect when the model's datum rules fail, AdjustmentError when
         the refactorisation after the step fails: in both, everything is as before."""
         old_case, x_old = self.case, self.x.copy()
-        p_old = self._weights()
+        p_old = self.weights()
         applied, rows = [], []
 
         def undo_applied():
@@ -216,7 +253,7 @@ class FastEngine:
                 undo_applied()
                 raise                           # as the build would: nothing changed
         try:
-            dx = self.lowrank.weight_step(self._changed_rows(np.concatenate(rows)), p_old, self._weights(),
+            dx = self.lowrank.weight_step(self._changed_rows(np.concatenate(rows)), p_old, self.weights(),
                                           self.computed - self.model.observations.observed)
         except DatumDefect:
             undo_applied()
@@ -380,7 +417,7 @@ class FastEngine:
     def _current_result(self) -> AdjustmentResult:
         model, obs = self.model, self.model.observations
         active = obs.active.copy()
-        weighting = self._weights()
+        weighting = self.weights()
         nominal, p = weighting.nominal, weighting.diagonal
         v = self.computed - obs.observed
         vtpv = weighting.quadratic(v)

@@ -92,15 +92,13 @@ def candidates(hyps: list, result, stats, tests) -> list:
         return []
     w = np.nan_to_num(stats.w, nan=0.0)
     act = result.active
-    n = len(w)
     if result.test_vector is not None:
         pv, q = result.test_vector, result.test_cofactor
     else:
         pv, q = result.weights * result.v, result.weights * result.redundancy_numbers
     pv = np.where(act, np.nan_to_num(pv), 0.0)
     q = np.where(act, np.nan_to_num(q), 0.0)
-    unit_of = np.full(n, -1, np.int64)
-    unit_of[tests._members.flat] = tests._members.group_of_flat
+    unit_of = tests.units_of_observations()
     suspicious = act & (np.abs(w) > SUSPICIOUS_W)
     # all hypotheses at once: their columns side by side (n x sum b), their rows
     parts = [h.triplets() for h in hyps]
@@ -251,7 +249,7 @@ def _test(h: Hypothesis, result, settings: ScreenSettings, crit: float, cd: sp.s
     except np.linalg.LinAlgError:
         return HypothesisTest(h, np.nan, crit, np.nan, np.full(b, np.nan), np.full(b, np.nan), g, cp, z, atpc)
     stat = _statistic(float(u @ ginv_u), b, result, settings)
-    s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+    s0 = result.sigma0_or_prior
     sigma = s0 * np.sqrt(np.maximum(np.diag(ginv), 0.0))
     # the analogue of r_i: the smallest generalised eigenvalue of G against C'PC (1: the
     # adjustment absorbs none of the bias, 0: all of it; its tests lose log10(1/r) digits)
@@ -269,8 +267,7 @@ def ranked_members(test: HypothesisTest, tests) -> list:
     """The RunTests rows of the checkable active units among those the hypothesis
     touches, the most suspicious (largest single ratio) first."""
     rows = np.asarray(test.hypothesis.rows, np.int64)
-    unit_of = np.full(len(tests.observations), -1, np.int64)
-    unit_of[tests._members.flat] = tests._members.group_of_flat
+    unit_of = tests.units_of_observations()
     units = np.unique(unit_of[rows])
     units = units[(units >= 0)]
     units = units[tests.active[units] & tests.checkable[units] & np.isfinite(tests.ratio[units])]
@@ -288,7 +285,7 @@ def given_blunders(test: HypothesisTest, result, settings: ScreenSettings, tests
     joint test q(E) at the run's level for their dimension (the explanation the
     hypothesis competes with)."""
     h = test.hypothesis
-    rows_e = np.unique(np.concatenate([np.asarray(tests._tested[k], np.int64) for k in units]))
+    rows_e = np.unique(np.concatenate([np.asarray(tests.tested_groups[k], np.int64) for k in units]))
     n = len(result.v)
     e = sp.csc_matrix((np.ones(len(rows_e)), (rows_e, np.arange(len(rows_e)))), shape=(n, len(rows_e)))
     cd = sp.hstack([h.matrix(), e]).tocsc()
@@ -414,7 +411,7 @@ def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> 
         stat, crit = snooping_test(quad, b, settings.test, levels, sigma0_prior=result.sigma0_prior,
                                    vtpv=result.vtpv, redundancy=int(f), variant=TauVariant.LEAVE_OUT)
         ratio = stat / crit if np.isfinite(stat) else np.nan
-        s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+        s0 = result.sigma0_or_prior
         sigma = s0 * np.sqrt(np.maximum(np.diag(q), 0.0))
         dominant = int(np.argmax(np.abs(est) / np.where(sigma > 0, sigma, np.inf))) if b else 0
         rows = [int(i) for i in h.rows]

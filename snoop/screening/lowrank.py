@@ -382,13 +382,16 @@ class _SharedColumns:
     """The base's normal equations as its result hands them out: everything as the
     solver's own, except that ``solve_rows`` (the correlation columns of a run's
     candidates) goes through the state's column cache while the state has no edit; the
-    edit of the same rows then reuses them."""
+    edit of the same rows then reuses them. Without a state (``state`` None: the state
+    has gone, or a pickled result's copy, which carries the solver alone) all of it is
+    the solver's."""
 
-    def __init__(self, state: LowRankState, solver):
-        self._state, self._solver = weakref.ref(state), solver
+    def __init__(self, state: LowRankState | None, solver):
+        self._state = weakref.ref(state) if state is not None else None
+        self._solver = solver
 
     def solve_rows(self, rows, jacobian=None):
-        state = self._state()
+        state = self._state() if self._state is not None else None
         if state is None or state.rows.size:
             return self._solver.solve_rows(rows, jacobian)     # the state has moved on (or is gone)
         return state.solve_rows(rows)
@@ -398,9 +401,5 @@ class _SharedColumns:
             raise AttributeError(name)
         return getattr(self._solver, name)
 
-    def __reduce__(self):                     # a pickled result carries the plain solver
-        return _itself, (self._solver,)
-
-
-def _itself(x):
-    return x
+    def __reduce__(self):                     # a weak reference does not pickle: the copy has no state
+        return _SharedColumns, (None, self._solver)

@@ -211,7 +211,7 @@ def _edit_retest(result, inactive: list, e: Elimination):
     if u is None:
         return None
     rows = np.asarray(u.members, np.int64)
-    s0 = result.sigma0 if np.isfinite(result.sigma0) else result.sigma0_prior
+    s0 = result.sigma0_or_prior
     return replace(u, estimate=result.v[rows].copy(),
                    estimate_sigma=s0 * np.sqrt(np.maximum(result.qvv_pairs(rows, rows), 0.0)))
 

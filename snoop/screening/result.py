@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from snoop.errors import EXIT_FOUND, EXIT_OK
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
@@ -139,7 +140,7 @@ class ScreeningResult:
 
     @property
     def exit_code(self) -> int:
-        return 1 if self.kept_out else 0
+        return EXIT_FOUND if self.kept_out else EXIT_OK
 
     def verdict(self) -> str:
         """One line: what was found, the final sigma0 and the global test; when the global

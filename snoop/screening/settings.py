@@ -1,4 +1,20 @@
-"""The settings of the screening loop, and every threshold it uses, named."""
+"""The settings of the screening loop, and the thresholds of its decisions, named.
+
+The thresholds of one mechanism are named beside it, and are no option of a user
+(docs/architecture.md lists them all): what a test can compute at all in
+:mod:`snoop.statistics` (POORLY_CONTROLLED, the default ``min_redundancy``;
+UNCONTROLLED, COND_LIMIT); the candidate filter of the systematic-error tests in
+:mod:`snoop.screening.hypotheses` (SUSPICIOUS_W, PROXY_MARGIN, MAX_TESTED,
+HYPOTHESIS_AMBIGUITY, TIE_RATIO, TIE_RHO); the fast engine's refactorisation rule in
+:mod:`snoop.screening.fast` (MAX_RANK, JACOBIAN_CHANGE, POLISH_*) and its low-rank state
+in :mod:`snoop.screening.lowrank` (SINGULAR, CACHED_ENTRIES, HAT_CHUNK): numerics, the
+exact engine makes the same decisions; the sizes of a run's correlation solves
+(:mod:`snoop.screening.correlations`, PREFETCH_COLUMNS) and of the re-tests' joint test
+(:mod:`snoop.screening.reinstate`, JOINT_TEST_ENTRIES); below the screening, the
+adjustment's stop (:mod:`snoop.adjust`, DIVERGENCE_FACTOR), the factorisation
+(:mod:`snoop.solver`: PIVOT_TOLERANCE, NULL_SPACE, DENSE_*, chunk sizes; :mod:`snoop.schur`:
+FLAT_CACHE, SCHUR_CHUNK) and the variance components (:mod:`snoop.variance`).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace

@@ -13,7 +13,7 @@ never tested.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -61,36 +61,60 @@ class UnitResult:
         return unit_sort_key(self.kind, self.group, self.point, self.component)
 
 
+@dataclass(eq=False, repr=False)
 class RunTests:
     """The tests of one run as arrays (one row per tested unit), cheap to keep for every
-    run; rows become :class:`UnitResult` records on request."""
+    run; rows become :class:`UnitResult` records on request. ``member_groups``: each
+    unit's observations; ``tested_groups``: the checkable ones among them (above the
+    minimum redundancy); the other arrays have one entry per unit (their names as in
+    :class:`UnitResult`, ``first`` a unit's first observation). Made by
+    :meth:`from_statistics` (:func:`test_all`) and :meth:`take`."""
 
-    def __init__(self, observations, members: IndexGroups, tested: IndexGroups, statistic, critical, dominant,
-                 active, stats, alpha: float):
-        self.observations = observations
-        self.alpha = alpha
-        m = len(members)
-        self.size = m
-        self._members = members
-        self._tested = tested
-        self.statistic = np.asarray(statistic, float)
-        self.critical = np.asarray(critical, float)
+    observations: object
+    alpha: float                  # the run's one-dimensional level
+    member_groups: IndexGroups
+    tested_groups: IndexGroups
+    statistic: np.ndarray
+    critical: np.ndarray
+    ratio: np.ndarray
+    significant: np.ndarray
+    checkable: np.ndarray
+    active: np.ndarray
+    dominant_index: np.ndarray
+    first: np.ndarray
+    order: np.ndarray
+    w: np.ndarray
+    tau: np.ndarray
+    redundancy_number: np.ndarray
+    nabla: np.ndarray
+    mdb: np.ndarray
+    _unit_of: np.ndarray | None = field(default=None, init=False)   # per observation its unit, on first use
+
+    # the arrays with one entry per unit (what take() selects)
+    PER_UNIT = ("statistic", "critical", "ratio", "significant", "checkable", "active", "dominant_index", "first",
+                "order", "w", "tau", "redundancy_number", "nabla", "mdb")
+
+    @classmethod
+    def from_statistics(cls, observations, members: IndexGroups, tested: IndexGroups, statistic, critical,
+                        dominant, active, stats, alpha: float) -> "RunTests":
+        """The table of units ``members`` (``tested``: their checkable members) with
+        their statistics and critical values, the dominant member of each and the
+        observation statistics ``stats`` (:func:`snoop.statistics.observation_statistics`)."""
+        statistic = np.asarray(statistic, float)
+        critical = np.asarray(critical, float)
         with np.errstate(invalid="ignore", divide="ignore"):
-            self.ratio = np.where(np.isfinite(self.statistic) & (self.critical > 0),
-                                  self.statistic / self.critical, np.nan)
-        self.significant = np.isfinite(self.ratio) & (self.ratio > 1.0)
-        self.checkable = tested.sizes > 0
-        self.active = np.asarray(active, bool)
-        self.dominant_index = np.asarray(dominant, np.int64)
-        self.first = members.first()
-        self.order = members.reduce(members.flat, np.minimum, -1).astype(np.int64)
-        self._unit_of = None
-        d = self.dominant_index
-        self.w = stats.w[d]
-        self.tau = stats.tau[d]
-        self.redundancy_number = stats.redundancy_numbers[d]
-        self.nabla = stats.nabla[d]
-        self.mdb = stats.mdb[d]
+            ratio = np.where(np.isfinite(statistic) & (critical > 0), statistic / critical, np.nan)
+        d = np.asarray(dominant, np.int64)
+        return cls(observations, alpha, members, tested, statistic, critical, ratio,
+                   significant=np.isfinite(ratio) & (ratio > 1.0), checkable=tested.sizes > 0,
+                   active=np.asarray(active, bool), dominant_index=d, first=members.first(),
+                   order=members.reduce(members.flat, np.minimum, -1).astype(np.int64), w=stats.w[d],
+                   tau=stats.tau[d], redundancy_number=stats.redundancy_numbers[d], nabla=stats.nabla[d],
+                   mdb=stats.mdb[d])
+
+    @property
+    def size(self) -> int:
+        return len(self.member_groups)
 
     def __len__(self):
         return self.size
@@ -106,23 +130,17 @@ class RunTests:
     def take(self, keep) -> "RunTests":
         """The tests of units ``keep`` (indices), in that order (their own RunTests)."""
         keep = np.asarray(keep, np.int64)
-        new = object.__new__(RunTests)
-        new.observations, new.alpha, new.size = self.observations, self.alpha, len(keep)
-        new._members, new._tested = self._members.take(keep), self._tested.take(keep)
-        for name in ("statistic", "critical", "ratio", "significant", "checkable", "active", "dominant_index",
-                     "first", "order", "w", "tau", "redundancy_number", "nabla", "mdb"):
-            setattr(new, name, getattr(self, name)[keep])
-        new._unit_of = None
-        return new
+        return replace(self, member_groups=self.member_groups.take(keep), tested_groups=self.tested_groups.take(keep),
+                       **{name: getattr(self, name)[keep] for name in self.PER_UNIT})
 
     def row(self, k: int) -> UnitResult:
         obs = self.observations
-        members = self._members[k].tolist()
+        members = self.member_groups[k].tolist()
         first = members[0]
         comp = obs.component
         d = int(self.dominant_index[k])
         return UnitResult(
-            unit=k, members=self._tested[k].tolist(), all_members=members, kind=obs.kind[first],
+            unit=k, members=self.tested_groups[k].tolist(), all_members=members, kind=obs.kind[first],
             group=str(obs.group[first]), point=str(obs.point[first]),
             component="".join(str(comp[i]) for i in members), statistic=float(self.statistic[k]),
             critical=float(self.critical[k]), ratio=float(self.ratio[k]), significant=bool(self.significant[k]),
@@ -159,17 +177,23 @@ class RunTests:
     def sort_key(self, k: int) -> tuple:
         """The canonical order key of unit k (:func:`snoop.problem.unit_sort_key`)."""
         obs = self.observations
-        members = self._members[k]
+        members = self.member_groups[k]
         first = int(members[0])
         return unit_sort_key(obs.kind[first], obs.group[first], obs.point[first],
                              "".join(str(obs.component[i]) for i in members))
 
+    def units_of_observations(self) -> np.ndarray:
+        """Per observation, the row of the unit that contains it, or -1 (read-only)."""
+        if self._unit_of is None:
+            unit_of = np.full(len(self.observations), -1, np.int64)
+            unit_of[self.member_groups.flat] = self.member_groups.group_of_flat
+            unit_of.flags.writeable = False
+            self._unit_of = unit_of
+        return self._unit_of
+
     def of_observation(self, i: int) -> UnitResult | None:
         """The unit that contains observation i, or None."""
-        if self._unit_of is None:
-            self._unit_of = np.full(len(self.observations), -1, np.int64)
-            self._unit_of[self._members.flat] = self._members.group_of_flat
-        k = int(self._unit_of[i])
+        k = int(self.units_of_observations()[i])
         return None if k < 0 else self.row(k)
 
     def inactive(self) -> list:
@@ -182,7 +206,8 @@ class RunTests:
     def unit_maxima(self, values: np.ndarray) -> np.ndarray:
         """max of ``values`` (one per observation; or rows of them, k x n) over each
         unit's members."""
-        return self._members.reduce(np.asarray(values)[..., self._members.flat], np.maximum, 0.0)
+        groups = self.member_groups
+        return groups.reduce(np.asarray(values)[..., groups.flat], np.maximum, 0.0)
 
 
 def test_units(model, unit: Unit) -> tuple[IndexGroups, np.ndarray, np.ndarray]:
@@ -261,8 +286,8 @@ def test_all(model, result, settings: ScreenSettings, include_inactive: bool = F
                                                       sigma0_prior=result.sigma0_prior, vtpv=vtpv[sel],
                                                       redundancy=f[sel], variant=variant)
     critical[~np.isfinite(statistic)] = np.nan
-    return RunTests(result.observations, tested_units, tested, statistic, critical, dominant, is_active, st,
-                    levels.alpha)
+    return RunTests.from_statistics(result.observations, tested_units, tested, statistic, critical, dominant,
+                                    is_active, st, levels.alpha)
 
 
 def ranked(units: list) -> list:
