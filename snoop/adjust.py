@@ -18,6 +18,7 @@ import functools
 import sys
 import types
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -437,10 +438,22 @@ def adjust(model: FunctionalModel, sigma0: float = 1.0, options: AdjustOptions |
         weighting=weighting, test_vector=test_vector, test_cofactor=test_cofactor)
 
 
-def residual_statistics(weighting: Weights, normals, v, h, active, jac, parameters, constraint) -> tuple:
+class ResidualStatistics(NamedTuple):
+    """What :func:`residual_statistics` gives, as AdjustmentResult holds it."""
+
+    qvv: np.ndarray                   # diag(Qvv) (inactive rows: the discrepancy's cofactor)
+    redundancy_numbers: np.ndarray    # r_i
+    test_vector: np.ndarray | None    # P v with correlated clusters (None: diagonal weights)
+    test_cofactor: np.ndarray | None  # diag(P Qvv P) with correlated clusters
+    parts: list                       # Part records
+    part_of_observation: np.ndarray
+    part_of_parameter: np.ndarray
+
+
+def residual_statistics(weighting: Weights, normals, v, h, active, jac, parameters, constraint) -> ResidualStatistics:
     """From the hat diagonal h = diag(A Qxx A'P) (inactive rows: the leave-one-out
-    a Qxx a'): (qvv, r, test_vector, test_cofactor, parts, part_of_observation,
-    part_of_parameter) of an adjustment, as AdjustmentResult holds them. ``normals`` solves with Qxx (correlated weights)."""
+    a Qxx a'): the residual statistics of an adjustment (:class:`ResidualStatistics`).
+    ``normals`` solves with Qxx (correlated weights)."""
     nominal, p = weighting.nominal, weighting.diagonal
     qvv = np.where(active, 1.0 / nominal - h, 1.0 / nominal + h)
     r = np.where(active, 1.0 - p * h, 1.0 / (1.0 + nominal * h))
@@ -460,7 +473,7 @@ def residual_statistics(weighting: Weights, normals, v, h, active, jac, paramete
         vk = float(np.sum(p[oi] * v[oi] ** 2)) if not weighting.correlated else float(
             v[oi] @ weighting.times(v)[oi])
         parts.append(Part(k, oi, pi, nk, len(pi), fk, vk, np.sqrt(vk / fk) if fk > 0 else np.nan))
-    return qvv, r, test_vector, test_cofactor, parts, obs_part, par_part
+    return ResidualStatistics(qvv, r, test_vector, test_cofactor, parts, obs_part, par_part)
 
 
 def _correlated_statistics(weighting: Weights, rne, v, qvv, r, active):

@@ -49,7 +49,7 @@ from snoop.geometry.dgap_tables import ANGLE_UNITS, AP_TYPES, EO_TYPES, LENGTH_U
 from snoop.geometry.distortion import ap_basis, ap_gradient
 from snoop.geometry.rotations import QUAT, rotation_derivatives, rotation_matrix
 from snoop.models.bundle_approximations import automatic_eo
-from snoop.problem import Action, Elimination, FunctionalModel, ObservationTable, ParameterTable
+from snoop.problem import Action, Elimination, FunctionalModel, Hypothesis, ObservationTable, ParameterTable
 
 PARALLEL_RAYS = 1e-10    # smallest relative eigenvalue of an intersection's normal matrix
 # a brown AP set's parameters (dgap_tables.AP_TYPES) -> columns of snoop.geometry.brown's derivatives
@@ -1079,7 +1079,6 @@ class BundleBlockModel(FunctionalModel):
     def _shift_hypotheses(self, special: dict, n: int) -> list:
         """The image and marks shifts (see :meth:`hypotheses`); ``special``: the type of
         every point that is not a new point ("co", "ch")."""
-        from snoop.problem import Hypothesis   # noqa: F811 (the contract's record)
         cache = self.__dict__.setdefault("_shift_cache", {})
 
         def shift(ts, kind, label, image):
@@ -1121,7 +1120,6 @@ class BundleBlockModel(FunctionalModel):
         mark classes, control points, check points) that is not the whole image; a fixed
         control point seen in three or more images, freed (tested as a bias on its fixed
         coordinates, C = df/dX; accommodated as a check point, its coordinates unknowns)."""
-        from snoop.problem import Hypothesis
         n = len(self.observations)
         if not len(self.obs_rows):
             return []
@@ -1172,7 +1170,6 @@ class BundleBlockModel(FunctionalModel):
         whole strip is not absorbed by the drift's a0) from its start to one image, two
         images or more. The drift polynomials' own change a1 dt is left out (mm/s
         against tens of m/s)."""
-        from snoop.problem import Hypothesis
         obs = self.observations
         n = len(obs)
         pc = {}

@@ -47,7 +47,7 @@ from snoop.data.network import (ANGULAR, CC, GON, LINEAR, GamaNetwork, Kind, Net
 from snoop.errors import DatumDefect, InputError
 from snoop.models.network_approximations import approximate_coordinates
 from snoop.models.network_geometry import Geometry, wrap_angle
-from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
+from snoop.problem import Action, FunctionalModel, Hypothesis, ObservationTable, ParameterTable
 
 #: networks up to this many unknowns get a dense rank check that names what a defect leaves
 #: undetermined; larger ones rely on the core's factorisation (DatumDefect naming the pivots)
@@ -666,7 +666,6 @@ class NetworkModel(FunctionalModel):
         horizontal coordinates (central differences, 1 mm); a GNSS session (a
         ``<vectors>`` cluster with two or more vectors): a common bias (dx, dy, dz) of
         its vectors."""
-        from snoop.problem import Hypothesis
         x = np.asarray(x, float)
         obs = self.observations
         n = len(obs)

@@ -32,7 +32,8 @@ import scipy.sparse as sp
 
 from snoop.data.planar import PlanarCase, PlanarKind
 from snoop.errors import DatumDefect
-from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable, connected_parts, natural_key
+from snoop.problem import (Action, FunctionalModel, Hypothesis, ObservationTable, ParameterTable, connected_parts,
+                           natural_key)
 
 MIN_DEFORMATION_POINTS = 6     # a model's deformation is tested from this many points in the adjustment
 
@@ -203,7 +204,6 @@ class PlanarBlockModel(FunctionalModel):
         e2 (dx = e2 y, dy = e2 x) of its reduced model coordinates, mapped through the
         model's similarity at x. A model of fewer points has too little redundancy of its
         own to tell a deformation from one bad point (Schneider's models have 3 to 7)."""
-        from snoop.problem import Hypothesis
         n = len(self.observations)
         rows_x = self.observation_of_measurement[:, 0]
         active = np.zeros(len(rows_x), bool)        # a measured point with both coordinates in

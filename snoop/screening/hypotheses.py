@@ -31,6 +31,7 @@ model (their columns are C), instead of removing observation after observation.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -197,9 +198,19 @@ def test_hypotheses(model, result, settings: ScreenSettings, tests, stats, to_be
     return out
 
 
-def _parts(cd: sp.spmatrix, result) -> tuple:
-    """P C (sparse), u = C'P v, A'PC, Qxx A'PC and G = C'P Qvv P C for the columns
-    ``cd`` (sparse n x b: a hypothesis touches a few rows of a large block)."""
+class HypothesisColumns(NamedTuple):
+    """The products of a hypothesis' columns C (sparse n x b) that its test needs."""
+
+    pc: sp.spmatrix         # P C
+    u: np.ndarray           # C'P v
+    atpc: np.ndarray        # A'P C
+    qxx_atpc: np.ndarray    # Qxx A'P C
+    g: np.ndarray           # C'P Qvv P C (symmetrised)
+
+
+def _parts(cd: sp.spmatrix, result) -> HypothesisColumns:
+    """:class:`HypothesisColumns` of the columns ``cd`` (sparse n x b: a hypothesis
+    touches a few rows of a large block)."""
     return _parts_many([cd], result)[0]
 
 
@@ -224,7 +235,7 @@ def _parts_many(columns: list, result) -> list:
         z = z_all[:, k:k + atpc.shape[1]]
         k += atpc.shape[1]
         g = _dense(cd.T @ cp) - atpc.T @ z
-        out.append((cp, u, atpc, z, 0.5 * (g + g.T)))
+        out.append(HypothesisColumns(cp, u, atpc, z, 0.5 * (g + g.T)))
     return out
 
 
@@ -386,9 +397,9 @@ def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> 
     nabla with its cofactor block Q (of Qxx), T = nabla' Q^-1 nabla / (b sigma0^2) (the
     tau test: over the a posteriori sigma0^2, F(b, f)); the same statistic as the test
     that accepted it, now with every other decision of the loop made. ``tests``: the
-    number of unit tests of the run (the family-wise cap). Returns {key: UnitResult}
+    number of unit tests of the run (the family-wise cap). Returns {key: HypothesisRetest}
     (kind ``hypothesis``; ``nabla`` and ``mdb`` are vectors there: see ``estimate``)."""
-    from snoop.screening.testing import UnitResult
+    from snoop.screening.testing import HypothesisRetest
     if not model.accepted:
         return {}
     levels = CriticalValues(settings.bmethod(), settings.familywise, tests + len(model.accepted))
@@ -415,11 +426,6 @@ def retest_accommodated(model, result, settings: ScreenSettings, tests: int) -> 
         sigma = s0 * np.sqrt(np.maximum(np.diag(q), 0.0))
         dominant = int(np.argmax(np.abs(est) / np.where(sigma > 0, sigma, np.inf))) if b else 0
         rows = [int(i) for i in h.rows]
-        out[h.key] = UnitResult(unit=-1, members=rows, all_members=rows, kind="hypothesis", group=h.kind,
-                                point=h.label, component="+".join(h.names), statistic=float(stat),
-                                critical=float(crit), ratio=float(ratio),
-                                significant=bool(np.isfinite(ratio) and ratio > 1.0), checkable=bool(np.isfinite(ratio)),
-                                w=float(stat), tau=np.nan, redundancy_number=np.nan, nabla=np.nan, mdb=np.nan,
-                                dominant=h.names[dominant] if b else "", dominant_index=-1, order=-1,
-                                estimate=est.copy(), estimate_sigma=sigma)
+        out[h.key] = HypothesisRetest.of(h, rows, float(stat), float(crit), float(ratio),
+                                         h.names[dominant] if b else "", est.copy(), sigma)
     return out

@@ -61,6 +61,23 @@ class UnitResult:
         return unit_sort_key(self.kind, self.group, self.point, self.component)
 
 
+@dataclass
+class HypothesisRetest(UnitResult):
+    """A hypothesis re-tested in the clean solution, in the fields of a unit test: the
+    joint test of its parameters (leave-out), their estimates and sigmas; no observation
+    unit of its own (``unit`` -1, no w, tau, MDB)."""
+
+    @classmethod
+    def of(cls, hypothesis, rows: list, statistic: float, critical: float, ratio: float, dominant: str,
+           estimate, estimate_sigma) -> "HypothesisRetest":
+        return cls(unit=-1, members=rows, all_members=rows, kind="hypothesis", group=hypothesis.kind,
+                   point=hypothesis.label, component="+".join(hypothesis.names), statistic=statistic,
+                   critical=critical, ratio=ratio, significant=bool(np.isfinite(ratio) and ratio > 1.0),
+                   checkable=bool(np.isfinite(ratio)), w=statistic, tau=np.nan, redundancy_number=np.nan,
+                   nabla=np.nan, mdb=np.nan, dominant=dominant, dominant_index=-1, order=-1,
+                   estimate=estimate, estimate_sigma=estimate_sigma)
+
+
 @dataclass(eq=False, repr=False)
 class RunTests:
     """The tests of one run as arrays (one row per tested unit), cheap to keep for every
