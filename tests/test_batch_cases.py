@@ -25,7 +25,7 @@ pytestmark = pytest.mark.xdist_group("worker-processes")
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "cases" / "real"
 BUNDLED = [ROOT / "cases" / "schneider", ROOT / "cases" / "schneider" / "completed",
-           ROOT / "cases" / "dgap-schw-ack-dpe" / "test.cfg"]
+           ROOT / "cases" / "dgap-schw-ack-dpe" / "test.cfg", ROOT / "cases" / "sfm-ring" / "sparse" / "0"]
 REAL = ["dbat-sxb", "dbat-camcal"]
 BAD_MODELS = "model,point,x,y\n1001,1,abc,2\n"
 
@@ -33,6 +33,13 @@ BAD_MODELS = "model,point,x,y\n1001,1,abc,2\n"
 def _cases() -> list:
     real = [ROOT / "cases" / "real" / name for name in REAL if (SHARED / name).is_dir()]
     return BUNDLED + real
+
+
+def _listed(case: Path) -> str:
+    """The path a batch lists for a case: a model directory that is a case by its format's
+    signature (COLMAP) by its first signature file, every other case as given."""
+    cf = locate(case)
+    return str(cf.path) if case.is_dir() and cf.path.name != "case.toml" else str(case)
 
 
 def _lines(out: Path) -> list:
@@ -85,10 +92,10 @@ def test_every_case_gives_the_same_result_alone_and_in_a_batch(alone, tmp_path):
         out = tmp_path / ("out-" + "-".join(extra or ["default"]))
         assert main(["screen", *map(str, cases), "--quiet", "--out", str(out), *extra]) == worst, extra
         lines = {r["path"]: r for r in _lines(out)}
-        assert set(lines) == {str(c) for c in cases}
+        assert set(lines) == {_listed(c) for c in cases}
         for case in cases:
             code, data = alone[str(case)]
-            line = lines[str(case)]
+            line = lines[_listed(case)]
             assert (line["status"], line["exit_code"], line.get("reason")) == (DONE, code, None), (extra, line)
             assert (out / line["slug"] / "result.json").read_bytes() == data, (extra, case)
 

@@ -130,3 +130,17 @@ def test_an_elimination_that_leaves_a_point_one_ray_drops_the_point(block):
     rebuilt = SfMModel(new)
     assert pid in set(rebuilt.unusable_points.tolist())
     assert any("fewer than two observations" in w for w in rebuilt.warnings)
+
+
+def test_the_bundled_colmap_case_finds_its_planted_outliers():
+    """cases/sfm-ring (README there): the 20 displaced observations, nothing else."""
+    import re
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1] / "cases" / "sfm-ring"
+    planted = {(int(i), int(p)) for i, p, _ in re.findall(r"\((\d+), (\d+), ([\d.]+)\)", (root / "README.md").read_text())}
+    case = registry.read_case(root / "sparse" / "0")
+    sr = registry.screen(case, ScreenSettings(test=None))       # the command line's default: the case's test
+    ids = {im.name: i for i, im in case.images.items()}
+    found = {(ids[e.group], int(e.point)) for e in sr.kept_out}
+    assert len(planted) == 20 and found == planted
+    assert sr.final_result.sigma0 == pytest.approx(0.5, rel=0.1)

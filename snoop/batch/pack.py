@@ -26,6 +26,7 @@ from snoop import __version__, registry
 from snoop.io.case import named_files, skipped
 from snoop.errors import InputError
 from snoop.io.case import CASE_FILE, CaseFile, signature_matches
+from snoop.io.formats import by_name
 
 
 # the source tree's own version (an editable install's metadata keeps the version it was
@@ -84,7 +85,27 @@ def pack(cf: CaseFile, exclude=()) -> CaseInputs:
             data[p.relative_to(base).as_posix()] = p.read_bytes()
         except OSError as exc:
             raise InputError(p, None, f"cannot read: {exc.strerror}") from None
-    return CaseInputs(base.name or "root", _absolute(cf.path).relative_to(base).as_posix(), data, origin)
+    top = base.name or "root"
+    if base == directory and _is_signature_case(cf):
+        # a model directory that is a case by itself (COLMAP's project/sparse/0) is named
+        # after its parents: they travel as empty directories above it
+        top = PurePosixPath(*directory.parts[-SIGNATURE_PARENTS - 1:]).as_posix() if len(directory.parts) > 1 \
+            else top
+    return CaseInputs(top, _absolute(cf.path).relative_to(base).as_posix(), data, origin)
+
+
+SIGNATURE_PARENTS = 2       # parent directories kept above a signature case (project/sparse/0)
+
+
+def _is_signature_case(cf: CaseFile) -> bool:
+    """True for a case that is a directory by its format's signature (no case.toml)."""
+    if cf.path.name == CASE_FILE or not getattr(cf, "format", None):
+        return False
+    try:
+        fmt = by_name(cf.format)
+    except ValueError:
+        return False
+    return any(cf.path.name in names for names in fmt.directory_signature)
 
 
 def _absolute(path) -> Path:
