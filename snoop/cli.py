@@ -198,7 +198,7 @@ def _add_reading_options(p):
 
 @_when_used
 def _add_test_options(p):
-    from snoop.screening import ScreenSettings
+    from snoop.screening.settings import ScreenSettings       # (not the loop: adjust needs the defaults only)
     d = ScreenSettings()
     p.add_argument("--alpha0", type=_probability, default=d.alpha0,
                    help=f"level of the one-dimensional test and of the B-method (default {d.alpha0:g})")
