@@ -41,6 +41,7 @@ import scipy.sparse as sp
 from snoop.data.sfm import SfMKind
 from snoop.errors import AdjustmentError
 from snoop.geometry import colmap_cameras as cams
+from snoop.geometry.rotations import QUAT, angles_from_matrix, rotation_matrix
 from snoop.problem import Action, FunctionalModel, ObservationTable, ParameterTable
 
 CONVERGENCE_PX = 1e-2     # an update converges when no unknown moves an image point by more than this (px)
@@ -51,36 +52,15 @@ DEFAULT_HELD = {"FULL_OPENCV": ("k4", "k5", "k6")}
 
 
 def quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (k, 3, 3) of unit quaternions (k, 4) = (w, x, y, z) (Hamilton, COLMAP's order)."""
-    q = np.asarray(q, float).reshape(-1, 4)
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+    """Rotation matrices (k, 3, 3) of unit quaternions (k, 4) = (w, x, y, z) (Hamilton,
+    COLMAP's order; the same as DGAP's ext-ori-quaternion, :mod:`snoop.geometry.rotations`)."""
+    return rotation_matrix(QUAT, np.asarray(q, float).reshape(-1, 4))
 
 
 def matrix_quaternion(r: np.ndarray) -> np.ndarray:
     """Unit quaternions (k, 4) = (w, x, y, z), w >= 0, of rotation matrices (k, 3, 3)."""
-    r = np.asarray(r, float).reshape(-1, 3, 3)
-    out = np.empty((len(r), 4))
-    for k, m in enumerate(r):                 # Shepperd's method; images are few
-        tr = np.trace(m)
-        i = int(np.argmax([tr, m[0, 0], m[1, 1], m[2, 2]]))
-        if i == 0:
-            s = 2 * np.sqrt(1 + tr)
-            q = [s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-        elif i == 1:
-            s = 2 * np.sqrt(1 + m[0, 0] - m[1, 1] - m[2, 2])
-            q = [(m[2, 1] - m[1, 2]) / s, s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-        elif i == 2:
-            s = 2 * np.sqrt(1 + m[1, 1] - m[0, 0] - m[2, 2])
-            q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s]
-        else:
-            s = 2 * np.sqrt(1 + m[2, 2] - m[0, 0] - m[1, 1])
-            q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4]
-        q = np.asarray(q)
-        out[k] = q if q[0] >= 0 else -q
+    out = np.array([angles_from_matrix(QUAT, m) for m in np.asarray(r, float).reshape(-1, 3, 3)]).reshape(-1, 4)
+    out[out[:, 0] < 0] *= -1
     return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
