@@ -188,14 +188,10 @@ class BlockTridiagonalFactor:
 
     # -- naming -----------------------------------------------------------------
     def _names(self, idx):
-        if self.labels is None:
-            return [f"unknown {i}" for i in idx]
-        return [self.labels[i] for i in idx]
+        return _names(self.labels, idx)
 
     def _name(self, what, idx):
-        names = self._names(idx)
-        shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
-        return f"{shown}: {what}"
+        return _name(self.labels, what, idx)
 
     # -- factorisation ----------------------------------------------------------
     def _factor(self):
@@ -222,16 +218,12 @@ class BlockTridiagonalFactor:
                 prev_w, prev_b = w, b
 
     def _raise_defect(self, k, sigma):
-        vals, vecs = la.eigh(sigma)
-        null = vecs[:, vals < max(PIVOT_TOLERANCE, NULL_SPACE * vals.max())]
-        if null.shape[1] == 0:
-            null = vecs[:, :1]
-        weight = np.sqrt((null ** 2).sum(axis=1))
-        involved = self.index[k][weight > 0.05 * weight.max()]
+        rank, local = null_space_unknowns(sigma)
+        involved = self.index[k][local]
         comp = self.component[self.index[k][0]]
         members = np.flatnonzero(self.component == comp)
         raise DatumDefect(
-            self._name(f"not determined (datum defect of rank {null.shape[1]}; "
+            self._name(f"not determined (datum defect of rank {rank}; "
                        f"the part has {len(members)} unknowns)", involved),
             self._names(involved))
 
@@ -355,8 +347,11 @@ class DenseFactor:
     with the interface of :class:`BlockTridiagonalFactor`: rank check, solves and
     entries of the inverse (here from the whole inverse, made once on request)."""
 
-    def __init__(self, matrix, labels=None, ordering: DenseOrdering | None = None):
-        # a dense matrix is factorised in place (the caller hands it over)
+    def __init__(self, matrix, labels=None, ordering: DenseOrdering | None = None, rebuild=None):
+        """A dense ``matrix`` is factorised in place (the caller hands it over);
+        ``rebuild()`` makes it again when the rank check fails and the null space must
+        be named (the factorisation has overwritten it; without ``rebuild`` a copy is
+        kept for that)."""
         dense = matrix.toarray() if sp.issparse(matrix) else np.asarray(matrix, float)
         n = dense.shape[0]
         self.n = n
@@ -368,31 +363,21 @@ class DenseFactor:
         if len(bad):
             raise DatumDefect(_name(labels, "not determined (no observation acts on it)", bad), _names(labels, bad))
         self.scale = 1.0 / np.sqrt(diag)
+        keep = dense.copy() if rebuild is None and not sp.issparse(matrix) else None
         dense *= self.scale[:, None]
         dense *= self.scale[None, :]
-        keep = dense.copy() if n <= DENSE_INVERSE else None       # the rank check's eigenvalues need it
         try:
             self._chol = la.cho_factor(dense, lower=True, overwrite_a=True, check_finite=False)
             ok = np.diag(self._chol[0]).min() ** 2 > PIVOT_TOLERANCE if n else True
         except la.LinAlgError:
             ok = False
         if not ok:
-            self._raise_defect(keep if keep is not None else matrix)
+            original = matrix if sp.issparse(matrix) else keep if keep is not None else rebuild()
+            original = original.toarray() if sp.issparse(original) else original
+            rank, involved = null_space_unknowns(original * self.scale[:, None] * self.scale[None, :])
+            raise DatumDefect(_name(labels, f"not determined (datum defect of rank {rank}; the reduced system has "
+                                            f"{n} unknowns)", involved), _names(labels, involved))
         self._inverse = None
-
-    def _raise_defect(self, scaled):
-        """DatumDefect naming the unknowns of the null space (eigenvectors of the scaled matrix)."""
-        if sp.issparse(scaled):
-            scaled = (sp.diags(self.scale) @ scaled @ sp.diags(self.scale)).toarray()
-        vals, vecs = la.eigh(scaled)
-        null = vecs[:, vals < max(PIVOT_TOLERANCE, NULL_SPACE * vals.max())]
-        if null.shape[1] == 0:
-            null = vecs[:, :1]
-        weight = np.sqrt((null ** 2).sum(axis=1))
-        involved = np.flatnonzero(weight > 0.05 * weight.max())
-        raise DatumDefect(_name(self.labels, f"not determined (datum defect of rank {null.shape[1]}; the "
-                                             f"reduced system has {self.n} unknowns)", involved),
-                          _names(self.labels, involved))
 
     @property
     def entries(self) -> int:
@@ -428,6 +413,17 @@ class DenseFactor:
 
     def inverse_entries(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         return self.dense_inverse()[np.asarray(rows, np.int64), np.asarray(cols, np.int64)]
+
+
+def null_space_unknowns(scaled: np.ndarray) -> tuple[int, np.ndarray]:
+    """(rank of the defect, the unknowns that span the null space: positions in
+    ``scaled``) of a scaled symmetric matrix the rank check refused."""
+    vals, vecs = la.eigh(scaled)
+    null = vecs[:, vals < max(PIVOT_TOLERANCE, NULL_SPACE * vals.max())]
+    if null.shape[1] == 0:
+        null = vecs[:, :1]
+    weight = np.sqrt((null ** 2).sum(axis=1))
+    return null.shape[1], np.flatnonzero(weight > 0.05 * weight.max())
 
 
 def _names(labels, idx):
@@ -555,13 +551,14 @@ class ReducedNormalEquations:
         blocks_local = [pos[np.asarray(b, np.int64)] for b in point_blocks]
         pattern = self._point_pattern(a, weights, point_blocks, ordering, owner)
         if pattern is not None:                   # dense, built point by point (snoop.schur)
-            built = schur.build(pattern, a, np.asarray(weights, float), lambda v: invert_spd_blocks(
-                v, lambda bad: [lab_e[int(k) * pattern.b] if lab_e is not None else f"point block {k}"
-                                for k in bad]))
+            invert = lambda v: invert_spd_blocks(                                            # noqa: E731
+                v, lambda bad: [lab_e[int(k) * pattern.b] if lab_e is not None else f"point block {k}" for k in bad])
+            built = schur.build(pattern, a, np.asarray(weights, float), invert)
             self.a_e, self.a_r, self.n_ee_inv = built["a_e"], built["a_r"], built["n_ee_inv"]
             self.n_er, self.m, schur_matrix = built["n_er"], built["m"], built["schur"]
             self.factor = DenseFactor(schur_matrix, labels=lab_r,
-                                      ordering=ordering if isinstance(ordering, DenseOrdering) else None)
+                                      ordering=ordering if isinstance(ordering, DenseOrdering) else None,
+                                      rebuild=lambda: schur.build(pattern, a, np.asarray(weights, float), invert)["schur"])
             del schur_matrix, built
             self.factor.ordering.point_pattern = pattern
             self._support_rows = schur.SupportRows(pattern, self.a_r, self.a_e, self.m)

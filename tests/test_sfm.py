@@ -144,3 +144,19 @@ def test_the_bundled_colmap_case_finds_its_planted_outliers():
     found = {(ids[e.group], int(e.point)) for e in sr.kept_out}
     assert len(planted) == 20 and found == planted
     assert sr.final_result.sigma0 == pytest.approx(0.5, rel=0.1)
+
+
+def test_a_defect_of_the_dense_system_names_its_unknowns():
+    """FULL_OPENCV with all twelve parameters free (k4-k6 repeat k1-k3 to first order) in
+    a block large enough for the dense factor: the rank check names the distortion
+    parameters, from the rebuilt system (the factorisation overwrote its own)."""
+    from snoop.errors import DatumDefect
+    case = sfm_block(200, 3000, camera_model="FULL_OPENCV", seed=2).case
+    case.held_params = ()
+    model = SfMModel(case)
+    with pytest.raises(DatumDefect) as err:
+        adjust(model, case.sigma0)
+    assert isinstance(err.value, DatumDefect) and "datum defect of rank 3" in str(err.value)
+    named = set(err.value.parameters)
+    assert {"camera 1 k4", "camera 1 k5", "camera 1 k6"} <= named
+    assert not any(p.startswith("image ") for p in named)
