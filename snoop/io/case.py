@@ -91,13 +91,7 @@ def locate_case(path, model_types, project_suffixes: dict, formats=()) -> CaseFi
     else:
         toml_path = path
     text = read_text(toml_path)
-    try:
-        spec = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        found = re.search(r"\(at line (\d+)", str(exc))
-        line = getattr(exc, "lineno", None) or (int(found.group(1)) if found else None)
-        msg = str(exc).split(" (at line")[0]
-        raise InputError(toml_path, line, f"TOML: {msg}") from None
+    spec = parse_toml(toml_path, text)
     if "case" not in spec or not isinstance(spec["case"], dict):
         from snoop.io.keys import missing_table       # [kase]: did you mean [case]?
         raise missing_table(toml_path, text, spec, "case")
@@ -181,6 +175,16 @@ def _signature_case(directory: Path, formats) -> CaseFile | None:
         return None
     fmt, case_file = found[0]
     return CaseFile(case_file, directory, fmt.model_type, format=fmt.name)
+
+
+def parse_toml(path, text: str) -> dict:
+    """The parsed TOML ``text`` of the file ``path``; InputError with the line for bad TOML."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        found = re.search(r"\(at line (\d+)", str(exc))
+        line = getattr(exc, "lineno", None) or (int(found.group(1)) if found else None)
+        raise InputError(path, line, f"TOML: {str(exc).split(' (at line')[0]}") from None
 
 
 def named_files(toml_path: Path) -> set:

@@ -56,7 +56,6 @@ two observations in the input are written as read.
 from __future__ import annotations
 
 import math
-import re
 import struct
 import tomllib
 from dataclasses import dataclass, field
@@ -68,6 +67,7 @@ import numpy as np
 from snoop.data.sfm import SfMCamera, SfMCase, SfMImage
 from snoop.errors import InputError, UsageError
 from snoop.geometry.colmap_cameras import CAMERA_MODELS, CAMERA_MODELS_BY_ID, SUPPORTED
+from snoop.io.case import parse_toml
 from snoop.io.fields import number, plain
 from snoop.io.keys import COLMAP_CASE_TOML, check_case_toml, check_tables, did_you_mean, key_line, table_line
 from snoop.io.text import read_text
@@ -1015,12 +1015,7 @@ def read_colmap_case(path, spec: dict | None = None, text: str = "") -> SfMCase:
             return read_colmap_model(path)
         path = path / "case.toml" if path.is_dir() else path
         text = read_text(path)
-        try:
-            spec = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            found = re.search(r"\(at line (\d+)", str(exc))
-            line = getattr(exc, "lineno", None) or (int(found.group(1)) if found else None)
-            raise InputError(path, line, f"TOML: {str(exc).split(' (at line')[0]}") from None
+        spec = parse_toml(path, text)
     toml_path = path / "case.toml" if path.is_dir() else path
     base = toml_path.parent
 
