@@ -86,26 +86,23 @@ def pack(cf: CaseFile, exclude=()) -> CaseInputs:
         except OSError as exc:
             raise InputError(p, None, f"cannot read: {exc.strerror}") from None
     top = base.name or "root"
-    if base == directory and _is_signature_case(cf):
-        # a model directory that is a case by itself (COLMAP's project/sparse/0) is named
-        # after its parents: they travel as empty directories above it
-        top = PurePosixPath(*directory.parts[-SIGNATURE_PARENTS - 1:]).as_posix() if len(directory.parts) > 1 \
-            else top
+    parents = _name_parents(cf) if base == directory else 0
+    if parents and len(directory.parts) > 1:
+        # the directories the reader names the case by travel (empty) above it
+        top = PurePosixPath(*directory.parts[-parents - 1:]).as_posix()
     return CaseInputs(top, _absolute(cf.path).relative_to(base).as_posix(), data, origin)
 
 
-SIGNATURE_PARENTS = 2       # parent directories kept above a signature case (project/sparse/0)
-
-
-def _is_signature_case(cf: CaseFile) -> bool:
-    """True for a case that is a directory by its format's signature (no case.toml)."""
+def _name_parents(cf: CaseFile) -> int:
+    """For a case that is a directory by its format's signature (no case.toml): the
+    parent directories its default name uses (:attr:`FileFormat.name_parents`), else 0."""
     if cf.path.name == CASE_FILE or not getattr(cf, "format", None):
-        return False
+        return 0
     try:
         fmt = by_name(cf.format)
     except ValueError:
-        return False
-    return any(cf.path.name in names for names in fmt.directory_signature)
+        return 0
+    return fmt.name_parents if any(cf.path.name in names for names in fmt.directory_signature) else 0
 
 
 def _absolute(path) -> Path:

@@ -76,6 +76,9 @@ class FileFormat:
     case_toml: bool = False             # reads a case.toml of model_type without [files] format
     options: tuple = ()                 # the ReadOptions fields the reader takes as keywords
     inputs: Callable | str | None = None  # (path) -> the files reading opens
+    # parent directories above a signature directory that the reader's default case name
+    # uses (COLMAP: project/sparse/0 is 'project'): a batch packs them with the case
+    name_parents: int = 0
     notes: Callable | str | None = None   # (case) -> what writing a cleaned case changed beyond the
                                           # eliminations (sentences the command line prints)
 
@@ -111,7 +114,8 @@ FORMATS = (
                "snoop.io.colmap:read_colmap_case", "snoop.io.colmap:write_colmap_case",
                directory_signature=(("cameras.txt", "images.txt", "points3D.txt"),
                                     ("cameras.bin", "images.bin", "points3D.bin")),
-               toml_format="colmap", inputs="snoop.io.colmap:input_files", notes="snoop.io.colmap:clean_notes"),
+               toml_format="colmap", inputs="snoop.io.colmap:input_files", notes="snoop.io.colmap:clean_notes",
+               name_parents=2),
 )
 
 
