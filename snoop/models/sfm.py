@@ -139,6 +139,7 @@ class SfMModel(FunctionalModel):
         self.image_of_obs = np.searchsorted(self.image_ids, obs_image)
         images = [case.images[int(i)] for i in self.image_ids]
         self.image_names = [im.name for im in images]
+        self.image_id_of = {im.name: int(i) for i, im in case.images.items()}     # name -> COLMAP image id
         self.r0 = quaternion_matrix(np.array([im.qvec for im in images]).reshape(-1, 4))
         self.t0 = np.array([im.tvec for im in images], float).reshape(-1, 3)
         self.camera_ids = sorted({im.camera_id for im in images})

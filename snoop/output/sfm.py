@@ -37,10 +37,7 @@ class SfMPresenter(Presenter):
                 "points3D_not_adjustable": [int(p) for p in m.unusable_points]}
 
     def elimination_fields(self, model, elimination) -> dict:
-        m = _sfm(model)
-        ids = {name: int(i) for i, name in zip(m.image_ids, m.image_names)}
-        ids.update({im.name: int(i) for i, im in m.case.images.items()})
-        return {"image_id": ids.get(str(elimination.group)), "point3D_id": int(elimination.point)}
+        return {"image_id": _sfm(model).image_id_of.get(str(elimination.group)), "point3D_id": int(elimination.point)}
 
     def adjust_tables(self, model, result) -> list:
         from rich.table import Table
