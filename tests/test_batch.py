@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import browser as chromium
 import pytest
 
 from snoop import registry
@@ -413,32 +414,12 @@ def test_ctrl_c_keeps_finished_results_and_writes_the_index(tree, tmp_path):
 
 
 # -- the index in a browser -------------------------------------------------------------------
-def _browser():
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 def _rendered(browser, page: Path, fragment: str, profile: Path) -> str:
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={profile}"]
-    try:
-        dom = subprocess.run([browser, *flags, "--dump-dom", page.resolve().as_uri() + fragment],
-                             capture_output=True, text=True, timeout=90)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"{browser} could not be run headless: {exc}")
-    if dom.returncode != 0 and not dom.stdout:
-        pytest.skip(f"{browser} failed (exit {dom.returncode}): {dom.stderr.strip().splitlines()[-1:]}")
-    return dom.stdout
+    return chromium.dump_dom(browser, chromium.flags(profile), page.resolve().as_uri() + fragment)
 
 
 def test_index_table_sorts_when_a_header_is_clicked(serial, tmp_path):
-    browser = _browser()
-    if browser is None:
-        pytest.skip("no headless browser found (chromium, chromium-browser, google-chrome): "
-                    "on Debian `apt-get update && apt-get install -y chromium`")
+    browser = chromium.browser()
     out, _ = serial
     lines = _by_slug(out)
 

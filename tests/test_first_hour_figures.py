@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
@@ -25,6 +24,7 @@ from snoop.screening import ScreenSettings
 from snoop.synthetic.aerial import inject_image_blunders, make_aerial_block
 from snoop.synthetic.network import direction_distance_network, gnss_network
 
+import browser as chromium
 from realdata import SXB, need_sxb
 
 # one expensive module fixture: the module on one xdist worker (computed once)
@@ -237,14 +237,6 @@ def test_no_report_promises_a_listing_it_does_not_show(blundered, tmp_path):
 
 
 # -- the block plan in a browser ------------------------------------------------------------
-def _browser():
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
 def _boxes(text: str) -> list:
     return [tuple(float(v) for v in part.split(",")) for part in text.split(";") if part]
 
@@ -255,24 +247,13 @@ def test_the_block_plan_renders_in_headless_chromium_with_the_elimination_in_red
     blank, the blue projection centres) and the mark's red in its box, and hardly any
     of that red elsewhere in the plan."""
     _, _, page = blundered
-    browser = _browser()
-    if browser is None:
-        pytest.skip("no headless browser found (chromium, chromium-browser, google-chrome): "
-                    "on Debian `apt-get update && apt-get install -y chromium`")
+    browser = chromium.browser()
     width = 1200
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
-             "--force-device-scale-factor=1", f"--user-data-dir={tmp_path / 'profile'}"]
+    flags = chromium.flags(tmp_path / "profile", "--hide-scrollbars", "--force-device-scale-factor=1")
     url = page.resolve().as_uri()
-    try:
-        dom = subprocess.run([browser, *flags, f"--window-size={width},1600", "--dump-dom", url], capture_output=True,
-                             text=True, timeout=90)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"{browser} could not be run headless: {exc}")
-    if dom.returncode != 0 and not dom.stdout:
-        pytest.skip(f"{browser} failed (exit {dom.returncode}): {dom.stderr.strip().splitlines()[-1:]}")
+    dom = chromium.dump_dom(browser, [*flags, f"--window-size={width},1600"], url)
     m = re.search(r'<div id="render-check"[^>]* data-svgs="([^"]*)" data-marks="([^"]*)" data-frames="([^"]*)"',
-                  dom.stdout)
+                  dom)
     assert m, "the page's load-time script did not run"
     svgs = [s.split(":", 1) for s in m.group(1).split(";") if s]
     plans = [_boxes(box)[0] for sid, box in svgs if sid == "block-plan"]

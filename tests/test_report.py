@@ -7,6 +7,7 @@ import math
 import re
 from pathlib import Path
 
+import browser as chromium
 import numpy as np
 import pytest
 
@@ -269,37 +270,16 @@ def test_report_degrades_for_a_bundle_block(tmp_path):
     assert not (page.parent / "overview-run1.png").exists()                # no overview figure yet
 
 
-def _browser():
-    import shutil
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
 def test_report_renders_in_headless_chromium(report_page, tmp_path):
     import subprocess
 
-    browser = _browser()
-    if browser is None:
-        pytest.skip("no headless browser found (chromium, chromium-browser, google-chrome): "
-                    "on Debian `apt-get update && apt-get install -y chromium`")
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={tmp_path / 'profile'}"]
-    url = report_page.resolve().as_uri()
-    try:
-        dom = subprocess.run([browser, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=90)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"{browser} could not be run headless: {exc}")
-    if dom.returncode != 0 and not dom.stdout:
-        pytest.skip(f"{browser} failed (exit {dom.returncode}): {dom.stderr.strip().splitlines()[-1:]}")
-    m = re.search(r'<div id="render-check" data-images="(\d+)" data-ok="(\d+)" data-widths="([^"]*)"', dom.stdout)
+    browser, flags, url = chromium.browser(), chromium.flags(tmp_path / "profile"), report_page.resolve().as_uri()
+    dom = chromium.dump_dom(browser, flags, url)
+    m = re.search(r'<div id="render-check" data-images="(\d+)" data-ok="(\d+)" data-widths="([^"]*)"', dom)
     assert m, "the page's load-time script did not run"
     assert int(m.group(1)) == 4 and int(m.group(2)) == 4        # every figure decoded
     assert all(int(w) > 300 for w in m.group(3).split(","))
-    assert "CHECK VALUES FOR THE RESIDUALS" in dom.stdout
+    assert "CHECK VALUES FOR THE RESIDUALS" in dom
     shot = tmp_path / "shot.png"
     subprocess.run([browser, *flags, f"--screenshot={shot}", "--window-size=1200,1600", url],
                    capture_output=True, timeout=90)
