@@ -524,8 +524,7 @@ def _screen_one(args, console, path, manual, settings, read_options, report_dir)
         from snoop.output.history import print_screening
         print_screening(sr, console)
     else:
-        from snoop.output.history import verdict_text      # sigma0 in the case's unit
-        console.print(verdict_text(sr), highlight=False, markup=False, soft_wrap=True)
+        console.print(sr.verdict(), highlight=False, markup=False, soft_wrap=True)
     if args.json:
         from snoop.output.json import screening_document, write_json
         write_json(screening_document(sr, presenter, columns=True), args.json, args.json_format)

@@ -339,7 +339,9 @@ class FunctionalModel:
     ``convergence_tolerance`` (per parameter, units of the parameter) and
     ``max_iterations`` steer Gauss-Newton for nonlinear models; ``display_scale``
     (factor, unit) is used by terminal tables for v, nabla and MDB, and
-    ``display_scales`` (kind -> (factor, unit)) overrides it for single kinds.
+    ``display_scales`` (kind -> (factor, unit)) overrides it for single kinds;
+    ``sigma0_scale`` (factor, unit) is the one in which outputs show sigma0, a priori and
+    a posteriori (a bundle block's sigma0 is a length in its image plane: px or um).
     """
 
     observations: ObservationTable
@@ -348,6 +350,7 @@ class FunctionalModel:
     max_iterations: int = 10
     display_scale: tuple = (1.0, "")
     display_scales: dict = {}
+    sigma0_scale: tuple = (1.0, "")
     convergence_tolerance: np.ndarray | None = None
     warnings: tuple = ()
     # correlated clusters: (row indices, covariance matrix in the observations' units

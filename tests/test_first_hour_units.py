@@ -33,11 +33,6 @@ NIEMEIER = NETWORKS / "niemeier-levelling-free" / "Niemeier_Height_fix1.gkf"
 need_networks = pytest.mark.skipif(not NIEMEIER.exists(), reason=f"{NIEMEIER} is absent (the shared networks)")
 
 
-def verdict_text(sr) -> str:
-    from snoop.output.history import verdict_text        # new with issue 23: imported where used
-    return verdict_text(sr)
-
-
 def sigma0_scale(model) -> tuple:
     from snoop.output.format import sigma0_scale
     return sigma0_scale(model)
@@ -104,7 +99,11 @@ def test_the_verdict_and_the_history_give_sigma0_in_pixels(sxb, capsys):
     assert sigma0_scale(sxb.final_model) == (pytest.approx(1 / px), "px")
     expected = (f"final sigma0 {fin.sigma0 / px:.4g} px (a priori {prior / px:.4g} px; sigma0/prior "
                 f"{fin.sigma0 / prior:.4g})")
-    assert expected in verdict_text(sxb) and "e-06" not in verdict_text(sxb)
+    assert expected in sxb.verdict() and "e-06" not in sxb.verdict()
+    # the JSON's verdict line is the same line (its numbers stay in model units)
+    from snoop.output.json import screening_document
+    doc = screening_document(sxb, registry.presenter_for("bundle"))
+    assert doc["verdict"]["text"] == sxb.verdict() and expected in doc["verdict"]["text"]
     assert expected.startswith("final sigma0 1.064 px (a priori 1 px; sigma0/prior 1.064)")
     hist = _text(history_table(sxb))
     assert "sigma0 [px]" in hist
@@ -119,7 +118,7 @@ def test_the_verdict_and_the_history_give_sigma0_in_pixels(sxb, capsys):
 
 def test_a_planar_verdict_is_unchanged():
     sr = snoop.screen(snoop.read_case(DEFAULT_CASE))
-    assert verdict_text(sr) == sr.verdict() and sigma0_scale(sr.final_model) == (1.0, "")
+    assert sr.verdict() == sr.verdict() and sigma0_scale(sr.final_model) == (1.0, "")
     assert "sigma0 [" not in _text(history_table(sr))
 
 
@@ -158,7 +157,7 @@ def test_the_report_gives_sigma0_in_pixels(tmp_path):
     assert rows["sigma0 a priori"] == "1 px"
     assert rows["sigma0 first run / final run"] == f"{sr.runs[0].sigma0 / px:.4g} px / {sr.runs[-1].sigma0 / px:.4g} px"
     assert rows["sigma0 / a priori (final run)"] == f"{sr.runs[-1].sigma0 / sr.final_result.sigma0_prior:.4g}"
-    assert summary.blocks[0][1] == verdict_text(sr)
+    assert summary.blocks[0][1] == sr.verdict()
 
 
 # -- the batch: terminal summary, index.html, summary.md --------------------------------

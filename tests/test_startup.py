@@ -82,6 +82,9 @@ def test_adjust_and_screen_import_only_the_outputs_they_write(tmp_path):
     assert "snoop.models.network" in mods and "snoop.output.network" in mods
     assert not _loaded(mods, ("scipy.stats", "snoop.models.bundle", "snoop.models.planar", "snoop.batch.run",
                               *OUTPUTS))
+    # nor what only bundles and writers need: the bundle's data records, xml.sax's
+    # escaping (which imports urllib.request and http)
+    assert not _loaded(mods, ("snoop.data.bundle", "xml.sax", "urllib.request", "http"))
     rc, mods = _modules_after(_RUN_CLI, "adjust", str(net), "--json", str(tmp_path / "a.json"))
     assert rc == 0 and "snoop.output.json" in mods and (tmp_path / "a.json").exists()
     rc, mods = _modules_after(_RUN_CLI, "screen", str(net), "--json", str(tmp_path / "s.json"))

@@ -39,7 +39,7 @@ from snoop.errors import EXIT_INPUT, EXIT_INTERNAL, InputError, SnoopError
 from snoop.io.manual import ManualLog
 from snoop.output.compare import compare, print_comparison
 from snoop.output.format import sigma0_scale
-from snoop.output.history import print_screening, verdict_text
+from snoop.output.history import print_screening
 from snoop.output.json import screening_document, write_json
 from snoop.screening import ScreenSettings
 
@@ -179,7 +179,7 @@ def _screen(task: CaseTask, case_file: Path, scratch: Path, progress) -> CaseOut
                       summary=CaseSummary(sr.case_name, sr.model_type, int(sr.runs[0].n), len(sr.runs),
                                           [e.label for e in sr.kept_out], float(fin.sigma0),
                                           float(sr.final_result.sigma0_prior), bool(fin.global_test["passed"]),
-                                          verdict_text(sr), float(factor), unit),
+                                          sr.verdict(), float(factor), unit),
                       text=_text(task, sr, presenter))
     if task.report:
         from snoop.output.html import write_report    # matplotlib: the optional extra "report"

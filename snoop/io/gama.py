@@ -29,7 +29,6 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.parsers import expat
-from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
@@ -606,6 +605,9 @@ def write_gama(network: GamaNetwork, path, keep=None, dropped=None, notes=None) 
 
 
 def _attr_text(attrs):
+    # the writer's escaping: imported here, as xml.sax.saxutils imports urllib.request and
+    # http.client (10 ms), which reading a network never needs
+    from xml.sax.saxutils import quoteattr
     return "".join(f" {k}={quoteattr(v)}" for k, v in attrs.items())
 
 
@@ -729,6 +731,7 @@ class _Writer:
             out.append(f"{ind}</{el.tag}>\n")
             return
         if el.tag == "description":
+            from xml.sax.saxutils import escape
             out.append(f"<description>{escape(el.text)}</description>\n")
             self.comments(ind, path, 0)          # a comment inside the description: after it
             return

@@ -73,6 +73,10 @@ class AugmentedModel(FunctionalModel):
         return self.base.display_scales
 
     @property
+    def sigma0_scale(self) -> tuple:
+        return self.base.sigma0_scale
+
+    @property
     def warnings(self):
         return self.base.warnings
 

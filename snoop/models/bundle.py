@@ -157,6 +157,7 @@ class BundleBlockModel(FunctionalModel):
             self._check_correction_datum()
         self.display_scales = self._display_scales()
         self.display_scale = self.display_scales[BundleKind.IMAGE_POINT]
+        self.sigma0_scale = self.display_scale         # sigma0 weighs image points: their unit
 
     # -- set-up ---------------------------------------------------------------------
     def _display_scales(self) -> dict:

@@ -53,17 +53,13 @@ display_scale = display_scale_of       # the one helper, under both names
 
 
 def sigma0_scale(model) -> tuple:
-    """(factor, unit) in which outputs show sigma0, a priori and a posteriori: the unit
-    of the case's own sigma0. A bundle block weighs its image points in metres of the
-    image plane, so its sigma0 is a length there: shown in the display unit of image
-    points (px for pixel projects: a DBAT case's ``sigma0 = 1.0`` reads 1 px; um
-    otherwise). Every other model's sigma0 is the number its case gives (factor 1, no
-    unit)."""
-    from snoop.data.bundle import BundleKind
-    scales = getattr(model, "display_scales", None) or {}
-    if BundleKind.IMAGE_POINT in scales or str(BundleKind.IMAGE_POINT) in {str(k) for k in scales}:
-        return display_scale_of(model, BundleKind.IMAGE_POINT)
-    return (1.0, "")
+    """(factor, unit) in which outputs show sigma0, a priori and a posteriori: the
+    model's ``sigma0_scale``, the unit of the case's own sigma0. A bundle block weighs its
+    image points in metres of the image plane, so its sigma0 is a length there: shown in
+    the display unit of image points (px for pixel projects: a DBAT case's ``sigma0 =
+    1.0`` reads 1 px; um otherwise). Every other model's sigma0 is the number its case
+    gives (factor 1, no unit)."""
+    return tuple(getattr(model, "sigma0_scale", (1.0, "")))
 
 
 def sigma0_text(sigma0, scale=(1.0, ""), spec: str = ".4g") -> str:
@@ -88,13 +84,6 @@ def sigma0_ratio(sigma0, prior) -> float | None:
     except TypeError:
         return None
     return sigma0 / prior
-
-
-def sigma0_summary(sigma0, prior, scale=(1.0, "")) -> str:
-    """"1.064 px (a priori 1 px; sigma0/prior 1.064)": the final sigma0 of a verdict."""
-    ratio = sigma0_ratio(sigma0, prior)
-    return (f"{sigma0_text(sigma0, scale)} (a priori {sigma0_text(prior, scale)}"
-            + (f"; sigma0/prior {ratio:.4g})" if ratio is not None else ")"))
 
 
 class ScaledColumns:

@@ -7,8 +7,7 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
-from snoop.output.format import (ScaledColumns, fmt_like_sigma, fmt_with_sigma, sigma0_scale, sigma0_summary,
-                                 sigma0_text)
+from snoop.output.format import (ScaledColumns, fmt_like_sigma, fmt_with_sigma, sigma0_scale, sigma0_text)
 from snoop.output.format import fmt as _f
 from snoop.problem import unit_label
 
@@ -17,21 +16,6 @@ SCALAR = "l"         # the component of a scalar observation (a distance, a heig
 
 def _scales(sr, kinds) -> ScaledColumns:
     return ScaledColumns(sr.final_model, kinds)
-
-
-def verdict_text(sr) -> str:
-    """The verdict line (:meth:`ScreeningResult.verdict`) as the outputs print it: where
-    the case's sigma0 has a unit of its own (a bundle block: px or um,
-    :func:`snoop.output.format.sigma0_scale`) the final sigma0 and its a priori value in
-    that unit, with sigma0/prior beside them ("final sigma0 1.064 px (a priori 1 px;
-    sigma0/prior 1.064)"); otherwise the verdict as it is."""
-    text = sr.verdict()
-    scale = sigma0_scale(sr.final_model)
-    if not scale[1]:
-        return text
-    fin, prior = sr.runs[-1], sr.final_result.sigma0_prior
-    plain = f"final sigma0 {fin.sigma0:.4g} (a priori {prior:.4g})"       # ScreeningResult.verdict_record's
-    return text.replace(plain, "final sigma0 " + sigma0_summary(fin.sigma0, prior, scale), 1)
 
 
 def history_table(sr) -> Table:
@@ -229,4 +213,4 @@ def print_screening(sr, console) -> None:
                       f"{w['statistic']:.2f}")
         console.print(t)
     # one line, never wrapped or cut: scripts grep it
-    console.print(verdict_text(sr), markup=False, soft_wrap=True)
+    console.print(sr.verdict(), markup=False, soft_wrap=True)

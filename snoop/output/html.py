@@ -34,7 +34,7 @@ from rich.text import Text
 from snoop.io.manual import ManualLog, read_manual_log
 from snoop.output.compare import Comparison, Tab, compare, comparison_tables, run_views
 from snoop.output.history import (SCALAR, ambiguity_lines, elimination_table, history_table, hypothesis_table,
-                                  not_checkable_table, retest_table, verdict_text)
+                                  not_checkable_table, retest_table)
 from snoop.output.format import display_scale_of, fmt_with_sigma, sigma0_ratio, sigma0_scale, sigma0_text
 from snoop.output.json import screening_document, write_json
 from snoop.output.patm import modern_listing, modern_rows
@@ -135,7 +135,7 @@ def _summary_section(sr, cmp: Comparison | None, scale) -> Section:
     fin = sr.runs[-1]
     ratio = sigma0_ratio(fin.sigma0, sr.final_result.sigma0_prior)
     s = Section("Summary", anchor="summary")
-    s.blocks.append(("verdict", verdict_text(sr), bool(sr.kept_out) or not fin.global_test["passed"]))
+    s.blocks.append(("verdict", sr.verdict(), bool(sr.kept_out) or not fin.global_test["passed"]))
     if cmp is not None:
         s.blocks.append(("verdict", "Comparison with the manual Fehlersuche: " + cmp.verdict,
                          bool(cmp.manual_only or cmp.auto_only)))

@@ -112,6 +112,21 @@ class Retest:
         return None if self.unit is None else self.unit.nabla
 
 
+
+def final_sigma0_text(sigma0: float, prior: float, model) -> str:
+    """The final sigma0 of a verdict in the unit of the case's sigma0 (the model's
+    ``sigma0_scale``): "1.064 px (a priori 1 px; sigma0/prior 1.064)" for a bundle block
+    of a pixel project, "1.062 (a priori 1)" where sigma0 is a plain number."""
+    factor, unit = getattr(model, "sigma0_scale", (1.0, ""))
+    if not unit:
+        return f"{sigma0:.4g} (a priori {prior:.4g})"
+
+    def shown(x):
+        return f"{factor * x:.4g} {unit}" if math.isfinite(x) else "-"
+    ratio = f"; sigma0/prior {sigma0 / prior:.4g}" if math.isfinite(sigma0) and math.isfinite(prior) and prior > 0 else ""
+    return f"{shown(sigma0)} (a priori {shown(prior)}{ratio})"
+
+
 @dataclass
 class ScreeningResult:
     case_name: str
@@ -160,7 +175,7 @@ class ScreeningResult:
         passed = bool(gt["passed"])
         head = ("no gross error found" if not kept else
                 f"{len(kept)} gross error(s) found and eliminated: " + ", ".join(e.label for e in kept))
-        text = (f"{head}; final sigma0 {fin.sigma0:.4g} (a priori {self.final_result.sigma0_prior:.4g}), "
+        text = (f"{head}; final sigma0 {final_sigma0_text(fin.sigma0, self.final_result.sigma0_prior, self.final_model)}, "
                 f"global test {'passed' if passed else 'REJECTED'} "
                 f"({gt['statistic']:.1f} vs {gt['critical']:.1f}, f = {fin.redundancy})")
         factor, hint = None, None
