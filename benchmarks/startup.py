@@ -19,6 +19,12 @@ Then the top offenders of ``python -X importtime`` for ``snoop --help`` and ``sn
 adjust``: the imports with the largest cumulative time among the direct imports of
 snoop's modules and of the top level, and the largest self times.
 
+With ``--instructions`` it also counts the instructions of ``snoop adjust``, of the
+numpy and scipy floor and of the interpreter under valgrind's callgrind (about 30 s
+each): unlike wall times, these counts repeat from run to run whatever else the machine
+is doing, so they tell how much of the start-up is snoop's own (its modules, reading,
+adjusting, printing) and how much is the floor's.
+
 The aims of issue 22: ``snoop --help`` <= 0.3 s and the 100-point adjustment <= 0.5 s
 (GNU Gama: 0.01 s). The command line imports only what a verb needs (snoop.registry
 resolves the model plug-ins on first use; the output modules are imported by the
@@ -78,6 +84,20 @@ def importtime(cmd_args: list, env: dict, cwd: Path = ROOT) -> list:
     return rows
 
 
+def instructions(cmd: list, env: dict, cwd: Path = ROOT) -> int | None:
+    """Instructions executed by ``cmd`` (valgrind --tool=callgrind), None without valgrind.
+    OpenBLAS runs one thread, so that its idle threads add nothing to the count."""
+    import shutil
+    if not shutil.which("valgrind"):
+        return None
+    env = dict(env, OPENBLAS_NUM_THREADS="1")
+    with tempfile.TemporaryDirectory() as tmp:
+        p = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={tmp}/out", *cmd], env=env,
+                           cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    m = re.search(r"Collected : (\d+)", p.stderr)
+    return int(m.group(1)) if m else None
+
+
 def offenders(rows: list, top: int) -> list:
     """What the imports cost: the non-snoop modules that snoop's modules (or the top
     level) import directly, by package (two dotted components: scipy.stats, rich.console)
@@ -98,6 +118,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="processes per command, the best counts (default 5)")
     ap.add_argument("--top", type=int, default=12, help="import-time offenders to list (default 12)")
     ap.add_argument("--root", type=Path, default=ROOT, help="the checkout to time (default this one)")
+    ap.add_argument("--instructions", action="store_true",
+                    help="also count instructions under valgrind's callgrind (repeatable; about 30 s per command)")
     args = ap.parse_args(argv)
     root = args.root.resolve()
     sys.path.insert(0, str(ROOT))
@@ -120,6 +142,20 @@ def main(argv=None) -> int:
             b2, m2 = best_of(cmd, cached, args.runs, code, root)
             print(f"{label:<38} {b1:>12.3f} ({m1:.3f}) {b2:>10.3f} ({m2:.3f})")
         print("aims (issue 22): snoop --help <= 0.3 s, snoop adjust of 100 points <= 0.5 s; GNU Gama 0.01 s")
+        if args.instructions:
+            # the real interpreter, not a shell shim in front of it: valgrind counts what it runs
+            exe = os.path.realpath(sys.executable)
+            counts = {label: instructions([exe, *cmd[1:]], cached, root) for label, cmd, _ in commands}
+            if None in counts.values():
+                print("instructions: valgrind is not available")
+            else:
+                ours = counts["snoop adjust (100-point levelling)"] - counts["numpy + scipy as adjust needs them"]
+                print(f"\ninstructions (callgrind, .pyc cached), 1e9:")
+                for label, n in counts.items():
+                    print(f"  {label:<38} {n / 1e9:>7.3f}")
+                floor = counts["numpy + scipy as adjust needs them"]
+                print(f"  snoop adjust beyond the floor (snoop's modules, reading, adjusting, printing): "
+                      f"{ours / 1e9:.3f}, {ours / floor:.0%} of the floor; adjust / floor {(ours + floor) / floor:.2f}")
 
         for label, cmd_args in (("snoop --help", ["--help"]), ("snoop adjust", ["adjust", str(net)])):
             rows = importtime(cmd_args, cached, root)
