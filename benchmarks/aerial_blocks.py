@@ -26,7 +26,7 @@ DEFAULT_SIZES = ("2x6", "4x10", "6x20", "10x30")
 
 
 def run(strips: int, images: int, directory: Path, seed: int = 1) -> dict:
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.io.dgap import read_dgap_case
     from snoop.models.bundle import BundleBlockModel
 

@@ -60,7 +60,7 @@ def lap(name):
     now = (time.perf_counter(), time.process_time())
     out[name] = (now[0] - t[0], now[1] - t[1]); t = now
 from snoop import registry
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 lap("import")
 case = registry.read_case(sys.argv[1]); lap("read")
 model = registry.build_model(case); lap("build")

@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 
 def one(kind: str, points: int) -> dict:
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.io.network import read_gama_case
     from snoop.models.network import NetworkModel
     from snoop.synthetic.network import direction_distance_network, levelling_network

@@ -32,7 +32,7 @@ def shape_for(models: int) -> tuple[int, int]:
 
 def one(models: int, dense: bool) -> dict:
     import numpy as np
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.models.planar import PlanarBlockModel
     from snoop.solver import ReducedNormalEquations
     from snoop.synthetic.planar import make_planar_block

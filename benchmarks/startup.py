@@ -150,7 +150,7 @@ def main(argv=None) -> int:
                 print("instructions: valgrind is not available")
             else:
                 ours = counts["snoop adjust (100-point levelling)"] - counts["numpy + scipy as adjust needs them"]
-                print(f"\ninstructions (callgrind, .pyc cached), 1e9:")
+                print("\ninstructions (callgrind, .pyc cached), 1e9:")
                 for label, n in counts.items():
                     print(f"  {label:<38} {n / 1e9:>7.3f}")
                 floor = counts["numpy + scipy as adjust needs them"]

@@ -15,9 +15,8 @@ A functional model of one's own (a :class:`FunctionalModel`) is adjusted with
 The names are imported on first use (``__getattr__``, from the module ``_API`` names),
 so that ``import snoop`` and ``snoop --help`` load neither numpy nor scipy
 (tests/test_startup.py); ``__all__`` and ``dir(snoop)`` list them, and type checkers and
-IDEs see them through the imports under ``TYPE_CHECKING``. ``snoop.adjust`` is also
-the name of the module that defines the function: once imported, that module is what
-``snoop.adjust`` is, and it is callable as the function (snoop/adjust.py).
+IDEs see them through the imports under ``TYPE_CHECKING``. The function ``snoop.adjust``
+lives in the module ``snoop.adjustment``.
 """
 from typing import TYPE_CHECKING
 
@@ -30,11 +29,11 @@ __all__ = ["read_case", "adjust_case", "screen", "build_model", "write_case", "R
 _API = {"read_case": "snoop.registry", "adjust_case": "snoop.registry", "screen": "snoop.registry",
         "build_model": "snoop.registry", "write_case": "snoop.registry", "ReadOptions": "snoop.registry",
         "ScreenSettings": "snoop.screening", "ScreeningResult": "snoop.screening",
-        "adjust": "snoop.adjust", "AdjustOptions": "snoop.adjust", "AdjustmentResult": "snoop.adjust",
+        "adjust": "snoop.adjustment", "AdjustOptions": "snoop.adjustment", "AdjustmentResult": "snoop.adjustment",
         "FunctionalModel": "snoop.problem"}
 
 if TYPE_CHECKING:     # not at run time: the names resolve on first use, in __getattr__
-    from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
+    from snoop.adjustment import AdjustmentResult, AdjustOptions, adjust
     from snoop.problem import FunctionalModel
     from snoop.registry import ReadOptions, adjust_case, build_model, read_case, screen, write_case
     from snoop.screening import ScreeningResult, ScreenSettings
@@ -44,9 +43,8 @@ def __getattr__(name):
     if name in _API:
         import importlib
         value = getattr(importlib.import_module(_API[name]), name)
-        # importing snoop.adjust bound that module here as "adjust": it stays what
-        # snoop.adjust is (callable as the function), whichever name came first
-        return globals().get(name, value)
+        globals()[name] = value          # the next lookup does not come here
+        return value
     raise AttributeError(f"module 'snoop' has no attribute {name!r}")
 
 

@@ -34,7 +34,7 @@ from snoop.io.case import CaseFile, locate_case
 from snoop.io.formats import FORMATS, FileFormat, check_detach_format, resolve
 
 if TYPE_CHECKING:                       # annotations only: imported where they are used
-    from snoop.adjust import AdjustmentResult, AdjustOptions
+    from snoop.adjustment import AdjustmentResult, AdjustOptions
     from snoop.output.presenter import Presenter
     from snoop.screening import ScreeningResult, ScreenSettings
 
@@ -272,7 +272,7 @@ def write_notes(case) -> list:
 
 def adjust_case(case, options: AdjustOptions | None = None) -> tuple[object, AdjustmentResult]:
     """Build and adjust ``case``: (functional model, AdjustmentResult)."""
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     model = build_model(case)
     return model, adjust(model, case.sigma0, options)
 

@@ -1,7 +1,7 @@
 """*Statistics*: the hypothesis tests of data snooping and Baarda's reliability measures.
 
 Formulas as in ``docs/statistics.md`` (copied from the project's shared notes):
-residuals v = computed - observed, cofactors qvv from :mod:`snoop.adjust`.
+residuals v = computed - observed, cofactors qvv from :mod:`snoop.adjustment`.
 
 * global test  T = vtPv / sigma0^2 ~ chi2(f)
 * Baarda's w   w_i = v_i / (sigma0 sqrt(qvv_ii))          ~ N(0, 1)   (a priori sigma0)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
+from snoop.adjustment import AdjustmentResult, AdjustOptions, adjust
 from snoop.problem import FunctionalModel
 
 MIN_GROUP_REDUNDANCY = 1.0     # a group needs this much redundancy to have its variance estimated

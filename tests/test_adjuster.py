@@ -5,7 +5,7 @@ import scipy.sparse as sp
 import statsmodels.api as smapi
 from statsmodels.stats.outliers_influence import OLSInfluence
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.errors import DatumDefect
 from snoop.registry import build_model, read_case
 from snoop.models.linear import LinearModel

@@ -23,10 +23,7 @@ def test_every_name_of_all_is_listed_by_dir_and_resolves_to_its_module_object():
     for name in snoop.__all__:
         value = getattr(snoop, name)
         defined = getattr(importlib.import_module(snoop._API[name]), name)
-        if name == "adjust":         # the module of the same name, callable as the function
-            assert value is sys.modules["snoop.adjust"] and callable(value)
-        else:
-            assert value is defined, name
+        assert value is defined, name
 
 
 def test_the_type_checking_imports_name_exactly_all():

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.data.bundle import APSet
 from snoop.geometry.dgap_tables import EO_TYPES
 from snoop.io.dgap import read_dgap_case, write_dgap_case

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from snoop import registry
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.data.bundle import APSet
 from snoop.errors import InputError
 from snoop.geometry.dgap_tables import AP_DERIVS, AP_TYPES

@@ -253,7 +253,7 @@ def test_case_file_errors(tmp_path):
 def test_to_bundle_case_reproduces_dbat_sxb_with_snoops_bundle_model():
     """The conversion's conventions (pixel size, image system, principal point), and
     snoop's bundle model on it gives DBAT's published sigma0 1.1786 and redundancy 1261."""
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.registry import build_model
     case = to_bundle_case(read_closerange_case(CASES / "dbat-sxb"))
     cam = case.cameras["1"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from snoop import registry
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.problem import Action
 from snoop.screening import ScreenSettings, testing
 

@@ -8,7 +8,7 @@ test of an eliminated cluster with its discrepancy's cofactor Q_ll + A Qxx A'.""
 import numpy as np
 import pytest
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.models.linear import LinearModel
 from snoop.screening import ScreenSettings, Unit, testing
 from snoop.statistics import correlation_column, observation_statistics, unit_tests

@@ -78,7 +78,7 @@ def test_example_lsp_and_pr():
 
 def test_input_files_are_not_modified(tmp_path):
     before = {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in EXAMPLE.iterdir()}
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.models.bundle import BundleBlockModel
     case = read_dgap_case(EXAMPLE / "test.cfg")
     adjust(BundleBlockModel(case), case.sigma0)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.errors import SnoopError
 from snoop.registry import build_model, read_case
 

@@ -12,7 +12,7 @@ import pytest
 
 import snoop
 import snoop.models.bundle as mb
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.cli import main
 from snoop.data.bundle import Correction
 from snoop.errors import DatumDefect

@@ -204,7 +204,7 @@ def test_mutated_gnss_files_fail_cleanly(project):
     or fails with a one-line SnoopError (exit 2 bad input, 3 not determined)."""
     import random
 
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.errors import SnoopError
     from snoop.models.bundle import BundleBlockModel
     from test_fuzz import mutate

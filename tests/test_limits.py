@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from corpus import run_snoop
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.errors import AdjustmentError, InputError, one_line
 from snoop.geometry.dgap_tables import ANGLE_UNITS
 from snoop.io import limits

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from network_reference import CASES, dense_adjustment, gama_linearisation_point, load
-from snoop.adjust import AdjustOptions, adjust
+from snoop.adjustment import AdjustOptions, adjust
 from snoop.data.network import GON
 from snoop.statistics import observation_statistics
 

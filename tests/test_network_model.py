@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from network_reference import case_paths
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.data.network import ARCSEC, CC, GON, MM
 from snoop.errors import DatumDefect
 from snoop.io.gama import read_gama

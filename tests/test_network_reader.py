@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from network_reference import CASES, case_paths, load
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.errors import InputError
 from snoop.io.gama import read_gama, write_gama
 from snoop.models.network import NetworkModel

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.cli import main
 from snoop.errors import DatumDefect
 from snoop.registry import build_model, read_case

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from snoop import registry, solver
-from snoop.adjust import AdjustOptions, adjust
+from snoop.adjustment import AdjustOptions, adjust
 from snoop.errors import AdjustmentError
 from snoop.models.sfm import SfMModel, matrix_quaternion, quaternion_matrix, rotation_and_left_jacobian
 from snoop.screening import ScreenSettings

@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from colmap_models import synthesize  # noqa: E402
 
 from snoop import registry  # noqa: E402
-from snoop.adjust import AdjustOptions, adjust  # noqa: E402
+from snoop.adjustment import AdjustOptions, adjust  # noqa: E402
 from snoop.cli import main  # noqa: E402
 from snoop.io.colmap import read_colmap_model  # noqa: E402
 from snoop.models.sfm import SfMModel  # noqa: E402

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.models.linear import LinearModel
 from snoop.statistics import (BMethod, correlation_column, external_reliability_effect, global_test,
                               normal_critical, observation_statistics, sidak, tau_critical, tau_to_t,

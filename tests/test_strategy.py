@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.cli import main
 from snoop.data.planar import PlanarCase
 from snoop.registry import build_model, read_case, screen

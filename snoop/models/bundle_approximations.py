@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.geometry.rotations import angles_from_matrix
 from snoop.models.linear import LinearModel

@@ -17,7 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
-from snoop.adjust import AdjustmentResult, AdjustOptions, adjust
+from snoop.adjustment import AdjustmentResult, AdjustOptions, adjust
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.models.augmented import with_hypotheses
 from snoop.problem import Elimination

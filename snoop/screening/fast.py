@@ -36,7 +36,7 @@ from dataclasses import replace
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.adjust import AdjustmentResult, AdjustOptions, adjust, residual_statistics
+from snoop.adjustment import AdjustmentResult, AdjustOptions, adjust, residual_statistics
 from snoop.errors import AdjustmentError, DatumDefect
 from snoop.models.augmented import with_hypotheses
 from snoop.problem import Elimination

@@ -52,7 +52,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from snoop.adjust import AdjustOptions
+from snoop.adjustment import AdjustOptions
 from snoop.screening.accommodate import accommodate_in_run, cleaned_case
 from snoop.screening.danish import danish_pass
 from snoop.screening.eliminate import eliminate_in_run

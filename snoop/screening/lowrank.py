@@ -35,7 +35,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from snoop.adjust import AdjustmentResult, dense_weights
+from snoop.adjustment import AdjustmentResult, dense_weights
 from snoop.errors import DatumDefect
 from snoop.problem import IndexGroups
 from snoop.weights import Weights

@@ -11,7 +11,7 @@ in :mod:`snoop.screening.lowrank` (SINGULAR, CACHED_ENTRIES, HAT_CHUNK): numeric
 exact engine makes the same decisions; the sizes of a run's correlation solves
 (:mod:`snoop.screening.correlations`, PREFETCH_COLUMNS) and of the re-tests' joint test
 (:mod:`snoop.screening.reinstate`, JOINT_TEST_ENTRIES); below the screening, the
-adjustment's stop (:mod:`snoop.adjust`, DIVERGENCE_FACTOR), the factorisation
+adjustment's stop (:mod:`snoop.adjustment`, DIVERGENCE_FACTOR), the factorisation
 (:mod:`snoop.solver`: PIVOT_TOLERANCE, NULL_SPACE, DENSE_*, chunk sizes; :mod:`snoop.schur`:
 FLAT_CACHE, SCHUR_CHUNK) and the variance components (:mod:`snoop.variance`).
 """

@@ -262,7 +262,7 @@ def image_blunder_mdb_factors(clean, bad_case, bad, bmethod=None) -> dict:
     ``bad`` (a set of (image, point)) of ``bad_case``: the displacement against the
     ``clean`` case over the larger of the x and y MDBs in the clean adjustment; 0.0
     where the clean adjustment cannot test it."""
-    from snoop.adjust import adjust
+    from snoop.adjustment import adjust
     from snoop.models.bundle import BundleBlockModel
     from snoop.statistics import BMethod, observation_statistics
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snoop.adjust import adjust
+from snoop.adjustment import adjust
 from snoop.data.planar import ControlPoint, Measurement, PlanarCase
 from snoop.models.planar import PlanarBlockModel
 from snoop.statistics import BMethod, observation_statistics

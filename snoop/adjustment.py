@@ -15,8 +15,6 @@ r = 1 / (1 + p a Qxx a') (Sherman-Morrison): the same numbers a leave-one-out te
 from __future__ import annotations
 
 import functools
-import sys
-import types
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -493,17 +491,3 @@ def _correlated_statistics(weighting: Weights, rne, v, qvv, r, active):
         r[ia] = 1.0 - np.diag(hp)
         g[ia] = np.diag(c.weight - c.weight @ hp)
     return r, pv, g
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as its :func:`adjust`. The package exports the function as
-    ``snoop.adjust``, which is also this module's name: once the module is imported,
-    the import system binds it to that name on the package, so ``snoop.adjust(model,
-    ...)`` reaches the function through the module, and ``import snoop.adjust as m``
-    still gives the module."""
-
-    def __call__(self, *args, **kwargs) -> AdjustmentResult:
-        return adjust(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
