@@ -137,14 +137,14 @@ def test_an_accommodated_shift_reads_in_pixels_in_the_report_and_a_freed_point_i
     import snoop
     from rich.console import Console
     from snoop.output.history import hypothesis_table
-    from snoop.output.html import _kept_out_text
+    from snoop.output.html import kept_out_text
     if not (REAL / "dbat-sxb").is_dir():
         pytest.skip(f"{REAL} is absent (the real projects stay in ../shared)")
     root = Path(__file__).resolve().parents[1] / "cases" / "real"
     sr = snoop.screen(snoop.read_case(root / "dbat-sxb"))
     e = next(e for e in sr.kept_out if e.hypothesis is not None and "image 5" in e.hypothesis.label)
     rt = next(r for r in sr.retests if r.elimination is e)
-    text = _kept_out_text(sr, e)
+    text = kept_out_text(sr, e)
     k, unit = e.hypothesis.display
     assert "nan" not in text and f"estimated error {k * rt.unit.estimate[0]:.2f} +- " in text and f" {unit} in dx" in text
     assert f"r {e.hypothesis.redundancy_number:.2f}" in text

@@ -237,7 +237,7 @@ def test_levelling_is_linear_and_directions_are_not():
     _, hor, _ = load("gama-local")
     assert lev.linear and not hor.linear
     assert hor.convergence_tolerance.max() == 1e-7
-    assert hor.convergence_tolerance[hor._orientation_params].max() == 1e-9
+    assert hor.convergence_tolerance[list(hor.orientation_parameter.values())].max() == 1e-9
     # point blocks handed to the core never share an observation
     blocks = hor.parameters.point_blocks
     assert blocks

@@ -86,7 +86,7 @@ def _fmt(x, d=4):
 
 
 # -- content ---------------------------------------------------------------------------
-def _kept_out_text(sr, e) -> str:
+def kept_out_text(sr, e) -> str:
     """One kept-out unit: its action and run, the clean re-test's estimated error (a
     hypothesis: its dominant parameter's estimate in its display unit), its r."""
     rt = next((r for r in sr.retests if r.elimination is e), None)
@@ -154,7 +154,7 @@ def _summary_section(sr, cmp: Comparison | None, scale) -> Section:
         ["global test (final)", f"{fin.global_test['statistic']:.1f} {'<=' if fin.global_test['passed'] else '>'} "
                                 f"{fin.global_test['critical']:.1f}: "
                                 f"{'passed' if fin.global_test['passed'] else 'REJECTED'}"],
-        ["eliminated (kept out)", "; ".join(_kept_out_text(sr, e) for e in sr.kept_out) or "none"],
+        ["eliminated (kept out)", "; ".join(kept_out_text(sr, e) for e in sr.kept_out) or "none"],
         ["not checkable in the final run (r below the minimum)", str(len(fin.not_checkable))],
     ])
     s.blocks.append(key)
