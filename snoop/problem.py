@@ -517,15 +517,55 @@ class IndexGroups:
         out[ne] = self.flat[self.start[:-1][ne]]
         return out
 
-    def reduce(self, values: np.ndarray, ufunc=np.maximum, empty=np.nan) -> np.ndarray:
+    def reduce(self, values: np.ndarray, ufunc=np.maximum, empty=np.nan, axis: int = -1) -> np.ndarray:
         """``ufunc`` over each group's entries of ``values`` (one per flat entry; a 2-D
-        ``values`` has them along its last axis and gives one row per row)."""
+        ``values`` has them along ``axis``, by default its last, and gives one group per
+        entry along that axis)."""
         values = np.asarray(values)
-        out = np.full(values.shape[:-1] + (len(self),), empty, dtype=np.result_type(values, float))
+        axis = axis % values.ndim
+        size = self.common_size()
+        if ufunc in (np.maximum, np.minimum) and 0 < size < 8 and values.shape[axis] == len(self.flat):
+            # groups of one size (the x, y of image points): entry by entry, ten times
+            # faster than reduceat's many short segments, and the same numbers (the
+            # maximum does not depend on the order; a sum would, in the last bit)
+            def entry(i):
+                return values[(slice(None),) * axis + (slice(i, None, size),)]
+            out = np.array(entry(0), dtype=np.result_type(values, float))
+            for i in range(1, size):
+                ufunc(out, entry(i), out=out)
+            return out
+        shape = list(values.shape)
+        shape[axis] = len(self)
+        out = np.full(shape, empty, dtype=np.result_type(values, float))
         ne = self.sizes > 0
         if ne.any():
-            out[..., ne] = ufunc.reduceat(values, self.start[:-1][ne], axis=-1)
+            where = [slice(None)] * values.ndim
+            where[axis] = ne
+            out[tuple(where)] = ufunc.reduceat(values, self.start[:-1][ne], axis=axis)
         return out
+
+    def gather(self, values: np.ndarray, axis: int = -1) -> np.ndarray:
+        """The entries of ``values`` (one per index along ``axis``) in the order of
+        ``flat``, for :meth:`reduce`; ``values`` itself when ``flat`` is 0, 1, ..., n-1
+        (no copy of a large array)."""
+        values = np.asarray(values)
+        if self.identity_of(values.shape[axis]):
+            return values
+        return np.take(values, self.flat, axis=axis)
+
+    def common_size(self) -> int:
+        """The size every group has, 0 if they differ (or there are none)."""
+        if "_common_size" not in self.__dict__:
+            sizes = self.sizes
+            self._common_size = int(sizes[0]) if len(sizes) and np.all(sizes == sizes[0]) else 0
+        return self._common_size
+
+    def identity_of(self, n: int) -> bool:
+        """``flat`` is 0, 1, ..., n - 1 (every index once, in order)."""
+        if "_identity" not in self.__dict__:
+            f = self.flat
+            self._identity = len(f) if (not len(f) or (f[0] == 0 and np.all(np.diff(f) == 1))) else -1
+        return self._identity == n
 
     def keep(self, mask: np.ndarray) -> "IndexGroups":
         """The groups with only the entries where ``mask`` (one per flat entry) holds."""

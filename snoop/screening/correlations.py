@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snoop.problem import IndexGroups
 from snoop.screening.testing import RunTests, UnitResult
 from snoop.statistics import correlation_column, correlation_columns
 
@@ -76,16 +77,18 @@ class RunCorrelations:
                 width += len(todo[n_part][1])
                 n_part += 1
             part, todo = todo[:n_part], todo[n_part:]
-            # one column per row: a column of the n x k result is a strided read
-            cols = np.ascontiguousarray(correlation_columns(self.result, [j for _, m in part for j in m]).T)
+            # n x k, one column per member: the reductions run down the rows (observations
+            # in unit order), so the large array is neither transposed nor gathered
+            cols = correlation_columns(self.result, [j for _, m in part for j in m])
             k = 0
             for u, m in part:
                 if u.dominant_index in m:
-                    self._signed[u.dominant_index] = cols[k + m.index(u.dominant_index), watched]
+                    self._signed[u.dominant_index] = cols[watched, k + m.index(u.dominant_index)]
                 k += len(m)
             np.abs(cols, out=cols)
-            if width > len(part):                  # units of several members: their maxima first
-                starts = np.cumsum([0] + [len(m) for _, m in part[:-1]])
-                cols = np.maximum.reduceat(cols, starts, axis=0)
-            for u, rho in zip([u for u, _ in part], self.tests.unit_maxima(cols)):
+            per_unit = self.tests.unit_maxima(cols, axis=0)        # units of the run x members
+            if width > len(part):                  # units of several members: their maxima
+                members = IndexGroups(np.arange(width), np.cumsum([0] + [len(m) for _, m in part]))
+                per_unit = members.reduce(per_unit, np.maximum, 0.0, axis=1)
+            for u, rho in zip([u for u, _ in part], np.ascontiguousarray(per_unit.T)):
                 self._maxima[u.unit] = rho

@@ -220,11 +220,11 @@ class RunTests:
     def tested(self) -> int:
         return int(np.sum(self.active & self.checkable))
 
-    def unit_maxima(self, values: np.ndarray) -> np.ndarray:
-        """max of ``values`` (one per observation; or rows of them, k x n) over each
-        unit's members."""
+    def unit_maxima(self, values: np.ndarray, axis: int = -1) -> np.ndarray:
+        """max of ``values`` (one per observation; or rows of them, k x n; or with
+        ``axis=0`` columns, n x k) over each unit's members."""
         groups = self.member_groups
-        return groups.reduce(np.asarray(values)[..., groups.flat], np.maximum, 0.0)
+        return groups.reduce(groups.gather(values, axis), np.maximum, 0.0, axis)
 
 
 def test_units(model, unit: Unit) -> tuple[IndexGroups, np.ndarray, np.ndarray]:
