@@ -144,6 +144,13 @@ def test_the_bundled_colmap_case_finds_its_planted_outliers():
     found = {(ids[e.group], int(e.point)) for e in sr.kept_out}
     assert len(planted) == 20 and found == planted
     assert sr.final_result.sigma0 == pytest.approx(0.5, rel=0.1)
+    # the verdict line names the first ten and counts the rest; the record has all 20
+    from snoop.screening.result import LISTED_LABELS
+    record, labels = sr.verdict_record(), [e.label for e in sr.kept_out]
+    assert record["eliminated"] == labels and LISTED_LABELS == 10
+    assert record["text"].startswith("20 gross error(s) found and eliminated: " + ", ".join(labels[:10])
+                                     + " and 10 more; final sigma0 ")
+    assert labels[10] not in record["text"]
 
 
 def test_a_defect_of_the_dense_system_names_its_unknowns():

@@ -24,6 +24,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from snoop.errors import EXIT_ADJUSTMENT, EXIT_FOUND, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
+from snoop.screening.result import listed
 
 NOT_SCREENED = "not screened"
 EXIT_MEANING = {EXIT_OK: "nothing found", EXIT_FOUND: "gross errors found", EXIT_INPUT: "bad input",
@@ -74,7 +75,7 @@ def case_line(rec) -> str:
     if rec.get("reason"):
         return f"{rec.get('path', name)}: failed (exit {rec.get('exit_code')}): {rec['reason']}"
     elim = rec.get("eliminated") or []
-    found = f"{len(elim)} eliminated ({', '.join(elim)})" if elim else "nothing eliminated"
+    found = f"{len(elim)} eliminated ({listed(elim)})" if elim else "nothing eliminated"
     ratio = sigma0_prior_ratio(rec)
     return (f"{name}: {found}; sigma0 {sigma0_cell(rec)[0]}" + (f" = {ratio:.4g} x a priori" if ratio else "")
             + f"; global test {_global(rec)}; exit {rec.get('exit_code')}")
@@ -289,7 +290,7 @@ def summary_table(records: list) -> Table:
         else:
             ratio = sigma0_prior_ratio(r)
             t.add_row(escape(r.get("case") or r.get("path", "")), str(r.get("runs")),
-                      escape(", ".join(r.get("eliminated") or []) or "none"),
+                      escape(listed(r.get("eliminated") or []) or "none"),
                       escape(sigma0_cell(r)[0] + (f" ({ratio:.4g} x prior)" if ratio is not None else "")),
                       _global(r), str(r["exit_code"]), _num(r.get("seconds"), ".2f"))
     return t

@@ -113,6 +113,19 @@ class Retest:
 
 
 
+
+LISTED_LABELS = 10    # labels a verdict line or a batch summary names; the rest are counted
+
+
+def listed(labels) -> str:
+    """``labels`` joined by ", ": the first LISTED_LABELS of them and how many more ("...,
+    image 12 point 7 xy and 349 more"); the JSON's ``eliminated`` and the elimination
+    history name them all."""
+    labels = list(labels)
+    text = ", ".join(labels[:LISTED_LABELS])
+    return text + (f" and {len(labels) - LISTED_LABELS} more" if len(labels) > LISTED_LABELS else "")
+
+
 def final_sigma0_text(sigma0: float, prior: float, model) -> str:
     """The final sigma0 of a verdict in the unit of the case's sigma0 (the model's
     ``sigma0_scale``): "1.064 px (a priori 1 px; sigma0/prior 1.064)" for a bundle block
@@ -174,7 +187,7 @@ class ScreeningResult:
         gt = fin.global_test
         passed = bool(gt["passed"])
         head = ("no gross error found" if not kept else
-                f"{len(kept)} gross error(s) found and eliminated: " + ", ".join(e.label for e in kept))
+                f"{len(kept)} gross error(s) found and eliminated: " + listed([e.label for e in kept]))
         text = (f"{head}; final sigma0 {final_sigma0_text(fin.sigma0, self.final_result.sigma0_prior, self.final_model)}, "
                 f"global test {'passed' if passed else 'REJECTED'} "
                 f"({gt['statistic']:.1f} vs {gt['critical']:.1f}, f = {fin.redundancy})")
