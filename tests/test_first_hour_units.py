@@ -118,8 +118,25 @@ def test_the_verdict_and_the_history_give_sigma0_in_pixels(sxb, capsys):
 
 def test_a_planar_verdict_is_unchanged():
     sr = snoop.screen(snoop.read_case(DEFAULT_CASE))
-    assert sr.verdict() == sr.verdict() and sigma0_scale(sr.final_model) == (1.0, "")
-    assert "sigma0 [" not in _text(history_table(sr))
+    fin, prior = sr.runs[-1], sr.final_result.sigma0_prior
+    assert sigma0_scale(sr.final_model) == (1.0, "")
+    assert f"; final sigma0 {fin.sigma0:.4g} (a priori {prior:.4g}), global test " in sr.verdict()
+    assert "sigma0/prior" not in sr.verdict() and "sigma0 [" not in _text(history_table(sr))
+
+
+def test_a_dgap_verdict_gives_sigma0_in_micrometres_in_the_text_and_the_json():
+    """The bundled DGAP case (film camera: image points in um): the verdict line, which
+    the JSON's verdict.text repeats, in um with sigma0/prior; the JSON's numbers in m."""
+    from snoop.output.json import screening_document
+    case = snoop.read_case(ROOT / "cases" / "dgap-schw-ack-dpe" / "test.cfg")
+    sr = snoop.screen(case)
+    fin, prior = sr.runs[-1], sr.final_result.sigma0_prior
+    assert sigma0_scale(sr.final_model) == (1e6, "um") and prior < 1e-4          # metres of the image plane
+    expected = (f"final sigma0 {fin.sigma0 * 1e6:.4g} um (a priori {prior * 1e6:.4g} um; "
+                f"sigma0/prior {fin.sigma0 / prior:.4g})")
+    assert expected in sr.verdict()
+    doc = screening_document(sr, registry.presenter_for("bundle"))
+    assert doc["verdict"]["text"] == sr.verdict()
 
 
 # -- the re-test table: (l) and "listed as" --------------------------------------------
