@@ -58,6 +58,29 @@ def test_dense_point_build_equals_the_level_factorisation(block, adjusted, monke
         < 1e-12
 
 
+def test_the_point_by_point_schur_complement_is_the_sparse_products(adjusted):
+    """S = N_rr - N_re N_ee^-1 N_er of the dense build (one W'V^-1W per point, summed into
+    S by flat index) against the same matrix from scipy.sparse products of the weighted
+    Jacobian's blocks."""
+    import scipy.sparse as sp
+    from snoop import schur
+    from snoop.solver import invert_spd_blocks
+    model, res = adjusted
+    ne = res.normal_equations
+    pattern = ne.factor.ordering.point_pattern
+    p = np.asarray(res.weights, float)
+    built = schur.build(pattern, res.jacobian, p, lambda v: invert_spd_blocks(v, lambda bad: []))
+    s = built["schur"]
+    a = res.jacobian.tocsc()
+    pa = sp.diags(p) @ a
+    a_e, a_r, pa_e, pa_r = a[:, ne.e], a[:, ne.r], pa[:, ne.e], pa[:, ne.r]
+    from scipy.sparse.linalg import splu
+    n_er = (pa_e.T @ a_r).toarray()
+    y = splu((pa_e.T @ a_e).tocsc()).solve(n_er)                   # N_ee^-1 N_er (N_ee: 3 x 3 blocks)
+    reference = (pa_r.T @ a_r).toarray() - n_er.T @ y
+    assert np.abs(s - reference).max() < 1e-9 * np.abs(reference).max()
+
+
 def test_redundancy_numbers_sum_to_the_redundancy(adjusted):
     model, res = adjusted
     assert res.redundancy == int(res.active.sum()) - len(model.parameters)
