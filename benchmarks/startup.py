@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -87,7 +88,6 @@ def importtime(cmd_args: list, env: dict, cwd: Path = ROOT) -> list:
 def instructions(cmd: list, env: dict, cwd: Path = ROOT) -> int | None:
     """Instructions executed by ``cmd`` (valgrind --tool=callgrind), None without valgrind.
     OpenBLAS runs one thread, so that its idle threads add nothing to the count."""
-    import shutil
     if not shutil.which("valgrind"):
         return None
     env = dict(env, OPENBLAS_NUM_THREADS="1")

@@ -9,7 +9,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "snoop"
 
 # bottom to top; a module may import from lower layers and from its own layer
-LAYERS = ["snoop.errors", "snoop.problem", "snoop.geometry", "snoop.weights", "snoop.schur", "snoop.solver", "snoop.adjustment", "snoop.statistics", "snoop.variance",
+LAYERS = ["snoop.errors", "snoop.numbers", "snoop.problem", "snoop.geometry", "snoop.weights", "snoop.schur", "snoop.solver", "snoop.adjustment", "snoop.statistics", "snoop.variance",
           "snoop.data", "snoop.models", "snoop.io", "snoop.screening", "snoop.synthetic", "snoop.output",
           "snoop.registry", "snoop.batch", "snoop.cli", "snoop.__main__"]
 

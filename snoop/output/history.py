@@ -7,7 +7,8 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
-from snoop.output.format import (ScaledColumns, fmt_like_sigma, fmt_with_sigma, sigma0_scale, sigma0_text)
+from snoop.numbers import sigma0_text
+from snoop.output.format import ScaledColumns, fmt_like_sigma, fmt_with_sigma, sigma0_scale
 from snoop.output.format import fmt as _f
 from snoop.problem import unit_label
 

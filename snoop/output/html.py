@@ -35,7 +35,8 @@ from snoop.io.manual import ManualLog, read_manual_log
 from snoop.output.compare import Comparison, Tab, compare, comparison_tables, run_views
 from snoop.output.history import (SCALAR, ambiguity_lines, elimination_table, history_table, hypothesis_table,
                                   not_checkable_table, retest_table)
-from snoop.output.format import display_scale_of, fmt_with_sigma, sigma0_ratio, sigma0_scale, sigma0_text
+from snoop.numbers import sigma0_ratio, sigma0_text
+from snoop.output.format import display_scale_of, fmt_with_sigma, sigma0_scale
 from snoop.output.json import screening_document, write_json
 from snoop.output.patm import modern_listing, modern_rows
 from snoop.output.presenter import Presenter, SvgFigure

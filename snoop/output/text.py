@@ -8,7 +8,8 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from snoop.output.format import ScaledColumns, sigma0_ratio, sigma0_scale, sigma0_text
+from snoop.numbers import sigma0_ratio, sigma0_text
+from snoop.output.format import ScaledColumns, sigma0_scale
 from snoop.output.format import fmt as _fmt
 from snoop.screening.result import format_factor, sigma_factor
 from snoop.statistics import POORLY_CONTROLLED, BMethod, global_test, normal_critical, observation_statistics

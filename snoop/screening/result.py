@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from snoop.errors import EXIT_FOUND, EXIT_OK
+from snoop.numbers import sigma0_ratio, sigma0_text
 from snoop.problem import Elimination
 from snoop.screening.settings import ScreenSettings
 from snoop.screening.testing import RunTests, UnitResult
@@ -130,14 +131,12 @@ def final_sigma0_text(sigma0: float, prior: float, model) -> str:
     """The final sigma0 of a verdict in the unit of the case's sigma0 (the model's
     ``sigma0_scale``): "1.064 px (a priori 1 px; sigma0/prior 1.064)" for a bundle block
     of a pixel project, "1.062 (a priori 1)" where sigma0 is a plain number."""
-    factor, unit = getattr(model, "sigma0_scale", (1.0, ""))
-    if not unit:
+    scale = tuple(getattr(model, "sigma0_scale", (1.0, "")))
+    if not scale[1]:
         return f"{sigma0:.4g} (a priori {prior:.4g})"
-
-    def shown(x):
-        return f"{factor * x:.4g} {unit}" if math.isfinite(x) else "-"
-    ratio = f"; sigma0/prior {sigma0 / prior:.4g}" if math.isfinite(sigma0) and math.isfinite(prior) and prior > 0 else ""
-    return f"{shown(sigma0)} (a priori {shown(prior)}{ratio})"
+    ratio = sigma0_ratio(sigma0, prior)
+    return (f"{sigma0_text(sigma0, scale)} (a priori {sigma0_text(prior, scale)}"
+            + (f"; sigma0/prior {ratio:.4g})" if ratio is not None else ")"))
 
 
 @dataclass
